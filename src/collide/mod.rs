@@ -1,0 +1,99 @@
+//! Collision backends: one trait, one module per backend.
+//!
+//! A backend advances the grains through one time step of length `dt` in a constant
+//! per-step acceleration (gravity `-g ẑ` plus the per-grain gas acceleration in
+//! [`Grains::accel`]) and resolves contacts. The time loop holds a [`Collider`] and never
+//! looks inside it: static dispatch through one `match` per step, the per-grain loops live in
+//! the backend.
+
+use crate::domain::Domain;
+use crate::grains::Grains;
+
+#[cfg(feature = "time-of-contact")]
+pub mod time_of_contact;
+#[cfg(feature = "time-of-contact")]
+pub use time_of_contact::TimeOfContact;
+
+/// What a step did, for diagnostics and stability checks.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepStats {
+    /// Collisions (time-of-contact) or active contacts (soft-sphere) this step.
+    pub collisions: u64,
+    /// Largest overlap this step, as a fraction of the smaller diameter of the pair.
+    pub max_overlap: f64,
+    /// Sweeps of the contact list (time-of-contact) or sub-steps (soft-sphere).
+    pub iterations: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CollisionError {
+    #[error(
+        "collision sweeps did not converge at step {step}: {collisions} collisions in {sweeps} sweeps \
+         (limit {limit}); the grains move too far per step — reduce collisions.dt (at most {safe_dt:.3e})"
+    )]
+    SweepsDidNotConverge { step: u64, sweeps: u64, collisions: u64, limit: u64, safe_dt: f64 },
+    #[error(
+        "overlap limit crossed at step {step}: overlap {overlap:.3} of a diameter exceeds {limit}; \
+         reduce collisions.dt (at most {safe_dt:.3e})"
+    )]
+    OverlapTooLarge { step: u64, overlap: f64, limit: f64, safe_dt: f64 },
+    #[error("grain {grain} has a non-finite {field} at step {step}: the simulation went unstable")]
+    NonFinite { step: u64, grain: usize, field: &'static str },
+}
+
+/// The contract every collision backend honours.
+pub trait CollisionBackend<const D: usize> {
+    /// Scene name of the backend.
+    fn name(&self) -> &'static str;
+
+    /// Advance `grains` by `dt` at step index `step`, with gravity `g` along `-ẑ`.
+    fn step(
+        &mut self,
+        grains: &mut Grains<D>,
+        domain: &Domain<D>,
+        gravity: f64,
+        dt: f64,
+        step: u64,
+    ) -> Result<StepStats, CollisionError>;
+
+    /// Forget cached neighbour information (after grains were moved or reordered externally).
+    fn invalidate(&mut self);
+}
+
+/// The backend a scene picked. One variant per compiled-in backend.
+#[derive(Debug, Clone)]
+pub enum Collider<const D: usize> {
+    #[cfg(feature = "time-of-contact")]
+    TimeOfContact(TimeOfContact<D>),
+}
+
+impl<const D: usize> CollisionBackend<D> for Collider<D> {
+    fn name(&self) -> &'static str {
+        match self {
+            #[cfg(feature = "time-of-contact")]
+            Collider::TimeOfContact(b) => b.name(),
+        }
+    }
+
+    #[inline]
+    fn step(
+        &mut self,
+        grains: &mut Grains<D>,
+        domain: &Domain<D>,
+        gravity: f64,
+        dt: f64,
+        step: u64,
+    ) -> Result<StepStats, CollisionError> {
+        match self {
+            #[cfg(feature = "time-of-contact")]
+            Collider::TimeOfContact(b) => b.step(grains, domain, gravity, dt, step),
+        }
+    }
+
+    fn invalidate(&mut self) {
+        match self {
+            #[cfg(feature = "time-of-contact")]
+            Collider::TimeOfContact(b) => b.invalidate(),
+        }
+    }
+}

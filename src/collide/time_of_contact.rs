@@ -1,0 +1,284 @@
+//! Time-of-contact collisions (paper §II B, after Luding & McNamara's TC model, ref. 21).
+//!
+//! One step of length Δt:
+//! 1. free flight of every grain on its parabola in the constant acceleration
+//!    `a_i = -g ẑ + accel_i`: `x ← x + v Δt + ½ a Δt²`, `v ← v + a Δt`;
+//! 2. list the overlapping grain pairs (from a Verlet list) and grain–wall overlaps;
+//! 3. collide each approaching pair (`v_rel·n̂ < 0`): the normal relative velocity becomes
+//!    `−r v_rel·n̂`, tangential parts unchanged, momentum conserved. If either grain already
+//!    collided in the current or the preceding step the collision is elastic (`r = 1`), which
+//!    prevents inelastic collapse. Repeat until no pair approaches.
+//!
+//! The repeated sweeps are run on a worklist: after the first full sweep only the contacts
+//! of grains whose velocity changed in the previous sweep are revisited, so a step costs
+//! O(contacts + collisions) rather than O(sweeps × contacts).
+
+use super::{CollisionBackend, CollisionError, StepStats};
+use crate::domain::Domain;
+use crate::grains::{Grains, NEVER};
+use crate::neighbors::VerletList;
+use crate::space::Vector;
+
+/// Wall contacts are encoded in the partner slot as `WALL_BASE + 2·axis + side`.
+const WALL_BASE: u32 = u32::MAX - 16;
+
+#[derive(Clone, Debug)]
+struct Contact<const D: usize> {
+    i: u32,
+    /// Partner grain, or `WALL_BASE + 2·axis + side` for a wall.
+    j: u32,
+    /// Unit normal from `i` towards the partner.
+    n: Vector<D>,
+}
+
+#[derive(Clone, Debug)]
+pub struct TimeOfContact<const D: usize> {
+    /// Coefficient of normal restitution `r ∈ [0, 1]`.
+    pub restitution: f64,
+    verlet: VerletList<D>,
+    contacts: Vec<Contact<D>>,
+    /// CSR adjacency grain → contacts, rebuilt each step.
+    adj_start: Vec<u32>,
+    adj: Vec<u32>,
+    work: Vec<u32>,
+    next: Vec<u32>,
+    contact_mark: Vec<u32>,
+    grain_mark: Vec<u32>,
+    changed: Vec<u32>,
+    /// Overlap (fraction of the smaller diameter) above which a step is refused.
+    pub overlap_limit: f64,
+}
+
+impl<const D: usize> TimeOfContact<D> {
+    /// `skin` is the Verlet-list skin (a length; about a fifth of a diameter works well).
+    pub fn new(restitution: f64, skin: f64) -> Self {
+        Self {
+            restitution,
+            verlet: VerletList::new(skin),
+            contacts: Vec::new(),
+            adj_start: Vec::new(),
+            adj: Vec::new(),
+            work: Vec::new(),
+            next: Vec::new(),
+            contact_mark: Vec::new(),
+            grain_mark: Vec::new(),
+            changed: Vec::new(),
+            overlap_limit: 0.25,
+        }
+    }
+
+    /// Number of Verlet-list builds so far.
+    pub fn neighbor_builds(&self) -> u64 {
+        self.verlet.builds()
+    }
+
+    fn free_flight(grains: &mut Grains<D>, domain: &Domain<D>, gravity: f64, dt: f64) {
+        let mut g = Vector::<D>::zeros();
+        g[D - 1] = -gravity;
+        let h = 0.5 * dt * dt;
+        for ((x, v), a) in grains.pos.iter_mut().zip(grains.vel.iter_mut()).zip(&grains.accel) {
+            let acc = a + g;
+            *x += *v * dt + acc * h;
+            *v += acc * dt;
+            domain.wrap(x);
+        }
+    }
+
+    /// Fill `self.contacts`; returns the largest overlap (fraction of the smaller diameter).
+    fn find_contacts(&mut self, grains: &Grains<D>, domain: &Domain<D>) -> f64 {
+        self.contacts.clear();
+        let mut max_ov = 0.0f64;
+        let pos = &grains.pos;
+        let rad = &grains.radius;
+        for &[i, j] in self.verlet.pairs() {
+            let (iu, ju) = (i as usize, j as usize);
+            let d = domain.delta(&pos[iu], &pos[ju]);
+            let s = rad[iu] + rad[ju];
+            let d2 = d.norm_squared();
+            if d2 < s * s {
+                let dist = d2.sqrt();
+                let ov = (s - dist) / (2.0 * rad[iu].min(rad[ju]));
+                max_ov = max_ov.max(ov);
+                let n = if dist > 0.0 { d / dist } else { Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 }) };
+                self.contacts.push(Contact { i, j, n });
+            }
+        }
+        for (i, (x, &r)) in pos.iter().zip(rad).enumerate() {
+            for k in 0..D {
+                if domain.periodic[k] {
+                    continue;
+                }
+                if x[k] < r {
+                    max_ov = max_ov.max((r - x[k]) / (2.0 * r));
+                    let mut n = Vector::<D>::zeros();
+                    n[k] = -1.0;
+                    self.contacts.push(Contact { i: i as u32, j: WALL_BASE + 2 * k as u32, n });
+                }
+                if x[k] > domain.size[k] - r {
+                    max_ov = max_ov.max((x[k] + r - domain.size[k]) / (2.0 * r));
+                    let mut n = Vector::<D>::zeros();
+                    n[k] = 1.0;
+                    self.contacts.push(Contact { i: i as u32, j: WALL_BASE + 2 * k as u32 + 1, n });
+                }
+            }
+        }
+        max_ov
+    }
+
+    fn build_adjacency(&mut self, n: usize) {
+        self.adj_start.clear();
+        self.adj_start.resize(n + 1, 0);
+        for c in &self.contacts {
+            self.adj_start[c.i as usize + 1] += 1;
+            if c.j < WALL_BASE {
+                self.adj_start[c.j as usize + 1] += 1;
+            }
+        }
+        for k in 0..n {
+            self.adj_start[k + 1] += self.adj_start[k];
+        }
+        self.adj.resize(self.adj_start[n] as usize, 0);
+        // use `grain_mark` as a cursor temporarily
+        self.grain_mark.clear();
+        self.grain_mark.extend_from_slice(&self.adj_start[..n]);
+        for (ci, c) in self.contacts.iter().enumerate() {
+            let a = &mut self.grain_mark[c.i as usize];
+            self.adj[*a as usize] = ci as u32;
+            *a += 1;
+            if c.j < WALL_BASE {
+                let b = &mut self.grain_mark[c.j as usize];
+                self.adj[*b as usize] = ci as u32;
+                *b += 1;
+            }
+        }
+        self.grain_mark.clear();
+        self.grain_mark.resize(n, 0);
+        self.contact_mark.clear();
+        self.contact_mark.resize(self.contacts.len(), 0);
+    }
+}
+
+/// Resolve one contact if approaching. Returns true if it collided.
+#[inline(always)]
+fn collide<const D: usize>(
+    c: &Contact<D>,
+    vel: &mut [Vector<D>],
+    mass: &[f64],
+    last: &mut [u64],
+    count: &mut [u64],
+    restitution: f64,
+    step: u64,
+) -> bool {
+    let iu = c.i as usize;
+    let recent = |l: u64| l != NEVER && l + 1 >= step;
+    if c.j >= WALL_BASE {
+        let vn = vel[iu].dot(&c.n);
+        if vn <= 0.0 {
+            return false;
+        }
+        let e = if recent(last[iu]) { 1.0 } else { restitution };
+        vel[iu] -= c.n * ((1.0 + e) * vn);
+        last[iu] = step;
+        count[iu] += 1;
+        return true;
+    }
+    let ju = c.j as usize;
+    let vn = (vel[ju] - vel[iu]).dot(&c.n);
+    if vn >= 0.0 {
+        return false;
+    }
+    let e = if recent(last[iu]) || recent(last[ju]) { 1.0 } else { restitution };
+    let (mi, mj) = (mass[iu], mass[ju]);
+    // impulse J along n: v_i ← v_i + J/m_i n, v_j ← v_j − J/m_j n, J = (1+e) vn m_i m_j/(m_i+m_j)
+    let jimp = (1.0 + e) * vn * (mi * mj / (mi + mj));
+    vel[iu] += c.n * (jimp / mi);
+    vel[ju] -= c.n * (jimp / mj);
+    last[iu] = step;
+    last[ju] = step;
+    count[iu] += 1;
+    count[ju] += 1;
+    true
+}
+
+impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
+    fn name(&self) -> &'static str {
+        "time_of_contact"
+    }
+
+    fn invalidate(&mut self) {
+        self.verlet.invalidate();
+    }
+
+    fn step(
+        &mut self,
+        grains: &mut Grains<D>,
+        domain: &Domain<D>,
+        gravity: f64,
+        dt: f64,
+        step: u64,
+    ) -> Result<StepStats, CollisionError> {
+        let n = grains.len();
+        Self::free_flight(grains, domain, gravity, dt);
+        self.verlet.update(domain, &grains.pos, &grains.radius, grains.max_radius());
+        let max_overlap = self.find_contacts(grains, domain);
+        let safe_dt = |f: f64| dt * f;
+        if max_overlap > self.overlap_limit {
+            return Err(CollisionError::OverlapTooLarge {
+                step,
+                overlap: max_overlap,
+                limit: self.overlap_limit,
+                safe_dt: safe_dt(0.5 * self.overlap_limit / max_overlap),
+            });
+        }
+        if self.contacts.is_empty() {
+            return Ok(StepStats { collisions: 0, max_overlap, iterations: 0 });
+        }
+        self.build_adjacency(n);
+        let (vel, mass) = (&mut grains.vel, &grains.mass);
+        let (last, count) = (&mut grains.last_collision, &mut grains.collisions);
+        let r = self.restitution;
+        let limit = 200 * (self.contacts.len() as u64) + 10_000;
+        let mut collisions = 0u64;
+        let mut sweeps = 0u64;
+        self.work.clear();
+        self.work.extend(0..self.contacts.len() as u32);
+        while !self.work.is_empty() {
+            sweeps += 1;
+            let stamp = sweeps as u32;
+            self.changed.clear();
+            for &ci in &self.work {
+                let c = &self.contacts[ci as usize];
+                if collide(c, vel, mass, last, count, r, step) {
+                    collisions += 1;
+                    for g in [c.i, c.j] {
+                        if g < WALL_BASE && self.grain_mark[g as usize] != stamp {
+                            self.grain_mark[g as usize] = stamp;
+                            self.changed.push(g);
+                        }
+                    }
+                }
+            }
+            if collisions > limit {
+                return Err(CollisionError::SweepsDidNotConverge {
+                    step,
+                    sweeps,
+                    collisions,
+                    limit,
+                    safe_dt: safe_dt(0.5),
+                });
+            }
+            self.next.clear();
+            for &g in &self.changed {
+                let g = g as usize;
+                for &ci in &self.adj[self.adj_start[g] as usize..self.adj_start[g + 1] as usize] {
+                    if self.contact_mark[ci as usize] != stamp {
+                        self.contact_mark[ci as usize] = stamp;
+                        self.next.push(ci);
+                    }
+                }
+            }
+            std::mem::swap(&mut self.work, &mut self.next);
+        }
+        Ok(StepStats { collisions, max_overlap, iterations: sweeps })
+    }
+}

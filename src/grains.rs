@@ -1,0 +1,141 @@
+//! `Grains<D>`: the grains as a structure of arrays.
+//!
+//! Masses are proportional to grain measure (area in 2D, volume in 3D) with unit material
+//! density, as in MODEL.md ("masses by grain volume"). `accel` holds the per-grain
+//! acceleration from the gas, `-Pe⁻¹ (∇P/φs)|_i / Fr` (eq. 10, 17); gravity is added by the
+//! collision backend from the scene's Froude number.
+
+use crate::space::{Vector, grain_measure};
+
+/// Sentinel in [`Grains::last_collision`]: the grain has never collided.
+pub const NEVER: u64 = u64::MAX;
+
+#[derive(Clone, Debug, Default)]
+pub struct Grains<const D: usize> {
+    /// Centre positions.
+    pub pos: Vec<Vector<D>>,
+    /// Velocities.
+    pub vel: Vec<Vector<D>>,
+    /// Radii.
+    pub radius: Vec<f64>,
+    /// Mass = grain measure (unit density).
+    pub mass: Vec<f64>,
+    /// Colour/tag (paper Fig. 3, 5: the layer colour).
+    pub tag: Vec<u32>,
+    /// Stable identity, preserved when grains are reordered for locality.
+    pub id: Vec<u32>,
+    /// Acceleration from the gas (zero in a dry scene).
+    pub accel: Vec<Vector<D>>,
+    /// Step index of the last collision ([`NEVER`] if none): the time-of-contact rule.
+    pub last_collision: Vec<u64>,
+    /// Number of collisions suffered so far.
+    pub collisions: Vec<u64>,
+}
+
+impl<const D: usize> Grains<D> {
+    pub fn with_capacity(n: usize) -> Self {
+        Self {
+            pos: Vec::with_capacity(n),
+            vel: Vec::with_capacity(n),
+            radius: Vec::with_capacity(n),
+            mass: Vec::with_capacity(n),
+            tag: Vec::with_capacity(n),
+            id: Vec::with_capacity(n),
+            accel: Vec::with_capacity(n),
+            last_collision: Vec::with_capacity(n),
+            collisions: Vec::with_capacity(n),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Append a grain; its mass is its measure.
+    pub fn push(&mut self, pos: Vector<D>, vel: Vector<D>, radius: f64, tag: u32) {
+        let id = self.len() as u32;
+        self.pos.push(pos);
+        self.vel.push(vel);
+        self.radius.push(radius);
+        self.mass.push(grain_measure::<D>(radius));
+        self.tag.push(tag);
+        self.id.push(id);
+        self.accel.push(Vector::zeros());
+        self.last_collision.push(NEVER);
+        self.collisions.push(0);
+    }
+
+    pub fn max_radius(&self) -> f64 {
+        self.radius.iter().copied().fold(0.0, f64::max)
+    }
+
+    pub fn min_radius(&self) -> f64 {
+        self.radius.iter().copied().fold(f64::INFINITY, f64::min)
+    }
+
+    /// Total grain measure Σ V_i.
+    pub fn total_measure(&self) -> f64 {
+        self.mass.iter().sum()
+    }
+
+    /// Σ ½ m v².
+    pub fn kinetic_energy(&self) -> f64 {
+        self.mass
+            .iter()
+            .zip(&self.vel)
+            .map(|(m, v)| 0.5 * m * v.norm_squared())
+            .sum()
+    }
+
+    /// Σ m g z with `g = 1/Fr` (nondimensional, eq. 11).
+    pub fn potential_energy(&self, gravity: f64) -> f64 {
+        let z = D - 1;
+        self.mass
+            .iter()
+            .zip(&self.pos)
+            .map(|(m, x)| m * gravity * x[z])
+            .sum()
+    }
+
+    /// Σ m v.
+    pub fn momentum(&self) -> Vector<D> {
+        self.mass
+            .iter()
+            .zip(&self.vel)
+            .fold(Vector::zeros(), |acc, (m, v)| acc + v * *m)
+    }
+
+    /// Reorder all arrays by `perm` (new index k holds old grain `perm[k]`).
+    pub fn permute(&mut self, perm: &[u32]) {
+        fn apply<T: Clone>(v: &mut Vec<T>, perm: &[u32]) {
+            let old = std::mem::take(v);
+            v.extend(perm.iter().map(|&p| old[p as usize].clone()));
+        }
+        apply(&mut self.pos, perm);
+        apply(&mut self.vel, perm);
+        apply(&mut self.radius, perm);
+        apply(&mut self.mass, perm);
+        apply(&mut self.tag, perm);
+        apply(&mut self.id, perm);
+        apply(&mut self.accel, perm);
+        apply(&mut self.last_collision, perm);
+        apply(&mut self.collisions, perm);
+    }
+
+    /// Check every number is finite; the name of the first bad field otherwise.
+    pub fn first_non_finite(&self) -> Option<(usize, &'static str)> {
+        for i in 0..self.len() {
+            if !self.pos[i].iter().all(|x| x.is_finite()) {
+                return Some((i, "position"));
+            }
+            if !self.vel[i].iter().all(|x| x.is_finite()) {
+                return Some((i, "velocity"));
+            }
+        }
+        None
+    }
+}

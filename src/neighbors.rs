@@ -1,0 +1,241 @@
+//! Neighbour search: a cell list (counting sort of grains into cubic cells) and a Verlet
+//! list of candidate pairs built from it, rebuilt only when some grain has moved more than
+//! half the skin since the last build. Nothing here is O(N²); no allocation once the
+//! buffers have grown to the problem size.
+
+use crate::domain::Domain;
+use crate::space::{Vector, stencil_len};
+
+/// Grains sorted into cells of side ≥ `cutoff`.
+#[derive(Clone, Debug)]
+pub struct CellList<const D: usize> {
+    dims: [usize; D],
+    cell_len: [f64; D],
+    /// `start[c]..start[c+1]` indexes `order` for the grains in cell `c`.
+    start: Vec<u32>,
+    /// Grain indices sorted by cell.
+    order: Vec<u32>,
+    cell_of: Vec<u32>,
+    /// Linear offsets of the half stencil (self excluded), resolved per cell at query time.
+    half: Vec<[i32; D]>,
+}
+
+impl<const D: usize> Default for CellList<D> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const D: usize> CellList<D> {
+    pub fn new() -> Self {
+        Self {
+            dims: [1; D],
+            cell_len: [1.0; D],
+            start: Vec::new(),
+            order: Vec::new(),
+            cell_of: Vec::new(),
+            half: Vec::new(),
+        }
+    }
+
+    /// Sort `pos` into cells of side at least `cutoff`.
+    pub fn build(&mut self, domain: &Domain<D>, pos: &[Vector<D>], cutoff: f64) {
+        let mut ncell = 1usize;
+        for d in 0..D {
+            let mut n = ((domain.size[d] / cutoff).floor() as usize).max(1);
+            if domain.periodic[d] && n < 3 {
+                n = 1;
+            }
+            self.dims[d] = n;
+            self.cell_len[d] = domain.size[d] / n as f64;
+            ncell *= n;
+        }
+        if self.half.is_empty() {
+            for s in 0..stencil_len::<D>() {
+                let mut off = [0i32; D];
+                let mut t = s;
+                for o in off.iter_mut() {
+                    *o = (t % 3) as i32 - 1;
+                    t /= 3;
+                }
+                // Keep offsets whose last non-zero component is positive: one of each ±pair.
+                if let Some(&last) = off.iter().rev().find(|&&o| o != 0) {
+                    if last > 0 {
+                        self.half.push(off);
+                    }
+                }
+            }
+        }
+        let n = pos.len();
+        self.cell_of.resize(n, 0);
+        self.start.clear();
+        self.start.resize(ncell + 1, 0);
+        for (i, x) in pos.iter().enumerate() {
+            let c = self.cell_index(x);
+            self.cell_of[i] = c as u32;
+            self.start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.start[c + 1] += self.start[c];
+        }
+        self.order.resize(n, 0);
+        // Fill using a running cursor stored temporarily in `start` shifted by one.
+        for i in 0..n {
+            let c = self.cell_of[i] as usize;
+            let k = self.start[c];
+            self.order[k as usize] = i as u32;
+            self.start[c] += 1;
+        }
+        for c in (1..=ncell).rev() {
+            self.start[c] = self.start[c - 1];
+        }
+        self.start[0] = 0;
+    }
+
+    #[inline(always)]
+    fn cell_coord(&self, x: &Vector<D>) -> [usize; D] {
+        let mut c = [0usize; D];
+        for d in 0..D {
+            let k = (x[d] / self.cell_len[d]).floor();
+            c[d] = (k.max(0.0) as usize).min(self.dims[d] - 1);
+        }
+        c
+    }
+
+    #[inline(always)]
+    fn linear(&self, c: &[usize; D]) -> usize {
+        let mut idx = 0;
+        for d in (0..D).rev() {
+            idx = idx * self.dims[d] + c[d];
+        }
+        idx
+    }
+
+    #[inline(always)]
+    fn cell_index(&self, x: &Vector<D>) -> usize {
+        self.linear(&self.cell_coord(x))
+    }
+
+    /// Grains in cell order (good memory locality for a later reordering).
+    pub fn order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// Call `f(i, j)` once for every unordered pair of grains in the same or adjacent cells.
+    #[inline]
+    pub fn for_each_candidate(&self, domain: &Domain<D>, mut f: impl FnMut(u32, u32)) {
+        let ncell = self.start.len() - 1;
+        let mut coord = [0usize; D];
+        for c in 0..ncell {
+            let a = &self.order[self.start[c] as usize..self.start[c + 1] as usize];
+            for (k, &i) in a.iter().enumerate() {
+                for &j in &a[k + 1..] {
+                    f(i, j);
+                }
+            }
+            'stencil: for off in &self.half {
+                let mut nb = [0usize; D];
+                for d in 0..D {
+                    let v = coord[d] as i64 + off[d] as i64;
+                    let n = self.dims[d] as i64;
+                    if v < 0 || v >= n {
+                        if !domain.periodic[d] || n == 1 {
+                            continue 'stencil;
+                        }
+                        nb[d] = v.rem_euclid(n) as usize;
+                    } else {
+                        nb[d] = v as usize;
+                    }
+                    if n == 1 && off[d] != 0 {
+                        continue 'stencil;
+                    }
+                }
+                let cn = self.linear(&nb);
+                let b = &self.order[self.start[cn] as usize..self.start[cn + 1] as usize];
+                for &i in a {
+                    for &j in b {
+                        f(i, j);
+                    }
+                }
+            }
+            // advance the coordinate of cell c+1 (axis 0 fastest)
+            for d in 0..D {
+                coord[d] += 1;
+                if coord[d] < self.dims[d] {
+                    break;
+                }
+                coord[d] = 0;
+            }
+        }
+    }
+}
+
+/// Verlet list: candidate pairs within `r_i + r_j + skin`, valid until some grain has moved
+/// more than `skin / 2` since the build.
+#[derive(Clone, Debug)]
+pub struct VerletList<const D: usize> {
+    pub skin: f64,
+    cells: CellList<D>,
+    pairs: Vec<[u32; 2]>,
+    ref_pos: Vec<Vector<D>>,
+    builds: u64,
+}
+
+impl<const D: usize> VerletList<D> {
+    pub fn new(skin: f64) -> Self {
+        Self { skin, cells: CellList::new(), pairs: Vec::new(), ref_pos: Vec::new(), builds: 0 }
+    }
+
+    /// Candidate pairs of the last build.
+    #[inline]
+    pub fn pairs(&self) -> &[[u32; 2]] {
+        &self.pairs
+    }
+
+    pub fn builds(&self) -> u64 {
+        self.builds
+    }
+
+    pub fn cells(&self) -> &CellList<D> {
+        &self.cells
+    }
+
+    /// Force a rebuild at the next [`update`](Self::update).
+    pub fn invalidate(&mut self) {
+        self.ref_pos.clear();
+    }
+
+    /// Rebuild if needed; returns true if it rebuilt.
+    pub fn update(&mut self, domain: &Domain<D>, pos: &[Vector<D>], radius: &[f64], max_radius: f64) -> bool {
+        if self.ref_pos.len() == pos.len() && !self.moved_too_far(domain, pos) {
+            return false;
+        }
+        self.build(domain, pos, radius, max_radius);
+        true
+    }
+
+    fn moved_too_far(&self, domain: &Domain<D>, pos: &[Vector<D>]) -> bool {
+        let lim = 0.25 * self.skin * self.skin;
+        pos.iter()
+            .zip(&self.ref_pos)
+            .any(|(x, x0)| domain.delta(x0, x).norm_squared() > lim)
+    }
+
+    fn build(&mut self, domain: &Domain<D>, pos: &[Vector<D>], radius: &[f64], max_radius: f64) {
+        let cutoff = 2.0 * max_radius + self.skin;
+        self.cells.build(domain, pos, cutoff);
+        self.pairs.clear();
+        let skin = self.skin;
+        let pairs = &mut self.pairs;
+        self.cells.for_each_candidate(domain, |i, j| {
+            let (iu, ju) = (i as usize, j as usize);
+            let reach = radius[iu] + radius[ju] + skin;
+            if domain.delta(&pos[iu], &pos[ju]).norm_squared() < reach * reach {
+                pairs.push(if i < j { [i, j] } else { [j, i] });
+            }
+        });
+        self.ref_pos.clear();
+        self.ref_pos.extend_from_slice(pos);
+        self.builds += 1;
+    }
+}

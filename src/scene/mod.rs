@@ -1,0 +1,2 @@
+//! Scenes: TOML files, validated into typed errors, built into simulations.
+pub mod init;

@@ -1,0 +1,74 @@
+//! The only module that knows the dimension.
+//!
+//! Everything else in grainflow is generic over `const D: usize` and asks this module for
+//! the few facts where 2D and 3D differ: the measure of a grain (πr² or 4/3 πr³), the map
+//! from area fraction to volume fraction (paper §II C: `c_2 = 2/3`, `c_3 = 1`), and the
+//! name of the vertical axis (the last one). [`assert_supported`] turns any other `D` into a
+//! compile-time error at the first use.
+
+use nalgebra::SVector;
+
+/// A point or vector in `D` dimensions.
+pub type Vector<const D: usize> = SVector<f64, D>;
+
+/// Compile-time guard: grainflow supports `D = 2` and `D = 3`.
+pub const fn assert_supported<const D: usize>() {
+    assert!(D == 2 || D == 3, "grainflow supports D = 2 and D = 3 only");
+}
+
+/// Index of the vertical axis; gravity points along `-e[VERTICAL]`.
+pub const fn vertical<const D: usize>() -> usize {
+    D - 1
+}
+
+/// Measure of a grain of radius `r`: the disc area πr² in 2D, the sphere volume 4/3 πr³ in 3D.
+/// Grain masses are proportional to this (MODEL.md: "masses by grain volume").
+#[inline(always)]
+pub fn grain_measure<const D: usize>(r: f64) -> f64 {
+    const { assert_supported::<D>() };
+    match D {
+        2 => std::f64::consts::PI * r * r,
+        _ => 4.0 / 3.0 * std::f64::consts::PI * r * r * r,
+    }
+}
+
+/// The factor `c_D` mapping the deposited area (2D) or volume (3D) fraction to the volume
+/// fraction used by Carman–Kozeny (paper §II C): a 2D packing of discs is read as a slice of
+/// a packing of spheres whose volume fraction is 2/3 of the area fraction.
+#[inline(always)]
+pub const fn fraction_map<const D: usize>() -> f64 {
+    assert_supported::<D>();
+    if D == 2 { 2.0 / 3.0 } else { 1.0 }
+}
+
+/// Largest fraction (area in 2D, volume in 3D) that the random-mixture generator accepts.
+/// Random close packing lies near 0.84 (2D, polydisperse) and 0.64 (3D); the limits leave
+/// room for the relaxation to reach overlaps below 1e-9 of a diameter.
+pub const fn max_random_fraction<const D: usize>() -> f64 {
+    assert_supported::<D>();
+    if D == 2 { 0.75 } else { 0.55 }
+}
+
+/// Word for the grain measure in messages ("area" or "volume").
+pub const fn measure_name<const D: usize>() -> &'static str {
+    if D == 2 { "area" } else { "volume" }
+}
+
+/// The `2^D` corners of a unit cell as bit masks: bit `d` of `c` set means "upper node along
+/// axis d". Used by the halo stencil (eq. 13) and by the cell list.
+#[inline(always)]
+pub const fn corners<const D: usize>() -> usize {
+    1 << D
+}
+
+/// Number of cells in the full neighbour stencil, `3^D`.
+#[inline(always)]
+pub const fn stencil_len<const D: usize>() -> usize {
+    let mut n = 1;
+    let mut d = 0;
+    while d < D {
+        n *= 3;
+        d += 1;
+    }
+    n
+}
