@@ -15,6 +15,8 @@ pub mod collide;
 pub mod domain;
 pub mod grains;
 pub mod neighbors;
+pub mod output;
 pub mod rng;
 pub mod scene;
+pub mod sim;
 pub mod space;

@@ -1,1 +1,205 @@
-fn main(){}
+//! `grainflow`: run and check scenes. Dispatches on the scene's dimension once, here.
+
+use clap::{Parser, Subcommand};
+use grainflow::output::{self, RunOptions};
+use grainflow::scene::{self, SceneError, SceneSpec};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// The built-in default scene, run by `grainflow` with no arguments.
+const DEFAULT_SCENE: &str = include_str!("../scenes/dry_settle_2d.toml");
+
+#[derive(Parser)]
+#[command(
+    name = "grainflow",
+    version,
+    about = "Grains and gas flow (McNamara, Flekkøy & Måløy, PRE 61, 4054, 2000)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene, writing its outputs into DIR.
+    Run {
+        scene: PathBuf,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Override a scene key, e.g. --set collisions.restitution=0.5 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Overwrite an earlier run in DIR.
+        #[arg(long)]
+        force: bool,
+        /// No progress output.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Validate a scene and print it resolved, with derived numbers.
+    Check {
+        scene: PathBuf,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+}
+
+enum Failure {
+    Input(String),
+    Io(String),
+    Unstable(String),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let res = match cli.command {
+        None => {
+            let spec = scene::parse(DEFAULT_SCENE, &[]).expect("the built-in scene is valid");
+            let out = PathBuf::from("out").join(&spec.name);
+            eprintln!(
+                "grainflow: running the built-in scene `{}` into {}",
+                spec.name,
+                out.display()
+            );
+            run(
+                spec,
+                Path::new("."),
+                RunOptions {
+                    out,
+                    force: true,
+                    progress: Some(std::io::stderr().is_terminal()),
+                },
+            )
+        }
+        Some(Command::Run {
+            scene: path,
+            out,
+            set,
+            force,
+            quiet,
+        }) => load(&path, &set).and_then(|spec| {
+            let progress = if quiet {
+                None
+            } else {
+                Some(std::io::stderr().is_terminal())
+            };
+            run(
+                spec,
+                base_dir(&path),
+                RunOptions {
+                    out,
+                    force,
+                    progress,
+                },
+            )
+        }),
+        Some(Command::Check { scene: path, set }) => {
+            load(&path, &set).and_then(|spec| check(spec, base_dir(&path)))
+        }
+    };
+    match res {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Input(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Io(m)) => {
+            eprintln!("error: {m}");
+            ExitCode::from(1)
+        }
+        Err(Failure::Unstable(m)) => {
+            eprintln!("error: the simulation stopped: {m}");
+            ExitCode::from(3)
+        }
+    }
+}
+
+fn base_dir(p: &Path) -> &Path {
+    p.parent().unwrap_or(Path::new("."))
+}
+
+fn input(e: SceneError) -> Failure {
+    Failure::Input(e.to_string())
+}
+
+fn load(path: &Path, set: &[String]) -> Result<SceneSpec, Failure> {
+    scene::load(&path.display().to_string(), set).map_err(input)
+}
+
+fn run(spec: SceneSpec, base: &Path, opts: RunOptions) -> Result<(), Failure> {
+    // Refuse an occupied output directory before any work.
+    if !opts.force {
+        output::run::prepare_dir(&opts.out, false).map_err(|e| Failure::Input(e.to_string()))?;
+    }
+    match spec.dim {
+        2 => run_dim::<2>(spec, base, opts),
+        3 => run_dim::<3>(spec, base, opts),
+        d => Err(Failure::Input(
+            SceneError::invalid("dim", d, "must be 2 or 3").to_string(),
+        )),
+    }
+}
+
+fn run_dim<const D: usize>(spec: SceneSpec, base: &Path, opts: RunOptions) -> Result<(), Failure> {
+    let mut built = scene::build::<D>(&spec, base).map_err(input)?;
+    let outcome = output::run(
+        &mut built,
+        &RunOptions {
+            force: true,
+            ..opts.clone()
+        },
+    )
+    .map_err(|e| Failure::Io(e.to_string()))?;
+    if opts.progress.is_some() {
+        eprintln!(
+            "{}: {} grains, {} steps to t = {:.4} in {:.2} s ({:.1} ns per grain-step); outputs in {}",
+            outcome.status,
+            built.sim.grains.len(),
+            outcome.steps,
+            outcome.t_end,
+            outcome.wall_seconds,
+            outcome.wall_seconds * 1e9
+                / (outcome.steps.max(1) as f64 * built.sim.grains.len().max(1) as f64),
+            opts.out.display()
+        );
+    }
+    match outcome.message {
+        Some(m) if outcome.status != "completed" => Err(Failure::Unstable(m)),
+        _ => Ok(()),
+    }
+}
+
+fn check(spec: SceneSpec, base: &Path) -> Result<(), Failure> {
+    match spec.dim {
+        2 => check_dim::<2>(spec, base),
+        3 => check_dim::<3>(spec, base),
+        d => Err(Failure::Input(
+            SceneError::invalid("dim", d, "must be 2 or 3").to_string(),
+        )),
+    }
+}
+
+fn check_dim<const D: usize>(spec: SceneSpec, base: &Path) -> Result<(), Failure> {
+    let built = scene::build::<D>(&spec, base).map_err(input)?;
+    println!("# resolved scene");
+    println!(
+        "{}",
+        toml::to_string_pretty(&built.spec).map_err(|e| Failure::Io(e.to_string()))?
+    );
+    let d = &built.derived;
+    println!("# derived");
+    println!("grains               = {}", built.sim.grains.len());
+    if let Some(f) = d.grain_fraction {
+        println!("fill fraction        = {f:.4}");
+    }
+    println!("gravity (1/Fr)       = {}", d.gravity);
+    println!("characteristic speed = {:.4}", d.characteristic_speed);
+    println!("recommended dt       = {:.4e}", d.recommended_dt);
+    println!("dt (used)            = {:.4e}", d.dt);
+    println!("steps                = {}", d.steps);
+    println!("steps per output     = {}", d.steps_per_output);
+    Ok(())
+}

@@ -183,7 +183,13 @@ pub struct VerletList<const D: usize> {
 
 impl<const D: usize> VerletList<D> {
     pub fn new(skin: f64) -> Self {
-        Self { skin, cells: CellList::new(), pairs: Vec::new(), ref_pos: Vec::new(), builds: 0 }
+        Self {
+            skin,
+            cells: CellList::new(),
+            pairs: Vec::new(),
+            ref_pos: Vec::new(),
+            builds: 0,
+        }
     }
 
     /// Candidate pairs of the last build.
@@ -206,7 +212,13 @@ impl<const D: usize> VerletList<D> {
     }
 
     /// Rebuild if needed; returns true if it rebuilt.
-    pub fn update(&mut self, domain: &Domain<D>, pos: &[Vector<D>], radius: &[f64], max_radius: f64) -> bool {
+    pub fn update(
+        &mut self,
+        domain: &Domain<D>,
+        pos: &[Vector<D>],
+        radius: &[f64],
+        max_radius: f64,
+    ) -> bool {
         if self.ref_pos.len() == pos.len() && !self.moved_too_far(domain, pos) {
             return false;
         }

@@ -1,2 +1,622 @@
-//! Scenes: TOML files, validated into typed errors, built into simulations.
+//! Scenes: TOML files, validated into typed errors, resolved and built into simulations.
+//!
+//! `load` reads the text and applies `--set key=value` overrides; `validate` checks every
+//! key against what is allowed; `resolve` fixes derived values (an `"auto"` box height, the
+//! recommended dt) so that the resolved scene written to the output directory reproduces the
+//! run; `build::<D>` makes the [`Simulation`](crate::sim::Simulation).
+
+pub mod csv;
+pub mod error;
 pub mod init;
+pub mod spec;
+
+pub use error::SceneError;
+pub use spec::*;
+
+use crate::collide::{Collider, CollisionBackend};
+use crate::domain::Domain;
+use crate::grains::Grains;
+use crate::rng::Rng;
+use crate::sim::Simulation;
+use crate::space::{Vector, grain_measure, max_random_fraction, measure_name};
+
+/// Parse scene text with overrides `key=value` (dotted keys, TOML values; bare words are
+/// strings).
+pub fn parse(text: &str, overrides: &[String]) -> Result<SceneSpec, SceneError> {
+    let mut table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| SceneError::Parse(e.to_string()))?;
+    for arg in overrides {
+        apply_override(&mut table, arg)?;
+    }
+    let spec: SceneSpec = toml::Value::Table(table)
+        .try_into()
+        .map_err(|e: toml::de::Error| SceneError::Parse(e.to_string()))?;
+    Ok(spec)
+}
+
+/// Read a scene file and parse it.
+pub fn load(path: &str, overrides: &[String]) -> Result<SceneSpec, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError::Read {
+        path: path.into(),
+        reason: e.to_string(),
+    })?;
+    parse(&text, overrides)
+}
+
+fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), SceneError> {
+    let (key, value) = arg.split_once('=').ok_or_else(|| SceneError::BadOverride {
+        arg: arg.into(),
+        allowed: "expected key=value, e.g. --set collisions.restitution=0.5".into(),
+    })?;
+    let key = key.trim();
+    if key.is_empty() || key.split('.').any(|p| p.is_empty()) {
+        return Err(SceneError::BadOverride {
+            arg: arg.into(),
+            allowed: "the key must be a dotted path such as run.duration".into(),
+        });
+    }
+    let value = value.trim();
+    let parsed: toml::Value = format!("v = {value}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut cur = table;
+    for p in &parts[..parts.len() - 1] {
+        let entry = cur
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = entry
+            .as_table_mut()
+            .ok_or_else(|| SceneError::BadOverride {
+                arg: arg.into(),
+                allowed: format!("`{p}` is a value, not a table"),
+            })?;
+    }
+    cur.insert(parts[parts.len() - 1].to_string(), parsed);
+    Ok(())
+}
+
+/// Names of the collision backends compiled into this binary.
+pub fn compiled_collision_backends() -> Vec<&'static str> {
+    let mut v = Vec::new();
+    if cfg!(feature = "time-of-contact") {
+        v.push("time_of_contact");
+    }
+    if cfg!(feature = "soft-sphere") {
+        v.push("soft_sphere");
+    }
+    v
+}
+
+const KNOWN_COLLISION: [(&str, &str); 2] = [
+    ("time_of_contact", "time-of-contact"),
+    ("soft_sphere", "soft-sphere"),
+];
+
+fn positive(key: &str, v: f64) -> Result<(), SceneError> {
+    if !(v.is_finite() && v > 0.0) {
+        return Err(SceneError::invalid(key, v, "must be a finite number > 0"));
+    }
+    Ok(())
+}
+
+/// Numbers derived from a scene, printed by `grainflow check`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Derived {
+    pub recommended_dt: f64,
+    pub dt: f64,
+    pub steps: u64,
+    pub steps_per_output: u64,
+    pub gravity: f64,
+    pub characteristic_speed: f64,
+    pub grain_fraction: Option<f64>,
+}
+
+/// Check every key of `spec` against what is allowed (everything that does not need the
+/// grains themselves).
+pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
+    if spec.dim != 2 && spec.dim != 3 {
+        return Err(SceneError::invalid("dim", spec.dim, "must be 2 or 3"));
+    }
+    let d = spec.dim;
+    if spec.domain.size.len() != d {
+        return Err(SceneError::invalid(
+            "domain.size",
+            format!("{:?}", spec.domain.size),
+            format!("needs {d} lengths for a {d}D scene"),
+        ));
+    }
+    for (k, e) in spec.domain.size.iter().enumerate() {
+        match e {
+            Extent::Length(v) => positive(&format!("domain.size[{k}]"), *v)?,
+            Extent::Auto(s) => {
+                if s != "auto" || k != d - 1 {
+                    return Err(SceneError::invalid(
+                        &format!("domain.size[{k}]"),
+                        format!("\"{s}\""),
+                        "must be a number; only the last (vertical) length may be \"auto\"",
+                    ));
+                }
+            }
+        }
+    }
+    if !spec.domain.periodic.is_empty() {
+        if spec.domain.periodic.len() != d {
+            return Err(SceneError::invalid(
+                "domain.periodic",
+                format!("{:?}", spec.domain.periodic),
+                format!("needs {d} booleans, or leave it out"),
+            ));
+        }
+        if spec.domain.periodic[d - 1] {
+            return Err(SceneError::invalid(
+                "domain.periodic",
+                format!("{:?}", spec.domain.periodic),
+                "the last (vertical) axis cannot be periodic: gravity points along it",
+            ));
+        }
+    }
+    let c = &spec.collisions;
+    match KNOWN_COLLISION.iter().find(|(n, _)| *n == c.backend) {
+        None => {
+            return Err(SceneError::invalid(
+                "collisions.backend",
+                format!("\"{}\"", c.backend),
+                "must be one of \"time_of_contact\", \"soft_sphere\"",
+            ));
+        }
+        Some((name, feature)) => {
+            if !compiled_collision_backends().contains(name) {
+                return Err(SceneError::invalid(
+                    "collisions.backend",
+                    format!("\"{name}\""),
+                    format!(
+                        "this binary was built without the `{feature}` feature; compiled in: {:?}",
+                        compiled_collision_backends()
+                    ),
+                ));
+            }
+        }
+    }
+    if !(0.0..=1.0).contains(&c.restitution) {
+        return Err(SceneError::invalid(
+            "collisions.restitution",
+            c.restitution,
+            "must lie in [0, 1]",
+        ));
+    }
+    if let Some(dt) = c.dt {
+        positive("collisions.dt", dt)?;
+    }
+    if let Some(s) = c.skin {
+        positive("collisions.skin", s)?;
+    }
+    if let Some(k) = c.stiffness {
+        positive("collisions.stiffness", k)?;
+    }
+    if let Some(mu) = c.friction {
+        if !(mu.is_finite() && mu >= 0.0) {
+            return Err(SceneError::invalid(
+                "collisions.friction",
+                mu,
+                "must be a finite number ≥ 0",
+            ));
+        }
+    }
+    if let Some(law) = &c.law {
+        if law != "linear" && law != "hertz" {
+            return Err(SceneError::invalid(
+                "collisions.law",
+                format!("\"{law}\""),
+                "must be \"linear\" or \"hertz\"",
+            ));
+        }
+    }
+    positive("physics.froude", spec.physics.froude)?;
+    positive("run.duration", spec.run.duration)?;
+    positive("run.output_every", spec.run.output_every)?;
+    if spec.run.output_every > spec.run.duration {
+        return Err(SceneError::invalid(
+            "run.output_every",
+            spec.run.output_every,
+            format!("must not exceed run.duration = {}", spec.run.duration),
+        ));
+    }
+    positive("output.pixels_per_length", spec.output.pixels_per_length)?;
+    if let Some(g) = &spec.grains {
+        validate_grains(spec, g)?;
+    } else if matches!(spec.domain.size[d - 1], Extent::Auto(_)) {
+        return Err(SceneError::invalid(
+            "domain.size",
+            "\"auto\"",
+            "an auto height needs [grains] with a fraction",
+        ));
+    }
+    Ok(())
+}
+
+fn validate_grains(spec: &SceneSpec, g: &GrainsSpec) -> Result<(), SceneError> {
+    let d = spec.dim;
+    let lmax = max_random_fraction_dyn(d);
+    if g.init != InitKind::Csv {
+        let n = g.count.ok_or_else(|| {
+            SceneError::missing("grains.count", "the number of grains (an integer > 0)")
+        })?;
+        if n == 0 {
+            return Err(SceneError::invalid("grains.count", n, "must be > 0"));
+        }
+        let [a, b] = g.diameter.ok_or_else(|| {
+            SceneError::missing("grains.diameter", "[min, max] diameters, 0 < min ≤ max")
+        })?;
+        if !(a.is_finite() && b.is_finite() && a > 0.0 && a <= b) {
+            return Err(SceneError::invalid(
+                "grains.diameter",
+                format!("[{a}, {b}]"),
+                "must be [min, max] with 0 < min ≤ max",
+            ));
+        }
+        for (k, e) in spec.domain.size.iter().enumerate() {
+            if let Extent::Length(l) = e {
+                if b > *l {
+                    return Err(SceneError::invalid(
+                        &format!("domain.size[{k}]"),
+                        l,
+                        format!("the box must be larger than a grain (largest diameter {b})"),
+                    ));
+                }
+            }
+        }
+    }
+    if let Some(f) = g.fraction {
+        let allowed = if g.init == InitKind::Random || g.init == InitKind::Settled {
+            lmax
+        } else {
+            return Err(SceneError::invalid(
+                "grains.fraction",
+                f,
+                "only used with init = \"random\" or \"settled\"",
+            ));
+        };
+        if !(f.is_finite() && f > 0.0 && f <= allowed) {
+            return Err(SceneError::invalid(
+                "grains.fraction",
+                f,
+                format!(
+                    "must lie in (0, {allowed}]: the densest uniform random mixture grainflow packs in {d}D ({} fraction)",
+                    if d == 2 { "area" } else { "volume" }
+                ),
+            ));
+        }
+    }
+    match g.init {
+        InitKind::Random => {
+            if g.fraction.is_none() && matches!(spec.domain.size[d - 1], Extent::Auto(_)) {
+                return Err(SceneError::missing(
+                    "grains.fraction",
+                    "an \"auto\" box height is set by the fraction",
+                ));
+            }
+        }
+        InitKind::Lattice => {
+            let s = g.spacing.ok_or_else(|| {
+                SceneError::missing("grains.spacing", "the lattice spacing (> largest diameter)")
+            })?;
+            positive("grains.spacing", s)?;
+            if let Some([_, b]) = g.diameter {
+                if s < b {
+                    return Err(SceneError::invalid(
+                        "grains.spacing",
+                        s,
+                        format!("must be ≥ the largest diameter {b} (grains may not overlap)"),
+                    ));
+                }
+            }
+        }
+        InitKind::Settled => {
+            if let Some(t) = g.settle_time {
+                positive("grains.settle_time", t)?;
+            }
+        }
+        InitKind::Csv => {
+            if g.csv.is_none() {
+                return Err(SceneError::missing(
+                    "grains.csv",
+                    "the path of the CSV file (relative to the scene file)",
+                ));
+            }
+            for (key, set) in [
+                ("grains.count", g.count.is_some()),
+                ("grains.diameter", g.diameter.is_some()),
+            ] {
+                if set {
+                    return Err(SceneError::invalid(
+                        key,
+                        "(set)",
+                        "not used with init = \"csv\": the CSV gives every grain",
+                    ));
+                }
+            }
+        }
+    }
+    if let Some(h) = g.fill_height {
+        positive("grains.fill_height", h)?;
+        if let Extent::Length(l) = spec.domain.size[d - 1] {
+            if h > l {
+                return Err(SceneError::invalid(
+                    "grains.fill_height",
+                    h,
+                    format!("must not exceed the box height {l}"),
+                ));
+            }
+        }
+    }
+    if let Some(v) = g.speed {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(SceneError::invalid(
+                "grains.speed",
+                v,
+                "must be a finite number ≥ 0",
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn max_random_fraction_dyn(d: usize) -> f64 {
+    if d == 2 {
+        max_random_fraction::<2>()
+    } else {
+        max_random_fraction::<3>()
+    }
+}
+
+/// A scene ready to run: the resolved spec (what is written to `scene.toml`), the derived
+/// numbers and the simulation.
+pub struct Built<const D: usize> {
+    pub spec: SceneSpec,
+    pub derived: Derived,
+    pub sim: Simulation<D>,
+}
+
+/// Grain time step recommended for the time-of-contact backend: a grain moves at most
+/// `0.005` of the smallest diameter per step at the characteristic speed, which keeps the
+/// largest overlap well under 1 % of a diameter.
+pub fn recommended_dt(d_min: f64, speed: f64) -> f64 {
+    0.005 * d_min / speed.max(1e-12)
+}
+
+/// Build the simulation. `base_dir` resolves relative paths (the CSV).
+pub fn build<const D: usize>(
+    spec: &SceneSpec,
+    base_dir: &std::path::Path,
+) -> Result<Built<D>, SceneError> {
+    validate(spec)?;
+    assert_eq!(
+        spec.dim, D,
+        "build::<D> called with a scene of another dimension"
+    );
+    let mut spec = spec.clone();
+    let mut rng = Rng::new(spec.seed);
+    let periodic: [bool; D] =
+        std::array::from_fn(|k| spec.domain.periodic.get(k).copied().unwrap_or(false));
+    let gravity = if spec.physics.gravity {
+        1.0 / spec.physics.froude
+    } else {
+        0.0
+    };
+
+    // Draw diameters first: an "auto" height follows from them exactly.
+    let diam: Vec<f64> = match &spec.grains {
+        Some(g) if g.init != InitKind::Csv => {
+            let [a, b] = g.diameter.expect("validated");
+            init::diameters(&mut rng, g.count.expect("validated"), a, b)
+        }
+        _ => Vec::new(),
+    };
+    let width: f64 = spec.domain.size[..D - 1]
+        .iter()
+        .map(|e| match e {
+            Extent::Length(v) => *v,
+            Extent::Auto(_) => unreachable!("validated"),
+        })
+        .product();
+    let total: f64 = diam.iter().map(|d| grain_measure::<D>(0.5 * d)).sum();
+    if let Extent::Auto(_) = spec.domain.size[D - 1] {
+        let f = spec
+            .grains
+            .as_ref()
+            .and_then(|g| g.fraction)
+            .expect("validated");
+        spec.domain.size[D - 1] = Extent::Length(total / (f * width));
+    }
+    let size = Vector::<D>::from_fn(|k, _| match spec.domain.size[k] {
+        Extent::Length(v) => v,
+        Extent::Auto(_) => unreachable!(),
+    });
+    let domain = Domain::new(size, periodic);
+    spec.domain.periodic = periodic.to_vec();
+    let height = size[D - 1];
+
+    let mut grains = Grains::<D>::with_capacity(diam.len());
+    let mut fill_fraction = None;
+    if let Some(g) = spec.grains.clone() {
+        let err_init = |e: init::InitError| SceneError::Init {
+            key: "grains.fraction".into(),
+            value: format!("{:?}", g.fraction),
+            reason: e.to_string(),
+        };
+        match g.init {
+            InitKind::Random | InitKind::Settled => {
+                let f = match (g.fraction, g.fill_height) {
+                    (Some(f), _) => f,
+                    (None, Some(h)) => total / (width * h),
+                    (None, None) => {
+                        if g.init == InitKind::Settled {
+                            0.8 * max_random_fraction::<D>()
+                        } else {
+                            total / (width * height)
+                        }
+                    }
+                };
+                let fill = total / (f * width);
+                if fill > height * (1.0 + 1e-12) {
+                    return Err(SceneError::invalid(
+                        "grains.fraction",
+                        f,
+                        format!(
+                            "{} grains at this fraction fill a height of {fill:.3}, more than the box height {height}",
+                            diam.len()
+                        ),
+                    ));
+                }
+                if f > max_random_fraction::<D>() * (1.0 + 1e-12) {
+                    return Err(SceneError::invalid(
+                        "grains.count",
+                        diam.len(),
+                        format!(
+                            "the grains would fill the box to a {} fraction {f:.3}, above the packable {}",
+                            measure_name::<D>(),
+                            max_random_fraction::<D>()
+                        ),
+                    ));
+                }
+                fill_fraction = Some(f);
+                grains = init::random_mixture(&mut rng, &domain, &diam, fill.min(height))
+                    .map_err(err_init)?;
+            }
+            InitKind::Lattice => {
+                let s = g.spacing.expect("validated");
+                let h = g.fill_height.unwrap_or(height);
+                grains = init::lattice(&domain, &diam, s, h);
+                if grains.len() < diam.len() {
+                    return Err(SceneError::invalid(
+                        "grains.count",
+                        diam.len(),
+                        format!(
+                            "a lattice of spacing {s} up to height {h} holds only {} grains",
+                            grains.len()
+                        ),
+                    ));
+                }
+            }
+            InitKind::Csv => {
+                let rel = g.csv.clone().expect("validated");
+                let path = base_dir.join(&rel);
+                let text = std::fs::read_to_string(&path).map_err(|e| SceneError::Read {
+                    path: path.display().to_string(),
+                    reason: e.to_string(),
+                })?;
+                grains = csv::read::<D>(&path.display().to_string(), &text, &domain)?.0;
+            }
+        }
+        if let Some(v) = g.speed {
+            init::thermalize(&mut grains, &mut rng, v, &domain);
+        }
+    }
+
+    // Characteristic speed: the largest of the free-fall speed across the box and 4σ of the
+    // initial velocity distribution.
+    let speed0 = spec.grains.as_ref().and_then(|g| g.speed).unwrap_or(0.0);
+    let vmax0 = grains.vel.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let char_speed = (2.0 * gravity * height)
+        .sqrt()
+        .max(4.0 * speed0)
+        .max(vmax0)
+        .max(1e-3);
+    let d_min = 2.0 * grains.min_radius().min(1e300);
+    let rec_dt = if grains.is_empty() {
+        spec.run.output_every / 100.0
+    } else {
+        recommended_dt(d_min, char_speed)
+    };
+    let want_dt = spec
+        .collisions
+        .dt
+        .unwrap_or(rec_dt)
+        .min(spec.run.output_every);
+    // dt divides the output interval exactly
+    let steps_per_output = (spec.run.output_every / want_dt - 1e-9).ceil().max(1.0) as u64;
+    let dt = spec.run.output_every / steps_per_output as f64;
+    let outputs = (spec.run.duration / spec.run.output_every - 1e-9)
+        .ceil()
+        .max(1.0) as u64;
+    spec.collisions.dt = Some(dt);
+    let skin = spec.collisions.skin.unwrap_or(0.3) * 2.0 * grains.max_radius().max(1e-12);
+
+    let collider = make_collider::<D>(&spec, skin)?;
+    let mut sim = Simulation::new(grains, domain, collider, gravity, dt);
+
+    if let Some(g) = &spec.grains {
+        if g.init == InitKind::Settled {
+            settle(&mut sim, g.settle_time.unwrap_or(10.0), d_min).map_err(|e| {
+                SceneError::Init {
+                    key: "grains.init".into(),
+                    value: "\"settled\"".into(),
+                    reason: format!("settling failed: {e}"),
+                }
+            })?;
+        }
+        if let Some(layers) = g.layers {
+            init::colour_layers(&mut sim.grains, layers);
+        }
+    }
+    let derived = Derived {
+        recommended_dt: rec_dt,
+        dt,
+        steps: outputs * steps_per_output,
+        steps_per_output,
+        gravity,
+        characteristic_speed: char_speed,
+        grain_fraction: fill_fraction,
+    };
+    Ok(Built { spec, derived, sim })
+}
+
+fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64) -> Result<Collider<D>, SceneError> {
+    let c = &spec.collisions;
+    match c.backend.as_str() {
+        #[cfg(feature = "time-of-contact")]
+        "time_of_contact" => Ok(Collider::TimeOfContact(crate::collide::TimeOfContact::new(
+            c.restitution,
+            skin,
+        ))),
+        other => Err(SceneError::invalid(
+            "collisions.backend",
+            format!("\"{other}\""),
+            format!("compiled in: {:?}", compiled_collision_backends()),
+        )),
+    }
+}
+
+/// Pour and settle: let the packed mixture fall under gravity for `time`, then stop every grain.
+fn settle<const D: usize>(
+    sim: &mut Simulation<D>,
+    time: f64,
+    d_min: f64,
+) -> Result<(), crate::sim::SimError> {
+    let g = sim.gravity.max(1e-3);
+    let saved_dt = sim.dt;
+    // grains fall at most a few diameters: speeds ~ sqrt(2 g · 5 d)
+    let dt =
+        recommended_dt(d_min, (2.0 * g * 5.0 * d_min * 4.0).sqrt()).min(saved_dt.max(1e-6) * 10.0);
+    sim.dt = dt;
+    let steps = (time / dt).ceil() as u64;
+    sim.advance_steps(steps)?;
+    for v in sim.grains.vel.iter_mut() {
+        *v = Vector::zeros();
+    }
+    for l in sim.grains.last_collision.iter_mut() {
+        *l = crate::grains::NEVER;
+    }
+    for c in sim.grains.collisions.iter_mut() {
+        *c = 0;
+    }
+    sim.dt = saved_dt;
+    sim.step = 0;
+    sim.take_tally();
+    sim.collider.invalidate();
+    Ok(())
+}

@@ -1,0 +1,6 @@
+//! Outputs of a run: the resolved `scene.toml`, `series.csv`, `summary.json` and PNG frames.
+
+pub mod frames;
+pub mod run;
+
+pub use run::{RunOptions, RunOutcome, run};

@@ -1,0 +1,145 @@
+//! Grains from a CSV file: a header naming the columns, then one grain per line.
+//!
+//! Required columns: `x, y` (2D) or `x, y, z` (3D) and `r` (radius). Optional: `vx, vy[, vz]`
+//! and `tag`. Grains must lie inside the box and must not overlap by more than
+//! [`CSV_OVERLAP`] of the smaller diameter.
+
+use super::error::SceneError;
+use crate::domain::Domain;
+use crate::grains::Grains;
+use crate::neighbors::CellList;
+use crate::space::Vector;
+
+/// Largest overlap accepted in a CSV, as a fraction of the smaller diameter.
+pub const CSV_OVERLAP: f64 = 1e-6;
+
+const AXES: [&str; 3] = ["x", "y", "z"];
+const VAXES: [&str; 3] = ["vx", "vy", "vz"];
+
+pub fn read<const D: usize>(
+    path: &str,
+    text: &str,
+    domain: &Domain<D>,
+) -> Result<(Grains<D>, Vec<usize>), SceneError> {
+    let err = |line: usize, reason: String| SceneError::Csv {
+        path: path.into(),
+        line,
+        reason,
+    };
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let (hl, header) = lines.next().ok_or_else(|| {
+        err(
+            1,
+            "the file is empty; expected a header line such as `x,y,r`".into(),
+        )
+    })?;
+    let cols: Vec<String> = header.split(',').map(|s| s.trim().to_lowercase()).collect();
+    let find = |name: &str| cols.iter().position(|c| c == name);
+    let mut pos_col = [0usize; D];
+    for (k, c) in pos_col.iter_mut().enumerate() {
+        *c = find(AXES[k]).ok_or_else(|| {
+            err(
+                hl + 1,
+                format!(
+                    "missing column `{}`; a {D}D scene needs columns {} and r",
+                    AXES[k],
+                    AXES[..D].join(", ")
+                ),
+            )
+        })?;
+    }
+    let r_col = find("r").ok_or_else(|| err(hl + 1, "missing column `r` (radius)".into()))?;
+    let mut vel_col = [None; D];
+    for (k, c) in vel_col.iter_mut().enumerate() {
+        *c = find(VAXES[k]);
+    }
+    let tag_col = find("tag");
+    let mut grains = Grains::with_capacity(1024);
+    let mut line_of = Vec::new();
+    for (ln, line) in lines {
+        let f: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
+        if f.len() != cols.len() {
+            return Err(err(
+                ln + 1,
+                format!("{} fields, the header has {}", f.len(), cols.len()),
+            ));
+        }
+        let num = |c: usize| -> Result<f64, SceneError> {
+            let v: f64 = f[c].parse().map_err(|_| {
+                err(
+                    ln + 1,
+                    format!("column `{}` = `{}` is not a number", cols[c], f[c]),
+                )
+            })?;
+            if !v.is_finite() {
+                return Err(err(
+                    ln + 1,
+                    format!("column `{}` = {} is not finite", cols[c], f[c]),
+                ));
+            }
+            Ok(v)
+        };
+        let mut x = Vector::<D>::zeros();
+        let mut v = Vector::<D>::zeros();
+        for k in 0..D {
+            x[k] = num(pos_col[k])?;
+            if let Some(c) = vel_col[k] {
+                v[k] = num(c)?;
+            }
+        }
+        let r = num(r_col)?;
+        if r <= 0.0 {
+            return Err(err(ln + 1, format!("radius r = {r}; must be > 0")));
+        }
+        let tag = match tag_col {
+            Some(c) => f[c].parse::<u32>().map_err(|_| {
+                err(
+                    ln + 1,
+                    format!("column `tag` = `{}` must be a non-negative integer", f[c]),
+                )
+            })?,
+            None => 0,
+        };
+        if !domain.contains(&x, r) {
+            return Err(err(
+                ln + 1,
+                format!(
+                    "grain at {:?} with radius {r} is outside the box {:?}",
+                    x.as_slice(),
+                    domain.size.as_slice()
+                ),
+            ));
+        }
+        grains.push(x, v, r, tag);
+        line_of.push(ln + 1);
+    }
+    if grains.is_empty() {
+        return Err(err(hl + 1, "no grains after the header".into()));
+    }
+    // overlap check with a cell list
+    let mut cells = CellList::<D>::new();
+    cells.build(domain, &grains.pos, 2.0 * grains.max_radius());
+    let mut bad: Option<(usize, usize, f64)> = None;
+    cells.for_each_candidate(domain, |i, j| {
+        let (i, j) = (i as usize, j as usize);
+        let s = grains.radius[i] + grains.radius[j];
+        let d = domain.delta(&grains.pos[i], &grains.pos[j]).norm();
+        let ov = (s - d) / (2.0 * grains.radius[i].min(grains.radius[j]));
+        if ov > CSV_OVERLAP && bad.is_none_or(|b| ov > b.2) {
+            bad = Some((i.min(j), i.max(j), ov));
+        }
+    });
+    if let Some((i, j, ov)) = bad {
+        return Err(err(
+            line_of[j],
+            format!(
+                "grain overlaps the grain on line {} by {ov:.3e} of the smaller diameter (allowed ≤ {CSV_OVERLAP:e})",
+                line_of[i]
+            ),
+        ));
+    }
+    Ok((grains, line_of))
+}

@@ -1,0 +1,136 @@
+//! `Simulation<D>`: composes the stages of one step; knows no backend's internals.
+//!
+//! One step (MODEL.md, "the algorithm"):
+//! grains → deposit on the grid → pressure step → pressure acceleration on each grain
+//! (eq. 17) → grain step with collisions. A dry scene has no gas stage at all.
+
+use crate::collide::{Collider, CollisionBackend, CollisionError, StepStats};
+use crate::domain::Domain;
+use crate::grains::Grains;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Collision(#[from] CollisionError),
+    #[error(
+        "grain {grain} left the box at step {step} (position {position:?}); reduce collisions.dt"
+    )]
+    LeftBox {
+        step: u64,
+        grain: usize,
+        position: Vec<f64>,
+    },
+}
+
+/// Running totals between two outputs.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Tally {
+    pub steps: u64,
+    pub collisions: u64,
+    pub max_overlap: f64,
+}
+
+impl Tally {
+    fn add(&mut self, s: &StepStats) {
+        self.steps += 1;
+        self.collisions += s.collisions;
+        self.max_overlap = self.max_overlap.max(s.max_overlap);
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Simulation<const D: usize> {
+    pub grains: Grains<D>,
+    pub domain: Domain<D>,
+    pub collider: Collider<D>,
+    /// Gravity in model units, `1/Fr` (eq. 11), zero if switched off.
+    pub gravity: f64,
+    /// Grain time step.
+    pub dt: f64,
+    /// Steps taken.
+    pub step: u64,
+    /// Tally since the last [`take_tally`](Self::take_tally).
+    pub tally: Tally,
+}
+
+/// How often the grains are scanned for non-finite values (steps).
+const FINITE_CHECK_EVERY: u64 = 64;
+
+impl<const D: usize> Simulation<D> {
+    pub fn new(
+        grains: Grains<D>,
+        domain: Domain<D>,
+        collider: Collider<D>,
+        gravity: f64,
+        dt: f64,
+    ) -> Self {
+        Self {
+            grains,
+            domain,
+            collider,
+            gravity,
+            dt,
+            step: 0,
+            tally: Tally::default(),
+        }
+    }
+
+    /// Simulated time.
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.dt
+    }
+
+    /// Advance one step.
+    pub fn advance(&mut self) -> Result<StepStats, SimError> {
+        let s = self.collider.step(
+            &mut self.grains,
+            &self.domain,
+            self.gravity,
+            self.dt,
+            self.step,
+        )?;
+        self.step += 1;
+        self.tally.add(&s);
+        if self.step.is_multiple_of(FINITE_CHECK_EVERY) {
+            self.check_state()?;
+        }
+        Ok(s)
+    }
+
+    /// Advance `n` steps.
+    pub fn advance_steps(&mut self, n: u64) -> Result<(), SimError> {
+        for _ in 0..n {
+            self.advance()?;
+        }
+        Ok(())
+    }
+
+    /// Fail if any grain is non-finite or outside the box.
+    pub fn check_state(&self) -> Result<(), SimError> {
+        if let Some((grain, field)) = self.grains.first_non_finite() {
+            return Err(CollisionError::NonFinite {
+                step: self.step,
+                grain,
+                field,
+            }
+            .into());
+        }
+        for (i, (x, &r)) in self.grains.pos.iter().zip(&self.grains.radius).enumerate() {
+            // a grain may overlap a wall by part of its radius, never cross it
+            if !self.domain.contains(x, 0.0) {
+                let _ = r;
+                return Err(SimError::LeftBox {
+                    step: self.step,
+                    grain: i,
+                    position: x.iter().copied().collect(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Return and reset the tally.
+    pub fn take_tally(&mut self) -> Tally {
+        std::mem::take(&mut self.tally)
+    }
+}
