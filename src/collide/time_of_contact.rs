@@ -19,6 +19,9 @@ use crate::grains::{Grains, NEVER};
 use crate::neighbors::VerletList;
 use crate::space::Vector;
 
+/// Grains are re-sorted by cell every this many Verlet-list builds (and at the first).
+const REORDER_EVERY_BUILDS: u64 = 16;
+
 /// Wall contacts are encoded in the partner slot as `WALL_BASE + 2·axis + side`.
 const WALL_BASE: u32 = u32::MAX - 16;
 
@@ -45,6 +48,7 @@ pub struct TimeOfContact<const D: usize> {
     contact_mark: Vec<u32>,
     grain_mark: Vec<u32>,
     changed: Vec<u32>,
+    perm: Vec<u32>,
     /// Overlap (fraction of the smaller diameter) above which a step is refused.
     pub overlap_limit: f64,
 }
@@ -63,6 +67,7 @@ impl<const D: usize> TimeOfContact<D> {
             contact_mark: Vec::new(),
             grain_mark: Vec::new(),
             changed: Vec::new(),
+            perm: Vec::new(),
             overlap_limit: 0.25,
         }
     }
@@ -240,8 +245,20 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
     ) -> Result<StepStats, CollisionError> {
         let n = grains.len();
         Self::free_flight(grains, domain, gravity, dt);
-        self.verlet
-            .update(domain, &grains.pos, &grains.radius, grains.max_radius());
+        let rmax = grains.max_radius();
+        if self
+            .verlet
+            .update(domain, &grains.pos, &grains.radius, rmax)
+            && self.verlet.builds() % REORDER_EVERY_BUILDS == 1
+        {
+            // cell-sorted storage: grains close in space sit close in memory
+            self.perm.clear();
+            self.perm.extend_from_slice(self.verlet.cells().order());
+            grains.permute(&self.perm);
+            self.verlet.invalidate();
+            self.verlet
+                .update(domain, &grains.pos, &grains.radius, rmax);
+        }
         let max_overlap = self.find_contacts(grains, domain);
         let safe_dt = |f: f64| dt * f;
         if max_overlap > self.overlap_limit {

@@ -455,7 +455,7 @@ pub fn build<const D: usize>(
                     (None, Some(h)) => total / (width * h),
                     (None, None) => {
                         if g.init == InitKind::Settled {
-                            0.8 * max_random_fraction::<D>()
+                            max_random_fraction::<D>()
                         } else {
                             total / (width * height)
                         }
@@ -551,7 +551,7 @@ pub fn build<const D: usize>(
 
     if let Some(g) = &spec.grains {
         if g.init == InitKind::Settled {
-            settle(&mut sim, g.settle_time.unwrap_or(10.0), d_min).map_err(|e| {
+            settle(&mut sim, g.settle_time.unwrap_or(2.0), d_min).map_err(|e| {
                 SceneError::Init {
                     key: "grains.init".into(),
                     value: "\"settled\"".into(),

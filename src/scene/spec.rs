@@ -89,7 +89,8 @@ pub struct GrainsSpec {
     /// Number of horizontal colour layers (`settled`; optional elsewhere).
     #[serde(default)]
     pub layers: Option<usize>,
-    /// Settling time for `settled`, in τ (default 10).
+    /// Settling time for `settled`, in τ (default 2: the mixture is packed at the densest
+    /// random fraction first, so the grains fall only a little).
     #[serde(default)]
     pub settle_time: Option<f64>,
     /// CSV file (`csv`), relative to the scene file.
