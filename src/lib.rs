@@ -12,6 +12,7 @@
 //! - [`scene`] reads, validates and builds scenes;
 
 pub mod collide;
+pub mod diagnostics;
 pub mod domain;
 pub mod grains;
 pub mod neighbors;

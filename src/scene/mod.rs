@@ -9,6 +9,7 @@ pub mod csv;
 pub mod error;
 pub mod init;
 pub mod spec;
+pub mod units;
 
 pub use error::SceneError;
 pub use spec::*;

@@ -30,6 +30,12 @@ pub struct SceneSpec {
     pub collisions: CollisionSpec,
     #[serde(default)]
     pub physics: PhysicsSpec,
+    /// The gas; absent = a dry scene (no grid is built, no pressure step runs).
+    #[serde(default)]
+    pub gas: Option<GasSpec>,
+    /// Physical units: when given, Pe and Fr are derived from them.
+    #[serde(default)]
+    pub units: Option<UnitsSpec>,
     pub run: RunSpec,
     #[serde(default)]
     pub output: OutputSpec,
@@ -206,4 +212,99 @@ impl Default for OutputSpec {
 
 fn default_ppl() -> f64 {
     8.0
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GasSpec {
+    /// Péclet number Pe = ρ_g g l / P0 (paper eq. 9); derived from [units] if given there.
+    #[serde(default)]
+    pub peclet: Option<f64>,
+    /// Cutoff φmin of the solid fraction (paper §II C).
+    #[serde(default = "default_phi_min")]
+    pub phi_min: f64,
+    /// Lattice constant l of the pressure grid (the length unit: 1).
+    #[serde(default = "one")]
+    pub lattice: f64,
+    /// `explicit`, `implicit` or `direct`.
+    #[serde(default = "default_solver")]
+    pub solver: String,
+    /// θ of the θ-scheme: 1 backward Euler, 0.5 Crank–Nicolson (implicit, direct).
+    #[serde(default = "one")]
+    pub theta: f64,
+    /// Relative tolerance of the conjugate gradients (implicit).
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+    /// Cap on CG iterations (implicit) or sub-steps (explicit).
+    #[serde(default)]
+    pub max_iterations: Option<usize>,
+    /// Top boundary: `open` (P = 0) or `closed`.
+    #[serde(default = "default_top")]
+    pub top: String,
+    /// Gas injected (volume at P0 per unit time, in total over the region).
+    #[serde(default)]
+    pub injection: Vec<SourceSpec>,
+    /// Gas removed.
+    #[serde(default)]
+    pub removal: Vec<SourceSpec>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SourceSpec {
+    /// `bottom` or `top` row of nodes, or `box` with `lo`/`hi` node indices.
+    pub region: String,
+    #[serde(default)]
+    pub lo: Option<Vec<usize>>,
+    #[serde(default)]
+    pub hi: Option<Vec<usize>>,
+    /// Total rate (volume at P0 per unit time).
+    #[serde(default)]
+    pub rate: Option<f64>,
+    /// Alternatively the total volume over [start, end].
+    #[serde(default)]
+    pub volume: Option<f64>,
+    #[serde(default)]
+    pub start: f64,
+    /// End time (default: the end of the run).
+    #[serde(default)]
+    pub end: Option<f64>,
+}
+
+fn default_phi_min() -> f64 {
+    0.25
+}
+fn default_solver() -> String {
+    "implicit".into()
+}
+fn default_tolerance() -> f64 {
+    1e-8
+}
+fn default_top() -> String {
+    "open".into()
+}
+
+/// Physical units (SI): when given, the nondimensional numbers follow (MODEL.md "Units"):
+/// κ0 = a²/45 (a = largest grain radius), U0 = κ0 ρ g / μ, τ = l/U0, Pe = ρ g l / P0,
+/// Fr = U0²/(g l).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UnitsSpec {
+    /// Largest grain diameter d_max in metres (must match grains.diameter[1] · lattice).
+    pub grain_diameter: f64,
+    /// Density of the grain material ρ (kg/m³).
+    pub grain_density: f64,
+    /// Gas viscosity μ (Pa s).
+    pub gas_viscosity: f64,
+    /// Background pressure P0 (Pa).
+    pub pressure: f64,
+    /// Gravity g (m/s²).
+    #[serde(default = "earth_g")]
+    pub gravity: f64,
+    /// Lattice constant l (m).
+    pub lattice: f64,
+}
+
+fn earth_g() -> f64 {
+    9.81
 }
