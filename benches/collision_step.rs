@@ -30,9 +30,7 @@ fn bench(c: &mut Criterion) {
     b.sim.advance_steps(200).unwrap();
     let mut g = c.benchmark_group("time_of_contact");
     g.sample_size(30);
-    g.bench_function("settled_bed_2d_18104_step", |bch| {
-        bch.iter(|| b.sim.advance().unwrap())
-    });
+    g.bench_function("settled_bed_2d_18104_step", |bch| bch.iter(|| b.sim.advance().unwrap()));
     g.finish();
 }
 

@@ -6,16 +6,11 @@ use grainflow::scene;
 use std::time::Instant;
 
 fn main() {
-    let steps: u64 = std::env::args()
-        .nth(1)
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(500);
+    let steps: u64 = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(500);
     println!("grains,width,ns_per_grain_step,collisions_per_grain_step");
-    for (count, width) in [
-        (10_000usize, 60.0 * 10_000.0 / 18104.0),
-        (18_104, 60.0),
-        (100_000, 60.0 * 100_000.0 / 18104.0),
-    ] {
+    for (count, width) in
+        [(10_000usize, 60.0 * 10_000.0 / 18104.0), (18_104, 60.0), (100_000, 60.0 * 100_000.0 / 18104.0)]
+    {
         let text = format!(
             "dim = 2\n[domain]\nsize = [{width}, 92.0]\n[grains]\ninit = \"settled\"\ncount = {count}\ndiameter = [0.35, 0.5]\n\
              [collisions]\nrestitution = 0.8\n[run]\nduration = 1.0\noutput_every = 1.0\n"
@@ -28,9 +23,6 @@ fn main() {
         b.sim.advance_steps(steps).unwrap();
         let ns = t.elapsed().as_secs_f64() * 1e9 / (steps as f64 * count as f64);
         let tally = b.sim.take_tally();
-        println!(
-            "{count},{width:.2},{ns:.2},{:.3}",
-            tally.collisions as f64 / (steps as f64 * count as f64)
-        );
+        println!("{count},{width:.2},{ns:.2},{:.3}", tally.collisions as f64 / (steps as f64 * count as f64));
     }
 }

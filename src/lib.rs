@@ -14,6 +14,7 @@
 pub mod collide;
 pub mod diagnostics;
 pub mod domain;
+pub mod gas;
 pub mod grains;
 pub mod neighbors;
 pub mod output;

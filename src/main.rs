@@ -11,11 +11,7 @@ use std::process::ExitCode;
 const DEFAULT_SCENE: &str = include_str!("../scenes/dry_settle_2d.toml");
 
 #[derive(Parser)]
-#[command(
-    name = "grainflow",
-    version,
-    about = "Grains and gas flow (McNamara, Flekkøy & Måløy, PRE 61, 4054, 2000)"
-)]
+#[command(name = "grainflow", version, about = "Grains and gas flow (McNamara, Flekkøy & Måløy, PRE 61, 4054, 2000)")]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -59,46 +55,14 @@ fn main() -> ExitCode {
         None => {
             let spec = scene::parse(DEFAULT_SCENE, &[]).expect("the built-in scene is valid");
             let out = PathBuf::from("out").join(&spec.name);
-            eprintln!(
-                "grainflow: running the built-in scene `{}` into {}",
-                spec.name,
-                out.display()
-            );
-            run(
-                spec,
-                Path::new("."),
-                RunOptions {
-                    out,
-                    force: true,
-                    progress: Some(std::io::stderr().is_terminal()),
-                },
-            )
+            eprintln!("grainflow: running the built-in scene `{}` into {}", spec.name, out.display());
+            run(spec, Path::new("."), RunOptions { out, force: true, progress: Some(std::io::stderr().is_terminal()) })
         }
-        Some(Command::Run {
-            scene: path,
-            out,
-            set,
-            force,
-            quiet,
-        }) => load(&path, &set).and_then(|spec| {
-            let progress = if quiet {
-                None
-            } else {
-                Some(std::io::stderr().is_terminal())
-            };
-            run(
-                spec,
-                base_dir(&path),
-                RunOptions {
-                    out,
-                    force,
-                    progress,
-                },
-            )
+        Some(Command::Run { scene: path, out, set, force, quiet }) => load(&path, &set).and_then(|spec| {
+            let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
+            run(spec, base_dir(&path), RunOptions { out, force, progress })
         }),
-        Some(Command::Check { scene: path, set }) => {
-            load(&path, &set).and_then(|spec| check(spec, base_dir(&path)))
-        }
+        Some(Command::Check { scene: path, set }) => load(&path, &set).and_then(|spec| check(spec, base_dir(&path))),
     };
     match res {
         Ok(()) => ExitCode::SUCCESS,
@@ -137,22 +101,14 @@ fn run(spec: SceneSpec, base: &Path, opts: RunOptions) -> Result<(), Failure> {
     match spec.dim {
         2 => run_dim::<2>(spec, base, opts),
         3 => run_dim::<3>(spec, base, opts),
-        d => Err(Failure::Input(
-            SceneError::invalid("dim", d, "must be 2 or 3").to_string(),
-        )),
+        d => Err(Failure::Input(SceneError::invalid("dim", d, "must be 2 or 3").to_string())),
     }
 }
 
 fn run_dim<const D: usize>(spec: SceneSpec, base: &Path, opts: RunOptions) -> Result<(), Failure> {
     let mut built = scene::build::<D>(&spec, base).map_err(input)?;
-    let outcome = output::run(
-        &mut built,
-        &RunOptions {
-            force: true,
-            ..opts.clone()
-        },
-    )
-    .map_err(|e| Failure::Io(e.to_string()))?;
+    let outcome =
+        output::run(&mut built, &RunOptions { force: true, ..opts.clone() }).map_err(|e| Failure::Io(e.to_string()))?;
     if opts.progress.is_some() {
         eprintln!(
             "{}: {} grains, {} steps to t = {:.4} in {:.2} s ({:.1} ns per grain-step); outputs in {}",
@@ -161,8 +117,7 @@ fn run_dim<const D: usize>(spec: SceneSpec, base: &Path, opts: RunOptions) -> Re
             outcome.steps,
             outcome.t_end,
             outcome.wall_seconds,
-            outcome.wall_seconds * 1e9
-                / (outcome.steps.max(1) as f64 * built.sim.grains.len().max(1) as f64),
+            outcome.wall_seconds * 1e9 / (outcome.steps.max(1) as f64 * built.sim.grains.len().max(1) as f64),
             opts.out.display()
         );
     }
@@ -176,19 +131,14 @@ fn check(spec: SceneSpec, base: &Path) -> Result<(), Failure> {
     match spec.dim {
         2 => check_dim::<2>(spec, base),
         3 => check_dim::<3>(spec, base),
-        d => Err(Failure::Input(
-            SceneError::invalid("dim", d, "must be 2 or 3").to_string(),
-        )),
+        d => Err(Failure::Input(SceneError::invalid("dim", d, "must be 2 or 3").to_string())),
     }
 }
 
 fn check_dim<const D: usize>(spec: SceneSpec, base: &Path) -> Result<(), Failure> {
     let built = scene::build::<D>(&spec, base).map_err(input)?;
     println!("# resolved scene");
-    println!(
-        "{}",
-        toml::to_string_pretty(&built.spec).map_err(|e| Failure::Io(e.to_string()))?
-    );
+    println!("{}", toml::to_string_pretty(&built.spec).map_err(|e| Failure::Io(e.to_string()))?);
     let d = &built.derived;
     println!("# derived");
     println!("grains               = {}", built.sim.grains.len());

@@ -183,13 +183,7 @@ pub struct VerletList<const D: usize> {
 
 impl<const D: usize> VerletList<D> {
     pub fn new(skin: f64) -> Self {
-        Self {
-            skin,
-            cells: CellList::new(),
-            pairs: Vec::new(),
-            ref_pos: Vec::new(),
-            builds: 0,
-        }
+        Self { skin, cells: CellList::new(), pairs: Vec::new(), ref_pos: Vec::new(), builds: 0 }
     }
 
     /// Candidate pairs of the last build.
@@ -212,13 +206,7 @@ impl<const D: usize> VerletList<D> {
     }
 
     /// Rebuild if needed; returns true if it rebuilt.
-    pub fn update(
-        &mut self,
-        domain: &Domain<D>,
-        pos: &[Vector<D>],
-        radius: &[f64],
-        max_radius: f64,
-    ) -> bool {
+    pub fn update(&mut self, domain: &Domain<D>, pos: &[Vector<D>], radius: &[f64], max_radius: f64) -> bool {
         if self.ref_pos.len() == pos.len() && !self.moved_too_far(domain, pos) {
             return false;
         }
@@ -228,9 +216,7 @@ impl<const D: usize> VerletList<D> {
 
     fn moved_too_far(&self, domain: &Domain<D>, pos: &[Vector<D>]) -> bool {
         let lim = 0.25 * self.skin * self.skin;
-        pos.iter()
-            .zip(&self.ref_pos)
-            .any(|(x, x0)| domain.delta(x0, x).norm_squared() > lim)
+        pos.iter().zip(&self.ref_pos).any(|(x, x0)| domain.delta(x0, x).norm_squared() > lim)
     }
 
     fn build(&mut self, domain: &Domain<D>, pos: &[Vector<D>], radius: &[f64], max_radius: f64) {

@@ -6,20 +6,17 @@
 
 use crate::collide::{Collider, CollisionBackend, CollisionError, StepStats};
 use crate::domain::Domain;
+use crate::gas::{Gas, GasError};
 use crate::grains::Grains;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
     #[error(transparent)]
     Collision(#[from] CollisionError),
-    #[error(
-        "grain {grain} left the box at step {step} (position {position:?}); reduce collisions.dt"
-    )]
-    LeftBox {
-        step: u64,
-        grain: usize,
-        position: Vec<f64>,
-    },
+    #[error(transparent)]
+    Gas(#[from] GasError),
+    #[error("grain {grain} left the box at step {step} (position {position:?}); reduce collisions.dt")]
+    LeftBox { step: u64, grain: usize, position: Vec<f64> },
 }
 
 /// Running totals between two outputs.
@@ -38,11 +35,15 @@ impl Tally {
     }
 }
 
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Simulation<const D: usize> {
     pub grains: Grains<D>,
     pub domain: Domain<D>,
     pub collider: Collider<D>,
+    /// The gas; `None` in a dry scene (no grid, no pressure step).
+    pub gas: Option<Gas<D>>,
+    /// Froude number (eq. 10: scales the pressure acceleration).
+    pub froude: f64,
     /// Gravity in model units, `1/Fr` (eq. 11), zero if switched off.
     pub gravity: f64,
     /// Grain time step.
@@ -57,22 +58,8 @@ pub struct Simulation<const D: usize> {
 const FINITE_CHECK_EVERY: u64 = 64;
 
 impl<const D: usize> Simulation<D> {
-    pub fn new(
-        grains: Grains<D>,
-        domain: Domain<D>,
-        collider: Collider<D>,
-        gravity: f64,
-        dt: f64,
-    ) -> Self {
-        Self {
-            grains,
-            domain,
-            collider,
-            gravity,
-            dt,
-            step: 0,
-            tally: Tally::default(),
-        }
+    pub fn new(grains: Grains<D>, domain: Domain<D>, collider: Collider<D>, gravity: f64, dt: f64) -> Self {
+        Self { grains, domain, collider, gas: None, froude: 1.0, gravity, dt, step: 0, tally: Tally::default() }
     }
 
     /// Simulated time.
@@ -80,15 +67,16 @@ impl<const D: usize> Simulation<D> {
         self.step as f64 * self.dt
     }
 
-    /// Advance one step.
+    /// Advance one step: deposit → pressure step → pressure acceleration (eq. 17) → grain
+    /// step with collisions. A dry scene runs only the last stage.
     pub fn advance(&mut self) -> Result<StepStats, SimError> {
-        let s = self.collider.step(
-            &mut self.grains,
-            &self.domain,
-            self.gravity,
-            self.dt,
-            self.step,
-        )?;
+        if let Some(gas) = self.gas.as_mut() {
+            let t = self.step as f64 * self.dt;
+            gas.deposit(&self.grains);
+            gas.try_step(t, self.dt)?;
+            gas.grain_acceleration(&mut self.grains, self.froude);
+        }
+        let s = self.collider.step(&mut self.grains, &self.domain, self.gravity, self.dt, self.step)?;
         self.step += 1;
         self.tally.add(&s);
         if self.step.is_multiple_of(FINITE_CHECK_EVERY) {
@@ -108,22 +96,13 @@ impl<const D: usize> Simulation<D> {
     /// Fail if any grain is non-finite or outside the box.
     pub fn check_state(&self) -> Result<(), SimError> {
         if let Some((grain, field)) = self.grains.first_non_finite() {
-            return Err(CollisionError::NonFinite {
-                step: self.step,
-                grain,
-                field,
-            }
-            .into());
+            return Err(CollisionError::NonFinite { step: self.step, grain, field }.into());
         }
         for (i, (x, &r)) in self.grains.pos.iter().zip(&self.grains.radius).enumerate() {
             // a grain may overlap a wall by part of its radius, never cross it
             if !self.domain.contains(x, 0.0) {
                 let _ = r;
-                return Err(SimError::LeftBox {
-                    step: self.step,
-                    grain: i,
-                    position: x.iter().copied().collect(),
-                });
+                return Err(SimError::LeftBox { step: self.step, grain: i, position: x.iter().copied().collect() });
             }
         }
         Ok(())

@@ -31,21 +31,12 @@ fn expect_rejected(name: &str, scene: &str, needles: &[&str]) {
             args.extend(["--out", out.to_str().unwrap()]);
         }
         let (code, _, err) = grainflow(&args);
-        assert_eq!(
-            code, 2,
-            "{name} ({cmd}): expected exit 2, got {code}; stderr: {err}"
-        );
+        assert_eq!(code, 2, "{name} ({cmd}): expected exit 2, got {code}; stderr: {err}");
         for n in needles {
-            assert!(
-                err.contains(n),
-                "{name} ({cmd}): message lacks `{n}`: {err}"
-            );
+            assert!(err.contains(n), "{name} ({cmd}): message lacks `{n}`: {err}");
         }
         assert!(!err.contains("panicked"), "{name}: panic: {err}");
-        assert!(
-            !out.join("series.csv").exists(),
-            "{name}: a rejected run wrote outputs"
-        );
+        assert!(!out.join("series.csv").exists(), "{name}: a rejected run wrote outputs");
     }
 }
 
@@ -71,35 +62,19 @@ fn malformed_toml() {
 
 #[test]
 fn unknown_key() {
-    expect_rejected(
-        "unknown",
-        &with("restitution = 0.8", "restitution = 0.8\nrestitusion = 0.8"),
-        &["restitusion"],
-    );
+    expect_rejected("unknown", &with("restitution = 0.8", "restitution = 0.8\nrestitusion = 0.8"), &["restitusion"]);
 }
 
 #[test]
 fn zero_or_negative_sizes() {
-    expect_rejected(
-        "zero_size",
-        &with("size = [10.0, 10.0]", "size = [0.0, 10.0]"),
-        &["domain.size[0]", "> 0"],
-    );
+    expect_rejected("zero_size", &with("size = [10.0, 10.0]", "size = [0.0, 10.0]"), &["domain.size[0]", "> 0"]);
     expect_rejected(
         "neg_diam",
         &with("diameter = [0.35, 0.5]", "diameter = [-0.35, 0.5]"),
         &["grains.diameter", "-0.35"],
     );
-    expect_rejected(
-        "zero_count",
-        &with("count = 100", "count = 0"),
-        &["grains.count", "0"],
-    );
-    expect_rejected(
-        "neg_duration",
-        &with("duration = 0.01", "duration = -1.0"),
-        &["run.duration", "-1"],
-    );
+    expect_rejected("zero_count", &with("count = 100", "count = 0"), &["grains.count", "0"]);
+    expect_rejected("neg_duration", &with("duration = 0.01", "duration = -1.0"), &["run.duration", "-1"]);
 }
 
 #[test]
@@ -109,11 +84,7 @@ fn restitution_outside_unit_interval() {
         &with("restitution = 0.8", "restitution = 1.5"),
         &["collisions.restitution", "1.5", "[0, 1]"],
     );
-    expect_rejected(
-        "r_neg",
-        &with("restitution = 0.8", "restitution = -0.1"),
-        &["collisions.restitution", "-0.1"],
-    );
+    expect_rejected("r_neg", &with("restitution = 0.8", "restitution = -0.1"), &["collisions.restitution", "-0.1"]);
 }
 
 #[test]
@@ -124,11 +95,7 @@ fn fraction_that_cannot_be_packed() {
         &["grains.fraction", "0.9", "0.75"],
     );
     // too many grains for the box
-    expect_rejected(
-        "too_many",
-        &with("count = 100", "count = 5000"),
-        &["grains", "5000"],
-    );
+    expect_rejected("too_many", &with("count = 100", "count = 5000"), &["grains", "5000"]);
 }
 
 #[test]
@@ -144,10 +111,7 @@ fn box_smaller_than_a_grain() {
 fn unknown_backend() {
     expect_rejected(
         "backend",
-        &with(
-            "restitution = 0.8",
-            "restitution = 0.8\nbackend = \"hard_sphere\"",
-        ),
+        &with("restitution = 0.8", "restitution = 0.8\nbackend = \"hard_sphere\""),
         &["collisions.backend", "hard_sphere", "time_of_contact"],
     );
 }
@@ -157,17 +121,9 @@ fn bad_override() {
     let dir = tempdir("bad_override");
     let path = dir.join("scene.toml");
     std::fs::write(&path, GOOD).unwrap();
-    let (code, _, err) = grainflow(&[
-        "check",
-        path.to_str().unwrap(),
-        "--set",
-        "collisions.restitution=2",
-    ]);
+    let (code, _, err) = grainflow(&["check", path.to_str().unwrap(), "--set", "collisions.restitution=2"]);
     assert_eq!(code, 2);
-    assert!(
-        err.contains("collisions.restitution") && err.contains('2'),
-        "{err}"
-    );
+    assert!(err.contains("collisions.restitution") && err.contains('2'), "{err}");
     let (code, _, err) = grainflow(&["check", path.to_str().unwrap(), "--set", "novalue"]);
     assert_eq!(code, 2);
     assert!(err.contains("key=value"), "{err}");
@@ -203,10 +159,7 @@ fn csv_overlapping_or_outside() {
     std::fs::write(dir.join("scene.toml"), &s).unwrap();
     let (code, _, err) = grainflow(&["check", dir.join("scene.toml").to_str().unwrap()]);
     assert_eq!(code, 2, "{err}");
-    assert!(
-        err.contains("line 3") && err.contains("outside the box"),
-        "{err}"
-    );
+    assert!(err.contains("line 3") && err.contains("outside the box"), "{err}");
 
     let dir = tempdir("bad_csv_nan");
     let s = csv_scene(&dir, "x,y,r\n2,abc,0.25\n");
@@ -230,44 +183,19 @@ fn existing_output_is_not_overwritten() {
     let path = dir.join("scene.toml");
     std::fs::write(&path, GOOD).unwrap();
     let out = dir.join("run");
-    let (code, _, err) = grainflow(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let (code, _, err) = grainflow(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
     assert_eq!(code, 0, "{err}");
     let before = std::fs::read(out.join("series.csv")).unwrap();
     std::fs::write(out.join("summary.json"), "sentinel").unwrap();
-    let (code, _, err) = grainflow(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--set",
-        "seed=9",
-    ]);
+    let (code, _, err) = grainflow(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--set", "seed=9"]);
     assert_eq!(code, 2);
     assert!(err.contains("--force"), "{err}");
     assert_eq!(std::fs::read(out.join("series.csv")).unwrap(), before);
-    assert_eq!(
-        std::fs::read_to_string(out.join("summary.json")).unwrap(),
-        "sentinel"
-    );
-    let (code, _, err) = grainflow(&[
-        "run",
-        path.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--force",
-        "--quiet",
-    ]);
+    assert_eq!(std::fs::read_to_string(out.join("summary.json")).unwrap(), "sentinel");
+    let (code, _, err) =
+        grainflow(&["run", path.to_str().unwrap(), "--out", out.to_str().unwrap(), "--force", "--quiet"]);
     assert_eq!(code, 0, "{err}");
-    assert_ne!(
-        std::fs::read_to_string(out.join("summary.json")).unwrap(),
-        "sentinel"
-    );
+    assert_ne!(std::fs::read_to_string(out.join("summary.json")).unwrap(), "sentinel");
 }
 
 #[test]

@@ -4,11 +4,7 @@ use common::{grainflow, tempdir};
 
 fn run(dim: usize, seed: u64, tag: &str) -> Vec<u8> {
     let dir = tempdir(&format!("det_{dim}_{tag}"));
-    let scene = if dim == 2 {
-        "scenes/dry_settle_2d.toml"
-    } else {
-        "scenes/dry_settle_3d.toml"
-    };
+    let scene = if dim == 2 { "scenes/dry_settle_2d.toml" } else { "scenes/dry_settle_3d.toml" };
     let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(scene);
     let out = dir.join("out");
     let seed = format!("seed={seed}");
@@ -29,11 +25,7 @@ fn run(dim: usize, seed: u64, tag: &str) -> Vec<u8> {
         "--set",
         "output.frames=false",
         "--set",
-        if dim == 2 {
-            "domain.size=[15.0, 20.0]"
-        } else {
-            "domain.size=[4.0, 4.0, 6.0]"
-        },
+        if dim == 2 { "domain.size=[15.0, 20.0]" } else { "domain.size=[4.0, 4.0, 6.0]" },
     ]);
     assert_eq!(code, 0, "{err}");
     std::fs::read(out.join("series.csv")).unwrap()

@@ -45,11 +45,7 @@ fn check<const D: usize>() {
     for r in [0.0, 0.1, 0.5, 0.8, 1.0] {
         let (vn, vn_after, p0, p1) = binary::<D>(r, 0.25, 0.25);
         assert!(vn < 0.0);
-        assert!(
-            (vn_after + r * vn).abs() < 1e-14,
-            "r = {r}: v_n' = {vn_after}, expected {}",
-            -r * vn
-        );
+        assert!((vn_after + r * vn).abs() < 1e-14, "r = {r}: v_n' = {vn_after}, expected {}", -r * vn);
         assert!((p1 - p0).norm() < 1e-14);
         // unequal masses
         let (vn, vn_after, p0, p1) = binary::<D>(r, 0.2, 0.5);

@@ -4,11 +4,8 @@ mod common;
 use grainflow::collide::CollisionBackend;
 
 fn scene(dim: usize) -> String {
-    let (size, per) = if dim == 2 {
-        ("[20.0, 20.0]", "[true, false]")
-    } else {
-        ("[8.0, 8.0, 8.0]", "[true, true, false]")
-    };
+    let (size, per) =
+        if dim == 2 { ("[20.0, 20.0]", "[true, false]") } else { ("[8.0, 8.0, 8.0]", "[true, true, false]") };
     format!(
         r#"
 dim = {dim}
@@ -37,13 +34,7 @@ output_every = 1.0
 fn check<const D: usize>() {
     let mut b = common::build::<D>(&scene(D));
     let sim = &mut b.sim;
-    let scale: f64 = sim
-        .grains
-        .mass
-        .iter()
-        .zip(&sim.grains.vel)
-        .map(|(m, v)| m * v.norm())
-        .sum();
+    let scale: f64 = sim.grains.mass.iter().zip(&sim.grains.vel).map(|(m, v)| m * v.norm()).sum();
     let p0 = sim.grains.momentum();
     let mut e_prev = sim.grains.kinetic_energy();
     let mut total = 0u64;
@@ -69,10 +60,7 @@ fn check<const D: usize>() {
             );
         }
     }
-    assert!(
-        total > 5_000,
-        "the test must exercise many collisions, got {total}"
-    );
+    assert!(total > 5_000, "the test must exercise many collisions, got {total}");
     assert_eq!(sim.collider.name(), "time_of_contact");
 }
 

@@ -4,11 +4,7 @@
 mod common;
 
 fn fall_scene(dim: usize, r: f64) -> String {
-    let (size, n) = if dim == 2 {
-        ("[15.0, 25.0]", 1500)
-    } else {
-        ("[6.0, 6.0, 12.0]", 2000)
-    };
+    let (size, n) = if dim == 2 { ("[15.0, 25.0]", 1500) } else { ("[6.0, 6.0, 12.0]", 2000) };
     format!(
         r#"
 dim = {dim}
@@ -39,17 +35,11 @@ fn no_escape_small_overlap<const D: usize>() {
         worst = worst.max(s.max_overlap);
         for (x, _) in sim.grains.pos.iter().zip(&sim.grains.radius) {
             for k in 0..D {
-                assert!(
-                    x[k] >= 0.0 && x[k] <= sim.domain.size[k],
-                    "grain centre outside the box: {x}"
-                );
+                assert!(x[k] >= 0.0 && x[k] <= sim.domain.size[k], "grain centre outside the box: {x}");
             }
         }
     }
-    assert!(
-        worst < 0.01,
-        "max overlap {worst} of a diameter at the recommended dt"
-    );
+    assert!(worst < 0.01, "max overlap {worst} of a diameter at the recommended dt");
     assert!(worst > 0.0, "the grains must have collided");
 }
 
@@ -81,25 +71,10 @@ fn comes_to_rest<const D: usize>() {
     // at rest: the kinetic energy has fallen by four orders of magnitude from the peak of the
     // fall, and the mean per grain is far below the energy of a fall through one diameter
     assert!(ke < 1e-4 * peak, "KE {ke:e} vs peak {peak:e}");
-    assert!(
-        ke / n < 1e-3 * m * g * d,
-        "mean KE per grain {:e} vs m g d = {:e}",
-        ke / n,
-        m * g * d
-    );
-    let zmax = sim
-        .grains
-        .pos
-        .iter()
-        .zip(&sim.grains.radius)
-        .map(|(x, r)| x[D - 1] + r)
-        .fold(0.0, f64::max);
-    let packed =
-        sim.grains.total_measure() / (zmax * sim.domain.size.iter().take(D - 1).product::<f64>());
-    assert!(
-        packed > if D == 2 { 0.7 } else { 0.5 },
-        "a dense bed forms: fraction {packed}"
-    );
+    assert!(ke / n < 1e-3 * m * g * d, "mean KE per grain {:e} vs m g d = {:e}", ke / n, m * g * d);
+    let zmax = sim.grains.pos.iter().zip(&sim.grains.radius).map(|(x, r)| x[D - 1] + r).fold(0.0, f64::max);
+    let packed = sim.grains.total_measure() / (zmax * sim.domain.size.iter().take(D - 1).product::<f64>());
+    assert!(packed > if D == 2 { 0.7 } else { 0.5 }, "a dense bed forms: fraction {packed}");
 }
 
 #[test]

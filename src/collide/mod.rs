@@ -31,29 +31,14 @@ pub enum CollisionError {
         "collision sweeps did not converge at step {step}: {collisions} collisions in {sweeps} sweeps \
          (limit {limit}); the grains move too far per step — reduce collisions.dt (at most {safe_dt:.3e})"
     )]
-    SweepsDidNotConverge {
-        step: u64,
-        sweeps: u64,
-        collisions: u64,
-        limit: u64,
-        safe_dt: f64,
-    },
+    SweepsDidNotConverge { step: u64, sweeps: u64, collisions: u64, limit: u64, safe_dt: f64 },
     #[error(
         "overlap limit crossed at step {step}: overlap {overlap:.3} of a diameter exceeds {limit}; \
          reduce collisions.dt (at most {safe_dt:.3e})"
     )]
-    OverlapTooLarge {
-        step: u64,
-        overlap: f64,
-        limit: f64,
-        safe_dt: f64,
-    },
+    OverlapTooLarge { step: u64, overlap: f64, limit: f64, safe_dt: f64 },
     #[error("grain {grain} has a non-finite {field} at step {step}: the simulation went unstable")]
-    NonFinite {
-        step: u64,
-        grain: usize,
-        field: &'static str,
-    },
+    NonFinite { step: u64, grain: usize, field: &'static str },
 }
 
 /// The contract every collision backend honours.

@@ -81,12 +81,7 @@ impl<const D: usize> TimeOfContact<D> {
         let mut g = Vector::<D>::zeros();
         g[D - 1] = -gravity;
         let h = 0.5 * dt * dt;
-        for ((x, v), a) in grains
-            .pos
-            .iter_mut()
-            .zip(grains.vel.iter_mut())
-            .zip(&grains.accel)
-        {
+        for ((x, v), a) in grains.pos.iter_mut().zip(grains.vel.iter_mut()).zip(&grains.accel) {
             let acc = a + g;
             *x += *v * dt + acc * h;
             *v += acc * dt;
@@ -109,11 +104,8 @@ impl<const D: usize> TimeOfContact<D> {
                 let dist = d2.sqrt();
                 let ov = (s - dist) / (2.0 * rad[iu].min(rad[ju]));
                 max_ov = max_ov.max(ov);
-                let n = if dist > 0.0 {
-                    d / dist
-                } else {
-                    Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 })
-                };
+                let n =
+                    if dist > 0.0 { d / dist } else { Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 }) };
                 self.contacts.push(Contact { i, j, n });
             }
         }
@@ -126,21 +118,13 @@ impl<const D: usize> TimeOfContact<D> {
                     max_ov = max_ov.max((r - x[k]) / (2.0 * r));
                     let mut n = Vector::<D>::zeros();
                     n[k] = -1.0;
-                    self.contacts.push(Contact {
-                        i: i as u32,
-                        j: WALL_BASE + 2 * k as u32,
-                        n,
-                    });
+                    self.contacts.push(Contact { i: i as u32, j: WALL_BASE + 2 * k as u32, n });
                 }
                 if x[k] > domain.size[k] - r {
                     max_ov = max_ov.max((x[k] + r - domain.size[k]) / (2.0 * r));
                     let mut n = Vector::<D>::zeros();
                     n[k] = 1.0;
-                    self.contacts.push(Contact {
-                        i: i as u32,
-                        j: WALL_BASE + 2 * k as u32 + 1,
-                        n,
-                    });
+                    self.contacts.push(Contact { i: i as u32, j: WALL_BASE + 2 * k as u32 + 1, n });
                 }
             }
         }
@@ -209,11 +193,7 @@ fn collide<const D: usize>(
     if vn >= 0.0 {
         return false;
     }
-    let e = if recent(last[iu]) || recent(last[ju]) {
-        1.0
-    } else {
-        restitution
-    };
+    let e = if recent(last[iu]) || recent(last[ju]) { 1.0 } else { restitution };
     let (mi, mj) = (mass[iu], mass[ju]);
     // impulse J along n: v_i ← v_i + J/m_i n, v_j ← v_j − J/m_j n, J = (1+e) vn m_i m_j/(m_i+m_j)
     let jimp = (1.0 + e) * vn * (mi * mj / (mi + mj));
@@ -246,9 +226,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
         let n = grains.len();
         Self::free_flight(grains, domain, gravity, dt);
         let rmax = grains.max_radius();
-        if self
-            .verlet
-            .update(domain, &grains.pos, &grains.radius, rmax)
+        if self.verlet.update(domain, &grains.pos, &grains.radius, rmax)
             && self.verlet.builds() % REORDER_EVERY_BUILDS == 1
         {
             // cell-sorted storage: grains close in space sit close in memory
@@ -256,8 +234,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             self.perm.extend_from_slice(self.verlet.cells().order());
             grains.permute(&self.perm);
             self.verlet.invalidate();
-            self.verlet
-                .update(domain, &grains.pos, &grains.radius, rmax);
+            self.verlet.update(domain, &grains.pos, &grains.radius, rmax);
         }
         let max_overlap = self.find_contacts(grains, domain);
         let safe_dt = |f: f64| dt * f;
@@ -270,11 +247,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             });
         }
         if self.contacts.is_empty() {
-            return Ok(StepStats {
-                collisions: 0,
-                max_overlap,
-                iterations: 0,
-            });
+            return Ok(StepStats { collisions: 0, max_overlap, iterations: 0 });
         }
         self.build_adjacency(n);
         let (vel, mass) = (&mut grains.vel, &grains.mass);
@@ -322,10 +295,6 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             }
             std::mem::swap(&mut self.work, &mut self.next);
         }
-        Ok(StepStats {
-            collisions,
-            max_overlap,
-            iterations: sweeps,
-        })
+        Ok(StepStats { collisions, max_overlap, iterations: sweeps })
     }
 }

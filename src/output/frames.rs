@@ -37,14 +37,8 @@ impl Image {
     /// Fill a disc; `(cx, cy)` in pixels with y pointing up.
     pub fn disc(&mut self, cx: f64, cy: f64, r: f64, c: [u8; 3]) {
         let h = self.height as f64;
-        let (x0, x1) = (
-            (cx - r).floor().max(0.0) as usize,
-            (cx + r).ceil().max(0.0) as usize,
-        );
-        let (y0, y1) = (
-            (cy - r).floor().max(0.0) as usize,
-            (cy + r).ceil().max(0.0) as usize,
-        );
+        let (x0, x1) = ((cx - r).floor().max(0.0) as usize, (cx + r).ceil().max(0.0) as usize);
+        let (y0, y1) = ((cy - r).floor().max(0.0) as usize, (cy + r).ceil().max(0.0) as usize);
         for py in y0..=y1.min(self.height.saturating_sub(1) + 1) {
             for px in x0..=x1 {
                 let dx = px as f64 + 0.5 - cx;
@@ -61,11 +55,7 @@ impl Image {
         for j in 0..other.height {
             for i in 0..other.width {
                 let k = 3 * (j * other.width + i);
-                self.put(
-                    x + i,
-                    y + j,
-                    [other.rgb[k], other.rgb[k + 1], other.rgb[k + 2]],
-                );
+                self.put(x + i, y + j, [other.rgb[k], other.rgb[k + 1], other.rgb[k + 2]]);
             }
         }
     }
@@ -77,8 +67,7 @@ impl Image {
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let mut wr = enc.write_header().map_err(std::io::Error::other)?;
-        wr.write_image_data(&self.rgb)
-            .map_err(std::io::Error::other)?;
+        wr.write_image_data(&self.rgb).map_err(std::io::Error::other)?;
         wr.finish().map_err(std::io::Error::other)?;
         Ok(())
     }
@@ -98,11 +87,7 @@ impl Image {
 }
 
 /// Render the grains. Horizontal axis: x; vertical axis: the last (z).
-pub fn render<const D: usize>(
-    grains: &Grains<D>,
-    domain: &Domain<D>,
-    pixels_per_length: f64,
-) -> Image {
+pub fn render<const D: usize>(grains: &Grains<D>, domain: &Domain<D>, pixels_per_length: f64) -> Image {
     let z = D - 1;
     let s = pixels_per_length;
     let w = (domain.size[0] * s).ceil() as usize;
@@ -120,12 +105,7 @@ pub fn render<const D: usize>(
         } else {
             r
         };
-        img.disc(
-            x[0] * s,
-            x[z] * s,
-            rr * s,
-            PALETTE[t as usize % PALETTE.len()],
-        );
+        img.disc(x[0] * s, x[z] * s, rr * s, PALETTE[t as usize % PALETTE.len()]);
     }
     img
 }

@@ -3,6 +3,7 @@
 
 use super::frames;
 use crate::collide::CollisionBackend;
+use crate::diagnostics::sedimentation;
 use crate::scene::{Built, SceneSpec};
 use crate::sim::Simulation;
 use std::io::Write;
@@ -37,13 +38,12 @@ pub struct RunOutcome {
     pub steps: u64,
     pub t_end: f64,
     pub wall_seconds: f64,
+    /// The run's settling point `(φs, v)`: the records' points combined (gas scenes).
+    pub settling: Option<(f64, f64)>,
 }
 
 fn io_err(path: &Path, e: std::io::Error) -> RunError {
-    RunError::Io {
-        path: path.display().to_string(),
-        reason: e.to_string(),
-    }
+    RunError::Io { path: path.display().to_string(), reason: e.to_string() }
 }
 
 /// Refuse to overwrite an earlier run unless `force`.
@@ -51,10 +51,7 @@ pub fn prepare_dir(out: &Path, force: bool) -> Result<(), RunError> {
     if !force {
         for f in RUN_FILES {
             if out.join(f).exists() {
-                return Err(RunError::Exists {
-                    dir: out.display().to_string(),
-                    file: f.into(),
-                });
+                return Err(RunError::Exists { dir: out.display().to_string(), file: f.into() });
             }
         }
     }
@@ -62,41 +59,79 @@ pub fn prepare_dir(out: &Path, force: bool) -> Result<(), RunError> {
     Ok(())
 }
 
-/// A row of `series.csv`.
-pub fn series_header() -> &'static str {
-    "t,kinetic_energy,potential_energy,max_overlap,collisions"
+/// Columns of `series.csv`; a scene with gas adds the sedimentation and gas-balance columns.
+pub fn series_header(with_gas: bool) -> String {
+    let mut h = String::from("t,kinetic_energy,potential_energy,max_overlap,collisions");
+    if with_gas {
+        h.push_str(
+            ",phi_s,settling_velocity,front_height,front_width,pressure_max,gas_stored,gas_injected,gas_removed,gas_left,gas_displaced,gas_balance_residual,pressure_iterations",
+        );
+    }
+    h
 }
 
-fn series_row<const D: usize>(sim: &Simulation<D>, max_overlap: f64, collisions: u64) -> String {
-    format!(
+/// One record: the row of `series.csv` and the record's settling point `(φs, v)`.
+pub fn series_row<const D: usize>(
+    sim: &Simulation<D>,
+    max_overlap: f64,
+    collisions: u64,
+) -> (String, Option<(f64, f64)>) {
+    let mut row = format!(
         "{:.9e},{:.12e},{:.12e},{:.6e},{}",
         sim.time(),
         sim.grains.kinetic_energy(),
         sim.grains.potential_energy(sim.gravity),
         max_overlap,
         collisions
-    )
+    );
+    let mut point = None;
+    if let Some(gas) = &sim.gas {
+        let z = D - 1;
+        let area: f64 = (0..z).map(|k| sim.domain.size[k]).product();
+        let prof = sedimentation::profile(&sim.grains, sim.domain.size[z], area, gas.grid().lattice());
+        point = sedimentation::settling_point(&prof);
+        let reference = point.map(|p| p.0).unwrap_or_else(|| prof.solid_fraction.iter().copied().fold(0.0, f64::max));
+        let front = sedimentation::front_height(&prof, reference);
+        let width = sedimentation::front_width(&prof, reference);
+        let b = gas.balance();
+        let pmax = gas.pressure().iter().map(|p| p.abs()).fold(0.0, f64::max);
+        let opt = |v: Option<f64>| v.map(|x| format!("{x:.6e}")).unwrap_or_default();
+        row.push_str(&format!(
+            ",{},{},{},{},{:.6e},{:.12e},{:.12e},{:.12e},{:.12e},{:.12e},{:.3e},{}",
+            opt(point.map(|p| p.0)),
+            opt(point.map(|p| p.1)),
+            opt(front),
+            opt(width),
+            pmax,
+            b.stored,
+            b.injected,
+            b.removed,
+            b.left,
+            b.displaced,
+            b.relative_residual(),
+            gas.last_stats().iterations
+        ));
+    }
+    (row, point)
 }
 
 /// Run a built scene to its end, writing outputs. Returns the outcome (an unstable run is an
 /// outcome with status `"unstable"`, not an `Err`: its outputs up to the failure are kept).
-pub fn run<const D: usize>(
-    built: &mut Built<D>,
-    opts: &RunOptions,
-) -> Result<RunOutcome, RunError> {
+pub fn run<const D: usize>(built: &mut Built<D>, opts: &RunOptions) -> Result<RunOutcome, RunError> {
     let out = &opts.out;
     prepare_dir(out, opts.force)?;
     write_scene(out, &built.spec)?;
     let series_path = out.join("series.csv");
-    let mut series = std::io::BufWriter::new(
-        std::fs::File::create(&series_path).map_err(|e| io_err(&series_path, e))?,
-    );
-    writeln!(series, "{}", series_header()).map_err(|e| io_err(&series_path, e))?;
+    let mut series = std::io::BufWriter::new(std::fs::File::create(&series_path).map_err(|e| io_err(&series_path, e))?);
+    let line = |series: &mut std::io::BufWriter<std::fs::File>, text: &str| -> Result<(), RunError> {
+        writeln!(series, "{text}").map_err(|e| io_err(&series_path, e))
+    };
     let sim = &mut built.sim;
     let spec = &built.spec;
     let d = &built.derived;
     let outputs = d.steps / d.steps_per_output;
-    writeln!(series, "{}", series_row(sim, 0.0, 0)).map_err(|e| io_err(&series_path, e))?;
+    line(&mut series, &series_header(sim.gas.is_some()))?;
+    line(&mut series, &series_row(sim, 0.0, 0).0)?;
     let frame = |sim: &Simulation<D>, k: u64| -> Result<(), RunError> {
         if spec.output.frames {
             let p = out.join("frames").join(format!("frame_{k:04}.png"));
@@ -111,6 +146,7 @@ pub fn run<const D: usize>(
     let start = Instant::now();
     let mut status = "completed".to_string();
     let mut message = None;
+    let mut points = Vec::new();
     'outer: for k in 1..=outputs {
         for _ in 0..d.steps_per_output {
             if let Err(e) = sim.advance() {
@@ -125,21 +161,11 @@ pub fn run<const D: usize>(
             break;
         }
         let tally = sim.take_tally();
-        writeln!(
-            series,
-            "{}",
-            series_row(sim, tally.max_overlap, tally.collisions)
-        )
-        .map_err(|e| io_err(&series_path, e))?;
+        let (row, point) = series_row(sim, tally.max_overlap, tally.collisions);
+        points.extend(point);
+        line(&mut series, &row)?;
         frame(sim, k)?;
-        report_progress(
-            &bar,
-            opts.progress,
-            k,
-            outputs,
-            sim.time(),
-            start.elapsed().as_secs_f64(),
-        );
+        report_progress(&bar, opts.progress, k, outputs, sim.time(), start.elapsed().as_secs_f64());
     }
     if let Some(b) = bar {
         b.finish_and_clear();
@@ -152,6 +178,7 @@ pub fn run<const D: usize>(
         steps: sim.step,
         t_end: sim.time(),
         wall_seconds: wall,
+        settling: sedimentation::combine(&points),
     };
     write_summary(out, built, &outcome)?;
     Ok(outcome)
@@ -173,14 +200,7 @@ fn progress_bar(progress: Option<bool>, outputs: u64) -> Option<indicatif::Progr
     }
 }
 
-fn report_progress(
-    bar: &Option<indicatif::ProgressBar>,
-    progress: Option<bool>,
-    k: u64,
-    n: u64,
-    t: f64,
-    wall: f64,
-) {
+fn report_progress(bar: &Option<indicatif::ProgressBar>, progress: Option<bool>, k: u64, n: u64, t: f64, wall: f64) {
     match (bar, progress) {
         (Some(b), _) => {
             b.set_message(format!("t = {t:.3}"));
@@ -196,24 +216,14 @@ fn report_progress(
 
 pub fn write_scene(out: &Path, spec: &SceneSpec) -> Result<(), RunError> {
     let p = out.join("scene.toml");
-    let text = toml::to_string_pretty(spec).map_err(|e| RunError::Io {
-        path: p.display().to_string(),
-        reason: e.to_string(),
-    })?;
+    let text = toml::to_string_pretty(spec)
+        .map_err(|e| RunError::Io { path: p.display().to_string(), reason: e.to_string() })?;
     std::fs::write(&p, text).map_err(|e| io_err(&p, e))
 }
 
-fn write_summary<const D: usize>(
-    out: &Path,
-    built: &Built<D>,
-    o: &RunOutcome,
-) -> Result<(), RunError> {
+fn write_summary<const D: usize>(out: &Path, built: &Built<D>, o: &RunOutcome) -> Result<(), RunError> {
     let n = built.sim.grains.len();
-    let ns = if o.steps > 0 && n > 0 {
-        o.wall_seconds * 1e9 / (o.steps as f64 * n as f64)
-    } else {
-        0.0
-    };
+    let ns = if o.steps > 0 && n > 0 { o.wall_seconds * 1e9 / (o.steps as f64 * n as f64) } else { 0.0 };
     let v = serde_json::json!({
         "scene": built.spec.name,
         "dim": D,
@@ -227,7 +237,17 @@ fn write_summary<const D: usize>(
         "status": o.status,
         "message": o.message,
     });
+    let mut v = v;
+    if let Some(gas) = &built.sim.gas {
+        let b = gas.balance();
+        v["phi_s"] = serde_json::json!(o.settling.map(|p| p.0));
+        v["settling_velocity"] = serde_json::json!(o.settling.map(|p| p.1));
+        v["gas_balance"] = serde_json::json!({
+            "stored": b.stored, "injected": b.injected, "removed": b.removed, "left": b.left,
+            "displaced": b.displaced, "relative_residual": b.relative_residual(),
+        });
+        v["pressure_backend"] = serde_json::json!(gas.last_stats().backend);
+    }
     let p = out.join("summary.json");
-    std::fs::write(&p, serde_json::to_string_pretty(&v).expect("json") + "\n")
-        .map_err(|e| io_err(&p, e))
+    std::fs::write(&p, serde_json::to_string_pretty(&v).expect("json") + "\n").map_err(|e| io_err(&p, e))
 }

@@ -16,26 +16,11 @@ pub const CSV_OVERLAP: f64 = 1e-6;
 const AXES: [&str; 3] = ["x", "y", "z"];
 const VAXES: [&str; 3] = ["vx", "vy", "vz"];
 
-pub fn read<const D: usize>(
-    path: &str,
-    text: &str,
-    domain: &Domain<D>,
-) -> Result<(Grains<D>, Vec<usize>), SceneError> {
-    let err = |line: usize, reason: String| SceneError::Csv {
-        path: path.into(),
-        line,
-        reason,
-    };
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let (hl, header) = lines.next().ok_or_else(|| {
-        err(
-            1,
-            "the file is empty; expected a header line such as `x,y,r`".into(),
-        )
-    })?;
+pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Result<(Grains<D>, Vec<usize>), SceneError> {
+    let err = |line: usize, reason: String| SceneError::Csv { path: path.into(), line, reason };
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let (hl, header) =
+        lines.next().ok_or_else(|| err(1, "the file is empty; expected a header line such as `x,y,r`".into()))?;
     let cols: Vec<String> = header.split(',').map(|s| s.trim().to_lowercase()).collect();
     let find = |name: &str| cols.iter().position(|c| c == name);
     let mut pos_col = [0usize; D];
@@ -43,11 +28,7 @@ pub fn read<const D: usize>(
         *c = find(AXES[k]).ok_or_else(|| {
             err(
                 hl + 1,
-                format!(
-                    "missing column `{}`; a {D}D scene needs columns {} and r",
-                    AXES[k],
-                    AXES[..D].join(", ")
-                ),
+                format!("missing column `{}`; a {D}D scene needs columns {} and r", AXES[k], AXES[..D].join(", ")),
             )
         })?;
     }
@@ -62,23 +43,13 @@ pub fn read<const D: usize>(
     for (ln, line) in lines {
         let f: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
         if f.len() != cols.len() {
-            return Err(err(
-                ln + 1,
-                format!("{} fields, the header has {}", f.len(), cols.len()),
-            ));
+            return Err(err(ln + 1, format!("{} fields, the header has {}", f.len(), cols.len())));
         }
         let num = |c: usize| -> Result<f64, SceneError> {
-            let v: f64 = f[c].parse().map_err(|_| {
-                err(
-                    ln + 1,
-                    format!("column `{}` = `{}` is not a number", cols[c], f[c]),
-                )
-            })?;
+            let v: f64 =
+                f[c].parse().map_err(|_| err(ln + 1, format!("column `{}` = `{}` is not a number", cols[c], f[c])))?;
             if !v.is_finite() {
-                return Err(err(
-                    ln + 1,
-                    format!("column `{}` = {} is not finite", cols[c], f[c]),
-                ));
+                return Err(err(ln + 1, format!("column `{}` = {} is not finite", cols[c], f[c])));
             }
             Ok(v)
         };
@@ -95,22 +66,15 @@ pub fn read<const D: usize>(
             return Err(err(ln + 1, format!("radius r = {r}; must be > 0")));
         }
         let tag = match tag_col {
-            Some(c) => f[c].parse::<u32>().map_err(|_| {
-                err(
-                    ln + 1,
-                    format!("column `tag` = `{}` must be a non-negative integer", f[c]),
-                )
-            })?,
+            Some(c) => f[c]
+                .parse::<u32>()
+                .map_err(|_| err(ln + 1, format!("column `tag` = `{}` must be a non-negative integer", f[c])))?,
             None => 0,
         };
         if !domain.contains(&x, r) {
             return Err(err(
                 ln + 1,
-                format!(
-                    "grain at {:?} with radius {r} is outside the box {:?}",
-                    x.as_slice(),
-                    domain.size.as_slice()
-                ),
+                format!("grain at {:?} with radius {r} is outside the box {:?}", x.as_slice(), domain.size.as_slice()),
             ));
         }
         grains.push(x, v, r, tag);

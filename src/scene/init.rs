@@ -22,12 +22,7 @@ pub enum InitError {
     #[error(
         "grains.fraction = {fraction}: the packing relaxation did not converge (max overlap {overlap:.2e} of a diameter after {iters} sweeps); use a fraction ≤ {allowed}"
     )]
-    PackingFailed {
-        fraction: f64,
-        overlap: f64,
-        iters: usize,
-        allowed: f64,
-    },
+    PackingFailed { fraction: f64, overlap: f64, iters: usize, allowed: f64 },
 }
 
 /// Draw `count` diameters uniform in `[dmin, dmax]`.
@@ -52,11 +47,7 @@ pub fn random_mixture<const D: usize>(
         .iter()
         .map(|d| {
             Vector::<D>::from_fn(|k, _| {
-                if domain.periodic[k] {
-                    rng.range(0.0, hi[k])
-                } else {
-                    rng.range(0.5 * d, hi[k] - 0.5 * d)
-                }
+                if domain.periodic[k] { rng.range(0.0, hi[k]) } else { rng.range(0.5 * d, hi[k] - 0.5 * d) }
             })
         })
         .collect();
@@ -67,28 +58,15 @@ pub fn random_mixture<const D: usize>(
     let stages = ((fraction - start) / 0.02).ceil().max(0.0) as usize + 1;
     let mut verlet = VerletList::<D>::new(0.3 * diam.iter().copied().fold(0.0, f64::max));
     for s in 0..stages {
-        let f = if stages == 1 {
-            fraction
-        } else {
-            start + (fraction - start) * s as f64 / (stages - 1) as f64
-        };
+        let f = if stages == 1 { fraction } else { start + (fraction - start) * s as f64 / (stages - 1) as f64 };
         let scale = (f / fraction).powf(1.0 / D as f64).min(1.0);
         for (r, rf) in radius.iter_mut().zip(&radius_full) {
             *r = rf * scale;
         }
-        let tol = if s + 1 == stages {
-            PACKING_OVERLAP
-        } else {
-            1e-3
-        };
-        relax(&mut pos, &radius, domain, &hi, &mut verlet, tol, 20_000).map_err(
-            |(ov, iters)| InitError::PackingFailed {
-                fraction,
-                overlap: ov,
-                iters,
-                allowed: crate::space::max_random_fraction::<D>(),
-            },
-        )?;
+        let tol = if s + 1 == stages { PACKING_OVERLAP } else { 1e-3 };
+        relax(&mut pos, &radius, domain, &hi, &mut verlet, tol, 20_000).map_err(|(ov, iters)| {
+            InitError::PackingFailed { fraction, overlap: ov, iters, allowed: crate::space::max_random_fraction::<D>() }
+        })?;
     }
     let mut g = Grains::with_capacity(diam.len());
     for (x, r) in pos.into_iter().zip(radius_full) {
@@ -154,12 +132,7 @@ fn relax<const D: usize>(
 
 /// Grains on a square (cubic) lattice of the given spacing, filling `[0, L) × … × [0, height)`
 /// from the bottom, up to `count` grains, diameters from `diam`.
-pub fn lattice<const D: usize>(
-    domain: &Domain<D>,
-    diam: &[f64],
-    spacing: f64,
-    height: f64,
-) -> Grains<D> {
+pub fn lattice<const D: usize>(domain: &Domain<D>, diam: &[f64], spacing: f64, height: f64) -> Grains<D> {
     let mut n = [0usize; D];
     for k in 0..D {
         let len = if k == D - 1 { height } else { domain.size[k] };
@@ -189,12 +162,7 @@ pub fn colour_layers<const D: usize>(grains: &mut Grains<D>, layers: usize) {
         return;
     }
     let z = D - 1;
-    let (lo, hi) = grains
-        .pos
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-            (a.min(x[z]), b.max(x[z]))
-        });
+    let (lo, hi) = grains.pos.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x[z]), b.max(x[z])));
     let h = ((hi - lo) / layers as f64).max(1e-12);
     for (t, x) in grains.tag.iter_mut().zip(&grains.pos) {
         let k = (((x[z] - lo) / h).floor() as usize).min(layers - 1);
@@ -204,12 +172,7 @@ pub fn colour_layers<const D: usize>(grains: &mut Grains<D>, layers: usize) {
 
 /// Assign random velocities with each component normal of standard deviation `speed`, then
 /// remove the mean momentum along periodic axes (so a periodic gas has zero total momentum).
-pub fn thermalize<const D: usize>(
-    grains: &mut Grains<D>,
-    rng: &mut Rng,
-    speed: f64,
-    domain: &Domain<D>,
-) {
+pub fn thermalize<const D: usize>(grains: &mut Grains<D>, rng: &mut Rng, speed: f64, domain: &Domain<D>) {
     if speed == 0.0 {
         return;
     }

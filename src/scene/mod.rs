@@ -7,6 +7,7 @@
 
 pub mod csv;
 pub mod error;
+pub mod gas;
 pub mod init;
 pub mod spec;
 pub mod units;
@@ -24,24 +25,19 @@ use crate::space::{Vector, grain_measure, max_random_fraction, measure_name};
 /// Parse scene text with overrides `key=value` (dotted keys, TOML values; bare words are
 /// strings).
 pub fn parse(text: &str, overrides: &[String]) -> Result<SceneSpec, SceneError> {
-    let mut table: toml::Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| SceneError::Parse(e.to_string()))?;
+    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| SceneError::Parse(e.to_string()))?;
     for arg in overrides {
         apply_override(&mut table, arg)?;
     }
-    let spec: SceneSpec = toml::Value::Table(table)
-        .try_into()
-        .map_err(|e: toml::de::Error| SceneError::Parse(e.to_string()))?;
+    let spec: SceneSpec =
+        toml::Value::Table(table).try_into().map_err(|e: toml::de::Error| SceneError::Parse(e.to_string()))?;
     Ok(spec)
 }
 
 /// Read a scene file and parse it.
 pub fn load(path: &str, overrides: &[String]) -> Result<SceneSpec, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError::Read {
-        path: path.into(),
-        reason: e.to_string(),
-    })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| SceneError::Read { path: path.into(), reason: e.to_string() })?;
     parse(&text, overrides)
 }
 
@@ -66,15 +62,11 @@ fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), SceneError> 
     let parts: Vec<&str> = key.split('.').collect();
     let mut cur = table;
     for p in &parts[..parts.len() - 1] {
-        let entry = cur
-            .entry(p.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = entry
-            .as_table_mut()
-            .ok_or_else(|| SceneError::BadOverride {
-                arg: arg.into(),
-                allowed: format!("`{p}` is a value, not a table"),
-            })?;
+        let entry = cur.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        cur = entry.as_table_mut().ok_or_else(|| SceneError::BadOverride {
+            arg: arg.into(),
+            allowed: format!("`{p}` is a value, not a table"),
+        })?;
     }
     cur.insert(parts[parts.len() - 1].to_string(), parsed);
     Ok(())
@@ -92,10 +84,7 @@ pub fn compiled_collision_backends() -> Vec<&'static str> {
     v
 }
 
-const KNOWN_COLLISION: [(&str, &str); 2] = [
-    ("time_of_contact", "time-of-contact"),
-    ("soft_sphere", "soft-sphere"),
-];
+const KNOWN_COLLISION: [(&str, &str); 2] = [("time_of_contact", "time-of-contact"), ("soft_sphere", "soft-sphere")];
 
 fn positive(key: &str, v: f64) -> Result<(), SceneError> {
     if !(v.is_finite() && v > 0.0) {
@@ -183,11 +172,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
         }
     }
     if !(0.0..=1.0).contains(&c.restitution) {
-        return Err(SceneError::invalid(
-            "collisions.restitution",
-            c.restitution,
-            "must lie in [0, 1]",
-        ));
+        return Err(SceneError::invalid("collisions.restitution", c.restitution, "must lie in [0, 1]"));
     }
     if let Some(dt) = c.dt {
         positive("collisions.dt", dt)?;
@@ -200,23 +185,20 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
     }
     if let Some(mu) = c.friction {
         if !(mu.is_finite() && mu >= 0.0) {
-            return Err(SceneError::invalid(
-                "collisions.friction",
-                mu,
-                "must be a finite number ≥ 0",
-            ));
+            return Err(SceneError::invalid("collisions.friction", mu, "must be a finite number ≥ 0"));
         }
     }
     if let Some(law) = &c.law {
         if law != "linear" && law != "hertz" {
-            return Err(SceneError::invalid(
-                "collisions.law",
-                format!("\"{law}\""),
-                "must be \"linear\" or \"hertz\"",
-            ));
+            return Err(SceneError::invalid("collisions.law", format!("\"{law}\""), "must be \"linear\" or \"hertz\""));
         }
     }
-    positive("physics.froude", spec.physics.froude)?;
+    froude(spec)?;
+    if let Some(g) = &spec.gas {
+        gas::validate(spec, g)?;
+    } else if spec.units.is_some() {
+        return Err(SceneError::invalid("units", "(set)", "physical units need a [gas] table (they set Pe and Fr)"));
+    }
     positive("run.duration", spec.run.duration)?;
     positive("run.output_every", spec.run.output_every)?;
     if spec.run.output_every > spec.run.duration {
@@ -230,11 +212,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
     if let Some(g) = &spec.grains {
         validate_grains(spec, g)?;
     } else if matches!(spec.domain.size[d - 1], Extent::Auto(_)) {
-        return Err(SceneError::invalid(
-            "domain.size",
-            "\"auto\"",
-            "an auto height needs [grains] with a fraction",
-        ));
+        return Err(SceneError::invalid("domain.size", "\"auto\"", "an auto height needs [grains] with a fraction"));
     }
     Ok(())
 }
@@ -243,15 +221,12 @@ fn validate_grains(spec: &SceneSpec, g: &GrainsSpec) -> Result<(), SceneError> {
     let d = spec.dim;
     let lmax = max_random_fraction_dyn(d);
     if g.init != InitKind::Csv {
-        let n = g.count.ok_or_else(|| {
-            SceneError::missing("grains.count", "the number of grains (an integer > 0)")
-        })?;
+        let n = g.count.ok_or_else(|| SceneError::missing("grains.count", "the number of grains (an integer > 0)"))?;
         if n == 0 {
             return Err(SceneError::invalid("grains.count", n, "must be > 0"));
         }
-        let [a, b] = g.diameter.ok_or_else(|| {
-            SceneError::missing("grains.diameter", "[min, max] diameters, 0 < min ≤ max")
-        })?;
+        let [a, b] =
+            g.diameter.ok_or_else(|| SceneError::missing("grains.diameter", "[min, max] diameters, 0 < min ≤ max"))?;
         if !(a.is_finite() && b.is_finite() && a > 0.0 && a <= b) {
             return Err(SceneError::invalid(
                 "grains.diameter",
@@ -275,11 +250,7 @@ fn validate_grains(spec: &SceneSpec, g: &GrainsSpec) -> Result<(), SceneError> {
         let allowed = if g.init == InitKind::Random || g.init == InitKind::Settled {
             lmax
         } else {
-            return Err(SceneError::invalid(
-                "grains.fraction",
-                f,
-                "only used with init = \"random\" or \"settled\"",
-            ));
+            return Err(SceneError::invalid("grains.fraction", f, "only used with init = \"random\" or \"settled\""));
         };
         if !(f.is_finite() && f > 0.0 && f <= allowed) {
             return Err(SceneError::invalid(
@@ -295,16 +266,13 @@ fn validate_grains(spec: &SceneSpec, g: &GrainsSpec) -> Result<(), SceneError> {
     match g.init {
         InitKind::Random => {
             if g.fraction.is_none() && matches!(spec.domain.size[d - 1], Extent::Auto(_)) {
-                return Err(SceneError::missing(
-                    "grains.fraction",
-                    "an \"auto\" box height is set by the fraction",
-                ));
+                return Err(SceneError::missing("grains.fraction", "an \"auto\" box height is set by the fraction"));
             }
         }
         InitKind::Lattice => {
-            let s = g.spacing.ok_or_else(|| {
-                SceneError::missing("grains.spacing", "the lattice spacing (> largest diameter)")
-            })?;
+            let s = g
+                .spacing
+                .ok_or_else(|| SceneError::missing("grains.spacing", "the lattice spacing (> largest diameter)"))?;
             positive("grains.spacing", s)?;
             if let Some([_, b]) = g.diameter {
                 if s < b {
@@ -323,15 +291,9 @@ fn validate_grains(spec: &SceneSpec, g: &GrainsSpec) -> Result<(), SceneError> {
         }
         InitKind::Csv => {
             if g.csv.is_none() {
-                return Err(SceneError::missing(
-                    "grains.csv",
-                    "the path of the CSV file (relative to the scene file)",
-                ));
+                return Err(SceneError::missing("grains.csv", "the path of the CSV file (relative to the scene file)"));
             }
-            for (key, set) in [
-                ("grains.count", g.count.is_some()),
-                ("grains.diameter", g.diameter.is_some()),
-            ] {
+            for (key, set) in [("grains.count", g.count.is_some()), ("grains.diameter", g.diameter.is_some())] {
                 if set {
                     return Err(SceneError::invalid(
                         key,
@@ -356,22 +318,31 @@ fn validate_grains(spec: &SceneSpec, g: &GrainsSpec) -> Result<(), SceneError> {
     }
     if let Some(v) = g.speed {
         if !(v.is_finite() && v >= 0.0) {
-            return Err(SceneError::invalid(
-                "grains.speed",
-                v,
-                "must be a finite number ≥ 0",
-            ));
+            return Err(SceneError::invalid("grains.speed", v, "must be a finite number ≥ 0"));
         }
     }
     Ok(())
 }
 
-fn max_random_fraction_dyn(d: usize) -> f64 {
-    if d == 2 {
-        max_random_fraction::<2>()
-    } else {
-        max_random_fraction::<3>()
+/// The Froude number: `physics.froude`, or derived from `[units]`, default 1.
+pub fn froude(spec: &SceneSpec) -> Result<f64, SceneError> {
+    match (&spec.units, spec.physics.froude) {
+        (Some(_), Some(fr)) => Err(SceneError::invalid(
+            "physics.froude",
+            fr,
+            "leave it out when [units] is given: Fr follows from the units",
+        )),
+        (Some(u), None) => Ok(units::scales(u)?.froude),
+        (None, Some(fr)) => {
+            positive("physics.froude", fr)?;
+            Ok(fr)
+        }
+        (None, None) => Ok(1.0),
     }
+}
+
+fn max_random_fraction_dyn(d: usize) -> f64 {
+    if d == 2 { max_random_fraction::<2>() } else { max_random_fraction::<3>() }
 }
 
 /// A scene ready to run: the resolved spec (what is written to `scene.toml`), the derived
@@ -390,24 +361,14 @@ pub fn recommended_dt(d_min: f64, speed: f64) -> f64 {
 }
 
 /// Build the simulation. `base_dir` resolves relative paths (the CSV).
-pub fn build<const D: usize>(
-    spec: &SceneSpec,
-    base_dir: &std::path::Path,
-) -> Result<Built<D>, SceneError> {
+pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Result<Built<D>, SceneError> {
     validate(spec)?;
-    assert_eq!(
-        spec.dim, D,
-        "build::<D> called with a scene of another dimension"
-    );
+    assert_eq!(spec.dim, D, "build::<D> called with a scene of another dimension");
     let mut spec = spec.clone();
     let mut rng = Rng::new(spec.seed);
-    let periodic: [bool; D] =
-        std::array::from_fn(|k| spec.domain.periodic.get(k).copied().unwrap_or(false));
-    let gravity = if spec.physics.gravity {
-        1.0 / spec.physics.froude
-    } else {
-        0.0
-    };
+    let periodic: [bool; D] = std::array::from_fn(|k| spec.domain.periodic.get(k).copied().unwrap_or(false));
+    let fr = froude(&spec)?;
+    let gravity = if spec.physics.gravity { 1.0 / fr } else { 0.0 };
 
     // Draw diameters first: an "auto" height follows from them exactly.
     let diam: Vec<f64> = match &spec.grains {
@@ -426,12 +387,13 @@ pub fn build<const D: usize>(
         .product();
     let total: f64 = diam.iter().map(|d| grain_measure::<D>(0.5 * d)).sum();
     if let Extent::Auto(_) = spec.domain.size[D - 1] {
-        let f = spec
-            .grains
-            .as_ref()
-            .and_then(|g| g.fraction)
-            .expect("validated");
-        spec.domain.size[D - 1] = Extent::Length(total / (f * width));
+        let f = spec.grains.as_ref().and_then(|g| g.fraction).expect("validated");
+        let mut h = total / (f * width);
+        if let Some(gs) = &spec.gas {
+            // the pressure lattice needs a box height that is a multiple of l
+            h = (h / gs.lattice - 1e-9).ceil() * gs.lattice;
+        }
+        spec.domain.size[D - 1] = Extent::Length(h);
     }
     let size = Vector::<D>::from_fn(|k, _| match spec.domain.size[k] {
         Extent::Length(v) => v,
@@ -485,8 +447,7 @@ pub fn build<const D: usize>(
                     ));
                 }
                 fill_fraction = Some(f);
-                grains = init::random_mixture(&mut rng, &domain, &diam, fill.min(height))
-                    .map_err(err_init)?;
+                grains = init::random_mixture(&mut rng, &domain, &diam, fill.min(height)).map_err(err_init)?;
             }
             InitKind::Lattice => {
                 let s = g.spacing.expect("validated");
@@ -496,20 +457,15 @@ pub fn build<const D: usize>(
                     return Err(SceneError::invalid(
                         "grains.count",
                         diam.len(),
-                        format!(
-                            "a lattice of spacing {s} up to height {h} holds only {} grains",
-                            grains.len()
-                        ),
+                        format!("a lattice of spacing {s} up to height {h} holds only {} grains", grains.len()),
                     ));
                 }
             }
             InitKind::Csv => {
                 let rel = g.csv.clone().expect("validated");
                 let path = base_dir.join(&rel);
-                let text = std::fs::read_to_string(&path).map_err(|e| SceneError::Read {
-                    path: path.display().to_string(),
-                    reason: e.to_string(),
-                })?;
+                let text = std::fs::read_to_string(&path)
+                    .map_err(|e| SceneError::Read { path: path.display().to_string(), reason: e.to_string() })?;
                 grains = csv::read::<D>(&path.display().to_string(), &text, &domain)?.0;
             }
         }
@@ -522,48 +478,48 @@ pub fn build<const D: usize>(
     // initial velocity distribution.
     let speed0 = spec.grains.as_ref().and_then(|g| g.speed).unwrap_or(0.0);
     let vmax0 = grains.vel.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    let char_speed = (2.0 * gravity * height)
-        .sqrt()
-        .max(4.0 * speed0)
-        .max(vmax0)
-        .max(1e-3);
-    let d_min = 2.0 * grains.min_radius().min(1e300);
-    let rec_dt = if grains.is_empty() {
-        spec.run.output_every / 100.0
-    } else {
-        recommended_dt(d_min, char_speed)
+    let fall = match &spec.gas {
+        // in the gas the grains reach at most the Darcy settling speed at the cutoff
+        Some(gs) => gas::characteristic_speed(gs, width),
+        None => (2.0 * gravity * height).sqrt(),
     };
-    let want_dt = spec
-        .collisions
-        .dt
-        .unwrap_or(rec_dt)
-        .min(spec.run.output_every);
+    let char_speed = fall.max(4.0 * speed0).max(vmax0).max(1e-3);
+    let d_min = 2.0 * grains.min_radius().min(1e300);
+    let rec_dt = if grains.is_empty() { spec.run.output_every / 100.0 } else { recommended_dt(d_min, char_speed) };
+    let want_dt = spec.collisions.dt.unwrap_or(rec_dt).min(spec.run.output_every);
     // dt divides the output interval exactly
     let steps_per_output = (spec.run.output_every / want_dt - 1e-9).ceil().max(1.0) as u64;
     let dt = spec.run.output_every / steps_per_output as f64;
-    let outputs = (spec.run.duration / spec.run.output_every - 1e-9)
-        .ceil()
-        .max(1.0) as u64;
+    let outputs = (spec.run.duration / spec.run.output_every - 1e-9).ceil().max(1.0) as u64;
     spec.collisions.dt = Some(dt);
     let skin = spec.collisions.skin.unwrap_or(0.3) * 2.0 * grains.max_radius().max(1e-12);
 
     let collider = make_collider::<D>(&spec, skin)?;
+    let gas = match &spec.gas {
+        Some(gs) => {
+            let cfg = gas::config(&spec, gs)?;
+            let g = crate::gas::Gas::<D>::try_new(&domain, &cfg)
+                .map_err(|e| SceneError::invalid("gas", "(table)", e.to_string()))?;
+            Some(g)
+        }
+        None => None,
+    };
     let mut sim = Simulation::new(grains, domain, collider, gravity, dt);
+    sim.froude = fr;
 
     if let Some(g) = &spec.grains {
         if g.init == InitKind::Settled {
-            settle(&mut sim, g.settle_time.unwrap_or(2.0), d_min).map_err(|e| {
-                SceneError::Init {
-                    key: "grains.init".into(),
-                    value: "\"settled\"".into(),
-                    reason: format!("settling failed: {e}"),
-                }
+            settle(&mut sim, g.settle_time.unwrap_or(2.0), d_min).map_err(|e| SceneError::Init {
+                key: "grains.init".into(),
+                value: "\"settled\"".into(),
+                reason: format!("settling failed: {e}"),
             })?;
         }
         if let Some(layers) = g.layers {
             init::colour_layers(&mut sim.grains, layers);
         }
     }
+    sim.gas = gas;
     let derived = Derived {
         recommended_dt: rec_dt,
         dt,
@@ -580,10 +536,7 @@ fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64) -> Result<Collider
     let c = &spec.collisions;
     match c.backend.as_str() {
         #[cfg(feature = "time-of-contact")]
-        "time_of_contact" => Ok(Collider::TimeOfContact(crate::collide::TimeOfContact::new(
-            c.restitution,
-            skin,
-        ))),
+        "time_of_contact" => Ok(Collider::TimeOfContact(crate::collide::TimeOfContact::new(c.restitution, skin))),
         other => Err(SceneError::invalid(
             "collisions.backend",
             format!("\"{other}\""),
@@ -593,16 +546,11 @@ fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64) -> Result<Collider
 }
 
 /// Pour and settle: let the packed mixture fall under gravity for `time`, then stop every grain.
-fn settle<const D: usize>(
-    sim: &mut Simulation<D>,
-    time: f64,
-    d_min: f64,
-) -> Result<(), crate::sim::SimError> {
+fn settle<const D: usize>(sim: &mut Simulation<D>, time: f64, d_min: f64) -> Result<(), crate::sim::SimError> {
     let g = sim.gravity.max(1e-3);
     let saved_dt = sim.dt;
     // grains fall at most a few diameters: speeds ~ sqrt(2 g · 5 d)
-    let dt =
-        recommended_dt(d_min, (2.0 * g * 5.0 * d_min * 4.0).sqrt()).min(saved_dt.max(1e-6) * 10.0);
+    let dt = recommended_dt(d_min, (2.0 * g * 5.0 * d_min * 4.0).sqrt()).min(saved_dt.max(1e-6) * 10.0);
     sim.dt = dt;
     let steps = (time / dt).ceil() as u64;
     sim.advance_steps(steps)?;

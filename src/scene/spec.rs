@@ -157,9 +157,10 @@ fn default_restitution() -> f64 {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PhysicsSpec {
-    /// Froude number Fr = U0²/(g l); gravity in model units is 1/Fr (eq. 11).
-    #[serde(default = "one")]
-    pub froude: f64,
+    /// Froude number Fr = U0²/(g l); gravity in model units is 1/Fr (eq. 11). Default 1, or
+    /// derived from [units].
+    #[serde(default)]
+    pub froude: Option<f64>,
     /// Switch gravity off (e.g. a granular gas).
     #[serde(default = "yes")]
     pub gravity: bool,
@@ -167,10 +168,7 @@ pub struct PhysicsSpec {
 
 impl Default for PhysicsSpec {
     fn default() -> Self {
-        Self {
-            froude: 1.0,
-            gravity: true,
-        }
+        Self { froude: None, gravity: true }
     }
 }
 
@@ -203,10 +201,7 @@ pub struct OutputSpec {
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        Self {
-            frames: true,
-            pixels_per_length: default_ppl(),
-        }
+        Self { frames: true, pixels_per_length: default_ppl() }
     }
 }
 

@@ -3,8 +3,8 @@
 //! κ0 = a²/45 (Carman–Kozeny with K = 5, a the grain radius; grainflow takes the largest
 //! radius), U0 = κ0 ρ g / μ, τ = l / U0, Pe = ρ g l / P0 (eq. 9), Fr = U0² / (g l) (eq. 11).
 
-use super::spec::UnitsSpec;
 use super::SceneError;
+use super::spec::UnitsSpec;
 use serde::Serialize;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

@@ -4,16 +4,12 @@ use grainflow::scene::{self, Built};
 /// Build a scene from TOML text (paths relative to the crate root).
 pub fn build<const D: usize>(text: &str) -> Built<D> {
     let spec = scene::parse(text, &[]).expect("scene parses");
-    scene::build::<D>(&spec, std::path::Path::new(env!("CARGO_MANIFEST_DIR")))
-        .expect("scene builds")
+    scene::build::<D>(&spec, std::path::Path::new(env!("CARGO_MANIFEST_DIR"))).expect("scene builds")
 }
 
 /// Run the `grainflow` binary; returns (status, stdout, stderr).
 pub fn grainflow(args: &[&str]) -> (i32, String, String) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_grainflow"))
-        .args(args)
-        .output()
-        .expect("binary runs");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_grainflow")).args(args).output().expect("binary runs");
     (
         out.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&out.stdout).into_owned(),

@@ -1,0 +1,148 @@
+//! Reproduce the paper's Figs. 3 and 4: sedimentation speed against solid fraction, 2D and 3D.
+//!
+//! `cargo run --release --example fig4_sedimentation [-- --duration T]`
+//!
+//! Runs `scenes/sedimentation_2d.toml` at 9 initial densities (φs 0.22–0.48 after the 2/3 map)
+//! and `scenes/sedimentation_3d.toml` at 4, two runs at a time, measures each run's settling
+//! point by the paper's procedure (five records → one point), and writes `paper/fig4.csv`,
+//! `paper/fig4.png` (against eq. 20 and the model-consistent (1−φs)³/φs) and `paper/fig3.png`
+//! (the 2D run at φs ≈ 0.31, t = 30 τ). Run directories go to `out/fig4/`.
+use grainflow::diagnostics::sedimentation::{model_consistent, paper_eq20};
+use grainflow::output::{self, RunOptions, plot::Plot};
+use grainflow::scene;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+struct Job {
+    dim: usize,
+    phi_target: f64,
+    fig3: bool,
+}
+
+struct Row {
+    dim: usize,
+    phi_target: f64,
+    phi_s: f64,
+    u: f64,
+    front_width: f64,
+    balance: f64,
+    wall: f64,
+    steps: u64,
+    grains: usize,
+}
+
+fn run_job<const D: usize>(job: &Job, duration: Option<f64>) -> Row {
+    let scene_path = if D == 2 { "scenes/sedimentation_2d.toml" } else { "scenes/sedimentation_3d.toml" };
+    // 2D: the scene's fraction is an area fraction; φs = (2/3) × area fraction.
+    let fraction = job.phi_target / grainflow::space::fraction_map::<D>();
+    let mut set = vec![format!("grains.fraction={fraction}"), format!("output.frames={}", job.fig3)];
+    if let Some(t) = duration {
+        set.push(format!("run.duration={t}"));
+        set.push(format!("run.output_every={}", t / 5.0));
+    }
+    let spec = scene::load(scene_path, &set).expect("scene");
+    let mut built = scene::build::<D>(&spec, Path::new(".")).expect("scene builds");
+    let out = PathBuf::from(format!("out/fig4/{D}d_phi{:.3}", job.phi_target));
+    let outcome = output::run(&mut built, &RunOptions { out: out.clone(), force: true, progress: None }).expect("run");
+    assert_eq!(outcome.status, "completed", "{:?}", outcome.message);
+    if job.fig3 {
+        std::fs::copy(out.join("frames/frame_0003.png"), "paper/fig3.png").expect("fig3");
+    }
+    let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
+    let header: Vec<&str> = series.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "front_width").unwrap();
+    let front_width = series
+        .lines()
+        .skip(2)
+        .filter_map(|l| l.split(',').nth(col).and_then(|v| v.parse::<f64>().ok()))
+        .fold(0.0, f64::max);
+    let (phi_s, u) = outcome.settling.expect("a settling point");
+    let balance = built.sim.gas.as_ref().unwrap().balance().relative_residual();
+    eprintln!(
+        "{D}D φs target {:.3}: φs = {phi_s:.4}, u = {u:.4}, model {:.4}, eq20 {:.4}, {:.1} s",
+        job.phi_target,
+        model_consistent(phi_s),
+        paper_eq20(phi_s),
+        outcome.wall_seconds
+    );
+    Row {
+        dim: D,
+        phi_target: job.phi_target,
+        phi_s,
+        u,
+        front_width,
+        balance,
+        wall: outcome.wall_seconds,
+        steps: outcome.steps,
+        grains: built.sim.grains.len(),
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let duration =
+        args.iter().position(|a| a == "--duration").and_then(|i| args.get(i + 1)).and_then(|s| s.parse().ok());
+    std::fs::create_dir_all("paper").unwrap();
+    let mut jobs: Vec<Job> = [0.22, 0.26, 0.30, 0.3133, 0.34, 0.38, 0.42, 0.45, 0.48]
+        .iter()
+        .map(|&p| Job { dim: 2, phi_target: p, fig3: (p - 0.3133f64).abs() < 1e-9 })
+        .collect();
+    jobs.extend([0.22, 0.30, 0.38, 0.45].iter().map(|&p| Job { dim: 3, phi_target: p, fig3: false }));
+    // largest first, so the two workers finish together
+    jobs.sort_by(|a, b| b.dim.cmp(&a.dim).then(b.phi_target.partial_cmp(&a.phi_target).unwrap()));
+    let next = AtomicUsize::new(0);
+    let rows = Mutex::new(Vec::new());
+    let start = std::time::Instant::now();
+    let workers = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(2).min(jobs.len());
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::SeqCst);
+                    let Some(job) = jobs.get(i) else { break };
+                    let row = if job.dim == 2 { run_job::<2>(job, duration) } else { run_job::<3>(job, duration) };
+                    rows.lock().unwrap().push(row);
+                }
+            });
+        }
+    });
+    let total = start.elapsed().as_secs_f64();
+    let mut rows = rows.into_inner().unwrap();
+    rows.sort_by(|a, b| a.dim.cmp(&b.dim).then(a.phi_s.partial_cmp(&b.phi_s).unwrap()));
+    let mut csv = String::from(
+        "dim,phi_s_target,phi_s,u_over_U0,model_consistent,paper_eq20,rel_dev_model,rel_dev_eq20,front_width_max,gas_balance_rel,grains,steps,wall_seconds\n",
+    );
+    for r in &rows {
+        let (m, e) = (model_consistent(r.phi_s), paper_eq20(r.phi_s));
+        csv.push_str(&format!(
+            "{},{:.4},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.3},{:.2e},{},{},{:.1}\n",
+            r.dim,
+            r.phi_target,
+            r.phi_s,
+            r.u,
+            m,
+            e,
+            r.u / m - 1.0,
+            r.u / e - 1.0,
+            r.front_width,
+            r.balance,
+            r.grains,
+            r.steps,
+            r.wall
+        ));
+    }
+    std::fs::write("paper/fig4.csv", csv).unwrap();
+    let mut p = Plot::new("SEDIMENTATION SPEED (FIG. 4)", "PHI_S", "-U/U0");
+    p.xrange = Some((0.15, 0.55));
+    p.yrange = Some((0.0, 2.5));
+    let curve = |f: fn(f64) -> f64| (0..=80).map(|i| 0.15 + 0.4 * i as f64 / 80.0).map(|x| (x, -f(x))).collect();
+    p.add("MODEL (1-PHI)^3/PHI", curve(model_consistent), true, false);
+    p.add("PAPER EQ. 20", curve(paper_eq20), true, false);
+    for d in [2, 3] {
+        let pts = rows.iter().filter(|r| r.dim == d).map(|r| (r.phi_s, -r.u)).collect();
+        p.add(&format!("GRAINFLOW {d}D"), pts, false, true);
+    }
+    p.write(Path::new("paper/fig4.png"), 720, 480).unwrap();
+    eprintln!("fig4 sweep: {} runs in {total:.1} s wall on {workers} threads", rows.len());
+}

@@ -1,0 +1,180 @@
+//! The `[gas]` table → [`GasConfig`](crate::gas::GasConfig), validated with messages naming
+//! the key, the value and what is allowed.
+
+use super::SceneError;
+use super::spec::{GasSpec, SceneSpec, SourceSpec};
+use crate::gas::{GasConfig, NodeRegion, SolverConfig, Source, TopBoundary};
+
+/// Names of the pressure backends compiled into this binary.
+pub fn compiled_pressure_backends() -> Vec<&'static str> {
+    let mut v = vec!["explicit"];
+    if cfg!(feature = "implicit-cg") {
+        v.push("implicit");
+    }
+    if cfg!(feature = "direct") {
+        v.push("direct");
+    }
+    v
+}
+
+/// The Péclet number: `gas.peclet`, or derived from `[units]`.
+pub fn peclet(spec: &SceneSpec, g: &GasSpec) -> Result<f64, SceneError> {
+    match (&spec.units, g.peclet) {
+        (Some(_), Some(pe)) => {
+            Err(SceneError::invalid("gas.peclet", pe, "leave it out when [units] is given: Pe follows from the units"))
+        }
+        (Some(u), None) => Ok(super::units::scales(u)?.peclet),
+        (None, Some(pe)) => {
+            if !(pe.is_finite() && pe > 0.0) {
+                return Err(SceneError::invalid("gas.peclet", pe, "must be a finite number > 0 (the paper uses 2e-4)"));
+            }
+            Ok(pe)
+        }
+        (None, None) => Err(SceneError::missing(
+            "gas.peclet",
+            "the Péclet number Pe = ρ g l / P0 (the paper uses 2e-4), or a [units] table",
+        )),
+    }
+}
+
+pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
+    peclet(spec, g)?;
+    if !(g.phi_min > 0.0 && g.phi_min < 1.0) {
+        return Err(SceneError::invalid("gas.phi_min", g.phi_min, "must lie in (0, 1) (the paper uses 0.25)"));
+    }
+    if !(g.lattice.is_finite() && g.lattice > 0.0) {
+        return Err(SceneError::invalid("gas.lattice", g.lattice, "must be a finite number > 0"));
+    }
+    let known = ["explicit", "implicit", "direct"];
+    if !known.contains(&g.solver.as_str()) {
+        return Err(SceneError::invalid(
+            "gas.solver",
+            format!("\"{}\"", g.solver),
+            "must be one of \"explicit\", \"implicit\", \"direct\"",
+        ));
+    }
+    if !compiled_pressure_backends().contains(&g.solver.as_str()) {
+        let feature = if g.solver == "implicit" { "implicit-cg" } else { "direct" };
+        return Err(SceneError::invalid(
+            "gas.solver",
+            format!("\"{}\"", g.solver),
+            format!(
+                "this binary was built without the `{feature}` feature; compiled in: {:?}",
+                compiled_pressure_backends()
+            ),
+        ));
+    }
+    if !(0.5..=1.0).contains(&g.theta) {
+        return Err(SceneError::invalid(
+            "gas.theta",
+            g.theta,
+            "must lie in [0.5, 1] (1: backward Euler, 0.5: Crank–Nicolson)",
+        ));
+    }
+    if !(g.tolerance > 0.0 && g.tolerance < 1.0) {
+        return Err(SceneError::invalid("gas.tolerance", g.tolerance, "must lie in (0, 1)"));
+    }
+    if g.max_iterations == Some(0) {
+        return Err(SceneError::invalid("gas.max_iterations", 0, "must be ≥ 1"));
+    }
+    if g.top != "open" && g.top != "closed" {
+        return Err(SceneError::invalid("gas.top", format!("\"{}\"", g.top), "must be \"open\" (P = 0) or \"closed\""));
+    }
+    for (what, list) in [("injection", &g.injection), ("removal", &g.removal)] {
+        for (i, s) in list.iter().enumerate() {
+            source(spec, what, i, s)?;
+        }
+    }
+    Ok(())
+}
+
+fn source(spec: &SceneSpec, what: &str, i: usize, s: &SourceSpec) -> Result<Source, SceneError> {
+    let key = |k: &str| format!("gas.{what}[{i}].{k}");
+    let region = match s.region.as_str() {
+        "bottom" => NodeRegion::BottomRow,
+        "top" => NodeRegion::TopRow,
+        "box" => {
+            let lo =
+                s.lo.clone().ok_or_else(|| SceneError::missing(&key("lo"), "lowest node index per axis of the box"))?;
+            let hi =
+                s.hi.clone()
+                    .ok_or_else(|| SceneError::missing(&key("hi"), "one past the highest node index per axis"))?;
+            if lo.len() != spec.dim || hi.len() != spec.dim || lo.iter().zip(&hi).any(|(a, b)| a >= b) {
+                return Err(SceneError::invalid(
+                    &key("lo"),
+                    format!("{lo:?}..{hi:?}"),
+                    format!("needs {} indices per corner with lo < hi", spec.dim),
+                ));
+            }
+            NodeRegion::Box { lo, hi }
+        }
+        other => {
+            return Err(SceneError::invalid(
+                &key("region"),
+                format!("\"{other}\""),
+                "must be \"bottom\", \"top\" or \"box\"",
+            ));
+        }
+    };
+    let end = s.end.unwrap_or(spec.run.duration);
+    if !(s.start >= 0.0 && end > s.start) {
+        return Err(SceneError::invalid(&key("end"), end, format!("must exceed start = {}", s.start)));
+    }
+    let rate = match (s.rate, s.volume) {
+        (Some(r), None) => r,
+        (None, Some(v)) => v / (end - s.start),
+        _ => {
+            return Err(SceneError::missing(
+                &key("rate"),
+                "exactly one of `rate` (volume at P0 per unit time) or `volume` (total over start..end)",
+            ));
+        }
+    };
+    if !(rate.is_finite() && rate >= 0.0) {
+        return Err(SceneError::invalid(&key("rate"), rate, "must be a finite number ≥ 0"));
+    }
+    Ok(Source { region, rate, t_start: s.start, t_end: end })
+}
+
+pub fn config(spec: &SceneSpec, g: &GasSpec) -> Result<GasConfig, SceneError> {
+    validate(spec, g)?;
+    let solver = match g.solver.as_str() {
+        "explicit" => SolverConfig::Explicit { max_substeps: g.max_iterations.unwrap_or(100_000) },
+        "direct" => SolverConfig::Direct { theta: g.theta },
+        _ => {
+            let mut s = SolverConfig::implicit(g.theta, g.tolerance);
+            if let (SolverConfig::Implicit { max_iterations, .. }, Some(m)) = (&mut s, g.max_iterations) {
+                *max_iterations = m;
+            }
+            s
+        }
+    };
+    let collect = |what: &str, list: &[SourceSpec]| -> Result<Vec<Source>, SceneError> {
+        list.iter().enumerate().map(|(i, s)| source(spec, what, i, s)).collect()
+    };
+    Ok(GasConfig {
+        peclet: peclet(spec, g)?,
+        phi_min: g.phi_min,
+        lattice: g.lattice,
+        top: if g.top == "open" { TopBoundary::Open } else { TopBoundary::Closed },
+        solver,
+        injection: collect("injection", &g.injection)?,
+        removal: collect("removal", &g.removal)?,
+        ..GasConfig::default()
+    })
+}
+
+/// Largest speed the grains reach in the gas: the Darcy settling speed at the cutoff,
+/// `(1 − φmin)³/φmin` (U0 units), plus the superficial speed of the injected gas.
+pub fn characteristic_speed(g: &GasSpec, cross_section: f64) -> f64 {
+    let settle = (1.0 - g.phi_min).powi(3) / g.phi_min;
+    let inj: f64 = g
+        .injection
+        .iter()
+        .map(|s| {
+            s.rate.unwrap_or_else(|| s.volume.unwrap_or(0.0) / (s.end.unwrap_or(f64::INFINITY) - s.start).max(1e-300))
+        })
+        .sum::<f64>()
+        / cross_section;
+    settle + inj
+}
