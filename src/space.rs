@@ -72,3 +72,14 @@ pub const fn stencil_len<const D: usize>() -> usize {
     }
     n
 }
+
+/// Radius of the disc (2D) or sphere (3D) of measure `m`: the inverse of [`grain_measure`];
+/// twice it is a void's equivalent diameter.
+#[inline]
+pub fn radius_of_measure<const D: usize>(m: f64) -> f64 {
+    const { assert_supported::<D>() };
+    match D {
+        2 => (m / std::f64::consts::PI).sqrt(),
+        _ => (3.0 * m / (4.0 * std::f64::consts::PI)).cbrt(),
+    }
+}

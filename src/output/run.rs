@@ -1,6 +1,7 @@
 //! The run driver: advances a [`Simulation`] output interval by output interval and writes
 //! `series.csv`, frames and `summary.json` into the output directory.
 
+use super::bubble_log::BubbleLog;
 use super::frames;
 use crate::collide::CollisionBackend;
 use crate::diagnostics::sedimentation;
@@ -130,8 +131,10 @@ pub fn run<const D: usize>(built: &mut Built<D>, opts: &RunOptions) -> Result<Ru
     let spec = &built.spec;
     let d = &built.derived;
     let outputs = d.steps / d.steps_per_output;
-    line(&mut series, &series_header(sim.gas.is_some()))?;
-    line(&mut series, &series_row(sim, 0.0, 0).0)?;
+    let bubble_cols = sim.gas.is_some() && spec.output.bubbles;
+    let extra = if bubble_cols { ",bubbles,bubble_mean_measure,coalescences" } else { "" };
+    line(&mut series, &(series_header(sim.gas.is_some()) + extra))?;
+    line(&mut series, &(series_row(sim, 0.0, 0).0 + if bubble_cols { ",0,0,0" } else { "" }))?;
     let frame = |sim: &Simulation<D>, k: u64| -> Result<(), RunError> {
         if spec.output.frames {
             let p = out.join("frames").join(format!("frame_{k:04}.png"));
@@ -147,6 +150,16 @@ pub fn run<const D: usize>(built: &mut Built<D>, opts: &RunOptions) -> Result<Ru
     let mut status = "completed".to_string();
     let mut message = None;
     let mut points = Vec::new();
+    let mut bubbles = match (&sim.gas, spec.output.bubbles) {
+        (Some(_), true) => {
+            let p = out.join("bubbles.csv");
+            Some(
+                BubbleLog::create(&p, spec.output.bubble_threshold, spec.output.bubble_min_nodes)
+                    .map_err(|e| io_err(&p, e))?,
+            )
+        }
+        _ => None,
+    };
     'outer: for k in 1..=outputs {
         for _ in 0..d.steps_per_output {
             if let Err(e) = sim.advance() {
@@ -163,6 +176,11 @@ pub fn run<const D: usize>(built: &mut Built<D>, opts: &RunOptions) -> Result<Ru
         let tally = sim.take_tally();
         let (row, point) = series_row(sim, tally.max_overlap, tally.collisions);
         points.extend(point);
+        let mut row = row;
+        if let Some(log) = bubbles.as_mut() {
+            let (n, mean, coal) = log.record(sim).map_err(|e| io_err(out, e))?;
+            row.push_str(&format!(",{n},{mean:.5},{coal}"));
+        }
         line(&mut series, &row)?;
         frame(sim, k)?;
         report_progress(&bar, opts.progress, k, outputs, sim.time(), start.elapsed().as_secs_f64());
@@ -171,6 +189,13 @@ pub fn run<const D: usize>(built: &mut Built<D>, opts: &RunOptions) -> Result<Ru
         b.finish_and_clear();
     }
     series.flush().map_err(|e| io_err(&series_path, e))?;
+    let bubble_summary = match bubbles.as_mut() {
+        Some(log) => {
+            log.finish().map_err(|e| io_err(out, e))?;
+            Some(log.summary(sim.domain.size[D - 1]))
+        }
+        None => None,
+    };
     let wall = start.elapsed().as_secs_f64();
     let outcome = RunOutcome {
         status,
@@ -180,7 +205,7 @@ pub fn run<const D: usize>(built: &mut Built<D>, opts: &RunOptions) -> Result<Ru
         wall_seconds: wall,
         settling: sedimentation::combine(&points),
     };
-    write_summary(out, built, &outcome)?;
+    write_summary(out, built, &outcome, bubble_summary)?;
     Ok(outcome)
 }
 
@@ -221,7 +246,12 @@ pub fn write_scene(out: &Path, spec: &SceneSpec) -> Result<(), RunError> {
     std::fs::write(&p, text).map_err(|e| io_err(&p, e))
 }
 
-fn write_summary<const D: usize>(out: &Path, built: &Built<D>, o: &RunOutcome) -> Result<(), RunError> {
+fn write_summary<const D: usize>(
+    out: &Path,
+    built: &Built<D>,
+    o: &RunOutcome,
+    bubbles: Option<serde_json::Value>,
+) -> Result<(), RunError> {
     let n = built.sim.grains.len();
     let ns = if o.steps > 0 && n > 0 { o.wall_seconds * 1e9 / (o.steps as f64 * n as f64) } else { 0.0 };
     let v = serde_json::json!({
@@ -247,6 +277,9 @@ fn write_summary<const D: usize>(out: &Path, built: &Built<D>, o: &RunOutcome) -
             "displaced": b.displaced, "relative_residual": b.relative_residual(),
         });
         v["pressure_backend"] = serde_json::json!(gas.last_stats().backend);
+    }
+    if let Some(b) = bubbles {
+        v["bubbles"] = b;
     }
     let p = out.join("summary.json");
     std::fs::write(&p, serde_json::to_string_pretty(&v).expect("json") + "\n").map_err(|e| io_err(&p, e))

@@ -197,11 +197,33 @@ pub struct OutputSpec {
     /// Pixels per unit length in frames.
     #[serde(default = "default_ppl")]
     pub pixels_per_length: f64,
+    /// Bubble diagnostics (gas scenes): `bubbles.csv`, series and summary columns.
+    #[serde(default)]
+    pub bubbles: bool,
+    /// Void threshold: a node with solid fraction below this is void.
+    #[serde(default = "default_bubble_threshold")]
+    pub bubble_threshold: f64,
+    /// Smallest bubble, in nodes.
+    #[serde(default = "default_bubble_nodes")]
+    pub bubble_min_nodes: usize,
+}
+
+fn default_bubble_threshold() -> f64 {
+    0.2
+}
+fn default_bubble_nodes() -> usize {
+    4
 }
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        Self { frames: true, pixels_per_length: default_ppl() }
+        Self {
+            frames: true,
+            pixels_per_length: default_ppl(),
+            bubbles: false,
+            bubble_threshold: default_bubble_threshold(),
+            bubble_min_nodes: default_bubble_nodes(),
+        }
     }
 }
 
