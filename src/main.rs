@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// The built-in default scene, run by `grainflow` with no arguments.
-const DEFAULT_SCENE: &str = include_str!("../scenes/dry_settle_2d.toml");
+const DEFAULT_SCENE: &str = include_str!("../scenes/fluidized_bed_2d.toml");
 
 #[derive(Parser)]
 #[command(name = "grainflow", version, about = "Grains and gas flow (McNamara, Flekkøy & Måløy, PRE 61, 4054, 2000)")]
