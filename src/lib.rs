@@ -10,9 +10,11 @@
 //! - [`grains`], [`domain`], [`neighbors`] hold the particles, the box and the neighbour search;
 //! - [`collide`] has the collision backends behind [`collide::CollisionBackend`];
 //! - [`scene`] reads, validates and builds scenes;
+//! - [`gas`] is the Darcy pressure field of the gas (eqs. 1, 8, 13–17) and its backends;
 
 pub mod collide;
 pub mod domain;
+pub mod gas;
 pub mod grains;
 pub mod neighbors;
 pub mod rng;

@@ -1,0 +1,207 @@
+//! Node fields derived from the grains (paper §II C, eqs. 1, 13–17).
+//!
+//! - Solid fraction `φs,k = c_D Σ_i s(x_i - x_k) V_i / ΔV_k` (c_2 = 2/3 maps a 2D area fraction
+//!   to a volume fraction, c_3 = 1). Kept both *uncut* ([`Fields::solid_fraction_raw`]) and
+//!   *cut* `max(φs, φmin)` ([`Fields::solid_fraction`], paper §II C, `φmin = 0.25`). As a guard
+//!   against a halo overshoot the cut value is also capped at `φs,max` (default 0.9; a physical
+//!   packing stays below 0.6 in 2D after the 2/3 map and 0.74 in 3D, so the cap never acts on
+//!   one; [`Fields::capped_nodes`] counts the nodes where it did).
+//! - Porosity `φ = 1 - φs`, the storage coefficient of eq. 8. **Decision**: by default the
+//!   storage uses the *uncut* solid fraction ([`StoragePorosity::Uncut`]): `φ` in eq. 8 is the
+//!   gas volume per unit volume (it comes from the gas mass balance, eqs. 2–7), and clear gas
+//!   must store like clear gas (`φ = 1`), whereas the cutoff is a regularisation of the drag and
+//!   the permeability. [`StoragePorosity::Cut`] (`φ = 1 - max(φs, φmin)`) is offered to test the
+//!   other reading.
+//! - Permeability (Carman–Kozeny, eq. 1): `κ/κ0 = (1 - φs)³ / φs²` with the *cut* `φs`.
+//! - Face permeability `κ_f` between neighbours `k, m`: **harmonic** mean `2 κ_k κ_m / (κ_k + κ_m)`
+//!   by default ([`FaceMean::Harmonic`]): the face conductance of two half-cells in series, the
+//!   standard two-point flux choice; it makes a dense layer next to a void limit the flow as it
+//!   should. [`FaceMean::Arithmetic`] is offered; both are second-order for smooth `κ`.
+//! - Grain velocity (eqs. 15–16): `u_k = c_D Σ_i s V_i v_i / ΔV_k / φs,k` with the cut `φs`
+//!   (the model's choice: in a dilute node the mean velocity is scaled down by `φs/φmin`).
+//! - Discrete `∇·u` in flux form: the grain volume flux through the face between `k` and `m`
+//!   along axis `d` is `A_f (u_{k,d} + u_{m,d}) / 2`; `ΔV_k (∇·u)_k` is the net outflow of node
+//!   `k`. No face crosses a wall, so `Σ_k ΔV_k (∇·u)_k = 0` exactly (telescoping) in a walled
+//!   box; in the interior it is the central difference `(u_{k+1} - u_{k-1}) / 2l`.
+//! - Pressure gradient at nodes: central differences `(P_{k+e} - P_{k-e}) / 2l` inside and along
+//!   periodic axes; at the open top the one-sided `(P_k - P_{k-e}) / l`. At a wall node the
+//!   normal component is, by default, the one-sided difference into the box
+//!   ([`WallGradient::OneSided`], the face gradient at `l/2`). The alternative
+//!   [`WallGradient::Zero`] imposes the boundary condition `n·∇P = 0` on the node value; the
+//!   force on grains in the wall half-cell is then interpolated from zero and they are barely
+//!   lifted — the "stationary layer at the very bottom" that the paper attributes to its
+//!   pressure discretisation. Tangential components at walls are central.
+
+use super::grid::Grid;
+use crate::space::{Vector, fraction_map};
+
+/// Which solid fraction the storage term `φ ∂P/∂t` of eq. 8 uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum StoragePorosity {
+    /// `φ = 1 - φs` with the uncut deposit (default).
+    #[default]
+    Uncut,
+    /// `φ = 1 - max(φs, φmin)`.
+    Cut,
+}
+
+/// Mean of node permeabilities on a face.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum FaceMean {
+    /// `2 κ_k κ_m / (κ_k + κ_m)` (default).
+    #[default]
+    Harmonic,
+    /// `(κ_k + κ_m) / 2`.
+    Arithmetic,
+}
+
+impl FaceMean {
+    #[inline]
+    pub fn apply(self, a: f64, b: f64) -> f64 {
+        match self {
+            FaceMean::Harmonic => 2.0 * a * b / (a + b),
+            FaceMean::Arithmetic => 0.5 * (a + b),
+        }
+    }
+}
+
+/// Normal component of `∇P` at a wall node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum WallGradient {
+    /// One-sided difference into the box (default).
+    #[default]
+    OneSided,
+    /// Zero (the boundary condition imposed on the node value).
+    Zero,
+}
+
+/// Carman–Kozeny permeability in units of `κ0` (eq. 1): `(1 - φs)³ / φs²`.
+#[inline]
+pub fn carman_kozeny(phi_s: f64) -> f64 {
+    let phi = 1.0 - phi_s;
+    phi * phi * phi / (phi_s * phi_s)
+}
+
+/// Parameters of the field construction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FieldConfig {
+    pub phi_min: f64,
+    pub phi_s_max: f64,
+    pub storage: StoragePorosity,
+    pub wall_gradient: WallGradient,
+}
+
+/// The node fields. All arrays have one entry per node.
+#[derive(Clone, Debug)]
+pub struct Fields<const D: usize> {
+    /// `Σ_i s V_i` (grain measure on the node).
+    pub deposit_volume: Vec<f64>,
+    /// `Σ_i s V_i v_i`.
+    pub deposit_momentum: Vec<Vector<D>>,
+    /// Uncut `φs`.
+    pub solid_fraction_raw: Vec<f64>,
+    /// Cut `φs = min(max(φs, φmin), φs,max)`: permeability, grain velocity, drag (eq. 10).
+    pub solid_fraction: Vec<f64>,
+    /// Storage porosity `φ` of eq. 8 (see [`StoragePorosity`]).
+    pub porosity: Vec<f64>,
+    /// `κ/κ0` (eq. 1) from the cut `φs`.
+    pub permeability: Vec<f64>,
+    /// Grain velocity field `u_k` (eqs. 15–16).
+    pub velocity: Vec<Vector<D>>,
+    /// `ΔV_k (∇·u)_k`: net grain volume outflow of the control volume (flux form).
+    pub divergence: Vec<f64>,
+    /// `(∇P)_k`.
+    pub pressure_gradient: Vec<Vector<D>>,
+    /// Nodes where the cap `φs,max` acted at the last update.
+    pub capped_nodes: usize,
+}
+
+impl<const D: usize> Fields<D> {
+    pub fn new(n: usize) -> Self {
+        Self {
+            deposit_volume: vec![0.0; n],
+            deposit_momentum: vec![Vector::zeros(); n],
+            solid_fraction_raw: vec![0.0; n],
+            solid_fraction: vec![0.0; n],
+            porosity: vec![1.0; n],
+            permeability: vec![0.0; n],
+            velocity: vec![Vector::zeros(); n],
+            divergence: vec![0.0; n],
+            pressure_gradient: vec![Vector::zeros(); n],
+            capped_nodes: 0,
+        }
+    }
+
+    /// Fill every derived field from [`Self::deposit_volume`] and [`Self::deposit_momentum`].
+    pub fn update_from_deposit(&mut self, grid: &Grid<D>, cfg: &FieldConfig) {
+        let c = fraction_map::<D>();
+        for k in 0..grid.len() {
+            self.solid_fraction_raw[k] = c * self.deposit_volume[k] / grid.control_volume(k);
+        }
+        self.update_from_solid_fraction(grid, cfg);
+    }
+
+    /// Fill the cut `φs`, `φ`, `κ`, `u` and `∇·u` from [`Self::solid_fraction_raw`] and
+    /// [`Self::deposit_momentum`].
+    pub fn update_from_solid_fraction(&mut self, grid: &Grid<D>, cfg: &FieldConfig) {
+        let c = fraction_map::<D>();
+        self.capped_nodes = 0;
+        for k in 0..grid.len() {
+            let raw = self.solid_fraction_raw[k];
+            if raw > cfg.phi_s_max {
+                self.capped_nodes += 1;
+            }
+            let cut = raw.max(cfg.phi_min).min(cfg.phi_s_max);
+            self.solid_fraction[k] = cut;
+            self.porosity[k] = match cfg.storage {
+                StoragePorosity::Uncut => 1.0 - raw.min(cfg.phi_s_max),
+                StoragePorosity::Cut => 1.0 - cut,
+            };
+            self.permeability[k] = carman_kozeny(cut);
+            self.velocity[k] = self.deposit_momentum[k] * (c / (grid.control_volume(k) * cut));
+        }
+        self.update_divergence(grid);
+    }
+
+    /// `ΔV_k (∇·u)_k` in flux form (see the module docs).
+    pub fn update_divergence(&mut self, grid: &Grid<D>) {
+        self.divergence.fill(0.0);
+        for d in 0..D {
+            for k in 0..grid.len() {
+                if let Some(m) = grid.neighbour(k, d, true) {
+                    let flux =
+                        grid.face_area(k, d) * 0.5 * (self.velocity[k][d] + self.velocity[m][d]);
+                    self.divergence[k] += flux;
+                    self.divergence[m] -= flux;
+                }
+            }
+        }
+    }
+
+    /// `(∇P)_k` at every node (see the module docs for walls and the open top).
+    pub fn update_gradient(
+        &mut self,
+        grid: &Grid<D>,
+        p: &[f64],
+        dirichlet: &[bool],
+        wall: WallGradient,
+    ) {
+        let inv_l = 1.0 / grid.lattice();
+        for k in 0..grid.len() {
+            let mut g = Vector::<D>::zeros();
+            for d in 0..D {
+                let lo = grid.neighbour(k, d, false);
+                let hi = grid.neighbour(k, d, true);
+                // The open top is not a wall: its normal gradient is always one-sided.
+                let one_sided = wall == WallGradient::OneSided || (d == D - 1 && dirichlet[k]);
+                g[d] = match (lo, hi) {
+                    (Some(a), Some(b)) => 0.5 * (p[b] - p[a]) * inv_l,
+                    (Some(a), None) if one_sided => (p[k] - p[a]) * inv_l,
+                    (None, Some(b)) if one_sided => (p[b] - p[k]) * inv_l,
+                    _ => 0.0,
+                };
+            }
+            self.pressure_gradient[k] = g;
+        }
+    }
+}

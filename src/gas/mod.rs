@@ -1,0 +1,512 @@
+//! # The gas: a Darcy pressure field on a coarse lattice (paper §II A, C; eqs. 1, 8, 13–17)
+//!
+//! The gas is not resolved between grains. Its pressure deviation `P` (units of `P0`) lives on
+//! the nodes of a lattice of constant `l` ([`grid`]) and obeys, nondimensionally (eq. 8),
+//!
+//! ```text
+//!   φ ∂P/∂t = Pe⁻¹ ∇·(κ ∇P) - ∇·u + q,        κ/κ0 = (1 - φs)³ / φs²   (eq. 1)
+//! ```
+//!
+//! with the solid fraction `φs`, porosity `φ`, and grain velocity `u` deposited from the grains
+//! by the halo (eqs. 13–16, [`halo`], [`fields`]); the gas pushes the grains with the
+//! acceleration `-(Fr Pe)⁻¹ (∇P/φs)|_i` interpolated back by the same halo (eqs. 10, 17).
+//!
+//! ## Map
+//! - [`grid`] — nodes `x_k = k l` including wall nodes; control volumes (half cells on walls).
+//! - [`halo`] — the hat `s(x - x_k)` and its deposit/interpolation loops over the `2^D` corners.
+//! - [`fields`] — `φs` (cut and uncut), `φ`, `κ`, `u`, `∇·u` (flux form), `∇P` at nodes.
+//! - [`boundary`] — walls, the open or closed top, injection and removal regions.
+//! - [`system`] — eq. 8 integrated over control volumes, `C dP/dt = -A P + S` (SPD).
+//! - [`pressure`] — the backends behind [`pressure::PressureSolver`]: explicit (sub-stepping
+//!   forward Euler), implicit (θ-scheme + MIC(0)-PCG), direct (θ-scheme + sparse Cholesky).
+//! - [`Gas`] — the façade the coupled time loop calls: [`Gas::deposit`], [`Gas::try_step`],
+//!   [`Gas::grain_acceleration`], [`Gas::balance`].
+//!
+//! ## Decisions (see each module for the argument)
+//! - Storage `φ` uses the uncut solid fraction; `κ`, `u` and the drag use the cut one.
+//! - Face permeability: harmonic mean of the node values.
+//! - `∇P` at a wall node: one-sided difference for the normal component (the alternative,
+//!   zero, reproduces the paper's stationary bottom layer).
+//! - Injection: a total rate shared by control volume over the region's non-Dirichlet nodes.
+//! - Halo at walls: grain positions read through the map of their accessible interval onto the
+//!   box, so that a uniform packing deposits a uniform `φs` on wall nodes too.
+//!
+//! ## The gas ledger ([`GasBalance`])
+//! Per step, summed over unknown nodes: `stored = Σ c_k (P^{n+1}_k - P^n_k)` with the storage
+//! `c_k = ΔV_k φ_k` of the step (the new level: fields are deposited before the step),
+//! `injected`/`removed` the exact source volumes of the step, `displaced = -Δt Σ ΔV (∇·u)`
+//! (grain volume flowing into the unknown nodes, zero to round-off in a walled box),
+//! `left` the discrete flux into the Dirichlet nodes. The discrete scheme satisfies
+//! `stored + removed + left = injected + displaced` exactly; the residual is round-off.
+
+#![allow(clippy::needless_range_loop)] // index loops over nodes and axes read like the equations
+
+pub mod boundary;
+pub mod fields;
+pub mod grid;
+pub mod halo;
+pub mod pressure;
+pub mod system;
+
+use crate::domain::Domain;
+use crate::grains::Grains;
+use crate::space::Vector;
+
+pub use boundary::{NodeRegion, Source, TopBoundary};
+pub use fields::{FaceMean, FieldConfig, Fields, StoragePorosity, WallGradient};
+pub use grid::Grid;
+pub use halo::WallDeposit;
+pub use pressure::{PressureBackend, PressureSolver, PressureStats, SolverConfig};
+pub use system::PressureSystem;
+
+use boundary::ResolvedSource;
+
+/// Everything that can go wrong in the gas.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GasError {
+    #[error("gas.{name} = {value}: {reason}")]
+    InvalidParameter {
+        name: &'static str,
+        value: f64,
+        reason: &'static str,
+    },
+    #[error(
+        "box length {length} along axis {axis} is not a multiple of the lattice constant {lattice}"
+    )]
+    LatticeMismatch {
+        axis: usize,
+        length: f64,
+        lattice: f64,
+    },
+    #[error("periodic axis {axis} has {nodes} nodes; at least 3 are needed")]
+    PeriodicTooShort { axis: usize, nodes: usize },
+    #[error("bad node region: {0}")]
+    BadRegion(String),
+    #[error("gas.{what}[{index}]: {reason}")]
+    BadSource {
+        what: &'static str,
+        index: usize,
+        reason: &'static str,
+    },
+    #[error(
+        "explicit pressure step dt = {dt:.3e} exceeds the stability limit {limit:.3e} (min φΔV/ΣT) and would need \
+         {needed} sub-steps, more than max_substeps = {cap}; shorten dt, raise max_substeps or use the implicit backend"
+    )]
+    ExplicitSubstepCap {
+        dt: f64,
+        limit: f64,
+        needed: usize,
+        cap: usize,
+    },
+    #[error(
+        "PCG did not converge: relative residual {residual:.3e} after {iterations} iterations (tolerance {tolerance:.1e})"
+    )]
+    NotConverged {
+        iterations: usize,
+        residual: f64,
+        tolerance: f64,
+    },
+    #[error("sparse Cholesky failed: {0}")]
+    Factorization(String),
+    #[error("the {backend} pressure backend needs the cargo feature `{feature}`")]
+    BackendDisabled {
+        backend: &'static str,
+        feature: &'static str,
+    },
+    #[error("time step dt = {0} must be finite and positive")]
+    BadTimeStep(f64),
+    #[error("source field has {got} entries, the grid has {expected} nodes")]
+    SourceLength { got: usize, expected: usize },
+}
+
+/// Configuration of the gas.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GasConfig {
+    /// Péclet number `Pe = ρg g l / P0` (paper: 2e-4).
+    pub peclet: f64,
+    /// Solid-fraction cutoff `φmin` (paper: 0.25).
+    pub phi_min: f64,
+    /// Lattice constant `l` (the length unit: 1).
+    pub lattice: f64,
+    /// Open (`P = 0`) or closed top.
+    pub top: TopBoundary,
+    /// Pressure backend.
+    pub solver: SolverConfig,
+    /// Gas injection sources.
+    pub injection: Vec<Source>,
+    /// Gas removal sinks (rates are positive numbers: the volume removed per unit time).
+    pub removal: Vec<Source>,
+    /// Cap on the cut solid fraction (guard, default 0.9).
+    pub phi_s_max: f64,
+    /// Face permeability mean (default harmonic).
+    pub face_mean: FaceMean,
+    /// Which `φs` the storage uses (default uncut).
+    pub storage: StoragePorosity,
+    /// `∇P` at wall nodes (default one-sided).
+    pub wall_gradient: WallGradient,
+    /// Halo at walls (default: accessible-region map).
+    pub wall_deposit: WallDeposit,
+}
+
+impl Default for GasConfig {
+    /// The paper's gas: `Pe = 2e-4`, `φmin = 0.25`, `l = 1`, open top, backward Euler + PCG at
+    /// `1e-8`, no sources.
+    fn default() -> Self {
+        Self {
+            peclet: 2e-4,
+            phi_min: 0.25,
+            lattice: 1.0,
+            top: TopBoundary::Open,
+            solver: SolverConfig::default(),
+            injection: Vec::new(),
+            removal: Vec::new(),
+            phi_s_max: 0.9,
+            face_mean: FaceMean::Harmonic,
+            storage: StoragePorosity::Uncut,
+            wall_gradient: WallGradient::OneSided,
+            wall_deposit: WallDeposit::Accessible,
+        }
+    }
+}
+
+/// The cumulative gas ledger (volumes at `P0`, nondimensional).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GasBalance {
+    /// `Σ_steps Σ_k ΔV_k φ_k (P^{n+1}_k - P^n_k)` over unknown nodes.
+    pub stored: f64,
+    /// Gas injected by the sources (and by extra source fields).
+    pub injected: f64,
+    /// Gas removed by the sinks.
+    pub removed: f64,
+    /// Gas that left through the open top (discrete flux into the Dirichlet nodes).
+    pub left: f64,
+    /// Gas displaced by the grains into the unknown nodes, `-Σ_steps Δt Σ_k ΔV_k (∇·u)_k`.
+    pub displaced: f64,
+    /// Number of steps taken.
+    pub steps: u64,
+}
+
+impl GasBalance {
+    /// `stored + removed + left - injected - displaced`: zero up to round-off.
+    pub fn residual(&self) -> f64 {
+        self.stored + self.removed + self.left - self.injected - self.displaced
+    }
+
+    /// `|residual|` relative to the largest ledger entry.
+    pub fn relative_residual(&self) -> f64 {
+        let scale = [
+            self.stored,
+            self.injected,
+            self.removed,
+            self.left,
+            self.displaced,
+        ]
+        .iter()
+        .fold(0.0f64, |a, b| a.max(b.abs()));
+        if scale == 0.0 {
+            0.0
+        } else {
+            self.residual().abs() / scale
+        }
+    }
+}
+
+/// The gas: lattice, fields, pressure and its backend.
+#[derive(Debug)]
+pub struct Gas<const D: usize> {
+    cfg: GasConfig,
+    fields_cfg: FieldConfig,
+    grid: Grid<D>,
+    fields: Fields<D>,
+    system: PressureSystem<D>,
+    backend: PressureBackend<D>,
+    pressure: Vec<f64>,
+    previous: Vec<f64>,
+    injection: Vec<ResolvedSource>,
+    removal: Vec<ResolvedSource>,
+    balance: GasBalance,
+    last: PressureStats,
+}
+
+impl<const D: usize> Gas<D> {
+    /// Build the gas on `domain` with `cfg`. The fields start gas-only (`φs = 0`, cut to
+    /// `φmin`), `P = 0`.
+    pub fn try_new(domain: &Domain<D>, cfg: &GasConfig) -> Result<Self, GasError> {
+        const { crate::space::assert_supported::<D>() };
+        check_positive("peclet", cfg.peclet)?;
+        if !(cfg.phi_min > 0.0 && cfg.phi_min < 1.0) {
+            return Err(GasError::InvalidParameter {
+                name: "phi_min",
+                value: cfg.phi_min,
+                reason: "must lie in (0, 1)",
+            });
+        }
+        if !(cfg.phi_s_max >= cfg.phi_min && cfg.phi_s_max < 1.0) {
+            return Err(GasError::InvalidParameter {
+                name: "phi_s_max",
+                value: cfg.phi_s_max,
+                reason: "must lie in [phi_min, 1)",
+            });
+        }
+        let grid = Grid::try_new(domain, cfg.lattice)?;
+        let dirichlet = boundary::dirichlet_mask(&grid, cfg.top);
+        let resolve = |list: &[Source], what| -> Result<Vec<ResolvedSource>, GasError> {
+            list.iter()
+                .enumerate()
+                .map(|(i, s)| ResolvedSource::try_new(&grid, s, &dirichlet, what, i))
+                .collect()
+        };
+        let injection = resolve(&cfg.injection, "injection")?;
+        let removal = resolve(&cfg.removal, "removal")?;
+        let fields_cfg = FieldConfig {
+            phi_min: cfg.phi_min,
+            phi_s_max: cfg.phi_s_max,
+            storage: cfg.storage,
+            wall_gradient: cfg.wall_gradient,
+        };
+        let n = grid.len();
+        let mut fields = Fields::new(n);
+        fields.update_from_deposit(&grid, &fields_cfg);
+        let mut system = PressureSystem::new(&grid, dirichlet);
+        system.update_coefficients(&grid, &fields, cfg.peclet, cfg.face_mean);
+        let backend = PressureBackend::try_new(&cfg.solver, &system)?;
+        Ok(Self {
+            cfg: cfg.clone(),
+            fields_cfg,
+            grid,
+            fields,
+            system,
+            backend,
+            pressure: vec![0.0; n],
+            previous: vec![0.0; n],
+            injection,
+            removal,
+            balance: GasBalance::default(),
+            last: PressureStats::default(),
+        })
+    }
+
+    /// The gas without grains (`φs = 0` everywhere, cut to `φmin`).
+    pub fn gas_only(domain: &Domain<D>, cfg: &GasConfig) -> Result<Self, GasError> {
+        Self::try_new(domain, cfg)
+    }
+
+    /// Deposit the grains: `φs`, `φ`, `κ`, `u`, `∇·u` (eqs. 1, 13–16) and the coefficients of
+    /// eq. 8.
+    pub fn deposit(&mut self, grains: &Grains<D>) {
+        halo::deposit(
+            &self.grid,
+            self.cfg.wall_deposit,
+            &grains.pos,
+            &grains.vel,
+            &grains.radius,
+            &grains.mass,
+            &mut self.fields.deposit_volume,
+            &mut self.fields.deposit_momentum,
+        );
+        self.fields
+            .update_from_deposit(&self.grid, &self.fields_cfg);
+        self.refresh_coefficients();
+    }
+
+    /// Prescribe the uncut solid fraction node by node (grain velocity zero); for gas-only
+    /// studies and manufactured solutions.
+    pub fn set_solid_fraction(&mut self, mut phi_s: impl FnMut(&Vector<D>) -> f64) {
+        for k in 0..self.grid.len() {
+            self.fields.solid_fraction_raw[k] = phi_s(&self.grid.position(k));
+        }
+        self.fields.deposit_momentum.fill(Vector::zeros());
+        self.fields
+            .update_from_solid_fraction(&self.grid, &self.fields_cfg);
+        self.refresh_coefficients();
+    }
+
+    /// Set the pressure node by node (Dirichlet nodes keep `P = 0`). Does not touch the ledger.
+    pub fn set_pressure(&mut self, mut p: impl FnMut(&Vector<D>) -> f64) {
+        for k in 0..self.grid.len() {
+            self.pressure[k] = if self.system.dirichlet[k] {
+                0.0
+            } else {
+                p(&self.grid.position(k))
+            };
+        }
+        self.update_gradient();
+    }
+
+    fn refresh_coefficients(&mut self) {
+        self.system.update_coefficients(
+            &self.grid,
+            &self.fields,
+            self.cfg.peclet,
+            self.cfg.face_mean,
+        );
+    }
+
+    /// Advance `P` from `t` to `t + dt` with the configured sources.
+    pub fn try_step(&mut self, t: f64, dt: f64) -> Result<PressureStats, GasError> {
+        self.try_step_inner(t, dt, None)
+    }
+
+    /// As [`Self::try_step`], plus a source density field `q_k` (volume per unit volume and
+    /// time, step mean; for θ-schemes pass `θ q(t+dt) + (1-θ) q(t)` to keep the order).
+    pub fn try_step_with_source(
+        &mut self,
+        t: f64,
+        dt: f64,
+        q: &[f64],
+    ) -> Result<PressureStats, GasError> {
+        if q.len() != self.grid.len() {
+            return Err(GasError::SourceLength {
+                got: q.len(),
+                expected: self.grid.len(),
+            });
+        }
+        self.try_step_inner(t, dt, Some(q))
+    }
+
+    fn try_step_inner(
+        &mut self,
+        t: f64,
+        dt: f64,
+        extra: Option<&[f64]>,
+    ) -> Result<PressureStats, GasError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(GasError::BadTimeStep(dt));
+        }
+        // S_k = -ΔV (∇·u)_k + sources (step means).
+        let mut displaced = 0.0;
+        for k in 0..self.grid.len() {
+            let s = if self.system.dirichlet[k] {
+                0.0
+            } else {
+                -self.fields.divergence[k]
+            };
+            self.system.source[k] = s;
+            displaced += s;
+        }
+        let mut injected = 0.0;
+        for src in &self.injection {
+            let amount = src.source.amount(t, dt);
+            for (&k, &w) in src.nodes.iter().zip(&src.share) {
+                self.system.source[k] += amount * w / dt;
+            }
+            injected += amount;
+        }
+        if let Some(q) = extra {
+            for k in 0..self.grid.len() {
+                if !self.system.dirichlet[k] {
+                    let s = q[k] * self.grid.control_volume(k);
+                    self.system.source[k] += s;
+                    injected += s * dt;
+                }
+            }
+        }
+        let mut removed = 0.0;
+        for src in &self.removal {
+            let amount = src.source.amount(t, dt);
+            for (&k, &w) in src.nodes.iter().zip(&src.share) {
+                self.system.source[k] -= amount * w / dt;
+            }
+            removed += amount;
+        }
+        self.previous.copy_from_slice(&self.pressure);
+        let stats = self
+            .backend
+            .try_advance(&self.system, &mut self.pressure, dt)?;
+        let mut stored = 0.0;
+        for k in 0..self.grid.len() {
+            if !self.system.dirichlet[k] {
+                stored += self.system.storage[k] * (self.pressure[k] - self.previous[k]);
+            }
+        }
+        let b = &mut self.balance;
+        b.stored += stored;
+        b.injected += injected;
+        b.removed += removed;
+        b.left += stats.outflow;
+        b.displaced += displaced * dt;
+        b.steps += 1;
+        self.last = stats;
+        self.update_gradient();
+        Ok(stats)
+    }
+
+    fn update_gradient(&mut self) {
+        self.fields.update_gradient(
+            &self.grid,
+            &self.pressure,
+            &self.system.dirichlet,
+            self.cfg.wall_gradient,
+        );
+    }
+
+    /// `grains.accel[i] = -(Fr Pe)⁻¹ Σ_k s(x_i - x_k) (∇P)_k / φs,k` (eqs. 10, 17; cut `φs`).
+    pub fn grain_acceleration(&self, grains: &mut Grains<D>, froude: f64) {
+        let scale = -1.0 / (froude * self.cfg.peclet);
+        let (grad, phi_s) = (&self.fields.pressure_gradient, &self.fields.solid_fraction);
+        for ((a, x), &r) in grains.accel.iter_mut().zip(&grains.pos).zip(&grains.radius) {
+            let mut acc = Vector::<D>::zeros();
+            let y = halo::halo_point(&self.grid, x, r, self.cfg.wall_deposit);
+            halo::for_each_weight(&self.grid, &y, |k, w| acc += grad[k] * (w / phi_s[k]));
+            *a = acc * scale;
+        }
+    }
+
+    /// Node pressures `P_k` (deviation from `P0`, units of `P0`).
+    pub fn pressure(&self) -> &[f64] {
+        &self.pressure
+    }
+
+    /// Cut solid fraction `φs,k`.
+    pub fn solid_fraction(&self) -> &[f64] {
+        &self.fields.solid_fraction
+    }
+
+    /// All node fields.
+    pub fn fields(&self) -> &Fields<D> {
+        &self.fields
+    }
+
+    pub fn grid(&self) -> &Grid<D> {
+        &self.grid
+    }
+
+    /// The integrated system of eq. 8 (coefficients of the last deposit, sources of the last step).
+    pub fn system(&self) -> &PressureSystem<D> {
+        &self.system
+    }
+
+    pub fn config(&self) -> &GasConfig {
+        &self.cfg
+    }
+
+    /// The cumulative gas ledger.
+    pub fn balance(&self) -> GasBalance {
+        self.balance
+    }
+
+    /// Statistics of the last step.
+    pub fn last_stats(&self) -> PressureStats {
+        self.last
+    }
+
+    /// `Σ_k ΔV_k φ_k P_k` over unknown nodes (the stored gas at the current storage).
+    pub fn stored_gas(&self) -> f64 {
+        (0..self.grid.len())
+            .filter(|&k| !self.system.dirichlet[k])
+            .map(|k| self.system.storage[k] * self.pressure[k])
+            .sum()
+    }
+}
+
+fn check_positive(name: &'static str, v: f64) -> Result<(), GasError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(GasError::InvalidParameter {
+            name,
+            value: v,
+            reason: "must be finite and positive",
+        })
+    }
+}

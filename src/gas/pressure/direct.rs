@@ -1,0 +1,148 @@
+//! Direct backend (feature `direct`): the θ-scheme solved by faer's sparse Cholesky `LLᵀ`.
+//!
+//! The reference for the other backends. The symbolic analysis (AMD ordering, elimination
+//! tree, supernodes) is done once for the fixed sparsity of [`SystemMatrix`]; the numeric
+//! factorization is redone only when the coefficients or `Δt` change, into preallocated storage
+//! and scratch (faer's low-level API: `factorize_symbolic_cholesky`,
+//! `SymbolicCholesky::factorize_numeric_llt`, `LltRef::solve_in_place_with_conj`). The matrix is
+//! symmetric, so its CSR arrays are also its CSC arrays; the lower triangle is read.
+
+use std::marker::PhantomData;
+
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+use super::matrix::SystemMatrix;
+use super::{PressureSolver, PressureStats, conserve};
+use crate::gas::GasError;
+use crate::gas::system::PressureSystem;
+
+pub struct Direct<const D: usize> {
+    theta: f64,
+    matrix: SystemMatrix,
+    symbolic: SymbolicCholesky<usize>,
+    factor: Vec<f64>,
+    scratch: MemBuffer,
+    b: Vec<f64>,
+    p_old: Vec<f64>,
+    assembled: Option<(u64, f64)>,
+    limit: f64,
+    _dim: PhantomData<[(); D]>,
+}
+
+impl<const D: usize> std::fmt::Debug for Direct<D> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Direct")
+            .field("theta", &self.theta)
+            .field("n", &self.matrix.n)
+            .finish()
+    }
+}
+
+impl<const D: usize> Direct<D> {
+    pub fn try_new(theta: f64, system: &PressureSystem<D>) -> Result<Self, GasError> {
+        let matrix = SystemMatrix::new(system);
+        let n = matrix.n;
+        let pattern =
+            SymbolicSparseColMatRef::new_checked(n, n, &matrix.row_ptr, None, &matrix.col);
+        let symbolic = factorize_symbolic_cholesky(
+            pattern,
+            Side::Lower,
+            SymmetricOrdering::Amd,
+            Default::default(),
+        )
+        .map_err(|e| GasError::Factorization(format!("symbolic analysis: {e:?}")))?;
+        let req = StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f64>(1, Par::Seq),
+        ]);
+        let scratch = MemBuffer::try_new(req)
+            .map_err(|e| GasError::Factorization(format!("scratch: {e:?}")))?;
+        let factor = vec![0.0; symbolic.len_val()];
+        Ok(Self {
+            theta,
+            matrix,
+            symbolic,
+            factor,
+            scratch,
+            b: vec![0.0; n],
+            p_old: vec![0.0; n],
+            assembled: None,
+            limit: f64::INFINITY,
+            _dim: PhantomData,
+        })
+    }
+
+    /// Nonzeros of the Cholesky factor.
+    pub fn factor_len(&self) -> usize {
+        self.factor.len()
+    }
+}
+
+impl<const D: usize> PressureSolver<D> for Direct<D> {
+    fn try_advance(
+        &mut self,
+        system: &PressureSystem<D>,
+        p: &mut [f64],
+        dt: f64,
+    ) -> Result<PressureStats, GasError> {
+        let n = self.matrix.n;
+        let key = (system.version, dt);
+        let refactored = self.assembled != Some(key);
+        if refactored {
+            self.assembled = None;
+            self.matrix.assemble(system, dt, self.theta);
+            let pattern = SymbolicSparseColMatRef::new_checked(
+                n,
+                n,
+                &self.matrix.row_ptr,
+                None,
+                &self.matrix.col,
+            );
+            let a = SparseColMatRef::new(pattern, &self.matrix.val);
+            self.symbolic
+                .factorize_numeric_llt(
+                    &mut self.factor,
+                    a,
+                    Side::Lower,
+                    LltRegularization::default(),
+                    Par::Seq,
+                    MemStack::new(&mut self.scratch),
+                    Default::default(),
+                )
+                .map_err(|e| GasError::Factorization(format!("numeric LLᵀ: {e:?}")))?;
+            self.assembled = Some(key);
+            self.limit = system.explicit_limit();
+        }
+        self.matrix.rhs(system, p, dt, self.theta, &mut self.b);
+        self.p_old.copy_from_slice(p);
+        p.copy_from_slice(&self.b);
+        let llt = faer::sparse::linalg::cholesky::LltRef::new(&self.symbolic, &self.factor);
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(p, n, 1),
+            Par::Seq,
+            MemStack::new(&mut self.scratch),
+        );
+        let (shift, outflow) = conserve(system, &self.p_old, p, dt, self.theta);
+        Ok(PressureStats {
+            backend: "direct",
+            substeps: 1,
+            substep: dt,
+            stability_limit: self.limit,
+            refactored,
+            conservation_shift: shift,
+            outflow,
+            ..Default::default()
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "direct"
+    }
+}

@@ -1,0 +1,143 @@
+//! Implicit backend: the θ-scheme solved by PCG.
+//!
+//! `(C/Δt + θ A) P^{n+1} = (C/Δt - (1-θ) A) P^n + S` — θ = 1 backward Euler (first order,
+//! L-stable), θ = ½ Crank–Nicolson (second order, A-stable). The matrix has the sparsity fixed in
+//! [`SystemMatrix::new`]; it is re-assembled and the preconditioner re-built only when the
+//! coefficients ([`PressureSystem::version`]) or `Δt` change. PCG starts from `P^n`
+//! (warm start) — more precisely from the linear extrapolation `P^n + (Δt/Δt_{n-1})(P^n - P^{n-1})`
+//! once two levels exist, which cut the initial residual of a transient step on the 61×85 bed
+//! by ~150× (5e-3 → 3.5e-5 of ‖b‖) and the MIC(0) iterations from 15 to 9 — then the conservation
+//! shift makes the step conservative to round-off. The extrapolation only changes the initial
+//! guess, never the converged result.
+
+use std::marker::PhantomData;
+
+use super::matrix::SystemMatrix;
+use super::pcg::{Pcg, Preconditioner};
+use super::{PressureSolver, PressureStats, conserve};
+use crate::gas::GasError;
+use crate::gas::system::PressureSystem;
+
+#[derive(Clone, Debug)]
+pub struct Implicit<const D: usize> {
+    theta: f64,
+    tolerance: f64,
+    max_iterations: usize,
+    matrix: SystemMatrix,
+    pcg: Pcg,
+    b: Vec<f64>,
+    p_old: Vec<f64>,
+    assembled: Option<(u64, f64)>,
+    limit: f64,
+    p_prev: Vec<f64>,
+    dt_prev: f64,
+    has_prev: bool,
+    _dim: PhantomData<[(); D]>,
+}
+
+impl<const D: usize> Implicit<D> {
+    pub fn try_new(
+        theta: f64,
+        tolerance: f64,
+        max_iterations: usize,
+        preconditioner: Preconditioner,
+        system: &PressureSystem<D>,
+    ) -> Result<Self, GasError> {
+        if !(tolerance > 0.0 && tolerance < 1.0) {
+            return Err(GasError::InvalidParameter {
+                name: "tolerance",
+                value: tolerance,
+                reason: "must lie in (0, 1)",
+            });
+        }
+        if let Preconditioner::Mic0Relaxed(w) = preconditioner
+            && !(0.0..=1.0).contains(&w)
+        {
+            return Err(GasError::InvalidParameter {
+                name: "omega",
+                value: w,
+                reason: "must lie in [0, 1]",
+            });
+        }
+        let matrix = SystemMatrix::new(system);
+        let pcg = Pcg::new(&matrix, preconditioner);
+        let n = system.len();
+        Ok(Self {
+            theta,
+            tolerance,
+            max_iterations,
+            matrix,
+            pcg,
+            b: vec![0.0; n],
+            p_old: vec![0.0; n],
+            assembled: None,
+            limit: f64::INFINITY,
+            p_prev: vec![0.0; n],
+            dt_prev: 0.0,
+            has_prev: false,
+            _dim: PhantomData,
+        })
+    }
+}
+
+impl<const D: usize> PressureSolver<D> for Implicit<D> {
+    fn try_advance(
+        &mut self,
+        system: &PressureSystem<D>,
+        p: &mut [f64],
+        dt: f64,
+    ) -> Result<PressureStats, GasError> {
+        let key = (system.version, dt);
+        let refactored = self.assembled != Some(key);
+        if refactored {
+            self.matrix.assemble(system, dt, self.theta);
+            self.pcg.factor(&self.matrix);
+            self.assembled = Some(key);
+            self.limit = system.explicit_limit();
+        }
+        self.matrix.rhs(system, p, dt, self.theta, &mut self.b);
+        self.p_old.copy_from_slice(p);
+        if self.has_prev {
+            // Warm start: linear extrapolation P^n + (Δt/Δt_prev)(P^n - P^{n-1}).
+            let ratio = dt / self.dt_prev;
+            for (pk, qk) in p.iter_mut().zip(&self.p_prev) {
+                *pk += ratio * (*pk - qk);
+            }
+        }
+        let out = self.pcg.solve(
+            &self.matrix,
+            &self.b,
+            p,
+            self.tolerance,
+            self.max_iterations,
+        );
+        if !out.converged {
+            p.copy_from_slice(&self.p_old);
+            return Err(GasError::NotConverged {
+                iterations: out.iterations,
+                residual: out.relative_residual,
+                tolerance: self.tolerance,
+            });
+        }
+        let (shift, outflow) = conserve(system, &self.p_old, p, dt, self.theta);
+        self.p_prev.copy_from_slice(&self.p_old);
+        self.dt_prev = dt;
+        self.has_prev = true;
+        Ok(PressureStats {
+            backend: "implicit",
+            substeps: 1,
+            substep: dt,
+            stability_limit: self.limit,
+            iterations: out.iterations,
+            initial_residual: out.initial_residual,
+            relative_residual: out.relative_residual,
+            refactored,
+            conservation_shift: shift,
+            outflow,
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        "implicit"
+    }
+}

@@ -1,0 +1,120 @@
+//! The θ-scheme matrix `M = C/Δt + θ A` in CSR form, with a sparsity fixed at construction.
+//!
+//! Row `k` of an unknown holds `c_k/Δt + θ Σ_{f ∋ k} T_f` on the diagonal and `-θ T_f` for each
+//! face to another unknown; a Dirichlet row is the identity and no unknown row refers to a
+//! Dirichlet column (they hold `P = 0`), so `M` is symmetric positive definite (the rows are the
+//! control-volume integrals of eq. 8). Columns are sorted within each row. Re-assembly writes
+//! the values in place: each stored entry remembers the face it comes from.
+//!
+//! The right-hand side is `b = C P^n / Δt - (1-θ) A P^n + S` on unknowns and `0` on Dirichlet
+//! rows.
+
+use crate::gas::system::PressureSystem;
+
+const DIAGONAL: u32 = u32::MAX;
+
+#[derive(Clone, Debug)]
+pub struct SystemMatrix {
+    pub n: usize,
+    pub row_ptr: Vec<usize>,
+    pub col: Vec<usize>,
+    pub val: Vec<f64>,
+    /// Position of the diagonal entry of each row.
+    pub diag: Vec<usize>,
+    /// Face index of each entry (`DIAGONAL` on the diagonal).
+    entry_face: Vec<u32>,
+    /// `A P^n` workspace for the right-hand side.
+    work: Vec<f64>,
+}
+
+impl SystemMatrix {
+    pub fn new<const D: usize>(system: &PressureSystem<D>) -> Self {
+        let n = system.len();
+        let mut rows: Vec<Vec<(usize, u32)>> = (0..n).map(|k| vec![(k, DIAGONAL)]).collect();
+        for (f, face) in system.faces().iter().enumerate() {
+            let (a, b) = (face.lower as usize, face.upper as usize);
+            if !system.dirichlet[a] && !system.dirichlet[b] {
+                rows[a].push((b, f as u32));
+                rows[b].push((a, f as u32));
+            }
+        }
+        let mut row_ptr = Vec::with_capacity(n + 1);
+        let mut col = Vec::new();
+        let mut entry_face = Vec::new();
+        let mut diag = Vec::with_capacity(n);
+        row_ptr.push(0);
+        for mut r in rows {
+            r.sort_unstable_by_key(|e| e.0);
+            for (c, f) in r {
+                if f == DIAGONAL {
+                    diag.push(col.len());
+                }
+                col.push(c);
+                entry_face.push(f);
+            }
+            row_ptr.push(col.len());
+        }
+        let nnz = col.len();
+        Self {
+            n,
+            row_ptr,
+            col,
+            val: vec![0.0; nnz],
+            diag,
+            entry_face,
+            work: vec![0.0; n],
+        }
+    }
+
+    /// Write `M = C/Δt + θ A` into the fixed sparsity.
+    pub fn assemble<const D: usize>(&mut self, system: &PressureSystem<D>, dt: f64, theta: f64) {
+        for k in 0..self.n {
+            for e in self.row_ptr[k]..self.row_ptr[k + 1] {
+                let f = self.entry_face[e];
+                self.val[e] = if f != DIAGONAL {
+                    -theta * system.transmissibility[f as usize]
+                } else if system.dirichlet[k] {
+                    1.0
+                } else {
+                    system.storage[k] / dt + theta * system.conductance_sum[k]
+                };
+            }
+        }
+    }
+
+    /// `b = C P^n / Δt - (1-θ) A P^n + S` (0 on Dirichlet rows).
+    pub fn rhs<const D: usize>(
+        &mut self,
+        system: &PressureSystem<D>,
+        p: &[f64],
+        dt: f64,
+        theta: f64,
+        b: &mut [f64],
+    ) {
+        if theta < 1.0 {
+            system.apply(p, &mut self.work);
+        } else {
+            self.work.fill(0.0);
+        }
+        for k in 0..self.n {
+            b[k] = if system.dirichlet[k] {
+                0.0
+            } else {
+                system.storage[k] * p[k] / dt - (1.0 - theta) * self.work[k] + system.source[k]
+            };
+        }
+    }
+
+    /// `y = M x`.
+    #[inline]
+    pub fn mul(&self, x: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.iter_mut().enumerate() {
+            let (a, b) = (self.row_ptr[i], self.row_ptr[i + 1]);
+            let mut s = 0.0;
+            for (v, &c) in self.val[a..b].iter().zip(&self.col[a..b]) {
+                s += v * x[c];
+            }
+            *yi = s;
+        }
+    }
+}

@@ -1,0 +1,257 @@
+//! Pressure backends: advance eq. 8 by one time step.
+//!
+//! Every backend advances the integrated system of [`PressureSystem`]
+//! (`C dP/dt = -A P + S`, see `system.rs`) and reports what it did in [`PressureStats`]:
+//!
+//! - [`explicit::Explicit`] — forward Euler in flux form, sub-stepping itself under its
+//!   stability limit `min_k c_k / Σ T` (never silently unstable);
+//! - [`implicit::Implicit`] (feature `implicit-cg`): the θ-scheme
+//!   `(C/Δt + θA) P^{n+1} = (C/Δt - (1-θ)A) P^n + S` (θ = 1 backward Euler, θ = ½
+//!   Crank–Nicolson), solved by preconditioned conjugate gradients ([`pcg`]) on a CSR matrix of
+//!   fixed sparsity, warm-started from `P^n`;
+//! - [`direct::Direct`] (feature `direct`): the same θ-scheme solved by faer's sparse Cholesky,
+//!   the reference.
+//!
+//! The implicit backends finish with a *conservation shift*: a uniform shift `δ` of the unknowns
+//! chosen so that the sum over unknowns of the linear residual vanishes to round-off. With it the
+//! discrete gas ledger (`stored + left = injected - removed + displaced`) closes to round-off
+//! whatever the solver tolerance; `δ` is of the order of the solver residual and is reported.
+
+#[cfg(feature = "direct")]
+pub mod direct;
+pub mod explicit;
+#[cfg(feature = "implicit-cg")]
+pub mod implicit;
+#[cfg(any(feature = "implicit-cg", feature = "direct"))]
+pub mod matrix;
+#[cfg(feature = "implicit-cg")]
+pub mod pcg;
+
+use super::GasError;
+use super::system::PressureSystem;
+
+#[cfg(feature = "direct")]
+pub use direct::Direct;
+pub use explicit::Explicit;
+#[cfg(feature = "implicit-cg")]
+pub use implicit::Implicit;
+#[cfg(feature = "implicit-cg")]
+pub use pcg::Preconditioner;
+
+/// Preconditioner choice (re-declared when the implicit backend is compiled out so that
+/// configurations stay valid).
+#[cfg(not(feature = "implicit-cg"))]
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub enum Preconditioner {
+    Jacobi,
+    Ic0,
+    #[default]
+    Mic0,
+}
+
+/// What a backend did during one step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PressureStats {
+    /// Backend name.
+    pub backend: &'static str,
+    /// Explicit: number of sub-steps; implicit/direct: 1.
+    pub substeps: usize,
+    /// Explicit: sub-step length; implicit/direct: `dt`.
+    pub substep: f64,
+    /// Explicit: stability limit `min c/ΣT`; implicit/direct: the same number, for reference.
+    pub stability_limit: f64,
+    /// PCG iterations (0 for the other backends).
+    pub iterations: usize,
+    /// `‖b - M x‖ / ‖b‖` before the first iteration (warm start quality); 0 when not computed.
+    pub initial_residual: f64,
+    /// `‖b - M x‖ / ‖b‖` at the end (PCG: recursive residual); 0 for explicit.
+    pub relative_residual: f64,
+    /// Matrix assembled and preconditioner/factor rebuilt in this step.
+    pub refactored: bool,
+    /// Conservation shift `δ` applied to the unknowns.
+    pub conservation_shift: f64,
+    /// Gas volume that left through the Dirichlet nodes during the step.
+    pub outflow: f64,
+}
+
+/// One kind of pressure solver: advance `p` by `dt` under `system`.
+pub trait PressureSolver<const D: usize> {
+    /// Advance `p` from `t` to `t + dt` (the sources in `system.source` are step means).
+    /// On error `p` is left unchanged.
+    fn try_advance(
+        &mut self,
+        system: &PressureSystem<D>,
+        p: &mut [f64],
+        dt: f64,
+    ) -> Result<PressureStats, GasError>;
+
+    /// Backend name.
+    fn name(&self) -> &'static str;
+}
+
+/// Solver configuration (all variants exist whatever the features; building a backend whose
+/// feature is off is a typed error).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SolverConfig {
+    /// Forward Euler with automatic sub-stepping, refusing beyond `max_substeps` per step.
+    Explicit { max_substeps: usize },
+    /// θ-scheme + PCG: relative tolerance `‖r‖ ≤ tolerance ‖b‖`.
+    Implicit {
+        theta: f64,
+        tolerance: f64,
+        max_iterations: usize,
+        preconditioner: Preconditioner,
+    },
+    /// θ-scheme + sparse Cholesky.
+    Direct { theta: f64 },
+}
+
+impl SolverConfig {
+    /// Backward Euler + MIC(0)-PCG at relative tolerance `tolerance`.
+    pub fn implicit(theta: f64, tolerance: f64) -> Self {
+        SolverConfig::Implicit {
+            theta,
+            tolerance,
+            max_iterations: 1000,
+            preconditioner: Preconditioner::default(),
+        }
+    }
+}
+
+impl Default for SolverConfig {
+    fn default() -> Self {
+        Self::implicit(1.0, 1e-8)
+    }
+}
+
+/// Static dispatch over the backends.
+#[derive(Debug)]
+pub enum PressureBackend<const D: usize> {
+    Explicit(Explicit<D>),
+    #[cfg(feature = "implicit-cg")]
+    Implicit(Implicit<D>),
+    #[cfg(feature = "direct")]
+    Direct(Direct<D>),
+}
+
+impl<const D: usize> PressureBackend<D> {
+    /// Build the backend of `cfg` for the sparsity of `system`.
+    pub fn try_new(cfg: &SolverConfig, system: &PressureSystem<D>) -> Result<Self, GasError> {
+        check_theta(cfg)?;
+        match *cfg {
+            SolverConfig::Explicit { max_substeps } => {
+                Ok(Self::Explicit(Explicit::try_new(max_substeps, system)?))
+            }
+            #[cfg(feature = "implicit-cg")]
+            SolverConfig::Implicit {
+                theta,
+                tolerance,
+                max_iterations,
+                preconditioner,
+            } => Ok(Self::Implicit(Implicit::try_new(
+                theta,
+                tolerance,
+                max_iterations,
+                preconditioner,
+                system,
+            )?)),
+            #[cfg(not(feature = "implicit-cg"))]
+            SolverConfig::Implicit { .. } => Err(GasError::BackendDisabled {
+                backend: "implicit",
+                feature: "implicit-cg",
+            }),
+            #[cfg(feature = "direct")]
+            SolverConfig::Direct { theta } => Ok(Self::Direct(Direct::try_new(theta, system)?)),
+            #[cfg(not(feature = "direct"))]
+            SolverConfig::Direct { .. } => Err(GasError::BackendDisabled {
+                backend: "direct",
+                feature: "direct",
+            }),
+        }
+    }
+}
+
+fn check_theta(cfg: &SolverConfig) -> Result<(), GasError> {
+    let theta = match *cfg {
+        SolverConfig::Explicit { .. } => return Ok(()),
+        SolverConfig::Implicit { theta, .. } | SolverConfig::Direct { theta } => theta,
+    };
+    if (0.5..=1.0).contains(&theta) {
+        Ok(())
+    } else {
+        Err(GasError::InvalidParameter {
+            name: "theta",
+            value: theta,
+            reason: "the θ-scheme is unconditionally stable only for ½ ≤ θ ≤ 1",
+        })
+    }
+}
+
+impl<const D: usize> PressureSolver<D> for PressureBackend<D> {
+    #[inline]
+    fn try_advance(
+        &mut self,
+        system: &PressureSystem<D>,
+        p: &mut [f64],
+        dt: f64,
+    ) -> Result<PressureStats, GasError> {
+        match self {
+            Self::Explicit(s) => s.try_advance(system, p, dt),
+            #[cfg(feature = "implicit-cg")]
+            Self::Implicit(s) => s.try_advance(system, p, dt),
+            #[cfg(feature = "direct")]
+            Self::Direct(s) => s.try_advance(system, p, dt),
+        }
+    }
+
+    fn name(&self) -> &'static str {
+        match self {
+            Self::Explicit(s) => PressureSolver::<D>::name(s),
+            #[cfg(feature = "implicit-cg")]
+            Self::Implicit(s) => PressureSolver::<D>::name(s),
+            #[cfg(feature = "direct")]
+            Self::Direct(s) => PressureSolver::<D>::name(s),
+        }
+    }
+}
+
+/// The conservation shift of the θ-scheme (see the module docs).
+///
+/// The exact discrete step satisfies, summed over the unknowns,
+/// `Σ c (P^{n+1} - P^n) + Δt [θ F(P^{n+1}) + (1-θ) F(P^n)] = Δt Σ S`, with `F` the outflow rate
+/// into the Dirichlet nodes. Shifting every unknown by `δ` changes the left side by
+/// `δ (Σ c + Δt θ Σ_{boundary} T)`; `δ` is chosen to cancel the discrepancy left by the linear
+/// solver. Returns `(δ, outflow volume of the step)`.
+#[cfg_attr(
+    not(any(feature = "implicit-cg", feature = "direct")),
+    allow(dead_code)
+)]
+pub(crate) fn conserve<const D: usize>(
+    system: &PressureSystem<D>,
+    p_old: &[f64],
+    p: &mut [f64],
+    dt: f64,
+    theta: f64,
+) -> (f64, f64) {
+    let mut stored = 0.0;
+    let mut storage = 0.0;
+    let mut source = 0.0;
+    for k in 0..system.len() {
+        if !system.dirichlet[k] {
+            stored += system.storage[k] * (p[k] - p_old[k]);
+            storage += system.storage[k];
+            source += system.source[k];
+        }
+    }
+    let out_old = system.outflow_rate(p_old);
+    let out_new = system.outflow_rate(p);
+    let discrepancy = dt * source - stored - dt * (theta * out_new + (1.0 - theta) * out_old);
+    let shift = discrepancy / (storage + dt * theta * system.boundary_conductance());
+    for k in 0..system.len() {
+        if !system.dirichlet[k] {
+            p[k] += shift;
+        }
+    }
+    let out_new = system.outflow_rate(p);
+    (shift, dt * (theta * out_new + (1.0 - theta) * out_old))
+}

@@ -1,0 +1,185 @@
+//! `PressureSystem<D>`: eq. 8 integrated over the control volumes, the object every pressure
+//! backend advances.
+//!
+//! Integrating `φ ∂P/∂t = Pe⁻¹ ∇·(κ ∇P) - ∇·u + q` (eq. 8) over the control volume of node `k`
+//! and using two-point fluxes through its faces gives
+//!
+//! ```text
+//!   c_k dP_k/dt = - Σ_{faces f = (k, m)} T_f (P_k - P_m) + S_k,
+//!   c_k = ΔV_k φ_k,   T_f = A_f κ_f / (Pe l),   S_k = ΔV_k q_k - ΔV_k (∇·u)_k,
+//! ```
+//!
+//! i.e. `C dP/dt = -A P + S` with `A` the symmetric, positive semi-definite weighted graph
+//! Laplacian of the lattice (zero row sums; positive definite once the open top pins `P = 0`).
+//! Multiplying each row by its control volume is what makes the operator symmetric.
+//! Walls have no faces (zero normal flux). Dirichlet nodes (the open top) are not unknowns: they
+//! hold `P = 0`, and `Σ_{faces (k, m), m Dirichlet} T_f (P_k - P_m)` is the rate at which gas
+//! leaves the box ([`PressureSystem::outflow_rate`]).
+
+use super::fields::{FaceMean, Fields};
+use super::grid::Grid;
+
+/// A face of the lattice: the two nodes it joins.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Face {
+    pub lower: u32,
+    pub upper: u32,
+}
+
+#[derive(Clone, Debug)]
+pub struct PressureSystem<const D: usize> {
+    shape: [usize; D],
+    faces: Vec<Face>,
+    /// `A_f / l` per face (geometry only).
+    face_geometry: Vec<f64>,
+    /// `T_f = A_f κ_f / (Pe l)` per face.
+    pub transmissibility: Vec<f64>,
+    /// `Σ_{f ∋ k} T_f` per node (all faces, Dirichlet neighbours included).
+    pub conductance_sum: Vec<f64>,
+    /// `c_k = ΔV_k φ_k`.
+    pub storage: Vec<f64>,
+    /// `true` on Dirichlet (`P = 0`) nodes.
+    pub dirichlet: Vec<bool>,
+    /// Faces joining an unknown node to a Dirichlet node: `(unknown, dirichlet, face)`.
+    boundary_faces: Vec<(u32, u32, u32)>,
+    /// `S_k`: step-mean source rate of node `k` (volume per unit time).
+    pub source: Vec<f64>,
+    /// Incremented whenever `transmissibility` or `storage` change, so that backends know when
+    /// to re-assemble and re-factor.
+    pub version: u64,
+}
+
+impl<const D: usize> PressureSystem<D> {
+    pub fn new(grid: &Grid<D>, dirichlet: Vec<bool>) -> Self {
+        let n = grid.len();
+        assert!(
+            n < u32::MAX as usize,
+            "grid too large for 32-bit node indices"
+        );
+        let mut faces = Vec::with_capacity(D * n);
+        let mut face_geometry = Vec::with_capacity(D * n);
+        for d in 0..D {
+            for k in 0..n {
+                if let Some(m) = grid.neighbour(k, d, true) {
+                    faces.push(Face {
+                        lower: k as u32,
+                        upper: m as u32,
+                    });
+                    face_geometry.push(grid.face_area(k, d) / grid.lattice());
+                }
+            }
+        }
+        let mut boundary_faces = Vec::new();
+        for (f, face) in faces.iter().enumerate() {
+            let (a, b) = (face.lower as usize, face.upper as usize);
+            match (dirichlet[a], dirichlet[b]) {
+                (false, true) => boundary_faces.push((a as u32, b as u32, f as u32)),
+                (true, false) => boundary_faces.push((b as u32, a as u32, f as u32)),
+                _ => {}
+            }
+        }
+        let nf = faces.len();
+        Self {
+            shape: grid.nodes(),
+            faces,
+            face_geometry,
+            transmissibility: vec![0.0; nf],
+            conductance_sum: vec![0.0; n],
+            storage: vec![0.0; n],
+            dirichlet,
+            boundary_faces,
+            source: vec![0.0; n],
+            version: 0,
+        }
+    }
+
+    /// Number of nodes (unknowns and Dirichlet nodes).
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.storage.len()
+    }
+
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.storage.is_empty()
+    }
+
+    /// Nodes per axis of the underlying grid.
+    #[inline]
+    pub fn shape(&self) -> [usize; D] {
+        self.shape
+    }
+
+    #[inline]
+    pub fn faces(&self) -> &[Face] {
+        &self.faces
+    }
+
+    /// Faces joining an unknown to a Dirichlet node, as `(unknown, dirichlet, face)`.
+    #[inline]
+    pub fn boundary_faces(&self) -> &[(u32, u32, u32)] {
+        &self.boundary_faces
+    }
+
+    /// Set `T_f` and `c_k` from the fields: `T_f = A_f mean(κ_k, κ_m) / (Pe l)`, `c_k = ΔV_k φ_k`.
+    pub fn update_coefficients(
+        &mut self,
+        grid: &Grid<D>,
+        fields: &Fields<D>,
+        peclet: f64,
+        mean: FaceMean,
+    ) {
+        let inv_pe = 1.0 / peclet;
+        self.conductance_sum.fill(0.0);
+        for (f, face) in self.faces.iter().enumerate() {
+            let (a, b) = (face.lower as usize, face.upper as usize);
+            let t = self.face_geometry[f]
+                * mean.apply(fields.permeability[a], fields.permeability[b])
+                * inv_pe;
+            self.transmissibility[f] = t;
+            self.conductance_sum[a] += t;
+            self.conductance_sum[b] += t;
+        }
+        for k in 0..self.len() {
+            self.storage[k] = grid.control_volume(k) * fields.porosity[k];
+        }
+        self.version += 1;
+    }
+
+    /// `out = A p`: `out_k = Σ_{f ∋ k} T_f (p_k - p_m)` at every node.
+    pub fn apply(&self, p: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        for (face, &t) in self.faces.iter().zip(&self.transmissibility) {
+            let (a, b) = (face.lower as usize, face.upper as usize);
+            let flux = t * (p[a] - p[b]);
+            out[a] += flux;
+            out[b] -= flux;
+        }
+    }
+
+    /// Rate at which gas leaves through the Dirichlet nodes: `Σ_{boundary faces} T_f (p_k - p_D)`.
+    pub fn outflow_rate(&self, p: &[f64]) -> f64 {
+        self.boundary_faces
+            .iter()
+            .map(|&(k, m, f)| self.transmissibility[f as usize] * (p[k as usize] - p[m as usize]))
+            .sum()
+    }
+
+    /// `Σ_{boundary faces} T_f`: the outflow per unit uniform pressure.
+    pub fn boundary_conductance(&self) -> f64 {
+        self.boundary_faces
+            .iter()
+            .map(|&(_, _, f)| self.transmissibility[f as usize])
+            .sum()
+    }
+
+    /// Explicit (forward Euler) stability limit `min_k c_k / Σ_{f ∋ k} T_f` over unknowns: below
+    /// it the update `P_k ← P_k (1 - h ΣT/c) + h Σ T P_m / c` is a convex combination
+    /// (discrete maximum principle), and it is the Gershgorin bound `2 / λ_max(C⁻¹A)` too.
+    pub fn explicit_limit(&self) -> f64 {
+        (0..self.len())
+            .filter(|&k| !self.dirichlet[k])
+            .map(|k| self.storage[k] / self.conductance_sum[k])
+            .fold(f64::INFINITY, f64::min)
+    }
+}
