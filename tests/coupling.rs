@@ -8,6 +8,11 @@
 //! - a free uniform block settles at the Darcy speed u = −(1−φs)³/φs that eq. 8 gives against a
 //!   closed bottom;
 //! - the gas ledger closes over a coupled run.
+//!
+//! The lattice scenes use `gas.wall_deposit = "plain"` (eq. 13 at the grain centre): the default
+//! accessible-region map stretches positions by L/(L − 2r), which beats against the lattice
+//! and makes φs non-uniform by a few per cent — enough, through κ ∝ (1−φs)³/φs², to move the
+//! answers by tens of per cent. That is a property of ordered packings, not of the coupling.
 mod common;
 use grainflow::space::{Vector, fraction_map, grain_measure};
 
@@ -38,6 +43,7 @@ dt = 0.002
 peclet = 2e-4
 solver = "implicit"
 tolerance = 1e-12
+wall_deposit = "plain"
 {gas_extra}
 [run]
 duration = 1.0
@@ -68,7 +74,9 @@ fn support<const D: usize>() {
     let extra = format!(
         "top = \"closed\"\n[[gas.injection]]\nregion = \"bottom\"\nrate = {rate}\n[[gas.removal]]\nregion = \"top\"\nrate = {rate}\n"
     );
-    let text = scene(D, &format!("{size:?}"), fill, &extra).replace("duration = 1.0", "duration = 10.0").replace("count = 1000000", &format!("count = {}", lattice_count(&size, fill)));
+    let text = scene(D, &format!("{size:?}"), fill, &extra)
+        .replace("duration = 1.0", "duration = 10.0")
+        .replace("count = 1000000", &format!("count = {}", lattice_count(&size, fill)));
     let mut b = common::build::<D>(&text);
     let sim = &mut b.sim;
     let gas = sim.gas.as_mut().unwrap();
@@ -83,7 +91,12 @@ fn support<const D: usize>() {
     for (x, a) in sim.grains.pos.iter().zip(&sim.grains.accel) {
         // interior of the column: away from the bottom row of nodes and the bed top
         if x[D - 1] > 2.0 && x[D - 1] < fill - 2.0 {
-            assert!((a[D - 1] - g).abs() < 1e-6 * g, "pressure acceleration {} vs gravity {g} at z = {}", a[D - 1], x[D - 1]);
+            assert!(
+                (a[D - 1] - g).abs() < 1e-6 * g,
+                "pressure acceleration {} vs gravity {g} at z = {}",
+                a[D - 1],
+                x[D - 1]
+            );
             for k in 0..D - 1 {
                 assert!(a[k].abs() < 1e-6 * g, "horizontal acceleration {}", a[k]);
             }

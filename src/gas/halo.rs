@@ -10,6 +10,22 @@
 //! ([`crate::space::corners`]): bit `d` of the corner selects the upper node along axis `d`.
 //! A point on a walled axis is clamped into `[0, L]` (a grain centre a rounding error outside
 //! the wall still deposits on the wall node); on a periodic axis it is wrapped.
+//!
+//! ## Walls: the accessible-region map ([`WallDeposit`])
+//! A grain of radius `r` cannot bring its centre closer than `r` to a wall, so with the plain
+//! hat the wall node (control volume `[0, l/2]`) receives from centres in `[r, l]` only: a
+//! uniform packing of grains with `r ≈ 0.2 l` (the paper's `d_max = 0.5 l`) shows wall nodes
+//! at 65–75 % of the interior `φs` and corner nodes at ~45 % (measured; see `tests/gas_halo.rs`),
+//! which would open a permeable channel along every wall. **Decision**: by default
+//! ([`WallDeposit::Accessible`]) the halo reads a grain's position on each walled axis through
+//! the affine map of its accessible interval onto the box, `x' = (x - r) L / (L - 2r)`, which
+//! takes uniformly distributed centres to uniformly distributed points: a uniform packing then
+//! deposits a uniform `φs` on wall, corner and interior nodes alike, the weights still sum to one
+//! (eq. 14) and the deposit still conserves grain volume exactly. The price is a displacement of
+//! the deposit by at most `r` next to a wall, falling linearly to zero mid-box
+//! (`|x' - x| ≤ r |1 - 2x/L| L/(L - 2r)`). Interpolation back to the grains (eq. 17) uses the
+//! same weights, so deposit and interpolation stay adjoint. [`WallDeposit::Plain`] is eq. 13
+//! as written.
 
 use super::grid::Grid;
 use crate::space::{Vector, corners};
@@ -21,6 +37,33 @@ pub struct Cell<const D: usize> {
     lower: [usize; D],
     upper: [usize; D],
     frac: [f64; D],
+}
+
+/// How the halo treats walls (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum WallDeposit {
+    /// Map each grain's accessible interval `[r, L - r]` onto `[0, L]` on walled axes (default).
+    #[default]
+    Accessible,
+    /// The hat at the grain centre, eq. 13 as written.
+    Plain,
+}
+
+/// The point at which the halo reads a grain of radius `radius` at `x` (see [`WallDeposit`]).
+#[inline]
+pub fn halo_point<const D: usize>(grid: &Grid<D>, x: &Vector<D>, radius: f64, wall: WallDeposit) -> Vector<D> {
+    let mut y = *x;
+    if wall == WallDeposit::Accessible {
+        let periodic = grid.periodic();
+        let cells = grid.cells();
+        for d in 0..D {
+            let length = cells[d] as f64 * grid.lattice();
+            if !periodic[d] && length > 2.0 * radius {
+                y[d] = (x[d] - radius) * (length / (length - 2.0 * radius));
+            }
+        }
+    }
+    y
 }
 
 impl<const D: usize> Cell<D> {
@@ -80,19 +123,23 @@ pub fn for_each_weight<const D: usize>(grid: &Grid<D>, x: &Vector<D>, f: impl Fn
 }
 
 /// Deposit: `volume[k] += Σ_i s(x_i - x_k) V_i` and `momentum[k] += Σ_i s(x_i - x_k) V_i v_i`
-/// (the sums of eqs. 15–16 before division by `ΔV_k`). The output arrays are zeroed first.
+/// (the sums of eqs. 15–16 before division by `ΔV_k`), reading grain `i` at
+/// [`halo_point`]. The output arrays are zeroed first.
+#[allow(clippy::too_many_arguments)]
 pub fn deposit<const D: usize>(
     grid: &Grid<D>,
+    wall: WallDeposit,
     pos: &[Vector<D>],
     vel: &[Vector<D>],
+    radius: &[f64],
     measure: &[f64],
     volume: &mut [f64],
     momentum: &mut [Vector<D>],
 ) {
     volume.fill(0.0);
     momentum.fill(Vector::zeros());
-    for ((x, v), &m) in pos.iter().zip(vel).zip(measure) {
-        for_each_weight(grid, x, |k, w| {
+    for (((x, v), &r), &m) in pos.iter().zip(vel).zip(radius).zip(measure) {
+        for_each_weight(grid, &halo_point(grid, x, r, wall), |k, w| {
             volume[k] += w * m;
             momentum[k] += v * (w * m);
         });

@@ -12,14 +12,14 @@
 //! acceleration `-(Fr Pe)⁻¹ (∇P/φs)|_i` interpolated back by the same halo (eqs. 10, 17).
 //!
 //! ## Map
-//! - [`grid`]: nodes `x_k = k l` including wall nodes; control volumes (half cells on walls).
-//! - [`halo`]: the hat `s(x - x_k)` and its deposit/interpolation loops over the `2^D` corners.
-//! - [`fields`]: `φs` (cut and uncut), `φ`, `κ`, `u`, `∇·u` (flux form), `∇P` at nodes.
-//! - [`boundary`]: walls, the open or closed top, injection and removal regions.
-//! - [`system`]: eq. 8 integrated over control volumes, `C dP/dt = -A P + S` (SPD).
-//! - [`pressure`]: the backends behind [`pressure::PressureSolver`]: explicit (sub-stepping
+//! - [`grid`] — nodes `x_k = k l` including wall nodes; control volumes (half cells on walls).
+//! - [`halo`] — the hat `s(x - x_k)` and its deposit/interpolation loops over the `2^D` corners.
+//! - [`fields`] — `φs` (cut and uncut), `φ`, `κ`, `u`, `∇·u` (flux form), `∇P` at nodes.
+//! - [`boundary`] — walls, the open or closed top, injection and removal regions.
+//! - [`system`] — eq. 8 integrated over control volumes, `C dP/dt = -A P + S` (SPD).
+//! - [`pressure`] — the backends behind [`pressure::PressureSolver`]: explicit (sub-stepping
 //!   forward Euler), implicit (θ-scheme + MIC(0)-PCG), direct (θ-scheme + sparse Cholesky).
-//! - [`Gas`]: the façade the coupled time loop calls: [`Gas::deposit`], [`Gas::try_step`],
+//! - [`Gas`] — the façade the coupled time loop calls: [`Gas::deposit`], [`Gas::try_step`],
 //!   [`Gas::grain_acceleration`], [`Gas::balance`].
 //!
 //! ## Decisions (see each module for the argument)
@@ -28,6 +28,8 @@
 //! - `∇P` at a wall node: one-sided difference for the normal component (the alternative,
 //!   zero, reproduces the paper's stationary bottom layer).
 //! - Injection: a total rate shared by control volume over the region's non-Dirichlet nodes.
+//! - Halo at walls: grain positions read through the map of their accessible interval onto the
+//!   box, so that a uniform packing deposits a uniform `φs` on wall nodes too.
 //!
 //! ## The gas ledger ([`GasBalance`])
 //! Per step, summed over unknown nodes: `stored = Σ c_k (P^{n+1}_k - P^n_k)` with the storage
@@ -36,6 +38,8 @@
 //! (grain volume flowing into the unknown nodes, zero to round-off in a walled box),
 //! `left` the discrete flux into the Dirichlet nodes. The discrete scheme satisfies
 //! `stored + removed + left = injected + displaced` exactly; the residual is round-off.
+
+#![allow(clippy::needless_range_loop)] // index loops over nodes and axes read like the equations
 
 pub mod boundary;
 pub mod fields;
@@ -51,6 +55,7 @@ use crate::space::Vector;
 pub use boundary::{NodeRegion, Source, TopBoundary};
 pub use fields::{FaceMean, FieldConfig, Fields, StoragePorosity, WallGradient};
 pub use grid::Grid;
+pub use halo::WallDeposit;
 pub use pressure::{PressureBackend, PressureSolver, PressureStats, SolverConfig};
 pub use system::PressureSystem;
 
@@ -113,6 +118,8 @@ pub struct GasConfig {
     pub storage: StoragePorosity,
     /// `∇P` at wall nodes (default one-sided).
     pub wall_gradient: WallGradient,
+    /// Halo at walls (default: accessible-region map).
+    pub wall_deposit: WallDeposit,
 }
 
 impl Default for GasConfig {
@@ -131,6 +138,7 @@ impl Default for GasConfig {
             face_mean: FaceMean::Harmonic,
             storage: StoragePorosity::Uncut,
             wall_gradient: WallGradient::OneSided,
+            wall_deposit: WallDeposit::Accessible,
         }
     }
 }
@@ -249,8 +257,10 @@ impl<const D: usize> Gas<D> {
     pub fn deposit(&mut self, grains: &Grains<D>) {
         halo::deposit(
             &self.grid,
+            self.cfg.wall_deposit,
             &grains.pos,
             &grains.vel,
+            &grains.radius,
             &grains.mass,
             &mut self.fields.deposit_volume,
             &mut self.fields.deposit_momentum,
@@ -360,9 +370,10 @@ impl<const D: usize> Gas<D> {
     pub fn grain_acceleration(&self, grains: &mut Grains<D>, froude: f64) {
         let scale = -1.0 / (froude * self.cfg.peclet);
         let (grad, phi_s) = (&self.fields.pressure_gradient, &self.fields.solid_fraction);
-        for (a, x) in grains.accel.iter_mut().zip(&grains.pos) {
+        for ((a, x), &r) in grains.accel.iter_mut().zip(&grains.pos).zip(&grains.radius) {
             let mut acc = Vector::<D>::zeros();
-            halo::for_each_weight(&self.grid, x, |k, w| acc += grad[k] * (w / phi_s[k]));
+            let y = halo::halo_point(&self.grid, x, r, self.cfg.wall_deposit);
+            halo::for_each_weight(&self.grid, &y, |k, w| acc += grad[k] * (w / phi_s[k]));
             *a = acc * scale;
         }
     }

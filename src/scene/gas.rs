@@ -3,7 +3,7 @@
 
 use super::SceneError;
 use super::spec::{GasSpec, SceneSpec, SourceSpec};
-use crate::gas::{GasConfig, NodeRegion, SolverConfig, Source, TopBoundary};
+use crate::gas::{GasConfig, NodeRegion, SolverConfig, Source, TopBoundary, WallDeposit};
 
 /// Names of the pressure backends compiled into this binary.
 pub fn compiled_pressure_backends() -> Vec<&'static str> {
@@ -76,6 +76,13 @@ pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
     }
     if g.max_iterations == Some(0) {
         return Err(SceneError::invalid("gas.max_iterations", 0, "must be ≥ 1"));
+    }
+    if g.wall_deposit != "accessible" && g.wall_deposit != "plain" {
+        return Err(SceneError::invalid(
+            "gas.wall_deposit",
+            format!("\"{}\"", g.wall_deposit),
+            "must be \"accessible\" or \"plain\"",
+        ));
     }
     if g.top != "open" && g.top != "closed" {
         return Err(SceneError::invalid("gas.top", format!("\"{}\"", g.top), "must be \"open\" (P = 0) or \"closed\""));
@@ -160,6 +167,7 @@ pub fn config(spec: &SceneSpec, g: &GasSpec) -> Result<GasConfig, SceneError> {
         solver,
         injection: collect("injection", &g.injection)?,
         removal: collect("removal", &g.removal)?,
+        wall_deposit: if g.wall_deposit == "plain" { WallDeposit::Plain } else { WallDeposit::Accessible },
         ..GasConfig::default()
     })
 }

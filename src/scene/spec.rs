@@ -258,6 +258,11 @@ pub struct GasSpec {
     /// Top boundary: `open` (P = 0) or `closed`.
     #[serde(default = "default_top")]
     pub top: String,
+    /// Halo at walls: `accessible` (default: each grain's accessible interval `[r, L − r]`
+    /// mapped onto the box, so a random packing deposits a uniform φs on wall nodes) or `plain`
+    /// (eq. 13 at the grain centre; exact for lattice packings commensurate with l).
+    #[serde(default = "default_wall_deposit")]
+    pub wall_deposit: String,
     /// Gas injected (volume at P0 per unit time, in total over the region).
     #[serde(default)]
     pub injection: Vec<SourceSpec>,
@@ -296,6 +301,9 @@ fn default_solver() -> String {
 }
 fn default_tolerance() -> f64 {
     1e-8
+}
+fn default_wall_deposit() -> String {
+    "accessible".into()
 }
 fn default_top() -> String {
     "open".into()

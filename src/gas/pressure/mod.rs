@@ -3,7 +3,7 @@
 //! Every backend advances the integrated system of [`PressureSystem`]
 //! (`C dP/dt = -A P + S`, see `system.rs`) and reports what it did in [`PressureStats`]:
 //!
-//! - [`explicit::Explicit`]: forward Euler in flux form, sub-stepping itself under its
+//! - [`explicit::Explicit`] — forward Euler in flux form, sub-stepping itself under its
 //!   stability limit `min_k c_k / Σ T` (never silently unstable);
 //! - [`implicit::Implicit`] (feature `implicit-cg`): the θ-scheme
 //!   `(C/Δt + θA) P^{n+1} = (C/Δt - (1-θ)A) P^n + S` (θ = 1 backward Euler, θ = ½

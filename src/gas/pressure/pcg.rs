@@ -3,7 +3,7 @@
 //!
 //! Preconditioners (all symmetric positive definite for the M-matrices of eq. 8):
 //! - [`Preconditioner::Jacobi`] — `diag(M)⁻¹`;
-//! - [`Preconditioner::Ic0`]: incomplete Cholesky with no fill, in the D-ILU form
+//! - [`Preconditioner::Ic0`] — incomplete Cholesky with no fill, in the D-ILU form
 //!   `P = (D + L) D⁻¹ (D + Lᵀ)` with `L` the strict lower part of `M` and
 //!   `d_i = m_ii - Σ_{j<i} m_ij² / d_j` — for the 5/7-point stencil in natural ordering this is
 //!   exactly IC(0), stored as one vector `D⁻¹`;
@@ -23,7 +23,7 @@ pub enum Preconditioner {
     Jacobi,
     /// Incomplete Cholesky, no fill.
     Ic0,
-    /// Modified incomplete Cholesky, no fill, with relaxation `ω = 0.95`.
+    /// Modified incomplete Cholesky, no fill, with `ω = 1` (row sums of M kept).
     #[default]
     Mic0,
     /// Modified incomplete Cholesky with a chosen relaxation `ω ∈ [0, 1]`.
@@ -35,7 +35,7 @@ impl Preconditioner {
         match self {
             Preconditioner::Jacobi => None,
             Preconditioner::Ic0 => Some(0.0),
-            Preconditioner::Mic0 => Some(0.95),
+            Preconditioner::Mic0 => Some(1.0),
             Preconditioner::Mic0Relaxed(w) => Some(w),
         }
     }
