@@ -84,29 +84,18 @@ impl<const D: usize> Grains<D> {
 
     /// Σ ½ m v².
     pub fn kinetic_energy(&self) -> f64 {
-        self.mass
-            .iter()
-            .zip(&self.vel)
-            .map(|(m, v)| 0.5 * m * v.norm_squared())
-            .sum()
+        self.mass.iter().zip(&self.vel).map(|(m, v)| 0.5 * m * v.norm_squared()).sum()
     }
 
     /// Σ m g z with `g = 1/Fr` (nondimensional, eq. 11).
     pub fn potential_energy(&self, gravity: f64) -> f64 {
         let z = D - 1;
-        self.mass
-            .iter()
-            .zip(&self.pos)
-            .map(|(m, x)| m * gravity * x[z])
-            .sum()
+        self.mass.iter().zip(&self.pos).map(|(m, x)| m * gravity * x[z]).sum()
     }
 
     /// Σ m v.
     pub fn momentum(&self) -> Vector<D> {
-        self.mass
-            .iter()
-            .zip(&self.vel)
-            .fold(Vector::zeros(), |acc, (m, v)| acc + v * *m)
+        self.mass.iter().zip(&self.vel).fold(Vector::zeros(), |acc, (m, v)| acc + v * *m)
     }
 
     /// Reorder all arrays by `perm` (new index k holds old grain `perm[k]`).

@@ -216,9 +216,7 @@ impl<const D: usize> VerletList<D> {
 
     fn moved_too_far(&self, domain: &Domain<D>, pos: &[Vector<D>]) -> bool {
         let lim = 0.25 * self.skin * self.skin;
-        pos.iter()
-            .zip(&self.ref_pos)
-            .any(|(x, x0)| domain.delta(x0, x).norm_squared() > lim)
+        pos.iter().zip(&self.ref_pos).any(|(x, x0)| domain.delta(x0, x).norm_squared() > lim)
     }
 
     fn build(&mut self, domain: &Domain<D>, pos: &[Vector<D>], radius: &[f64], max_radius: f64) {

@@ -14,6 +14,11 @@ pub mod time_of_contact;
 #[cfg(feature = "time-of-contact")]
 pub use time_of_contact::TimeOfContact;
 
+#[cfg(feature = "soft-sphere")]
+pub mod soft_sphere;
+#[cfg(feature = "soft-sphere")]
+pub use soft_sphere::{ContactLaw, Friction, SoftSphere, SoftSphereConfig, SoftSphereConfigError};
+
 /// What a step did, for diagnostics and stability checks.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StepStats {
@@ -60,18 +65,25 @@ pub trait CollisionBackend<const D: usize> {
     fn invalidate(&mut self);
 }
 
-/// The backend a scene picked. One variant per compiled-in backend.
+/// The backend a scene picked. One variant per compiled-in backend (with none compiled in,
+/// the enum is empty and the `match *self {}` arms below still type-check).
+// One collider per simulation: the variants' sizes do not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Collider<const D: usize> {
     #[cfg(feature = "time-of-contact")]
     TimeOfContact(TimeOfContact<D>),
+    #[cfg(feature = "soft-sphere")]
+    SoftSphere(SoftSphere<D>),
 }
 
 impl<const D: usize> CollisionBackend<D> for Collider<D> {
     fn name(&self) -> &'static str {
-        match self {
+        match *self {
             #[cfg(feature = "time-of-contact")]
-            Collider::TimeOfContact(b) => b.name(),
+            Collider::TimeOfContact(ref b) => b.name(),
+            #[cfg(feature = "soft-sphere")]
+            Collider::SoftSphere(ref b) => b.name(),
         }
     }
 
@@ -84,16 +96,21 @@ impl<const D: usize> CollisionBackend<D> for Collider<D> {
         dt: f64,
         step: u64,
     ) -> Result<StepStats, CollisionError> {
-        match self {
+        let _ = (&grains, domain, gravity, dt, step);
+        match *self {
             #[cfg(feature = "time-of-contact")]
-            Collider::TimeOfContact(b) => b.step(grains, domain, gravity, dt, step),
+            Collider::TimeOfContact(ref mut b) => b.step(grains, domain, gravity, dt, step),
+            #[cfg(feature = "soft-sphere")]
+            Collider::SoftSphere(ref mut b) => b.step(grains, domain, gravity, dt, step),
         }
     }
 
     fn invalidate(&mut self) {
-        match self {
+        match *self {
             #[cfg(feature = "time-of-contact")]
-            Collider::TimeOfContact(b) => b.invalidate(),
+            Collider::TimeOfContact(ref mut b) => b.invalidate(),
+            #[cfg(feature = "soft-sphere")]
+            Collider::SoftSphere(ref mut b) => b.invalidate(),
         }
     }
 }

@@ -99,7 +99,8 @@ impl<const D: usize> TimeOfContact<D> {
                 let dist = d2.sqrt();
                 let ov = (s - dist) / (2.0 * rad[iu].min(rad[ju]));
                 max_ov = max_ov.max(ov);
-                let n = if dist > 0.0 { d / dist } else { Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 }) };
+                let n =
+                    if dist > 0.0 { d / dist } else { Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 }) };
                 self.contacts.push(Contact { i, j, n });
             }
         }

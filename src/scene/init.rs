@@ -19,7 +19,9 @@ pub const PACKING_OVERLAP: f64 = 1e-10;
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InitError {
-    #[error("grains.fraction = {fraction}: the packing relaxation did not converge (max overlap {overlap:.2e} of a diameter after {iters} sweeps); use a fraction ≤ {allowed}")]
+    #[error(
+        "grains.fraction = {fraction}: the packing relaxation did not converge (max overlap {overlap:.2e} of a diameter after {iters} sweeps); use a fraction ≤ {allowed}"
+    )]
     PackingFailed { fraction: f64, overlap: f64, iters: usize, allowed: f64 },
 }
 
@@ -45,11 +47,7 @@ pub fn random_mixture<const D: usize>(
         .iter()
         .map(|d| {
             Vector::<D>::from_fn(|k, _| {
-                if domain.periodic[k] {
-                    rng.range(0.0, hi[k])
-                } else {
-                    rng.range(0.5 * d, hi[k] - 0.5 * d)
-                }
+                if domain.periodic[k] { rng.range(0.0, hi[k]) } else { rng.range(0.5 * d, hi[k] - 0.5 * d) }
             })
         })
         .collect();
@@ -67,12 +65,7 @@ pub fn random_mixture<const D: usize>(
         }
         let tol = if s + 1 == stages { PACKING_OVERLAP } else { 1e-3 };
         relax(&mut pos, &radius, domain, &hi, &mut verlet, tol, 20_000).map_err(|(ov, iters)| {
-            InitError::PackingFailed {
-                fraction,
-                overlap: ov,
-                iters,
-                allowed: crate::space::max_random_fraction::<D>(),
-            }
+            InitError::PackingFailed { fraction, overlap: ov, iters, allowed: crate::space::max_random_fraction::<D>() }
         })?;
     }
     let mut g = Grains::with_capacity(diam.len());
@@ -169,10 +162,7 @@ pub fn colour_layers<const D: usize>(grains: &mut Grains<D>, layers: usize) {
         return;
     }
     let z = D - 1;
-    let (lo, hi) = grains
-        .pos
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x[z]), b.max(x[z])));
+    let (lo, hi) = grains.pos.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x[z]), b.max(x[z])));
     let h = ((hi - lo) / layers as f64).max(1e-12);
     for (t, x) in grains.tag.iter_mut().zip(&grains.pos) {
         let k = (((x[z] - lo) / h).floor() as usize).min(layers - 1);

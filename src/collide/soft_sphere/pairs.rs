@@ -1,0 +1,283 @@
+//! The soft-sphere pair list: a cell sort, a half Verlet list in CSR form, per-pair
+//! constants and tangential history, and a block partition for deterministic parallel force
+//! accumulation.
+//!
+//! * **Cells**: a counting sort of the grains into cells of side ≥ `2 r_max + skin`; the
+//!   resulting cell order is also the permutation used to reorder the grains for locality.
+//! * **Pairs**: for grain `i`, every `j > i` in the `3^D` surrounding cells with
+//!   `|x_j − x_i| < r_i + r_j + skin` (minimum image), stored as `nbr[start[i]..start[i+1]]`.
+//!   Valid until some grain has moved `skin / 2` from where it was at the build.
+//! * **Per pair**: the dashpot prefactor `c(r) √(m* k)` (one square root per pair per build
+//!   rather than per contact per sub-step) and, with friction, the tangential spring
+//!   elongation `ξ`. `ξ` survives a rebuild and a reordering: before the rebuild the non-zero
+//!   `ξ` are saved keyed by the stable grain ids `(min id, max id)`, and looked up after.
+//! * **Blocks**: contiguous grain ranges `[b_k, b_{k+1})` such that every pair whose first
+//!   grain is in block `k` has its second grain before `b_{k+2}`. Even blocks therefore write
+//!   to disjoint force ranges and can run concurrently, then odd blocks: the force sum on each
+//!   grain is done in one fixed order whatever the number of threads.
+
+use crate::domain::Domain;
+use crate::space::{Vector, stencil_len};
+
+#[derive(Clone, Debug, Default)]
+pub struct PairList<const D: usize> {
+    pub skin: f64,
+    dims: Vec<usize>,
+    inv_len: Vec<f64>,
+    cell_start: Vec<u32>,
+    /// Grains in cell order.
+    pub order: Vec<u32>,
+    cell_of: Vec<u32>,
+    pub start: Vec<u32>,
+    pub nbr: Vec<u32>,
+    pub damp: Vec<f64>,
+    pub hist: Vec<Vector<D>>,
+    pub blocks: Vec<u32>,
+    /// Grains within `skin` of a wall at the build (ascending), and their split by block:
+    /// `walls[wall_start[b]..wall_start[b+1]]` are the wall candidates of block `b`.
+    pub walls: Vec<u32>,
+    pub wall_start: Vec<u32>,
+    ref_pos: Vec<Vector<D>>,
+    saved: Vec<(u64, Vector<D>)>,
+    pub builds: u64,
+}
+
+#[inline(always)]
+fn key(a: u32, b: u32) -> u64 {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    ((lo as u64) << 32) | hi as u64
+}
+
+impl<const D: usize> PairList<D> {
+    pub fn new(skin: f64) -> Self {
+        Self { skin, ..Default::default() }
+    }
+
+    /// Reference positions of the last build.
+    #[inline]
+    pub fn ref_pos(&self) -> &[Vector<D>] {
+        &self.ref_pos
+    }
+
+    /// Number of candidate pairs.
+    pub fn len(&self) -> usize {
+        self.nbr.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.nbr.is_empty()
+    }
+
+    /// Sort grains into cells of side ≥ `cutoff`; fills [`order`](Self::order).
+    pub fn sort_cells(&mut self, domain: &Domain<D>, pos: &[Vector<D>], cutoff: f64) {
+        self.dims.clear();
+        self.inv_len.clear();
+        let mut ncell = 1usize;
+        for d in 0..D {
+            let mut n = ((domain.size[d] / cutoff).floor() as usize).max(1);
+            if domain.periodic[d] && n < 3 {
+                n = 1;
+            }
+            self.dims.push(n);
+            self.inv_len.push(n as f64 / domain.size[d]);
+            ncell *= n;
+        }
+        let n = pos.len();
+        self.cell_of.clear();
+        self.cell_start.clear();
+        self.cell_start.resize(ncell + 1, 0);
+        for x in pos {
+            let c = self.cell_index(x);
+            self.cell_of.push(c as u32);
+            self.cell_start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.order.clear();
+        self.order.resize(n, 0);
+        // Stable counting sort, using cell_start[c] as a cursor, then shifting back.
+        for i in 0..n {
+            let c = self.cell_of[i] as usize;
+            let k = self.cell_start[c];
+            self.order[k as usize] = i as u32;
+            self.cell_start[c] += 1;
+        }
+        for c in (1..=ncell).rev() {
+            self.cell_start[c] = self.cell_start[c - 1];
+        }
+        self.cell_start[0] = 0;
+    }
+
+    #[inline(always)]
+    fn coord(&self, x: &Vector<D>) -> [usize; D] {
+        let mut c = [0usize; D];
+        for d in 0..D {
+            let k = (x[d] * self.inv_len[d]).floor();
+            c[d] = (k.max(0.0) as usize).min(self.dims[d] - 1);
+        }
+        c
+    }
+
+    #[inline(always)]
+    fn linear(&self, c: &[usize; D]) -> usize {
+        let mut idx = 0;
+        for d in (0..D).rev() {
+            idx = idx * self.dims[d] + c[d];
+        }
+        idx
+    }
+
+    #[inline(always)]
+    fn cell_index(&self, x: &Vector<D>) -> usize {
+        self.linear(&self.coord(x))
+    }
+
+    /// Save the non-zero tangential history keyed by grain ids (call before a rebuild).
+    pub fn save_history(&mut self, ids: &[u32]) {
+        self.saved.clear();
+        if self.hist.len() != self.nbr.len() {
+            return;
+        }
+        for i in 0..self.start.len().saturating_sub(1) {
+            for p in self.start[i] as usize..self.start[i + 1] as usize {
+                let h = self.hist[p];
+                if h != Vector::<D>::zeros() {
+                    self.saved.push((key(ids[i], ids[self.nbr[p] as usize]), h));
+                }
+            }
+        }
+        self.saved.sort_unstable_by_key(|e| e.0);
+    }
+
+    /// Build the pair list from the cells of the last [`sort_cells`](Self::sort_cells) call.
+    /// `damp_of(i, j)` gives the per-pair dashpot prefactor; with `history` the saved
+    /// tangential history is restored by `ids`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(
+        &mut self,
+        domain: &Domain<D>,
+        pos: &[Vector<D>],
+        radius: &[f64],
+        ids: &[u32],
+        history: bool,
+        block_target: usize,
+        damp_of: impl Fn(usize, usize) -> f64,
+    ) {
+        let n = pos.len();
+        self.start.clear();
+        self.nbr.clear();
+        self.damp.clear();
+        self.start.push(0);
+        let skin = self.skin;
+        // Offsets per axis: {-1, 0, 1}, or {0} when the axis has a single cell.
+        for i in 0..n {
+            let xi = &pos[i];
+            let ri = radius[i];
+            let ci = self.coord(xi);
+            'stencil: for s in 0..stencil_len::<D>() {
+                let mut nb = [0usize; D];
+                let mut t = s;
+                for d in 0..D {
+                    let off = (t % 3) as i64 - 1;
+                    t /= 3;
+                    let nd = self.dims[d] as i64;
+                    if nd == 1 {
+                        if off != 0 {
+                            continue 'stencil;
+                        }
+                        nb[d] = 0;
+                        continue;
+                    }
+                    let v = ci[d] as i64 + off;
+                    nb[d] = if v < 0 || v >= nd {
+                        if !domain.periodic[d] {
+                            continue 'stencil;
+                        }
+                        v.rem_euclid(nd) as usize
+                    } else {
+                        v as usize
+                    };
+                }
+                let c = self.linear(&nb);
+                for &j in &self.order[self.cell_start[c] as usize..self.cell_start[c + 1] as usize] {
+                    let ju = j as usize;
+                    if ju <= i {
+                        continue;
+                    }
+                    let reach = ri + radius[ju] + skin;
+                    if domain.delta(xi, &pos[ju]).norm_squared() < reach * reach {
+                        self.nbr.push(j);
+                        self.damp.push(damp_of(i, ju));
+                    }
+                }
+            }
+            self.start.push(self.nbr.len() as u32);
+        }
+        self.hist.clear();
+        if history {
+            self.hist.resize(self.nbr.len(), Vector::zeros());
+            if !self.saved.is_empty() {
+                for i in 0..n {
+                    for p in self.start[i] as usize..self.start[i + 1] as usize {
+                        let k = key(ids[i], ids[self.nbr[p] as usize]);
+                        if let Ok(s) = self.saved.binary_search_by_key(&k, |e| e.0) {
+                            self.hist[p] = self.saved[s].1;
+                        }
+                    }
+                }
+            }
+        }
+        self.walls.clear();
+        for (i, (x, &r)) in pos.iter().zip(radius).enumerate() {
+            let near = (0..D).any(|k| !domain.periodic[k] && (x[k] - r < skin || domain.size[k] - x[k] - r < skin));
+            if near {
+                self.walls.push(i as u32);
+            }
+        }
+        self.make_blocks(n, block_target);
+        self.wall_start.clear();
+        for &b in &self.blocks {
+            self.wall_start.push(self.walls.partition_point(|&w| w < b) as u32);
+        }
+        self.ref_pos.clear();
+        self.ref_pos.extend_from_slice(pos);
+        self.builds += 1;
+    }
+
+    /// Greedy block partition: blocks of at least `target` grains, each extended so that the
+    /// pairs of the previous block end inside it.
+    fn make_blocks(&mut self, n: usize, target: usize) {
+        self.blocks.clear();
+        self.blocks.push(0);
+        let (mut s, mut need) = (0usize, 0usize);
+        while s < n {
+            let e = (s + target.max(1)).max(need).min(n);
+            need = e;
+            for i in s..e {
+                let (a, b) = (self.start[i] as usize, self.start[i + 1] as usize);
+                for &j in &self.nbr[a..b] {
+                    need = need.max(j as usize + 1);
+                }
+            }
+            self.blocks.push(e as u32);
+            s = e;
+        }
+    }
+
+    /// Number of blocks.
+    pub fn num_blocks(&self) -> usize {
+        self.blocks.len().saturating_sub(1)
+    }
+
+    /// Largest index distance `j − i` over the pairs (a measure of locality).
+    pub fn span(&self) -> usize {
+        let mut s = 0;
+        for i in 0..self.start.len().saturating_sub(1) {
+            for &j in &self.nbr[self.start[i] as usize..self.start[i + 1] as usize] {
+                s = s.max(j as usize - i);
+            }
+        }
+        s
+    }
+}
