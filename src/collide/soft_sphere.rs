@@ -300,6 +300,12 @@ impl<const D: usize> SoftSphere<D> {
         &self.omega
     }
 
+    /// Mutable angular velocities (to set an initial spin; empty without friction until the
+    /// first step).
+    pub fn angular_velocity_mut(&mut self) -> &mut [Spin] {
+        &mut self.omega
+    }
+
     /// Time-averaged force exerted by the grains on each wall since the last
     /// [`reset_wall_forces`](Self::reset_wall_forces), as `[axis][side]` (the floor is
     /// `[D-1][0]`; its load is `−F_z`). Accumulated per sub-step, so the average over a window
@@ -804,7 +810,10 @@ impl<const D: usize> Shared<'_, D> {
                     }
                     let mut f = n * nf.force; // on j
                     if FR {
-                        let arm = |w: &Spin, v: &Spin| w * ri + v * rj;
+                        // Lever arms to the contact point, r − δ/2 (they add up to |x_j − x_i|,
+                        // so the pair's torques conserve angular momentum exactly).
+                        let (ai, aj) = (ri - 0.5 * ov, rj - 0.5 * ov);
+                        let arm = |w: &Spin, v: &Spin| w * ai + v * aj;
                         let (wi, wj) = (*self.omega.add(i), *self.omega.add(j));
                         let slip = *self.vel.add(j) - *self.vel.add(i) - spin_cross::<D>(&arm(&wi, &wj), &n);
                         let (qi, qj) = (*self.wpred.add(i), *self.wpred.add(j));
@@ -821,8 +830,8 @@ impl<const D: usize> Shared<'_, D> {
                             h,
                         );
                         f -= ft;
-                        ti += moment::<D>(&(n * ri), &ft);
-                        *self.torque.add(j) += moment::<D>(&(n * rj), &ft);
+                        ti += moment::<D>(&(n * ai), &ft);
+                        *self.torque.add(j) += moment::<D>(&(n * aj), &ft);
                     }
                     fi -= f;
                     *self.force.add(j) += f;
@@ -851,7 +860,10 @@ impl<const D: usize> Shared<'_, D> {
                         let ov = if side == 0 { ri - xi[ax] } else { xi[ax] + ri - dom.size[ax] };
                         let sign = if side == 0 { -1.0 } else { 1.0 };
                         if ov <= 0.0 {
-                            if FR {
+                            // One history per axis: forget it when neither wall of the axis
+                            // touches (a grain is smaller than the box).
+                            let other = if side == 0 { xi[ax] + ri - dom.size[ax] } else { ri - xi[ax] };
+                            if FR && other <= 0.0 {
                                 (*self.wall_hist.add(i))[ax] = Vector::zeros();
                             }
                             if edge && ov > -band {
