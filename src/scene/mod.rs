@@ -494,7 +494,7 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
     spec.collisions.dt = Some(dt);
     let skin = spec.collisions.skin.unwrap_or(0.3) * 2.0 * grains.max_radius().max(1e-12);
 
-    let collider = make_collider::<D>(&spec, skin)?;
+    let collider = make_collider::<D>(&spec, skin, char_speed)?;
     let gas = match &spec.gas {
         Some(gs) => {
             let cfg = gas::config(&spec, gs)?;
@@ -532,11 +532,32 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
     Ok(Built { spec, derived, sim })
 }
 
-fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64) -> Result<Collider<D>, SceneError> {
+fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64, speed: f64) -> Result<Collider<D>, SceneError> {
     let c = &spec.collisions;
+    let _ = speed;
     match c.backend.as_str() {
         #[cfg(feature = "time-of-contact")]
         "time_of_contact" => Ok(Collider::TimeOfContact(crate::collide::TimeOfContact::new(c.restitution, skin))),
+        #[cfg(feature = "soft-sphere")]
+        "soft_sphere" => {
+            use crate::collide::{ContactLaw, Friction, SoftSphere, SoftSphereConfig};
+            let mut cfg = SoftSphereConfig { restitution: c.restitution, skin, ..SoftSphereConfig::default() };
+            if let Some(k) = c.stiffness {
+                cfg.stiffness = k;
+            }
+            if c.law.as_deref() == Some("hertz") {
+                cfg.law = ContactLaw::Hertz { reference_speed: speed };
+            }
+            if let Some(mu) = c.friction {
+                cfg.friction = Some(Friction::new(mu));
+            }
+            if let Some(n) = c.substeps_per_contact {
+                cfg.substeps_per_contact = n;
+            }
+            SoftSphere::try_new(cfg)
+                .map(Collider::SoftSphere)
+                .map_err(|e| SceneError::invalid("collisions", "(table)", e.to_string()))
+        }
         other => Err(SceneError::invalid(
             "collisions.backend",
             format!("\"{other}\""),

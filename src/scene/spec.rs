@@ -131,6 +131,9 @@ pub struct CollisionSpec {
     /// Coulomb friction coefficient μ (soft-sphere); absent = frictionless.
     #[serde(default)]
     pub friction: Option<f64>,
+    /// Soft-sphere sub-steps per contact time (default 20).
+    #[serde(default)]
+    pub substeps_per_contact: Option<f64>,
 }
 
 impl Default for CollisionSpec {
@@ -143,6 +146,7 @@ impl Default for CollisionSpec {
             stiffness: None,
             law: None,
             friction: None,
+            substeps_per_contact: None,
         }
     }
 }
