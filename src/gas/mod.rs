@@ -31,6 +31,12 @@
 //! - Halo at walls: grain positions read through the map of their accessible interval onto the
 //!   box, so that a uniform packing deposits a uniform `φs` on wall nodes too.
 //!
+//! ## Measured (details and tables in `paper/pressure.md`)
+//! Spatial order 2.00 (2D and 3D, varying κ); BE order 0.99, CN 2.00; ledger residual ≤ 1e-13
+//! (closed box) and ≤ 4e-16 (coupled, moving grains); one step on the 61 × 85 bed at Pe = 2e-4,
+//! Δt = 1e-3 with coefficients changing each step: implicit BE 0.28 ms (MIC(0)-PCG, 1e-8, ~7
+//! iterations), explicit 2.6 ms (150 sub-steps), direct 2.2 ms.
+//!
 //! ## The gas ledger ([`GasBalance`])
 //! Per step, summed over unknown nodes: `stored = Σ c_k (P^{n+1}_k - P^n_k)` with the storage
 //! `c_k = ΔV_k φ_k` of the step (the new level: fields are deposited before the step),
