@@ -74,7 +74,14 @@ fn sweep<const D: usize>(speeds: &[f64]) -> Vec<Point> {
                 n += 1;
             }
         }
-        let p = Point { dim: D, u, dp: dp_sum / n as f64, weight, phi_bed: phi_sum / n as f64, bed_top: top_sum / n as f64 };
+        let p = Point {
+            dim: D,
+            u,
+            dp: dp_sum / n as f64,
+            weight,
+            phi_bed: phi_sum / n as f64,
+            bed_top: top_sum / n as f64,
+        };
         eprintln!(
             "{D}D U = {u:.3}: ΔP/W = {:.4}, φs(bed) = {:.3}, U_mf,CK = {:.4}, bed top {:.1}",
             p.dp / p.weight,
@@ -119,7 +126,12 @@ fn main() {
         // the fixed-bed Darcy line at the bed's φs (from the lowest speed)
         if let Some(p0) = all.iter().find(|p| p.dim == d) {
             let umf = -model_consistent(p0.phi_bed);
-            plot.add(&format!("CARMAN-KOZENY {d}D, UMF = {umf:.3}"), vec![(0.0, 0.0), (umf, 1.0), (0.4, 1.0)], true, false);
+            plot.add(
+                &format!("CARMAN-KOZENY {d}D, UMF = {umf:.3}"),
+                vec![(0.0, 0.0), (umf, 1.0), (0.4, 1.0)],
+                true,
+                false,
+            );
         }
     }
     plot.write(Path::new("paper/min_fluidization.png"), 720, 480).unwrap();

@@ -3,7 +3,7 @@
 
 use super::SceneError;
 use super::spec::{GasSpec, SceneSpec, SourceSpec};
-use crate::gas::{GasConfig, NodeRegion, SolverConfig, Source, TopBoundary, WallDeposit};
+use crate::gas::{FaceMean, GasConfig, NodeRegion, SolverConfig, Source, TopBoundary, WallDeposit};
 
 /// Names of the pressure backends compiled into this binary.
 pub fn compiled_pressure_backends() -> Vec<&'static str> {
@@ -82,6 +82,13 @@ pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
             "gas.wall_deposit",
             format!("\"{}\"", g.wall_deposit),
             "must be \"accessible\" or \"plain\"",
+        ));
+    }
+    if g.face_mean != "harmonic" && g.face_mean != "arithmetic" {
+        return Err(SceneError::invalid(
+            "gas.face_mean",
+            format!("\"{}\"", g.face_mean),
+            "must be \"harmonic\" or \"arithmetic\"",
         ));
     }
     if g.top != "open" && g.top != "closed" {
@@ -167,6 +174,7 @@ pub fn config(spec: &SceneSpec, g: &GasSpec) -> Result<GasConfig, SceneError> {
         solver,
         injection: collect("injection", &g.injection)?,
         removal: collect("removal", &g.removal)?,
+        face_mean: if g.face_mean == "arithmetic" { FaceMean::Arithmetic } else { FaceMean::Harmonic },
         wall_deposit: if g.wall_deposit == "plain" { WallDeposit::Plain } else { WallDeposit::Accessible },
         ..GasConfig::default()
     })

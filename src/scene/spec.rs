@@ -267,6 +267,9 @@ pub struct GasSpec {
     /// (eq. 13 at the grain centre; exact for lattice packings commensurate with l).
     #[serde(default = "default_wall_deposit")]
     pub wall_deposit: String,
+    /// Face permeability between two nodes: `harmonic` (default) or `arithmetic` mean.
+    #[serde(default = "default_face_mean")]
+    pub face_mean: String,
     /// Gas injected (volume at P0 per unit time, in total over the region).
     #[serde(default)]
     pub injection: Vec<SourceSpec>,
@@ -305,6 +308,9 @@ fn default_solver() -> String {
 }
 fn default_tolerance() -> f64 {
     1e-8
+}
+fn default_face_mean() -> String {
+    "harmonic".into()
 }
 fn default_wall_deposit() -> String {
     "accessible".into()
