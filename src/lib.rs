@@ -19,6 +19,7 @@ pub mod gas;
 pub mod grains;
 pub mod neighbors;
 pub mod output;
+pub mod persist;
 pub mod rng;
 pub mod scene;
 pub mod sim;

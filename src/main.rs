@@ -34,7 +34,23 @@ enum Command {
         /// No progress output.
         #[arg(long)]
         quiet: bool,
+        /// Write DIR/checkpoint.bin every T of simulated time (τ); `grainflow resume DIR`
+        /// continues from it. Ctrl-C always writes one.
+        #[arg(long, value_name = "T")]
+        checkpoint_every: Option<f64>,
     },
+    /// Continue an interrupted or killed run from DIR/checkpoint.bin, to the end of the scene
+    /// in DIR/scene.toml (which may differ from the checkpoint's only in run.duration).
+    Resume {
+        dir: PathBuf,
+        #[arg(long)]
+        quiet: bool,
+        /// Change the checkpoint cadence (default: the one the run was started with).
+        #[arg(long, value_name = "T")]
+        checkpoint_every: Option<f64>,
+    },
+    /// Print what a run directory holds: scene, progress, status, checkpoint, outputs.
+    Info { dir: PathBuf },
     /// Validate a scene and print it resolved, with derived numbers.
     Check {
         scene: PathBuf,
@@ -47,6 +63,7 @@ enum Failure {
     Input(String),
     Io(String),
     Unstable(String),
+    Interrupted(String),
 }
 
 fn main() -> ExitCode {
@@ -56,12 +73,30 @@ fn main() -> ExitCode {
             let spec = scene::parse(DEFAULT_SCENE, &[]).expect("the built-in scene is valid");
             let out = PathBuf::from("out").join(&spec.name);
             eprintln!("grainflow: running the built-in scene `{}` into {}", spec.name, out.display());
-            run(spec, Path::new("."), RunOptions { out, force: true, progress: Some(std::io::stderr().is_terminal()) })
+            output::interrupt::install();
+            let opts = RunOptions { out, force: true, progress: Some(std::io::stderr().is_terminal()) };
+            run(spec, Path::new("."), opts, None)
         }
-        Some(Command::Run { scene: path, out, set, force, quiet }) => load(&path, &set).and_then(|spec| {
+        Some(Command::Run { scene: path, out, set, force, quiet, checkpoint_every }) => {
+            load(&path, &set).and_then(|spec| {
+                positive_time(checkpoint_every)?;
+                output::interrupt::install();
+                let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
+                run(spec, base_dir(&path), RunOptions { out, force, progress }, checkpoint_every)
+            })
+        }
+        Some(Command::Resume { dir, quiet, checkpoint_every }) => positive_time(checkpoint_every).and_then(|()| {
+            output::interrupt::install();
             let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
-            run(spec, base_dir(&path), RunOptions { out, force, progress })
+            resume(RunOptions { out: dir, force: true, progress }, checkpoint_every)
         }),
+        Some(Command::Info { dir }) => match output::info::describe(&dir) {
+            Ok(text) => {
+                print!("{text}");
+                Ok(())
+            }
+            Err(e) => Err(Failure::Input(e.to_string())),
+        },
         Some(Command::Check { scene: path, set }) => load(&path, &set).and_then(|spec| check(spec, base_dir(&path))),
     };
     match res {
@@ -78,11 +113,15 @@ fn main() -> ExitCode {
             eprintln!("error: the simulation stopped: {m}");
             ExitCode::from(3)
         }
+        Err(Failure::Interrupted(m)) => {
+            eprintln!("{m}");
+            ExitCode::from(130)
+        }
     }
 }
 
 fn base_dir(p: &Path) -> &Path {
-    p.parent().unwrap_or(Path::new("."))
+    p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."))
 }
 
 fn input(e: SceneError) -> Failure {
@@ -93,38 +132,84 @@ fn load(path: &Path, set: &[String]) -> Result<SceneSpec, Failure> {
     scene::load(&path.display().to_string(), set).map_err(input)
 }
 
-fn run(spec: SceneSpec, base: &Path, opts: RunOptions) -> Result<(), Failure> {
+fn positive_time(t: Option<f64>) -> Result<(), Failure> {
+    match t {
+        Some(v) if !(v.is_finite() && v > 0.0) => {
+            Err(Failure::Input(format!("--checkpoint-every = {v}: must be a finite, positive time (τ)")))
+        }
+        _ => Ok(()),
+    }
+}
+
+fn resume(opts: RunOptions, checkpoint_every: Option<f64>) -> Result<(), Failure> {
+    let loaded = output::checkpoint::read(&opts.out).map_err(|e| Failure::Input(e.to_string()))?;
+    match loaded.header.dim {
+        2 => resume_dim::<2>(opts, &loaded, checkpoint_every),
+        3 => resume_dim::<3>(opts, &loaded, checkpoint_every),
+        d => Err(Failure::Input(format!("the checkpoint has dimension {d}"))),
+    }
+}
+
+fn resume_dim<const D: usize>(
+    opts: RunOptions,
+    loaded: &output::checkpoint::Loaded,
+    checkpoint_every: Option<f64>,
+) -> Result<(), Failure> {
+    use output::run::ResumeError;
+    let (built, outcome) = output::run::resume::<D>(&opts, loaded, checkpoint_every).map_err(|e| match e {
+        ResumeError::Run(e) => Failure::Io(e.to_string()),
+        e => Failure::Input(e.to_string()),
+    })?;
+    report(&opts, &built.sim, &outcome)
+}
+
+fn report<const D: usize>(
+    opts: &RunOptions,
+    sim: &grainflow::sim::Simulation<D>,
+    outcome: &output::RunOutcome,
+) -> Result<(), Failure> {
+    if opts.progress.is_some() {
+        eprintln!(
+            "{}: {} grains, {} steps to t = {:.4} in {:.2} s ({:.1} ns per grain-step); outputs in {}",
+            outcome.status,
+            sim.grains.len(),
+            outcome.steps,
+            outcome.t_end,
+            outcome.wall_seconds,
+            outcome.wall_seconds * 1e9 / (outcome.steps.max(1) as f64 * sim.grains.len().max(1) as f64),
+            opts.out.display()
+        );
+    }
+    match (&outcome.message, outcome.status.as_str()) {
+        (Some(m), "interrupted") => Err(Failure::Interrupted(m.clone())),
+        (Some(m), s) if s != "completed" => Err(Failure::Unstable(m.clone())),
+        _ => Ok(()),
+    }
+}
+
+fn run(spec: SceneSpec, base: &Path, opts: RunOptions, checkpoint_every: Option<f64>) -> Result<(), Failure> {
     // Refuse an occupied output directory before any work.
     if !opts.force {
         output::run::prepare_dir(&opts.out, false).map_err(|e| Failure::Input(e.to_string()))?;
     }
     match spec.dim {
-        2 => run_dim::<2>(spec, base, opts),
-        3 => run_dim::<3>(spec, base, opts),
+        2 => run_dim::<2>(spec, base, opts, checkpoint_every),
+        3 => run_dim::<3>(spec, base, opts, checkpoint_every),
         d => Err(Failure::Input(SceneError::invalid("dim", d, "must be 2 or 3").to_string())),
     }
 }
 
-fn run_dim<const D: usize>(spec: SceneSpec, base: &Path, opts: RunOptions) -> Result<(), Failure> {
+fn run_dim<const D: usize>(
+    spec: SceneSpec,
+    base: &Path,
+    opts: RunOptions,
+    checkpoint_every: Option<f64>,
+) -> Result<(), Failure> {
     let mut built = scene::build::<D>(&spec, base).map_err(input)?;
-    let outcome =
-        output::run(&mut built, &RunOptions { force: true, ..opts.clone() }).map_err(|e| Failure::Io(e.to_string()))?;
-    if opts.progress.is_some() {
-        eprintln!(
-            "{}: {} grains, {} steps to t = {:.4} in {:.2} s ({:.1} ns per grain-step); outputs in {}",
-            outcome.status,
-            built.sim.grains.len(),
-            outcome.steps,
-            outcome.t_end,
-            outcome.wall_seconds,
-            outcome.wall_seconds * 1e9 / (outcome.steps.max(1) as f64 * built.sim.grains.len().max(1) as f64),
-            opts.out.display()
-        );
-    }
-    match outcome.message {
-        Some(m) if outcome.status != "completed" => Err(Failure::Unstable(m)),
-        _ => Ok(()),
-    }
+    let ctl = output::RunControl { checkpoint_every, base_dir: base.to_path_buf() };
+    let outcome = output::run_controlled(&mut built, &RunOptions { force: true, ..opts.clone() }, &ctl)
+        .map_err(|e| Failure::Io(e.to_string()))?;
+    report(&opts, &built.sim, &outcome)
 }
 
 fn check(spec: SceneSpec, base: &Path) -> Result<(), Failure> {

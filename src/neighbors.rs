@@ -237,3 +237,30 @@ impl<const D: usize> VerletList<D> {
         self.builds += 1;
     }
 }
+
+use crate::persist::{DecodeError, Decoder, Encoder};
+
+impl<const D: usize> CellList<D> {
+    /// Checkpoint: the whole list (its order is used right after a rebuild).
+    pub fn save_state(&self, e: &mut Encoder) {
+        crate::persist_fields!(save e, self; dims, cell_len, start, order, cell_of, half);
+    }
+    pub fn load_state(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
+        crate::persist_fields!(load d, self; dims, cell_len, start, order, cell_of, half);
+        Ok(())
+    }
+}
+
+impl<const D: usize> VerletList<D> {
+    /// Checkpoint: pairs, reference positions and the build counter (the reordering schedule
+    /// of the backends counts builds).
+    pub fn save_state(&self, e: &mut Encoder) {
+        self.cells.save_state(e);
+        crate::persist_fields!(save e, self; skin, pairs, ref_pos, builds);
+    }
+    pub fn load_state(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
+        self.cells.load_state(d)?;
+        crate::persist_fields!(load d, self; skin, pairs, ref_pos, builds);
+        Ok(())
+    }
+}

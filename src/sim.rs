@@ -113,3 +113,48 @@ impl<const D: usize> Simulation<D> {
         std::mem::take(&mut self.tally)
     }
 }
+
+impl crate::persist::Codec for Tally {
+    fn encode(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; steps, collisions, max_overlap);
+    }
+    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
+        let mut t = Self::default();
+        crate::persist_fields!(load d, t; steps, collisions, max_overlap);
+        Ok(t)
+    }
+}
+
+impl<const D: usize> Simulation<D> {
+    /// Checkpoint: everything a bit-identical continuation needs (grains, step, tally,
+    /// collider and gas state). `dt`, gravity and Fr come from the scene and are checked.
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; dt, gravity, froude, step, tally, grains);
+        self.collider.save_state(e);
+        e.put(&self.gas.is_some());
+        if let Some(g) = &self.gas {
+            g.save_state(e);
+        }
+    }
+
+    /// Restore into a simulation built from the same scene.
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        use crate::persist::DecodeError::Invalid;
+        for (what, mine) in [("dt", self.dt), ("gravity", self.gravity), ("froude", self.froude)] {
+            let theirs: f64 = d.get()?;
+            if theirs.to_bits() != mine.to_bits() {
+                return Err(Invalid(format!("the checkpoint has {what} = {theirs:e}, the scene gives {mine:e}")));
+            }
+        }
+        crate::persist_fields!(load d, self; step, tally, grains);
+        self.collider.load_state(d)?;
+        let has_gas: bool = d.get()?;
+        match (has_gas, self.gas.as_mut()) {
+            (true, Some(g)) => g.load_state(d)?,
+            (false, None) => {}
+            (true, None) => return Err(Invalid("the checkpoint has gas, the scene has none".into())),
+            (false, Some(_)) => return Err(Invalid("the scene has gas, the checkpoint has none".into())),
+        }
+        Ok(())
+    }
+}

@@ -114,3 +114,34 @@ impl<const D: usize> CollisionBackend<D> for Collider<D> {
         }
     }
 }
+
+impl<const D: usize> Collider<D> {
+    /// Checkpoint: the backend's name, then its state.
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        e.put(&self.name().to_string());
+        match *self {
+            #[cfg(feature = "time-of-contact")]
+            Collider::TimeOfContact(ref b) => b.save_state(e),
+            #[cfg(feature = "soft-sphere")]
+            Collider::SoftSphere(ref b) => b.save_state(e),
+        }
+    }
+
+    /// Restore a state written by [`save_state`](Self::save_state) into a collider built from
+    /// the same scene.
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        let name: String = d.get()?;
+        if name != self.name() {
+            return Err(crate::persist::DecodeError::Invalid(format!(
+                "the checkpoint holds {name} collision state, the scene uses {}",
+                self.name()
+            )));
+        }
+        match *self {
+            #[cfg(feature = "time-of-contact")]
+            Collider::TimeOfContact(ref mut b) => b.load_state(d),
+            #[cfg(feature = "soft-sphere")]
+            Collider::SoftSphere(ref mut b) => b.load_state(d),
+        }
+    }
+}

@@ -1053,3 +1053,20 @@ impl<const D: usize> CollisionBackend<D> for SoftSphere<D> {
         dispatch!(run(grains, domain, gravity, dt, step))
     }
 }
+
+impl<const D: usize> SoftSphere<D> {
+    /// Checkpoint: the pair list (tangential history), the forces of the last sub-step (reused
+    /// by the first half-kick), spins, wall history, cached per-grain constants and counters.
+    /// Not written: `perm`, `scratch_*` and `outs` (overwritten before every use).
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        self.list.save_state(e);
+        crate::persist_fields!(save e, self; force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, ids,
+            ready, min_mass, max_radius, wall_impulse, wall_time, reorders, band);
+    }
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        self.list.load_state(d)?;
+        crate::persist_fields!(load d, self; force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, ids,
+            ready, min_mass, max_radius, wall_impulse, wall_time, reorders, band);
+        Ok(())
+    }
+}

@@ -298,3 +298,14 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
         Ok(StepStats { collisions, max_overlap, iterations: sweeps })
     }
 }
+
+impl<const D: usize> TimeOfContact<D> {
+    /// Checkpoint: the Verlet list is the only state carried between steps (contacts,
+    /// adjacency, worklists and marks are rebuilt or reset every step).
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        self.verlet.save_state(e);
+    }
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        self.verlet.load_state(d)
+    }
+}

@@ -156,3 +156,26 @@ impl Tracker {
         self.t_previous = t;
     }
 }
+
+impl crate::persist::Codec for Bubble {
+    fn encode(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; id, measure, centroid, equivalent_diameter, aspect_ratio, nodes);
+    }
+    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
+        let mut b =
+            Bubble { id: 0, measure: 0.0, centroid: Vec::new(), equivalent_diameter: 0.0, aspect_ratio: 0.0, nodes: 0 };
+        crate::persist_fields!(load d, b; id, measure, centroid, equivalent_diameter, aspect_ratio, nodes);
+        Ok(b)
+    }
+}
+
+impl crate::persist::Codec for Tracker {
+    fn encode(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; previous, t_previous, next_id, coalescences, rise_samples);
+    }
+    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
+        let mut t = Self::default();
+        crate::persist_fields!(load d, t; previous, t_previous, next_id, coalescences, rise_samples);
+        Ok(t)
+    }
+}

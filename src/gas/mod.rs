@@ -438,3 +438,36 @@ fn check_positive(name: &'static str, v: f64) -> Result<(), GasError> {
         Err(GasError::InvalidParameter { name, value: v, reason: "must be finite and positive" })
     }
 }
+
+impl crate::persist::Codec for GasBalance {
+    fn encode(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; stored, injected, removed, left, displaced, steps);
+    }
+    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
+        let mut b = Self::default();
+        crate::persist_fields!(load d, b; stored, injected, removed, left, displaced, steps);
+        Ok(b)
+    }
+}
+
+impl<const D: usize> Gas<D> {
+    /// Checkpoint: pressure, the previous level, the ledger and the backend's warm start. The
+    /// node fields are not written: every step deposits them afresh from the grains.
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; pressure, previous, balance);
+        self.backend.save_state(e);
+    }
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        let n = self.grid.len();
+        crate::persist_fields!(load d, self; pressure, previous, balance);
+        if self.pressure.len() != n || self.previous.len() != n {
+            return Err(crate::persist::DecodeError::Invalid(format!(
+                "the checkpoint holds a pressure field of {} nodes, the scene's grid has {n}",
+                self.pressure.len()
+            )));
+        }
+        self.backend.load_state(d)?;
+        self.update_gradient();
+        Ok(())
+    }
+}

@@ -48,6 +48,39 @@ impl BubbleLog {
         Ok((found.len(), mean, self.tracker.coalescences))
     }
 
+    /// Reopen `path` for a resumed run: cut it to `len` bytes (what the checkpoint saw) and
+    /// append from there.
+    pub fn reopen(path: &std::path::Path, len: u64, threshold: f64, min_nodes: usize) -> std::io::Result<Self> {
+        let f = std::fs::OpenOptions::new().write(true).open(path)?;
+        f.set_len(len)?;
+        let mut f = f;
+        std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0))?;
+        Ok(Self {
+            file: std::io::BufWriter::new(f),
+            tracker: Tracker::default(),
+            threshold,
+            min_nodes,
+            bands: [(0, 0.0); BANDS],
+            outputs: 0,
+        })
+    }
+
+    /// Flush and return the file length (for a checkpoint).
+    pub fn flushed_len(&mut self) -> std::io::Result<u64> {
+        self.file.flush()?;
+        Ok(self.file.get_ref().metadata()?.len())
+    }
+
+    /// Checkpoint: tracker, band sums, output count.
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; tracker, bands, outputs);
+    }
+
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        crate::persist_fields!(load d, self; tracker, bands, outputs);
+        Ok(())
+    }
+
     pub fn finish(&mut self) -> std::io::Result<()> {
         self.file.flush()
     }

@@ -1,10 +1,18 @@
 //! The run driver: advances a [`Simulation`] output interval by output interval and writes
-//! `series.csv`, frames and `summary.json` into the output directory.
+//! `series.csv`, frames, VTK files and `summary.json` into the output directory; writes
+//! checkpoints, resumes from them, and stops cleanly on an interrupt.
+//!
+//! The loop is step-driven: after every step it checks the interrupt flag (one relaxed atomic
+//! load); at output steps it writes the record; at checkpoint steps it flushes the files and
+//! writes `checkpoint.bin` with the file lengths, so a resume cuts them back to exactly what the
+//! checkpoint saw and the continuation is byte-identical to an uninterrupted run.
 
 use super::bubble_log::BubbleLog;
-use super::frames;
+use super::checkpoint::{self, CheckpointError};
+use super::{frames, interrupt, vtk};
 use crate::collide::CollisionBackend;
 use crate::diagnostics::sedimentation;
+use crate::persist::{Codec, DecodeError, Decoder, Encoder};
 use crate::scene::{Built, SceneSpec};
 use crate::sim::Simulation;
 use std::io::Write;
@@ -13,7 +21,7 @@ use std::time::Instant;
 
 /// Files a run writes; an existing directory holding any of them is not overwritten without
 /// `force`.
-pub const RUN_FILES: [&str; 4] = ["scene.toml", "series.csv", "summary.json", "frames"];
+pub const RUN_FILES: [&str; 6] = ["scene.toml", "series.csv", "summary.json", "frames", "checkpoint.bin", "vtk"];
 
 #[derive(Clone, Debug)]
 pub struct RunOptions {
@@ -116,41 +124,87 @@ pub fn series_row<const D: usize>(
     (row, point)
 }
 
+/// Controls beyond [`RunOptions`]: checkpoints and where the scene lives.
+#[derive(Clone, Debug, Default)]
+pub struct RunControl {
+    /// Write `checkpoint.bin` every this much simulated time (τ, rounded to whole steps, at
+    /// least one step). Interrupts write a checkpoint whatever this is.
+    pub checkpoint_every: Option<f64>,
+    /// Directory the scene's relative paths resolve against (kept in checkpoints).
+    pub base_dir: PathBuf,
+}
+
+/// What can stop a resume.
+#[derive(Debug, thiserror::Error)]
+pub enum ResumeError {
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    #[error(transparent)]
+    Scene(#[from] crate::scene::SceneError),
+    #[error(transparent)]
+    Run(#[from] RunError),
+}
+
+/// The driver's bookkeeping between outputs; saved in checkpoints.
+#[derive(Clone, Debug, Default)]
+struct Book {
+    points: Vec<(f64, f64)>,
+    series_len: u64,
+    bubbles_len: u64,
+    grains_pvd: vtk::Collection,
+    grid_pvd: vtk::Collection,
+    wall_before: f64,
+    checkpoint_every_steps: u64,
+}
+
+impl Codec for Book {
+    fn encode(&self, e: &mut Encoder) {
+        crate::persist_fields!(save e, self; points, series_len, bubbles_len, grains_pvd, grid_pvd, wall_before,
+            checkpoint_every_steps);
+    }
+    fn decode(d: &mut Decoder<'_>) -> Result<Self, DecodeError> {
+        let mut b = Book::default();
+        crate::persist_fields!(load d, b; points, series_len, bubbles_len, grains_pvd, grid_pvd, wall_before,
+            checkpoint_every_steps);
+        Ok(b)
+    }
+}
+
+/// Open output files of a run.
+struct Writers {
+    series_path: PathBuf,
+    series: std::io::BufWriter<std::fs::File>,
+    bubbles: Option<BubbleLog>,
+}
+
+fn checkpoint_steps(every: Option<f64>, dt: f64) -> u64 {
+    every.map(|t| ((t / dt).round() as u64).max(1)).unwrap_or(0)
+}
+
 /// Run a built scene to its end, writing outputs. Returns the outcome (an unstable run is an
 /// outcome with status `"unstable"`, not an `Err`: its outputs up to the failure are kept).
 pub fn run<const D: usize>(built: &mut Built<D>, opts: &RunOptions) -> Result<RunOutcome, RunError> {
+    run_controlled(built, opts, &RunControl::default())
+}
+
+/// [`run`] with checkpoints (and the scene's base directory recorded in them).
+pub fn run_controlled<const D: usize>(
+    built: &mut Built<D>,
+    opts: &RunOptions,
+    ctl: &RunControl,
+) -> Result<RunOutcome, RunError> {
     let out = &opts.out;
     prepare_dir(out, opts.force)?;
+    // an earlier run's checkpoint must not be resumed into this one
+    for stale in [checkpoint::FILE, checkpoint::TEMP] {
+        let _ = std::fs::remove_file(out.join(stale));
+    }
     write_scene(out, &built.spec)?;
     let series_path = out.join("series.csv");
-    let mut series = std::io::BufWriter::new(std::fs::File::create(&series_path).map_err(|e| io_err(&series_path, e))?);
-    let line = |series: &mut std::io::BufWriter<std::fs::File>, text: &str| -> Result<(), RunError> {
-        writeln!(series, "{text}").map_err(|e| io_err(&series_path, e))
-    };
-    let sim = &mut built.sim;
+    let series = std::io::BufWriter::new(std::fs::File::create(&series_path).map_err(|e| io_err(&series_path, e))?);
+    let sim = &built.sim;
     let spec = &built.spec;
-    let d = &built.derived;
-    let outputs = d.steps / d.steps_per_output;
-    let bubble_cols = sim.gas.is_some() && spec.output.bubbles;
-    let extra = if bubble_cols { ",bubbles,bubble_mean_measure,coalescences" } else { "" };
-    line(&mut series, &(series_header(sim.gas.is_some()) + extra))?;
-    line(&mut series, &(series_row(sim, 0.0, 0).0 + if bubble_cols { ",0,0,0" } else { "" }))?;
-    let frame = |sim: &Simulation<D>, k: u64| -> Result<(), RunError> {
-        if spec.output.frames {
-            let p = out.join("frames").join(format!("frame_{k:04}.png"));
-            frames::render(&sim.grains, &sim.domain, spec.output.pixels_per_length)
-                .write_png(&p)
-                .map_err(|e| io_err(&p, e))?;
-        }
-        Ok(())
-    };
-    frame(sim, 0)?;
-    let bar = progress_bar(opts.progress, outputs);
-    let start = Instant::now();
-    let mut status = "completed".to_string();
-    let mut message = None;
-    let mut points = Vec::new();
-    let mut bubbles = match (&sim.gas, spec.output.bubbles) {
+    let bubbles = match (&sim.gas, spec.output.bubbles) {
         (Some(_), true) => {
             let p = out.join("bubbles.csv");
             Some(
@@ -160,50 +214,270 @@ pub fn run<const D: usize>(built: &mut Built<D>, opts: &RunOptions) -> Result<Ru
         }
         _ => None,
     };
-    'outer: for k in 1..=outputs {
-        for _ in 0..d.steps_per_output {
-            if let Err(e) = sim.advance() {
-                status = "unstable".into();
-                message = Some(e.to_string());
-                break 'outer;
+    let mut w = Writers { series_path, series, bubbles };
+    let bubble_cols = w.bubbles.is_some();
+    let extra = if bubble_cols { ",bubbles,bubble_mean_measure,coalescences" } else { "" };
+    w.line(&(series_header(sim.gas.is_some()) + extra))?;
+    w.line(&(series_row(sim, 0.0, 0).0 + if bubble_cols { ",0,0,0" } else { "" }))?;
+    let mut book = Book { checkpoint_every_steps: checkpoint_steps(ctl.checkpoint_every, sim.dt), ..Book::default() };
+    if spec.output.vtk {
+        std::fs::create_dir_all(out.join("vtk")).map_err(|e| io_err(out, e))?;
+    }
+    write_outputs(out, built, &mut book, 0)?;
+    drive(built, opts, ctl, w, book)
+}
+
+/// Continue the run in `out` from its checkpoint (already read and checked by the caller with
+/// [`checkpoint::read`]): rebuild the scene now in `out/scene.toml` (it may differ from the
+/// checkpoint's only in `run.duration`), restore the state, cut `series.csv` (and
+/// `bubbles.csv`) back to what the checkpoint saw and append from there.
+pub fn resume<const D: usize>(
+    opts: &RunOptions,
+    loaded: &checkpoint::Loaded,
+    checkpoint_every: Option<f64>,
+) -> Result<(Built<D>, RunOutcome), ResumeError> {
+    let out = &opts.out;
+    let h = &loaded.header;
+    if h.dim != D {
+        return Err(
+            CheckpointError::Mismatch(format!("the checkpoint is {}D, resume was asked for {D}D", h.dim)).into()
+        );
+    }
+    let scene_path = out.join("scene.toml");
+    let now_text = std::fs::read_to_string(&scene_path)
+        .map_err(|e| CheckpointError::Io { path: scene_path.display().to_string(), reason: e.to_string() })?;
+    let spec = check_scene(&h.scene, &now_text, &scene_path)?;
+    let base = PathBuf::from(&h.base_dir);
+    let mut built = crate::scene::build::<D>(&spec, &base)?;
+    if built.derived.steps < h.step {
+        return Err(CheckpointError::Mismatch(format!(
+            "run.duration = {} in {} ends before the checkpoint's t = {}",
+            spec.run.duration,
+            scene_path.display(),
+            h.time
+        ))
+        .into());
+    }
+    let p = loaded.path.display().to_string();
+    let bad = |e: DecodeError| CheckpointError::Decode { path: p.clone(), reason: e.to_string() };
+    let mut d = Decoder::new(&loaded.body);
+    let mut book: Book = d.get().map_err(bad)?;
+    let mut bubbles = match (&built.sim.gas, built.spec.output.bubbles) {
+        (Some(_), true) => {
+            let bp = out.join("bubbles.csv");
+            let s = &built.spec.output;
+            Some(
+                BubbleLog::reopen(&bp, book.bubbles_len, s.bubble_threshold, s.bubble_min_nodes)
+                    .map_err(|e| RunError::from_io(&bp, e))?,
+            )
+        }
+        _ => None,
+    };
+    if let Some(log) = bubbles.as_mut() {
+        log.load_state(&mut d).map_err(bad)?;
+    }
+    built.sim.load_state(&mut d).map_err(bad)?;
+    if d.remaining() != 0 {
+        return Err(bad(DecodeError::Invalid(format!("{} bytes left over after the state", d.remaining()))).into());
+    }
+    if let Some(t) = checkpoint_every {
+        book.checkpoint_every_steps = checkpoint_steps(Some(t), built.sim.dt);
+    }
+    let series_path = out.join("series.csv");
+    let f =
+        std::fs::OpenOptions::new().write(true).open(&series_path).map_err(|e| RunError::from_io(&series_path, e))?;
+    f.set_len(book.series_len).map_err(|e| RunError::from_io(&series_path, e))?;
+    let mut f = f;
+    std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map_err(|e| RunError::from_io(&series_path, e))?;
+    let w = Writers { series_path, series: std::io::BufWriter::new(f), bubbles };
+    let ctl = RunControl { checkpoint_every: None, base_dir: base };
+    let outcome = drive(&mut built, opts, &ctl, w, book)?;
+    Ok((built, outcome))
+}
+
+/// The scene now in `scene.toml` against the checkpoint's: equal but for `run.duration`.
+pub fn check_scene(checkpoint_scene: &str, now: &str, path: &Path) -> Result<SceneSpec, CheckpointError> {
+    let show = path.display().to_string();
+    let parse_table = |text: &str, what: &str| {
+        toml::from_str::<toml::Table>(text)
+            .map_err(|e| CheckpointError::Mismatch(format!("{what} is not a valid scene: {e}")))
+    };
+    let a = parse_table(checkpoint_scene, "the checkpoint's scene")?;
+    let b = parse_table(now, &show)?;
+    let keys: Vec<String> =
+        checkpoint::scene_differences(&a, &b).into_iter().filter(|k| !k.starts_with("run.duration ")).collect();
+    if !keys.is_empty() {
+        return Err(CheckpointError::SceneChanged { scene: show, keys: keys.join(", ") });
+    }
+    crate::scene::parse(now, &[]).map_err(|e| CheckpointError::Mismatch(format!("{show}: {e}")))
+}
+
+impl Writers {
+    fn line(&mut self, text: &str) -> Result<(), RunError> {
+        writeln!(self.series, "{text}").map_err(|e| io_err(&self.series_path, e))
+    }
+}
+
+impl RunError {
+    fn from_io(path: &Path, e: std::io::Error) -> Self {
+        io_err(path, e)
+    }
+}
+
+/// Frames and VTK files of output `k` (time `k · output_every`).
+fn write_outputs<const D: usize>(out: &Path, built: &Built<D>, book: &mut Book, k: u64) -> Result<(), RunError> {
+    let (sim, spec) = (&built.sim, &built.spec);
+    if spec.output.frames {
+        let p = out.join("frames").join(format!("frame_{k:04}.png"));
+        frames::render(&sim.grains, &sim.domain, spec.output.pixels_per_length)
+            .write_png(&p)
+            .map_err(|e| io_err(&p, e))?;
+    }
+    if spec.output.vtk {
+        let every = spec.output.vtk_every.map(|t| ((t / spec.run.output_every).round() as u64).max(1)).unwrap_or(1);
+        if k.is_multiple_of(every) {
+            let t = sim.time();
+            let name = format!("vtk/grains_{k:04}.vtp");
+            let p = out.join(&name);
+            vtk::write_grains(&p, &sim.grains, t).map_err(|e| io_err(&p, e))?;
+            book.grains_pvd.entries.push((t, name));
+            let pvd = out.join("grains.pvd");
+            book.grains_pvd.write(&pvd).map_err(|e| io_err(&pvd, e))?;
+            if let Some(gas) = &sim.gas {
+                let name = format!("vtk/grid_{k:04}.vti");
+                let p = out.join(&name);
+                vtk::write_grid(&p, gas, t).map_err(|e| io_err(&p, e))?;
+                book.grid_pvd.entries.push((t, name));
+                let pvd = out.join("grid.pvd");
+                book.grid_pvd.write(&pvd).map_err(|e| io_err(&pvd, e))?;
             }
         }
-        if let Err(e) = sim.check_state() {
+    }
+    Ok(())
+}
+
+fn save_checkpoint<const D: usize>(
+    out: &Path,
+    built: &Built<D>,
+    ctl: &RunControl,
+    book: &mut Book,
+    w: &mut Writers,
+    wall: f64,
+    reason: &str,
+) -> Result<u64, RunError> {
+    w.series.flush().map_err(|e| io_err(&w.series_path, e))?;
+    book.series_len = w.series.get_ref().metadata().map_err(|e| io_err(&w.series_path, e))?.len();
+    if let Some(log) = w.bubbles.as_mut() {
+        book.bubbles_len = log.flushed_len().map_err(|e| io_err(out, e))?;
+    }
+    book.wall_before = wall;
+    let mut e = Encoder::new();
+    book.encode(&mut e);
+    if let Some(log) = &w.bubbles {
+        log.save_state(&mut e);
+    }
+    built.sim.save_state(&mut e);
+    let scene = toml::to_string_pretty(&built.spec)
+        .map_err(|e| RunError::Io { path: out.display().to_string(), reason: e.to_string() })?;
+    let base = std::fs::canonicalize(&ctl.base_dir).unwrap_or_else(|_| ctl.base_dir.clone());
+    let header = checkpoint::Header {
+        dim: D,
+        scene_hash: checkpoint::fnv1a(scene.as_bytes()),
+        scene,
+        base_dir: base.display().to_string(),
+        time: built.sim.time(),
+        step: built.sim.step,
+        total_steps: built.derived.steps,
+        grains: built.sim.grains.len() as u64,
+        reason: reason.into(),
+    };
+    checkpoint::write(out, &header, &e.buf).map_err(|e| io_err(&out.join(checkpoint::FILE), e))
+}
+
+/// The time loop from wherever the simulation stands to the end of the run.
+fn drive<const D: usize>(
+    built: &mut Built<D>,
+    opts: &RunOptions,
+    ctl: &RunControl,
+    mut w: Writers,
+    mut book: Book,
+) -> Result<RunOutcome, RunError> {
+    let out = &opts.out;
+    let (total, spo) = (built.derived.steps, built.derived.steps_per_output);
+    let outputs = total / spo;
+    let every = book.checkpoint_every_steps;
+    let bar = progress_bar(opts.progress, outputs);
+    if let Some(b) = &bar {
+        b.set_position(built.sim.step / spo);
+    }
+    let start = Instant::now();
+    let wall0 = book.wall_before;
+    let wall = || wall0 + start.elapsed().as_secs_f64();
+    let mut status = "completed".to_string();
+    let mut message = None;
+    while built.sim.step < total {
+        if interrupt::requested() {
+            status = "interrupted".into();
+            break;
+        }
+        if let Err(e) = built.sim.advance() {
             status = "unstable".into();
             message = Some(e.to_string());
             break;
         }
-        let tally = sim.take_tally();
-        let (row, point) = series_row(sim, tally.max_overlap, tally.collisions);
-        points.extend(point);
-        let mut row = row;
-        if let Some(log) = bubbles.as_mut() {
-            let (n, mean, coal) = log.record(sim).map_err(|e| io_err(out, e))?;
-            row.push_str(&format!(",{n},{mean:.5},{coal}"));
+        let sim = &mut built.sim;
+        if sim.step.is_multiple_of(spo) {
+            if let Err(e) = sim.check_state() {
+                status = "unstable".into();
+                message = Some(e.to_string());
+                break;
+            }
+            let k = sim.step / spo;
+            let tally = sim.take_tally();
+            let (mut row, point) = series_row(sim, tally.max_overlap, tally.collisions);
+            book.points.extend(point);
+            if let Some(log) = w.bubbles.as_mut() {
+                let (n, mean, coal) = log.record(sim).map_err(|e| io_err(out, e))?;
+                row.push_str(&format!(",{n},{mean:.5},{coal}"));
+            }
+            w.line(&row)?;
+            write_outputs(out, built, &mut book, k)?;
+            report_progress(&bar, opts.progress, k, outputs, built.sim.time(), start.elapsed().as_secs_f64());
         }
-        line(&mut series, &row)?;
-        frame(sim, k)?;
-        report_progress(&bar, opts.progress, k, outputs, sim.time(), start.elapsed().as_secs_f64());
+        if every > 0 && built.sim.step.is_multiple_of(every) && built.sim.step < total {
+            save_checkpoint(out, built, ctl, &mut book, &mut w, wall(), "periodic")?;
+        }
     }
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    series.flush().map_err(|e| io_err(&series_path, e))?;
-    let bubble_summary = match bubbles.as_mut() {
+    if status == "interrupted" {
+        message = Some(format!(
+            "interrupted at t = {:.6} (step {}); continue with `grainflow resume {}`",
+            built.sim.time(),
+            built.sim.step,
+            out.display()
+        ));
+    }
+    if status == "interrupted" || (status == "completed" && every > 0) {
+        let reason = if status == "interrupted" { "interrupted" } else { "final" };
+        save_checkpoint(out, built, ctl, &mut book, &mut w, wall(), reason)?;
+    }
+    w.series.flush().map_err(|e| io_err(&w.series_path, e))?;
+    let bubble_summary = match w.bubbles.as_mut() {
         Some(log) => {
             log.finish().map_err(|e| io_err(out, e))?;
-            Some(log.summary(sim.domain.size[D - 1]))
+            Some(log.summary(built.sim.domain.size[D - 1]))
         }
         None => None,
     };
-    let wall = start.elapsed().as_secs_f64();
     let outcome = RunOutcome {
         status,
         message,
-        steps: sim.step,
-        t_end: sim.time(),
-        wall_seconds: wall,
-        settling: sedimentation::combine(&points),
+        steps: built.sim.step,
+        t_end: built.sim.time(),
+        wall_seconds: wall(),
+        settling: sedimentation::combine(&book.points),
     };
     write_summary(out, built, &outcome, bubble_summary)?;
     Ok(outcome)

@@ -209,6 +209,9 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
         ));
     }
     positive("output.pixels_per_length", spec.output.pixels_per_length)?;
+    if let Some(t) = spec.output.vtk_every {
+        positive("output.vtk_every", t)?;
+    }
     if let Some(g) = &spec.grains {
         validate_grains(spec, g)?;
     } else if matches!(spec.domain.size[d - 1], Extent::Auto(_)) {

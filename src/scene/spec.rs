@@ -210,6 +210,13 @@ pub struct OutputSpec {
     /// Smallest bubble, in nodes.
     #[serde(default = "default_bubble_nodes")]
     pub bubble_min_nodes: usize,
+    /// VTK files for ParaView: `vtk/grains_K.vtp`, `vtk/grid_K.vti` (gas scenes) and the
+    /// `grains.pvd` / `grid.pvd` time series.
+    #[serde(default)]
+    pub vtk: bool,
+    /// VTK cadence in τ (rounded to a whole number of outputs); default: every output.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vtk_every: Option<f64>,
 }
 
 fn default_bubble_threshold() -> f64 {
@@ -227,6 +234,8 @@ impl Default for OutputSpec {
             bubbles: false,
             bubble_threshold: default_bubble_threshold(),
             bubble_min_nodes: default_bubble_nodes(),
+            vtk: false,
+            vtk_every: None,
         }
     }
 }

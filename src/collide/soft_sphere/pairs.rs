@@ -281,3 +281,16 @@ impl<const D: usize> PairList<D> {
         s
     }
 }
+
+impl<const D: usize> PairList<D> {
+    /// Checkpoint: the whole list, tangential history included.
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist,
+            blocks, walls, wall_start, ref_pos, saved, builds);
+    }
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        crate::persist_fields!(load d, self; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist,
+            blocks, walls, wall_start, ref_pos, saved, builds);
+        Ok(())
+    }
+}

@@ -126,3 +126,16 @@ impl<const D: usize> PressureSolver<D> for Implicit<D> {
         "implicit"
     }
 }
+
+impl<const D: usize> Implicit<D> {
+    /// Checkpoint: the previous level of the warm-start extrapolation. The matrix and
+    /// preconditioner are rebuilt from the coefficients at the next step (same bits).
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; p_prev, dt_prev, has_prev);
+    }
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        crate::persist_fields!(load d, self; p_prev, dt_prev, has_prev);
+        self.assembled = None;
+        Ok(())
+    }
+}

@@ -217,3 +217,30 @@ pub(crate) fn conserve<const D: usize>(
     let out_new = system.outflow_rate(p);
     (shift, dt * (theta * out_new + (1.0 - theta) * out_old))
 }
+
+impl<const D: usize> PressureBackend<D> {
+    /// Checkpoint: the backend's state carried between steps (only the implicit backend has
+    /// any: its warm start; the direct factor and the explicit tendency are recomputed).
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        e.put(&PressureSolver::<D>::name(self).to_string());
+        match self {
+            #[cfg(feature = "implicit-cg")]
+            Self::Implicit(s) => s.save_state(e),
+            _ => {}
+        }
+    }
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        let name: String = d.get()?;
+        if name != PressureSolver::<D>::name(self) {
+            return Err(crate::persist::DecodeError::Invalid(format!(
+                "the checkpoint holds {name} pressure state, the scene uses {}",
+                PressureSolver::<D>::name(self)
+            )));
+        }
+        match self {
+            #[cfg(feature = "implicit-cg")]
+            Self::Implicit(s) => s.load_state(d),
+            _ => Ok(()),
+        }
+    }
+}

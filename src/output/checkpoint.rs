@@ -1,0 +1,226 @@
+//! Checkpoints: `DIR/checkpoint.bin`, written atomically, read back with every check a
+//! restart needs.
+//!
+//! ## Format (version [`VERSION`])
+//! ```text
+//!   magic  b"GFCKPT\r\n"   8 bytes (the CR LF catches text-mode mangling)
+//!   version                u32 LE
+//!   payload length         u64 LE
+//!   payload                (see below)
+//!   CRC-32 of the payload  u32 LE
+//! ```
+//! The payload starts with a [`Header`] (dimension, the resolved scene as TOML and its hash,
+//! the scene's base directory, time, steps, grain count), then the run driver's bookkeeping and
+//! the simulation state ([`crate::sim::Simulation::save_state`]), all in the explicit codec of
+//! [`crate::persist`] (little-endian bit patterns: a restart is bit-identical).
+//!
+//! ## Atomicity
+//! The bytes go to `DIR/.checkpoint.bin.tmp`, which is fsynced, renamed over `checkpoint.bin`,
+//! and the directory is fsynced. A process killed at any point leaves either the previous
+//! checkpoint or the new one, never a torn file. The test hook `GRAINFLOW_TEST_STALL_CHECKPOINT=N`
+//! makes the N-th checkpoint write of the process stop half-way (after writing and syncing half
+//! the temporary file), print `checkpoint: stalled mid-write` on stderr and sleep, so a test
+//! can SIGKILL it there.
+
+use crate::persist::{Codec, DecodeError, Decoder, Encoder};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// File name of the checkpoint in the output directory.
+pub const FILE: &str = "checkpoint.bin";
+/// Temporary file the writer fills before the rename.
+pub const TEMP: &str = ".checkpoint.bin.tmp";
+/// The format version this build reads and writes.
+pub const VERSION: u32 = 1;
+const MAGIC: &[u8; 8] = b"GFCKPT\r\n";
+const PREFIX: usize = 8 + 4 + 8;
+
+/// What is wrong with a checkpoint (all are input errors: exit status 2).
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("no checkpoint in {dir}: {FILE} is missing (was the run started with --checkpoint-every, or interrupted?)")]
+    Missing { dir: String },
+    #[error("cannot read {path}: {reason}")]
+    Io { path: String, reason: String },
+    #[error("{path} is not a grainflow checkpoint (bad magic bytes)")]
+    NotACheckpoint { path: String },
+    #[error("{path} has checkpoint format version {found}; this grainflow reads version {supported} only")]
+    Version { path: String, found: u32, supported: u32 },
+    #[error("{path} is truncated: {got} bytes, the header announces {expected}")]
+    Truncated { path: String, got: u64, expected: u64 },
+    #[error("{path} is corrupt: its checksum does not match (CRC-32 {stored:08x} stored, {computed:08x} computed)")]
+    Corrupt { path: String, stored: u32, computed: u32 },
+    #[error("{path} cannot be decoded: {reason}")]
+    Decode { path: String, reason: String },
+    #[error(
+        "the scene in {scene} differs from the one the checkpoint was written with, in {keys}; \
+         a restart must continue the same run (only run.duration may change, to extend it)"
+    )]
+    SceneChanged { scene: String, keys: String },
+    #[error("{0}")]
+    Mismatch(String),
+}
+
+/// The first part of the payload: enough for `grainflow info` and the consistency checks.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Header {
+    pub dim: usize,
+    /// The resolved scene (TOML) of the run.
+    pub scene: String,
+    /// FNV-1a of `scene`.
+    pub scene_hash: u64,
+    /// Directory the scene's relative paths (a grains CSV) resolve against.
+    pub base_dir: String,
+    pub time: f64,
+    pub step: u64,
+    pub total_steps: u64,
+    pub grains: u64,
+    /// `interrupted`, `periodic` or `final`.
+    pub reason: String,
+}
+
+impl Codec for Header {
+    fn encode(&self, e: &mut Encoder) {
+        crate::persist_fields!(save e, self; dim, scene, scene_hash, base_dir, time, step, total_steps, grains, reason);
+    }
+    fn decode(d: &mut Decoder<'_>) -> Result<Self, DecodeError> {
+        let mut h = Header {
+            dim: 0,
+            scene: String::new(),
+            scene_hash: 0,
+            base_dir: String::new(),
+            time: 0.0,
+            step: 0,
+            total_steps: 0,
+            grains: 0,
+            reason: String::new(),
+        };
+        crate::persist_fields!(load d, h; dim, scene, scene_hash, base_dir, time, step, total_steps, grains, reason);
+        if fnv1a(h.scene.as_bytes()) != h.scene_hash {
+            return Err(DecodeError::Invalid("the stored scene does not match its hash".into()));
+        }
+        Ok(h)
+    }
+}
+
+/// FNV-1a, 64 bits.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+/// A checkpoint read from disk: the header and the rest of the payload.
+#[derive(Debug)]
+pub struct Loaded {
+    pub path: PathBuf,
+    pub size: u64,
+    pub header: Header,
+    /// The payload after the header.
+    pub body: Vec<u8>,
+}
+
+static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Write `header` + `body` as `dir/checkpoint.bin`, atomically (see the module docs).
+pub fn write(dir: &Path, header: &Header, body: &[u8]) -> std::io::Result<u64> {
+    let mut e = Encoder::new();
+    header.encode(&mut e);
+    e.bytes(body);
+    let payload = e.buf;
+    let mut bytes = Vec::with_capacity(PREFIX + payload.len() + 4);
+    bytes.extend_from_slice(MAGIC);
+    bytes.extend_from_slice(&VERSION.to_le_bytes());
+    bytes.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(&payload);
+    bytes.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+
+    let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+    let stall = std::env::var("GRAINFLOW_TEST_STALL_CHECKPOINT").ok().and_then(|v| v.parse::<u64>().ok());
+    let tmp = dir.join(TEMP);
+    let mut f = std::fs::File::create(&tmp)?;
+    if stall == Some(n) {
+        let half = bytes.len() / 2;
+        f.write_all(&bytes[..half])?;
+        f.sync_all()?;
+        eprintln!("checkpoint: stalled mid-write");
+        std::thread::sleep(std::time::Duration::from_secs(600));
+        f.write_all(&bytes[half..])?;
+    } else {
+        f.write_all(&bytes)?;
+    }
+    f.sync_all()?;
+    drop(f);
+    std::fs::rename(&tmp, dir.join(FILE))?;
+    std::fs::File::open(dir)?.sync_all()?;
+    Ok(bytes.len() as u64)
+}
+
+/// Read and verify `dir/checkpoint.bin`: magic, version, length, checksum, header.
+pub fn read(dir: &Path) -> Result<Loaded, CheckpointError> {
+    let path = dir.join(FILE);
+    let p = path.display().to_string();
+    let bytes = match std::fs::read(&path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(CheckpointError::Missing { dir: dir.display().to_string() });
+        }
+        Err(e) => return Err(CheckpointError::Io { path: p, reason: e.to_string() }),
+    };
+    let size = bytes.len() as u64;
+    if bytes.len() < 8 || &bytes[..8] != MAGIC {
+        // a file shorter than the magic but a prefix of it is a truncated checkpoint
+        if bytes.len() < 8 && MAGIC.starts_with(&bytes) {
+            return Err(CheckpointError::Truncated { path: p, got: size, expected: PREFIX as u64 });
+        }
+        return Err(CheckpointError::NotACheckpoint { path: p });
+    }
+    if bytes.len() < PREFIX {
+        return Err(CheckpointError::Truncated { path: p, got: size, expected: PREFIX as u64 });
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4"));
+    if version != VERSION {
+        return Err(CheckpointError::Version { path: p, found: version, supported: VERSION });
+    }
+    let len = u64::from_le_bytes(bytes[12..20].try_into().expect("8"));
+    let expected = PREFIX as u64 + len + 4;
+    if size != expected {
+        if size < expected {
+            return Err(CheckpointError::Truncated { path: p, got: size, expected });
+        }
+        return Err(CheckpointError::Decode { path: p, reason: format!("{} bytes after the end", size - expected) });
+    }
+    let payload = &bytes[PREFIX..PREFIX + len as usize];
+    let stored = u32::from_le_bytes(bytes[PREFIX + len as usize..].try_into().expect("4"));
+    let computed = crc32fast::hash(payload);
+    if stored != computed {
+        return Err(CheckpointError::Corrupt { path: p, stored, computed });
+    }
+    let mut d = Decoder::new(payload);
+    let header: Header = d.get().map_err(|e| CheckpointError::Decode { path: p.clone(), reason: e.to_string() })?;
+    let body = payload[d.position()..].to_vec();
+    Ok(Loaded { path, size, header, body })
+}
+
+/// Keys (dotted paths) where two scene tables differ.
+pub fn scene_differences(a: &toml::Table, b: &toml::Table) -> Vec<String> {
+    fn walk(prefix: &str, a: Option<&toml::Value>, b: Option<&toml::Value>, out: &mut Vec<String>) {
+        match (a, b) {
+            (Some(toml::Value::Table(x)), Some(toml::Value::Table(y))) => {
+                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                for k in keys {
+                    let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                    walk(&p, x.get(k), y.get(k), out);
+                }
+            }
+            (x, y) if x == y => {}
+            (x, y) => {
+                let show = |v: Option<&toml::Value>| v.map(|v| v.to_string()).unwrap_or_else(|| "(absent)".into());
+                out.push(format!("{prefix} (checkpoint {}, now {})", show(x), show(y)));
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk("", Some(&toml::Value::Table(a.clone())), Some(&toml::Value::Table(b.clone())), &mut out);
+    out
+}
