@@ -1057,16 +1057,28 @@ impl<const D: usize> CollisionBackend<D> for SoftSphere<D> {
 impl<const D: usize> SoftSphere<D> {
     /// Checkpoint: the pair list (tangential history), the forces of the last sub-step (reused
     /// by the first half-kick), spins, wall history, cached per-grain constants and counters.
-    /// Not written: `perm`, `scratch_*` and `outs` (overwritten before every use).
+    /// and the per-block results (their count is the block count of the list). Not written:
+    /// `perm` and `scratch_*` (overwritten before every use).
     pub fn save_state(&self, e: &mut crate::persist::Encoder) {
         self.list.save_state(e);
-        crate::persist_fields!(save e, self; force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, ids,
+        crate::persist_fields!(save e, self; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, ids,
             ready, min_mass, max_radius, wall_impulse, wall_time, reorders, band);
     }
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
         self.list.load_state(d)?;
-        crate::persist_fields!(load d, self; force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, ids,
+        crate::persist_fields!(load d, self; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, ids,
             ready, min_mass, max_radius, wall_impulse, wall_time, reorders, band);
         Ok(())
+    }
+}
+
+impl<const D: usize> crate::persist::Codec for BlockOut<D> {
+    fn encode(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; contacts, max_overlap, wall, far, speed2, vmax2);
+    }
+    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
+        let mut o = Self::default();
+        crate::persist_fields!(load d, o; contacts, max_overlap, wall, far, speed2, vmax2);
+        Ok(o)
     }
 }
