@@ -12,7 +12,9 @@
 //! The payload starts with a [`Header`] (dimension, the resolved scene as TOML and its hash,
 //! the scene's base directory, time, steps, grain count), then the run driver's bookkeeping and
 //! the simulation state ([`crate::sim::Simulation::save_state`]), all in the explicit codec of
-//! [`crate::persist`] (little-endian bit patterns: a restart is bit-identical).
+//! [`crate::persist`] (little-endian bit patterns: a restart is bit-identical). The random
+//! generator is not part of it: it is used only to make the initial state, which a resume
+//! rebuilds from the scene and then overwrites.
 //!
 //! ## Atomicity
 //! The bytes go to `DIR/.checkpoint.bin.tmp`, which is fsynced, renamed over `checkpoint.bin`,

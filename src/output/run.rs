@@ -220,6 +220,11 @@ pub fn run_controlled<const D: usize>(
     w.line(&(series_header(sim.gas.is_some()) + extra))?;
     w.line(&(series_row(sim, 0.0, 0).0 + if bubble_cols { ",0,0,0" } else { "" }))?;
     let mut book = Book { checkpoint_every_steps: checkpoint_steps(ctl.checkpoint_every, sim.dt), ..Book::default() };
+    // VTK files of an earlier run (--force) must not mix into this one's series
+    let _ = std::fs::remove_dir_all(out.join("vtk"));
+    for stale in ["grains.pvd", "grid.pvd"] {
+        let _ = std::fs::remove_file(out.join(stale));
+    }
     if spec.output.vtk {
         std::fs::create_dir_all(out.join("vtk")).map_err(|e| io_err(out, e))?;
     }
