@@ -69,14 +69,27 @@ impl<const D: usize> Simulation<D> {
 
     /// Advance one step: deposit → pressure step → pressure acceleration (eq. 17) → grain
     /// step with collisions. A dry scene runs only the last stage.
+    ///
+    /// A gas-only scene (no grains) runs only the pressure step: nothing is deposited (the
+    /// fields stay as built, or as prescribed by [`Gas::set_solid_fraction`], so the implicit
+    /// backends keep their factorisation), and the collider is not called.
     pub fn advance(&mut self) -> Result<StepStats, SimError> {
+        let grainless = self.grains.is_empty();
         if let Some(gas) = self.gas.as_mut() {
             let t = self.step as f64 * self.dt;
-            gas.deposit(&self.grains);
+            if !grainless {
+                gas.deposit(&self.grains);
+            }
             gas.try_step(t, self.dt)?;
-            gas.grain_acceleration(&mut self.grains, self.froude);
+            if !grainless {
+                gas.grain_acceleration(&mut self.grains, self.froude);
+            }
         }
-        let s = self.collider.step(&mut self.grains, &self.domain, self.gravity, self.dt, self.step)?;
+        let s = if grainless {
+            StepStats::default()
+        } else {
+            self.collider.step(&mut self.grains, &self.domain, self.gravity, self.dt, self.step)?
+        };
         self.step += 1;
         self.tally.add(&s);
         if self.step.is_multiple_of(FINITE_CHECK_EVERY) {

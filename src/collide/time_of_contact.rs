@@ -25,6 +25,13 @@ const REORDER_EVERY_BUILDS: u64 = 16;
 /// Wall contacts are encoded in the partner slot as `WALL_BASE + 2·axis + side`.
 const WALL_BASE: u32 = u32::MAX - 16;
 
+/// A pair approaches only if `v_rel·n̂ < -APPROACH_EPS (|v_i| + |v_j|)` (squared form below).
+/// A collision at `r = 0` leaves `v_rel·n̂` at round-off, of either sign; without this floor the
+/// sweeps keep colliding round-off approach speeds (elastically, by the recency rule), each
+/// collision nudging the neighbours by round-off again, and never stop at any dt (stress suite,
+/// `paper/stability.md`). Skipping approaches of 1e-12 of the speeds changes nothing physical.
+const APPROACH_EPS: f64 = 1e-12;
+
 #[derive(Clone, Debug)]
 struct Contact<const D: usize> {
     i: u32,
@@ -179,7 +186,7 @@ fn collide<const D: usize>(
     let recent = |l: u64| l != NEVER && l + 1 >= step;
     if c.j >= WALL_BASE {
         let vn = vel[iu].dot(&c.n);
-        if vn <= 0.0 {
+        if vn <= 0.0 || vn * vn <= APPROACH_EPS * APPROACH_EPS * vel[iu].norm_squared() {
             return false;
         }
         let e = if recent(last[iu]) { 1.0 } else { restitution };
@@ -190,7 +197,7 @@ fn collide<const D: usize>(
     }
     let ju = c.j as usize;
     let vn = (vel[ju] - vel[iu]).dot(&c.n);
-    if vn >= 0.0 {
+    if vn >= 0.0 || vn * vn <= APPROACH_EPS * APPROACH_EPS * 2.0 * (vel[iu].norm_squared() + vel[ju].norm_squared()) {
         return false;
     }
     let e = if recent(last[iu]) || recent(last[ju]) { 1.0 } else { restitution };

@@ -220,6 +220,13 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
 fn validate_grains(spec: &SceneSpec, g: &GrainsSpec) -> Result<(), SceneError> {
     let d = spec.dim;
     let lmax = max_random_fraction_dyn(d);
+    if matches!(spec.domain.size[d - 1], Extent::Auto(_)) && !matches!(g.init, InitKind::Random | InitKind::Settled) {
+        return Err(SceneError::invalid(
+            "domain.size",
+            "\"auto\"",
+            "an auto height is set by grains.fraction, which needs init = \"random\" or \"settled\"; give the height",
+        ));
+    }
     if g.init != InitKind::Csv {
         let n = g.count.ok_or_else(|| SceneError::missing("grains.count", "the number of grains (an integer > 0)"))?;
         if n == 0 {
@@ -285,6 +292,12 @@ fn validate_grains(spec: &SceneSpec, g: &GrainsSpec) -> Result<(), SceneError> {
             }
         }
         InitKind::Settled => {
+            if g.fraction.is_none() && matches!(spec.domain.size[d - 1], Extent::Auto(_)) {
+                return Err(SceneError::missing(
+                    "grains.fraction",
+                    format!("an \"auto\" box height is set by the fraction (at most {lmax})"),
+                ));
+            }
             if let Some(t) = g.settle_time {
                 positive("grains.settle_time", t)?;
             }
@@ -443,6 +456,23 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
                             "the grains would fill the box to a {} fraction {f:.3}, above the packable {}",
                             measure_name::<D>(),
                             max_random_fraction::<D>()
+                        ),
+                    ));
+                }
+                // The packer needs room to move grains past each other vertically: a layer
+                // thinner than two of the largest diameters does not relax (stress suite).
+                let dmax = diam.iter().copied().fold(0.0, f64::max);
+                if fill < 2.0 * dmax {
+                    return Err(SceneError::invalid(
+                        "grains.fraction",
+                        f,
+                        format!(
+                            "{} grains at this fraction fill a layer of height {fill:.3}, thinner than two of the \
+                             largest diameters ({:.3}); use a fraction ≤ {:.3}, more grains or a narrower box",
+                            diam.len(),
+                            2.0 * dmax,
+                            // rounded down, so that the printed value is safe
+                            (1000.0 * total / (width * 2.0 * dmax)).floor() / 1000.0
                         ),
                     ));
                 }
