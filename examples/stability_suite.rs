@@ -380,5 +380,39 @@ Sweeps: Pe 1e-6 … 1 (explicit, implicit, direct pressure); grain dt 0.1 … 10
 (explicit with the default cap, explicit with a cap of 20 sub-steps, implicit, direct); solid \
 fraction 0.05 … the packable limit and one past it, plus a settled bed; restitution 0 … 1; \
 injection 1 … 50× the paper's 0.2 l/τ superficial speed (closed top, equal removal); 10² … 10⁶ \
-grains; gas-only boxes at the extreme Pe. Both dimensions throughout.
+grains (10⁶ on a lattice, 5 steps: the random packer takes minutes at that size); gas-only boxes \
+at the extreme Pe. Both dimensions throughout.
+
+## Findings and the fixes they led to
+
+The first sweep found five failures; each was fixed in the code, not in the table, and has a \
+regression test in `tests/stability.rs`:
+
+1. **Time-of-contact at r = 0 never converged** (2D and 3D, at every dt): a collision at r = 0 \
+   leaves `v_rel·n̂` at round-off of either sign; the sweeps kept colliding those round-off \
+   approaches (elastically, by the recency rule), each nudging the neighbours by round-off, until \
+   the sweep cap refused with \"reduce collisions.dt\", which did not help at 0.01× dt. Fix \
+   (`src/collide/time_of_contact.rs`): a pair approaches only if `v_rel·n̂ < −1e-12 (|v_i|+|v_j|)` \
+   (walls alike).
+2. **A bed thinner than two grain diameters** (e.g. 100 spheres in a 4 × 4 base at fraction 0.5) \
+   made the packer fail with \"use a fraction ≤ 0.55\" although the fraction was 0.5. Fix \
+   (`src/scene/mod.rs`): refused up front, naming the layer height and a fraction that fits \
+   (rounded down).
+3. **`init = \"settled\"` with an `\"auto\"` height and no fraction panicked** in the builder \
+   (`expect(\"validated\")`); **`init = \"lattice\"` (or `csv`) with an auto height** likewise. Fix \
+   (`src/scene/mod.rs`, validation): typed `SceneError`s naming the key.
+4. **Gas ledger at 10⁶ grains read 7e-10** although its absolute residual was 5e-18: the net \
+   entries cancel (nearly still grains in a large box), so round-off measured against the net \
+   looked like a leak. Fix (`src/gas/mod.rs`): the ledger also accumulates its gross turnover \
+   (Σ of the magnitudes of its terms, the scale of its round-off), and the relative residual \
+   uses the larger of that and the largest net entry.
+5. (performance, found while measuring `paper/skip.md`) a gas-only scene deposited its (absent) \
+   grains every step, which bumped the coefficient version and made the implicit and direct \
+   backends re-assemble and re-factor each step. Fix (`src/sim.rs`): no deposit, drag or \
+   collider when there are no grains.
+
+Refusals that remain are the intended ones: explicit pressure beyond its sub-step cap (names \
+the stability limit, the sub-steps needed and the cap); overlaps beyond 0.25 d at large grain dt \
+(names a safe dt); fractions beyond the packable limit (names it); thin layers (names a \
+fraction).
 ";

@@ -164,6 +164,9 @@ pub struct GasBalance {
     pub displaced: f64,
     /// Number of steps taken.
     pub steps: u64,
+    /// Gross turnover `Σ_steps [Σ_k |c_k (P^{n+1}_k - P^n_k)| + Δt Σ_k |S_k| + |outflow|]`: the
+    /// sum of the magnitudes of the ledger's terms, the scale of its round-off.
+    pub turnover: f64,
 }
 
 impl GasBalance {
@@ -172,9 +175,13 @@ impl GasBalance {
         self.stored + self.removed + self.left - self.injected - self.displaced
     }
 
-    /// `|residual|` relative to the largest ledger entry.
+    /// `|residual|` relative to the largest ledger entry or the gross turnover, whichever is
+    /// larger. The turnover matters when the net entries cancel: in a large box of nearly
+    /// still grains `stored` is a sum of 10⁵–10⁶ terms of both signs whose net is 10⁻⁸ of their
+    /// magnitudes, and the round-off of that sum, ~1e-16 of the magnitudes, measured against
+    /// the net alone read as a broken ledger (stress suite, 10⁶ grains: 7e-10).
     pub fn relative_residual(&self) -> f64 {
-        let scale = [self.stored, self.injected, self.removed, self.left, self.displaced]
+        let scale = [self.stored, self.injected, self.removed, self.left, self.displaced, self.turnover]
             .iter()
             .fold(0.0f64, |a, b| a.max(b.abs()));
         if scale == 0.0 { 0.0 } else { self.residual().abs() / scale }
@@ -351,9 +358,12 @@ impl<const D: usize> Gas<D> {
         self.previous.copy_from_slice(&self.pressure);
         let stats = self.backend.try_advance(&self.system, &mut self.pressure, dt)?;
         let mut stored = 0.0;
+        let mut turnover = stats.outflow.abs();
         for k in 0..self.grid.len() {
             if !self.system.dirichlet[k] {
-                stored += self.system.storage[k] * (self.pressure[k] - self.previous[k]);
+                let ds = self.system.storage[k] * (self.pressure[k] - self.previous[k]);
+                stored += ds;
+                turnover += ds.abs() + dt * self.system.source[k].abs();
             }
         }
         let b = &mut self.balance;
@@ -363,6 +373,7 @@ impl<const D: usize> Gas<D> {
         b.left += stats.outflow;
         b.displaced += displaced * dt;
         b.steps += 1;
+        b.turnover += turnover;
         self.last = stats;
         self.update_gradient();
         Ok(stats)
