@@ -2,8 +2,8 @@
 //!
 //! `cargo run --release --example fig4_sedimentation [-- --duration T]`
 //!
-//! Runs `scenes/sedimentation_2d.toml` at 9 initial densities (φs 0.22–0.48 after the 2/3 map)
-//! and `scenes/sedimentation_3d.toml` at 4, two runs at a time, measures each run's settling
+//! Runs `scenes/sedimentation_2d.toml` at 6 initial densities (φs 0.22–0.42 after the 2/3 map,
+//! the scene's 50 τ, or `--duration T`) and `scenes/sedimentation_3d.toml` at 2 (20 τ each), two runs at a time, measures each run's settling
 //! point by the paper's procedure (five records → one point), and writes `paper/fig4.csv`,
 //! `paper/fig4.png` (against eq. 20 and the model-consistent (1−φs)³/φs) and `paper/fig3.png`
 //! (the 2D run at φs ≈ 0.31, t = 30 τ). Run directories go to `out/fig4/`.
@@ -37,6 +37,10 @@ fn run_job<const D: usize>(job: &Job, duration: Option<f64>) -> Row {
     // 2D: the scene's fraction is an area fraction; φs = (2/3) × area fraction.
     let fraction = job.phi_target / grainflow::space::fraction_map::<D>();
     let mut set = vec![format!("grains.fraction={fraction}"), format!("output.frames={}", job.fig3)];
+    // 3D: 20 τ with records every 4 τ (five records, as in 2D). A 3D column of this height is
+    // emptied of suspension sooner, and the dense 3D bed forming below costs the
+    // time-of-contact sweeps O(layers) collisions per grain-step, so 50 τ would take hours.
+    let duration = duration.or(if D == 3 { Some(20.0) } else { None });
     if let Some(t) = duration {
         set.push(format!("run.duration={t}"));
         set.push(format!("run.output_every={}", t / 5.0));
@@ -84,11 +88,11 @@ fn main() {
     let duration =
         args.iter().position(|a| a == "--duration").and_then(|i| args.get(i + 1)).and_then(|s| s.parse().ok());
     std::fs::create_dir_all("paper").unwrap();
-    let mut jobs: Vec<Job> = [0.22, 0.26, 0.30, 0.3133, 0.34, 0.38, 0.42, 0.45, 0.48]
+    let mut jobs: Vec<Job> = [0.22, 0.26, 0.30, 0.3133, 0.36, 0.42]
         .iter()
         .map(|&p| Job { dim: 2, phi_target: p, fig3: (p - 0.3133f64).abs() < 1e-9 })
         .collect();
-    jobs.extend([0.22, 0.30, 0.38, 0.45].iter().map(|&p| Job { dim: 3, phi_target: p, fig3: false }));
+    jobs.extend([0.30, 0.40].iter().map(|&p| Job { dim: 3, phi_target: p, fig3: false }));
     // largest first, so the two workers finish together
     jobs.sort_by(|a, b| b.dim.cmp(&a.dim).then(b.phi_target.partial_cmp(&a.phi_target).unwrap()));
     let next = AtomicUsize::new(0);

@@ -452,11 +452,11 @@ fn check_positive(name: &'static str, v: f64) -> Result<(), GasError> {
 
 impl crate::persist::Codec for GasBalance {
     fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; stored, injected, removed, left, displaced, steps);
+        crate::persist_fields!(save e, self; stored, injected, removed, left, displaced, turnover, steps);
     }
     fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
         let mut b = Self::default();
-        crate::persist_fields!(load d, b; stored, injected, removed, left, displaced, steps);
+        crate::persist_fields!(load d, b; stored, injected, removed, left, displaced, turnover, steps);
         Ok(b)
     }
 }
