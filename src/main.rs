@@ -232,6 +232,17 @@ fn check_dim<const D: usize>(spec: SceneSpec, base: &Path) -> Result<(), Failure
     }
     println!("gravity (1/Fr)       = {}", d.gravity);
     println!("characteristic speed = {:.4}", d.characteristic_speed);
+    println!("Froude number Fr     = {}", built.sim.froude);
+    if let Some(g) = &built.spec.gas {
+        println!("Peclet number Pe     = {:e}", scene::gas::peclet(&built.spec, g).map_err(input)?);
+    }
+    if let Some(u) = &built.spec.units {
+        let s = scene::units::scales(u).map_err(input)?;
+        println!("kappa0 = a^2/45      = {:.4e} m^2", s.kappa0);
+        println!("U0 = kappa0 rho g/mu = {:.4e} m/s", s.u0);
+        println!("tau = l/U0           = {:.4e} s", s.tau);
+        println!("dt (physical)        = {:.4e} s", d.dt * s.tau);
+    }
     println!("recommended dt       = {:.4e}", d.recommended_dt);
     println!("dt (used)            = {:.4e}", d.dt);
     println!("steps                = {}", d.steps);
