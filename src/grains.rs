@@ -98,21 +98,18 @@ impl<const D: usize> Grains<D> {
         self.mass.iter().zip(&self.vel).fold(Vector::zeros(), |acc, (m, v)| acc + v * *m)
     }
 
-    /// Reorder all arrays by `perm` (new index k holds old grain `perm[k]`).
-    pub fn permute(&mut self, perm: &[u32]) {
-        fn apply<T: Clone>(v: &mut Vec<T>, perm: &[u32]) {
-            let old = std::mem::take(v);
-            v.extend(perm.iter().map(|&p| old[p as usize].clone()));
-        }
-        apply(&mut self.pos, perm);
-        apply(&mut self.vel, perm);
-        apply(&mut self.radius, perm);
-        apply(&mut self.mass, perm);
-        apply(&mut self.tag, perm);
-        apply(&mut self.id, perm);
-        apply(&mut self.accel, perm);
-        apply(&mut self.last_collision, perm);
-        apply(&mut self.collisions, perm);
+    /// Reorder all arrays by `perm` (new index k holds old grain `perm[k]`), through the
+    /// caller's workspace: no allocation once the workspace has grown to the grain count.
+    pub fn permute(&mut self, perm: &[u32], work: &mut PermuteWork<D>) {
+        permute_into(&mut self.pos, perm, &mut work.vectors);
+        permute_into(&mut self.vel, perm, &mut work.vectors);
+        permute_into(&mut self.accel, perm, &mut work.vectors);
+        permute_into(&mut self.radius, perm, &mut work.reals);
+        permute_into(&mut self.mass, perm, &mut work.reals);
+        permute_into(&mut self.tag, perm, &mut work.labels);
+        permute_into(&mut self.id, perm, &mut work.labels);
+        permute_into(&mut self.last_collision, perm, &mut work.counts);
+        permute_into(&mut self.collisions, perm, &mut work.counts);
     }
 
     /// Check every number is finite; the name of the first bad field otherwise.
@@ -143,4 +140,20 @@ impl<const D: usize> crate::persist::Codec for Grains<D> {
         }
         Ok(g)
     }
+}
+
+/// Scratch buffers for [`Grains::permute`], one per element type.
+#[derive(Clone, Debug, Default)]
+pub struct PermuteWork<const D: usize> {
+    vectors: Vec<Vector<D>>,
+    reals: Vec<f64>,
+    labels: Vec<u32>,
+    counts: Vec<u64>,
+}
+
+/// `v ← v[perm]` through `scratch` (swapped with `v`, so both keep their capacity).
+pub fn permute_into<T: Copy>(v: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T>) {
+    scratch.clear();
+    scratch.extend(perm.iter().map(|&p| v[p as usize]));
+    std::mem::swap(v, scratch);
 }

@@ -57,7 +57,7 @@ pub mod spin;
 
 use super::{CollisionBackend, CollisionError, StepStats};
 use crate::domain::Domain;
-use crate::grains::Grains;
+use crate::grains::{Grains, PermuteWork, permute_into};
 use crate::space::Vector;
 use law::{Hertz, Linear, NormalLaw};
 use pairs::PairList;
@@ -190,6 +190,7 @@ pub struct SoftSphere<const D: usize> {
     scratch_spin: Vec<Spin>,
     scratch_vec: Vec<Vector<D>>,
     scratch_wall: Vec<[Vector<D>; D]>,
+    permute_work: PermuteWork<D>,
     outs: Vec<BlockOut<D>>,
     ready: bool,
     min_mass: f64,
@@ -253,6 +254,7 @@ impl<const D: usize> SoftSphere<D> {
             scratch_spin: Vec::new(),
             scratch_vec: Vec::new(),
             scratch_wall: Vec::new(),
+            permute_work: PermuteWork::default(),
             outs: Vec::new(),
             ready: false,
             min_mass: 0.0,
@@ -417,7 +419,7 @@ impl<const D: usize> SoftSphere<D> {
         if force_reorder || self.list.builds.is_multiple_of(REORDER_EVERY) {
             self.perm.clear();
             self.perm.extend_from_slice(&self.list.order);
-            grains.permute(&self.perm);
+            grains.permute(&self.perm, &mut self.permute_work);
             permute_into(&mut self.vpred, &self.perm, &mut self.scratch_vec);
             if fr {
                 permute_into(&mut self.wpred, &self.perm, &mut self.scratch_spin);
@@ -615,12 +617,6 @@ impl<const D: usize> SoftSphere<D> {
 
 /// Undamped Hertz contact time in units of `(m*/k)^{2/5} u^{-1/5}` (see [`law`]).
 pub const HERTZ_S0: f64 = 3.218_065;
-
-fn permute_into<T: Copy>(v: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T>) {
-    scratch.clear();
-    scratch.extend(perm.iter().map(|&p| v[p as usize]));
-    std::mem::swap(v, scratch);
-}
 
 /// Run `f(b, out_b)` for every block (`parity None`) or every block of one parity, in
 /// parallel when the `parallel` feature is on and the current rayon pool has several threads.

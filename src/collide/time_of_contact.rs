@@ -15,7 +15,7 @@
 
 use super::{CollisionBackend, CollisionError, StepStats};
 use crate::domain::Domain;
-use crate::grains::{Grains, NEVER};
+use crate::grains::{Grains, NEVER, PermuteWork};
 use crate::neighbors::VerletList;
 use crate::space::Vector;
 
@@ -56,6 +56,7 @@ pub struct TimeOfContact<const D: usize> {
     grain_mark: Vec<u32>,
     changed: Vec<u32>,
     perm: Vec<u32>,
+    permute_work: PermuteWork<D>,
     /// Overlap (fraction of the smaller diameter) above which a step is refused.
     pub overlap_limit: f64,
 }
@@ -75,6 +76,7 @@ impl<const D: usize> TimeOfContact<D> {
             grain_mark: Vec::new(),
             changed: Vec::new(),
             perm: Vec::new(),
+            permute_work: PermuteWork::default(),
             overlap_limit: 0.25,
         }
     }
@@ -239,7 +241,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             // cell-sorted storage: grains close in space sit close in memory
             self.perm.clear();
             self.perm.extend_from_slice(self.verlet.cells().order());
-            grains.permute(&self.perm);
+            grains.permute(&self.perm, &mut self.permute_work);
             self.verlet.invalidate();
             self.verlet.update(domain, &grains.pos, &grains.radius, rmax);
         }
