@@ -1,6 +1,5 @@
 //! PNG frames of the grains: 2D discs coloured by tag (the look of the paper's Figs. 3 and 5);
-//! in 3D a central slice normal to the first horizontal-depth axis (y), each sphere drawn as
-//! its cross-section disc.
+//! in 3D the central slice y = L_y/2, each sphere drawn as its cross-section disc.
 
 use crate::domain::Domain;
 use crate::grains::Grains;
@@ -93,18 +92,15 @@ pub fn render<const D: usize>(grains: &Grains<D>, domain: &Domain<D>, pixels_per
     let w = (domain.size[0] * s).ceil() as usize;
     let h = (domain.size[z] * s).ceil() as usize;
     let mut img = Image::new(w.max(1), h.max(1), [255, 255, 255]);
-    // 3D: the slab |y − L_y/2| < r, each sphere cut to its cross-section.
-    let mid = if D == 3 { 0.5 * domain.size[1] } else { 0.0 };
+    // The picture plane holds axis 0 and the vertical; every axis in between is a depth axis
+    // (y in 3D, none in 2D). Each grain is drawn as its cross-section with the central plane
+    // of the depth axes: radius √(r² − Σ (x_k − L_k/2)²), skipped if it does not reach it.
     for ((x, &r), &t) in grains.pos.iter().zip(&grains.radius).zip(&grains.tag) {
-        let rr = if D == 3 {
-            let dy = x[1] - mid;
-            if dy.abs() >= r {
-                continue;
-            }
-            (r * r - dy * dy).sqrt()
-        } else {
-            r
-        };
+        let depth2: f64 = (1..z).map(|k| (x[k] - 0.5 * domain.size[k]).powi(2)).sum();
+        if depth2 >= r * r {
+            continue;
+        }
+        let rr = (r * r - depth2).sqrt();
         img.disc(x[0] * s, x[z] * s, rr * s, PALETTE[t as usize % PALETTE.len()]);
     }
     img
