@@ -82,7 +82,7 @@ impl<const D: usize> Simulation<D> {
             }
             gas.try_step(t, self.dt)?;
             if !grainless {
-                gas.grain_acceleration(&mut self.grains, self.froude);
+                gas.grain_acceleration_deposited(&mut self.grains, self.froude);
             }
         }
         let s = if grainless {

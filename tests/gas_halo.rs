@@ -170,3 +170,53 @@ fn uniform_packing_uniform_phi_3d() {
     let n = (0.4 * 512.0 / grain_measure::<3>(0.2125)) as usize;
     uniform_at_walls::<3>(8.0, n, 20);
 }
+
+/// The coupled step's pressure acceleration, which reuses the halo cells of the deposit, is
+/// bit-identical to locating every grain afresh, and both equal eq. 17 evaluated term by term,
+/// `-(Fr Pe)⁻¹ Σ_k s(x'_i - x_k) (∇P)_k / φs,k` at the halo point `x'_i`, to round-off (relative
+/// 1e-13 of the largest term: a sum of 2^D products). Both halo modes, walled and periodic axes.
+fn acceleration_reuses_deposit<const D: usize>(periodic: [bool; D]) {
+    let size = Vector::<D>::from_fn(|_, _| 8.0);
+    let domain = Domain::new(size, periodic);
+    let mut rng = Rng::new(9);
+    let mut grains = ideal_gas(&mut rng, &domain, 2000, 0.175, 0.25);
+    for wall in [WallDeposit::Accessible, WallDeposit::Plain] {
+        let cfg = GasConfig { wall_deposit: wall, top: TopBoundary::Closed, ..Default::default() };
+        let mut gas = Gas::<D>::try_new(&domain, &cfg).unwrap();
+        gas.deposit(&grains);
+        // A non-trivial pressure: the gradient varies from node to node.
+        gas.set_pressure(|x| 1e-3 * (x[0] * 0.7).sin() * (1.0 + x[D - 1] * x[D - 1] * 0.01));
+        let froude = 0.7;
+        gas.grain_acceleration_deposited(&mut grains, froude);
+        let cached = grains.accel.clone();
+        gas.grain_acceleration(&mut grains, froude);
+        assert_eq!(cached, grains.accel, "{wall:?}: cached cells differ from a fresh location");
+        let grid = gas.grid();
+        let (grad, phi) = (&gas.fields().pressure_gradient, &gas.fields().solid_fraction);
+        let scale = -1.0 / (froude * cfg.peclet);
+        for i in 0..grains.len() {
+            let y = halo::halo_point(grid, &grains.pos[i], grains.radius[i], wall);
+            let mut direct = Vector::<D>::zeros();
+            let mut largest = 0.0f64;
+            halo::for_each_weight(grid, &y, |k, w| {
+                let term = grad[k] * (w / phi[k] * scale);
+                largest = largest.max(term.norm());
+                direct += term;
+            });
+            let err = (grains.accel[i] - direct).norm();
+            assert!(err <= 1e-13 * largest.max(1e-300), "{wall:?} grain {i}: {:?} vs {direct:?}", grains.accel[i]);
+        }
+    }
+}
+
+#[test]
+fn acceleration_reuses_deposit_2d() {
+    acceleration_reuses_deposit::<2>([false, false]);
+    acceleration_reuses_deposit::<2>([true, false]);
+}
+
+#[test]
+fn acceleration_reuses_deposit_3d() {
+    acceleration_reuses_deposit::<3>([false, false, false]);
+    acceleration_reuses_deposit::<3>([false, true, false]);
+}

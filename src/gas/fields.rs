@@ -112,6 +112,9 @@ pub struct Fields<const D: usize> {
     pub divergence: Vec<f64>,
     /// `(∇P)_k`.
     pub pressure_gradient: Vec<Vector<D>>,
+    /// `(∇P)_k / φs,k` with the cut `φs`: the node field that eq. 17 interpolates to the grains,
+    /// kept current by both [`Self::update_gradient`] and [`Self::update_from_solid_fraction`].
+    pub gradient_over_solid: Vec<Vector<D>>,
     /// Nodes where the cap `φs,max` acted at the last update.
     pub capped_nodes: usize,
 }
@@ -128,6 +131,7 @@ impl<const D: usize> Fields<D> {
             velocity: vec![Vector::zeros(); n],
             divergence: vec![0.0; n],
             pressure_gradient: vec![Vector::zeros(); n],
+            gradient_over_solid: vec![Vector::zeros(); n],
             capped_nodes: 0,
         }
     }
@@ -161,6 +165,15 @@ impl<const D: usize> Fields<D> {
             self.velocity[k] = self.deposit_momentum[k] * (c / (grid.control_volume(k) * cut));
         }
         self.update_divergence(grid);
+        self.update_gradient_over_solid();
+    }
+
+    /// `(∇P/φs)_k` from the current gradient and cut solid fraction.
+    fn update_gradient_over_solid(&mut self) {
+        for ((q, g), &phi) in self.gradient_over_solid.iter_mut().zip(&self.pressure_gradient).zip(&self.solid_fraction)
+        {
+            *q = g / phi;
+        }
     }
 
     /// `ΔV_k (∇·u)_k` in flux form (see the module docs).
@@ -196,5 +209,6 @@ impl<const D: usize> Fields<D> {
             }
             self.pressure_gradient[k] = g;
         }
+        self.update_gradient_over_solid();
     }
 }

@@ -30,12 +30,16 @@
 use super::grid::Grid;
 use crate::space::{Vector, corners};
 
-/// The enclosing cell of a point along each axis: lower node, upper node and the weight of the
-/// upper node (`1 -` that for the lower node).
+/// The enclosing cell of a point: on each axis the node offsets (`index × stride`) of its lower
+/// and upper node and the weight of the upper node (`1 -` that for the lower node).
+///
+/// The deposit computes one per grain and keeps them ([`deposit`]'s `cells`); the pressure
+/// acceleration of the same step reads the grains through them again
+/// ([`super::Gas::grain_acceleration_deposited`]), since the grains do not move in between.
 #[derive(Clone, Copy, Debug)]
 pub struct Cell<const D: usize> {
-    lower: [usize; D],
-    upper: [usize; D],
+    lower: [u32; D],
+    upper: [u32; D],
     frac: [f64; D],
 }
 
@@ -52,79 +56,129 @@ pub enum WallDeposit {
 /// The point at which the halo reads a grain of radius `radius` at `x` (see [`WallDeposit`]).
 #[inline]
 pub fn halo_point<const D: usize>(grid: &Grid<D>, x: &Vector<D>, radius: f64, wall: WallDeposit) -> Vector<D> {
-    let mut y = *x;
-    if wall == WallDeposit::Accessible {
-        let periodic = grid.periodic();
+    Locator::new(grid, wall).halo_point(x, radius)
+}
+
+/// The per-axis constants of [`halo_point`] and [`Cell::locate`], hoisted out of the grain loop.
+#[derive(Clone, Copy, Debug)]
+pub struct Locator<const D: usize> {
+    cells: [usize; D],
+    stride: [u32; D],
+    periodic: [bool; D],
+    length: [f64; D],
+    inv_l: f64,
+    accessible: bool,
+}
+
+impl<const D: usize> Locator<D> {
+    pub fn new(grid: &Grid<D>, wall: WallDeposit) -> Self {
         let cells = grid.cells();
-        for d in 0..D {
-            let length = cells[d] as f64 * grid.lattice();
-            if !periodic[d] && length > 2.0 * radius {
-                y[d] = (x[d] - radius) * (length / (length - 2.0 * radius));
-            }
+        Self {
+            cells,
+            stride: std::array::from_fn(|d| grid.stride(d) as u32),
+            periodic: grid.periodic(),
+            length: std::array::from_fn(|d| cells[d] as f64 * grid.lattice()),
+            inv_l: 1.0 / grid.lattice(),
+            accessible: wall == WallDeposit::Accessible,
         }
     }
-    y
+
+    /// The halo point of a grain of radius `radius` at `x`: on each walled axis the affine map
+    /// `x' = (x - r) L / (L - 2r)` of its accessible interval onto the box (default), or `x`.
+    #[inline]
+    pub fn halo_point(&self, x: &Vector<D>, radius: f64) -> Vector<D> {
+        let mut y = *x;
+        if self.accessible {
+            for d in 0..D {
+                let length = self.length[d];
+                if !self.periodic[d] && length > 2.0 * radius {
+                    y[d] = (x[d] - radius) * (length / (length - 2.0 * radius));
+                }
+            }
+        }
+        y
+    }
+
+    /// The cell that holds point `x` (a walled axis clamps into `[0, L]`, a periodic one wraps).
+    #[inline]
+    pub fn cell(&self, x: &Vector<D>) -> Cell<D> {
+        let mut lower = [0u32; D];
+        let mut upper = [0u32; D];
+        let mut frac = [0.0; D];
+        for d in 0..D {
+            let n = self.cells[d];
+            let u = x[d] * self.inv_l;
+            let (i, j, f) = if self.periodic[d] {
+                let u = u.rem_euclid(n as f64);
+                let i = (u.floor() as usize).min(n - 1);
+                (i, if i + 1 == n { 0 } else { i + 1 }, (u - i as f64).clamp(0.0, 1.0))
+            } else {
+                let u = u.clamp(0.0, n as f64);
+                let i = (u.floor() as usize).min(n - 1);
+                (i, i + 1, u - i as f64)
+            };
+            lower[d] = i as u32 * self.stride[d];
+            upper[d] = j as u32 * self.stride[d];
+            frac[d] = f;
+        }
+        Cell { lower, upper, frac }
+    }
+
+    /// The cell of a grain of radius `radius` at `x`, read at its halo point.
+    #[inline]
+    pub fn grain_cell(&self, x: &Vector<D>, radius: f64) -> Cell<D> {
+        self.cell(&self.halo_point(x, radius))
+    }
 }
 
 impl<const D: usize> Cell<D> {
     /// The cell of `grid` that holds `x`.
     #[inline]
     pub fn locate(grid: &Grid<D>, x: &Vector<D>) -> Self {
-        let mut lower = [0usize; D];
-        let mut upper = [0usize; D];
-        let mut frac = [0.0; D];
-        let cells = grid.cells();
-        let periodic = grid.periodic();
-        let inv_l = 1.0 / grid.lattice();
-        for d in 0..D {
-            let n = cells[d];
-            let u = x[d] * inv_l;
-            if periodic[d] {
-                let u = u.rem_euclid(n as f64);
-                let i = (u.floor() as usize).min(n - 1);
-                lower[d] = i;
-                upper[d] = if i + 1 == n { 0 } else { i + 1 };
-                frac[d] = (u - i as f64).clamp(0.0, 1.0);
-            } else {
-                let u = u.clamp(0.0, n as f64);
-                let i = (u.floor() as usize).min(n - 1);
-                lower[d] = i;
-                upper[d] = i + 1;
-                frac[d] = u - i as f64;
-            }
-        }
-        Self { lower, upper, frac }
+        Locator::new(grid, WallDeposit::Plain).cell(x)
     }
 
     /// Call `f(node, s(x - x_node))` for the `2^D` corners of the cell (eq. 13).
     #[inline]
-    pub fn for_each(&self, grid: &Grid<D>, mut f: impl FnMut(usize, f64)) {
+    pub fn for_each(&self, mut f: impl FnMut(usize, f64)) {
         for c in 0..corners::<D>() {
-            let mut k = 0usize;
+            let mut k = 0u32;
             let mut w = 1.0;
             for d in 0..D {
                 if c >> d & 1 == 1 {
-                    k += self.upper[d] * grid.stride(d);
+                    k += self.upper[d];
                     w *= self.frac[d];
                 } else {
-                    k += self.lower[d] * grid.stride(d);
+                    k += self.lower[d];
                     w *= 1.0 - self.frac[d];
                 }
             }
-            f(k, w);
+            f(k as usize, w);
         }
+    }
+
+    /// `Σ_k s(x - x_k) field_k` over the cell's corners (eq. 17).
+    #[inline]
+    pub fn interpolate<T>(&self, field: &[T]) -> T
+    where
+        T: Copy + num_traits::Zero + std::ops::Mul<f64, Output = T>,
+    {
+        let mut acc = T::zero();
+        self.for_each(|k, w| acc = acc + field[k] * w);
+        acc
     }
 }
 
 /// The hat weights of `x` on its nodes: `f(node, weight)` for each of the `2^D` corners.
 #[inline]
 pub fn for_each_weight<const D: usize>(grid: &Grid<D>, x: &Vector<D>, f: impl FnMut(usize, f64)) {
-    Cell::locate(grid, x).for_each(grid, f);
+    Cell::locate(grid, x).for_each(f);
 }
 
 /// Deposit: `volume[k] += Σ_i s(x_i - x_k) V_i` and `momentum[k] += Σ_i s(x_i - x_k) V_i v_i`
 /// (the sums of eqs. 15–16 before division by `ΔV_k`), reading grain `i` at
-/// [`halo_point`]. The output arrays are zeroed first.
+/// [`halo_point`]. The output arrays are zeroed first; `cells` receives each grain's cell (its
+/// capacity is kept between steps, so a step allocates nothing).
 #[allow(clippy::too_many_arguments)]
 pub fn deposit<const D: usize>(
     grid: &Grid<D>,
@@ -135,11 +189,16 @@ pub fn deposit<const D: usize>(
     measure: &[f64],
     volume: &mut [f64],
     momentum: &mut [Vector<D>],
+    cells: &mut Vec<Cell<D>>,
 ) {
     volume.fill(0.0);
     momentum.fill(Vector::zeros());
+    cells.clear();
+    let locator = Locator::new(grid, wall);
     for (((x, v), &r), &m) in pos.iter().zip(vel).zip(radius).zip(measure) {
-        for_each_weight(grid, &halo_point(grid, x, r, wall), |k, w| {
+        let cell = locator.grain_cell(x, r);
+        cells.push(cell);
+        cell.for_each(|k, w| {
             volume[k] += w * m;
             momentum[k] += v * (w * m);
         });
@@ -150,9 +209,7 @@ pub fn deposit<const D: usize>(
 #[inline]
 pub fn interpolate<const D: usize, T>(grid: &Grid<D>, x: &Vector<D>, field: &[T]) -> T
 where
-    T: Copy + Default + std::ops::Add<Output = T> + std::ops::Mul<f64, Output = T>,
+    T: Copy + num_traits::Zero + std::ops::Mul<f64, Output = T>,
 {
-    let mut acc = T::default();
-    for_each_weight(grid, x, |k, w| acc = acc + field[k] * w);
-    acc
+    Cell::locate(grid, x).interpolate(field)
 }

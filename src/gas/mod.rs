@@ -203,6 +203,8 @@ pub struct Gas<const D: usize> {
     removal: Vec<ResolvedSource>,
     balance: GasBalance,
     last: PressureStats,
+    /// Each grain's halo cell from the last [`Self::deposit`] (a workspace, not state).
+    cells: Vec<halo::Cell<D>>,
 }
 
 impl<const D: usize> Gas<D> {
@@ -257,6 +259,7 @@ impl<const D: usize> Gas<D> {
             removal,
             balance: GasBalance::default(),
             last: PressureStats::default(),
+            cells: Vec::new(),
         })
     }
 
@@ -277,6 +280,7 @@ impl<const D: usize> Gas<D> {
             &grains.mass,
             &mut self.fields.deposit_volume,
             &mut self.fields.deposit_momentum,
+            &mut self.cells,
         );
         self.fields.update_from_deposit(&self.grid, &self.fields_cfg);
         self.refresh_coefficients();
@@ -383,15 +387,29 @@ impl<const D: usize> Gas<D> {
         self.fields.update_gradient(&self.grid, &self.pressure, &self.system.dirichlet, self.cfg.wall_gradient);
     }
 
-    /// `grains.accel[i] = -(Fr Pe)⁻¹ Σ_k s(x_i - x_k) (∇P)_k / φs,k` (eqs. 10, 17; cut `φs`).
+    /// `grains.accel[i] = -(Fr Pe)⁻¹ Σ_k s(x_i - x_k) (∇P/φs)_k` (eqs. 10, 17; cut `φs`), each
+    /// grain located afresh on the lattice.
     pub fn grain_acceleration(&self, grains: &mut Grains<D>, froude: f64) {
         let scale = -1.0 / (froude * self.cfg.peclet);
-        let (grad, phi_s) = (&self.fields.pressure_gradient, &self.fields.solid_fraction);
+        let drag = &self.fields.gradient_over_solid;
+        let locator = halo::Locator::new(&self.grid, self.cfg.wall_deposit);
         for ((a, x), &r) in grains.accel.iter_mut().zip(&grains.pos).zip(&grains.radius) {
-            let mut acc = Vector::<D>::zeros();
-            let y = halo::halo_point(&self.grid, x, r, self.cfg.wall_deposit);
-            halo::for_each_weight(&self.grid, &y, |k, w| acc += grad[k] * (w / phi_s[k]));
-            *a = acc * scale;
+            *a = locator.grain_cell(x, r).interpolate(drag) * scale;
+        }
+    }
+
+    /// As [`Self::grain_acceleration`], reusing the halo cells of the last [`Self::deposit`]:
+    /// the coupled step's path (deposit → pressure → acceleration), where the grains have not
+    /// moved, nor been reordered, since the deposit. Falls back to locating the grains afresh
+    /// if their number changed.
+    pub fn grain_acceleration_deposited(&self, grains: &mut Grains<D>, froude: f64) {
+        if self.cells.len() != grains.len() {
+            return self.grain_acceleration(grains, froude);
+        }
+        let scale = -1.0 / (froude * self.cfg.peclet);
+        let drag = &self.fields.gradient_over_solid;
+        for (a, cell) in grains.accel.iter_mut().zip(&self.cells) {
+            *a = cell.interpolate(drag) * scale;
         }
     }
 
