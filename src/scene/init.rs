@@ -17,6 +17,16 @@ use crate::space::{Vector, grain_measure};
 /// Final overlap tolerance of the packing, as a fraction of the smaller diameter.
 pub const PACKING_OVERLAP: f64 = 1e-10;
 
+/// Relative radius margin of the last packing stage (see [`random_mixture`]).
+const FINAL_MARGIN: f64 = 2e-3;
+
+/// Over-relaxation `ω` of the overlap-removal sweep: each overlapping pair moves apart by
+/// `ω δ/2` per grain (a nonlinear SOR; `ω = 1` removes the overlap exactly). Measured on the
+/// fluidized bed's packing (18 104 discs at 0.75): sweeps to the final state 10 600 at `ω = 1`
+/// with the old geometric tail to 1e-10, 5 000 with the final margin, 2 500 / 1 425 / 706 at
+/// `ω = 1.3 / 1.6 / 1.8`.
+const OVER_RELAXATION: f64 = 1.8;
+
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InitError {
     #[error(
@@ -63,10 +73,22 @@ pub fn random_mixture<const D: usize>(
         for (r, rf) in radius.iter_mut().zip(&radius_full) {
             *r = rf * scale;
         }
-        let tol = if s + 1 == stages { PACKING_OVERLAP } else { 1e-3 };
-        relax(&mut pos, &radius, domain, &hi, &mut verlet, tol, 20_000).map_err(|(ov, iters)| {
-            InitError::PackingFailed { fraction, overlap: ov, iters, allowed: crate::space::max_random_fraction::<D>() }
-        })?;
+        let failed = |(ov, iters)| InitError::PackingFailed {
+            fraction,
+            overlap: ov,
+            iters,
+            allowed: crate::space::max_random_fraction::<D>(),
+        };
+        if s + 1 < stages {
+            relax(&mut pos, &radius, domain, &hi, &mut verlet, 1e-3, 20_000).map_err(failed)?;
+        } else {
+            // Final stage: relax grains inflated by FINAL_MARGIN to an overlap below half that
+            // margin, which leaves every true pair separated (a geometric tail to 1e-10 would
+            // take thousands of sweeps), then verify the true radii to PACKING_OVERLAP.
+            let inflated: Vec<f64> = radius.iter().map(|r| r * (1.0 + FINAL_MARGIN)).collect();
+            relax(&mut pos, &inflated, domain, &hi, &mut verlet, 0.5 * FINAL_MARGIN, 20_000).map_err(failed)?;
+            relax(&mut pos, &radius, domain, &hi, &mut verlet, PACKING_OVERLAP, 20_000).map_err(failed)?;
+        }
     }
     let mut g = Grains::with_capacity(diam.len());
     for (x, r) in pos.into_iter().zip(radius_full) {
@@ -102,7 +124,7 @@ fn relax<const D: usize>(
                 let ov = s - dist;
                 worst = worst.max(ov / (2.0 * radius[i].min(radius[j])));
                 // overshoot a little so the final state is strictly separated
-                let push = d * ((0.5 * ov + 0.25 * PACKING_OVERLAP * s) / dist);
+                let push = d * ((0.5 * OVER_RELAXATION * ov + 0.25 * PACKING_OVERLAP * s) / dist);
                 pos[i] -= push;
                 pos[j] += push;
             }
