@@ -1,10 +1,11 @@
 //! One coupled step of the paper's fluidized bed (scenes/fluidized_bed_2d.toml: 18 104 grains,
-//! 61 × 85 nodes, bottom injection), split into its stages so that each one's share is
+//! 61 × 85 nodes, bottom injection) and of its sedimentation (scenes/sedimentation_2d.toml:
+//! 18 104 grains at φs ≈ 0.31, 61 × 93 nodes), split into its stages so that each one's share is
 //! visible (issue #4): deposit (halo + node fields + pressure coefficients, eqs. 1, 13–16),
 //! pressure step (eq. 8, the scene's implicit PCG), pressure acceleration on every grain
 //! (eq. 17), and the grain step with collisions. `full` is `Simulation::advance`.
 //!
-//! The bed runs 2 τ first, so gas is flowing and the collision bookkeeping is in its steady
+//! Each scene runs 2 τ first, so gas is flowing and the collision bookkeeping is in its steady
 //! state. Report: ns per grain-step = time per iteration / 18 104.
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -13,8 +14,9 @@ use grainflow::scene;
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-fn bed() -> scene::Built<2> {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/fluidized_bed_2d.toml")).unwrap();
+fn bed(name: &str) -> scene::Built<2> {
+    let path = format!("{}/scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(path).unwrap();
     let spec = scene::parse(&text, &[]).unwrap();
     let mut b = scene::build::<2>(&spec, std::path::Path::new(".")).unwrap();
     let steps = (2.0 / b.sim.dt).round() as u64;
@@ -64,9 +66,15 @@ fn timed_steps(sim: &mut grainflow::sim::Simulation<2>, stage: Stage, iters: u64
 }
 
 fn bench(c: &mut Criterion) {
-    let mut b = bed();
+    for name in ["fluidized_bed_2d", "sedimentation_2d"] {
+        bench_scene(c, name);
+    }
+}
+
+fn bench_scene(c: &mut Criterion, name: &str) {
+    let mut b = bed(name);
     let sim = &mut b.sim;
-    let mut g = c.benchmark_group("coupled_step_fluidized_bed_2d");
+    let mut g = c.benchmark_group(format!("coupled_step_{name}"));
     g.sample_size(20);
     g.bench_function("full", |bch| bch.iter(|| sim.advance().unwrap()));
     for (name, stage) in [

@@ -191,3 +191,59 @@ fn gas_balance_closes_over_a_coupled_run_2d() {
 fn gas_balance_closes_over_a_coupled_run_3d() {
     coupled_gas_balance::<3>();
 }
+
+/// The default PCG tolerance is accurate enough for the coupling: a random 2D sedimentation
+/// state (2 000 grains, φ ≈ 0.45 area fraction) continued for 30 coupled steps at the default
+/// tolerance and at 1e-12 from the same checkpointed state gives pressure accelerations that
+/// differ by less than 1e-4 g on every grain (measured ~1e-5 g at 1e-6 on the paper's scene,
+/// `examples/pressure_tolerance.rs`), while a loose 1e-3 differs by more (the test has power).
+#[test]
+fn default_pressure_tolerance_leaves_forces_within_1e_4_g() {
+    use grainflow::persist::{Decoder, Encoder};
+    let text = r#"
+dim = 2
+seed = 3
+[domain]
+size = [20.0, 40.0]
+[grains]
+init = "random"
+count = 2000
+diameter = [0.35, 0.5]
+fill_height = 26.0
+[collisions]
+restitution = 0.8
+[gas]
+peclet = 2e-4
+[run]
+duration = 1.0
+output_every = 1.0
+[output]
+frames = false
+"#;
+    let build = |tol: Option<f64>| {
+        let sets: Vec<String> = tol.map(|t| format!("gas.tolerance={t:e}")).into_iter().collect();
+        let spec = grainflow::scene::parse(text, &sets).unwrap();
+        grainflow::scene::build::<2>(&spec, std::path::Path::new(".")).unwrap()
+    };
+    let mut warm = build(Some(1e-12));
+    warm.sim.advance_steps(300).unwrap();
+    let mut e = Encoder::new();
+    warm.sim.save_state(&mut e);
+    let run = |tol: Option<f64>| {
+        let mut b = build(tol);
+        b.sim.load_state(&mut Decoder::new(&e.buf)).unwrap();
+        b.sim.advance_steps(30).unwrap();
+        let froude = b.sim.froude;
+        b.sim.gas.as_ref().unwrap().grain_acceleration(&mut b.sim.grains, froude);
+        (b.sim.grains.accel.clone(), b.sim.gravity)
+    };
+    let (reference, g) = run(Some(1e-12));
+    let max_err = |a: &[grainflow::space::Vector<2>]| {
+        a.iter().zip(&reference).fold(0.0f64, |m, (x, y)| m.max((x - y).norm())) / g
+    };
+    let default = max_err(&run(None).0);
+    let loose = max_err(&run(Some(1e-3)).0);
+    eprintln!("max |Δa|/g: default {default:.2e}, tolerance 1e-3 {loose:.2e}");
+    assert!(default < 1e-4, "default tolerance: max |Δa|/g = {default:.3e}");
+    assert!(loose > 10.0 * default, "1e-3 should be visibly worse: {loose:.3e}");
+}

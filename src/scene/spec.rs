@@ -315,8 +315,11 @@ fn default_phi_min() -> f64 {
 fn default_solver() -> String {
     "implicit".into()
 }
+/// PCG tolerance of the implicit pressure. 1e-6: in a coupled 2D sedimentation run it leaves
+/// the pressure acceleration on every grain within ~1e-5 g of a 1e-12 solve at ~60 % of the
+/// iterations of 1e-8 (`examples/pressure_tolerance.rs`, `tests/coupling.rs`).
 fn default_tolerance() -> f64 {
-    1e-8
+    1e-6
 }
 fn default_face_mean() -> String {
     "harmonic".into()

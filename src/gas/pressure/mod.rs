@@ -105,7 +105,7 @@ impl SolverConfig {
 
 impl Default for SolverConfig {
     fn default() -> Self {
-        Self::implicit(1.0, 1e-8)
+        Self::implicit(1.0, 1e-6)
     }
 }
 
