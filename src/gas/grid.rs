@@ -34,6 +34,9 @@ pub struct Grid<const D: usize> {
     volume: Vec<f64>,
     /// Neighbour table: entry `2 (k D + d) + up` is the neighbour of `k` along `d`, or `NONE`.
     neighbours: Vec<u32>,
+    /// Face areas: entry `k D + d` is the area of the face between `k` and its upper neighbour
+    /// along `d` (tabulated: the field updates read it per node and step).
+    face_areas: Vec<f64>,
 }
 
 /// No neighbour (past a wall).
@@ -87,6 +90,7 @@ impl<const D: usize> Grid<D> {
             len,
             volume: Vec::new(),
             neighbours: Vec::new(),
+            face_areas: Vec::new(),
         };
         grid.volume = (0..len).map(|k| grid.compute_volume(k)).collect();
         let mut table = vec![NONE; 2 * D * len];
@@ -100,6 +104,7 @@ impl<const D: usize> Grid<D> {
             }
         }
         grid.neighbours = table;
+        grid.face_areas = (0..len * D).map(|e| grid.compute_face_area(e / D, e % D)).collect();
         Ok(grid)
     }
 
@@ -224,6 +229,10 @@ impl<const D: usize> Grid<D> {
     /// the control volume transverse to `d`, `Π_{d' ≠ d} w_{d'} l`.
     #[inline]
     pub fn face_area(&self, k: usize, d: usize) -> f64 {
+        self.face_areas[k * D + d]
+    }
+
+    fn compute_face_area(&self, k: usize, d: usize) -> f64 {
         let mut a = 1.0;
         for e in 0..D {
             if e != d {

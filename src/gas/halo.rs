@@ -106,19 +106,21 @@ impl<const D: usize> Locator<D> {
         let mut upper = [0u32; D];
         let mut frac = [0.0; D];
         for d in 0..D {
-            let n = self.cells[d];
+            let n = self.cells[d] as u32;
             let u = x[d] * self.inv_l;
+            // `u ≥ 0` after the wrap or the clamp, so truncation is the floor (one conversion,
+            // no rounding instruction on the latency path).
             let (i, j, f) = if self.periodic[d] {
                 let u = u.rem_euclid(n as f64);
-                let i = (u.floor() as usize).min(n - 1);
+                let i = (u as u32).min(n - 1);
                 (i, if i + 1 == n { 0 } else { i + 1 }, (u - i as f64).clamp(0.0, 1.0))
             } else {
                 let u = u.clamp(0.0, n as f64);
-                let i = (u.floor() as usize).min(n - 1);
+                let i = (u as u32).min(n - 1);
                 (i, i + 1, u - i as f64)
             };
-            lower[d] = i as u32 * self.stride[d];
-            upper[d] = j as u32 * self.stride[d];
+            lower[d] = i * self.stride[d];
+            upper[d] = j * self.stride[d];
             frac[d] = f;
         }
         Cell { lower, upper, frac }
