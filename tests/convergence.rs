@@ -70,3 +70,28 @@ fn frozen_grains_lattice_second_order_3d() {
     let l = lattice_ladder(&f, 1.0, 3, 0.1);
     within("pressure field", last(&orders(&l.e_field)), 1.6, 2.3);
 }
+
+/// Every (collision, pressure) backend pair converges in dt over a short window (before
+/// perturbations grow), against a reference of the same collision backend (direct pressure,
+/// dt = 2.5e-4): the error falls by ≥ 3× from dt = 4e-3 to 1e-3 (first order: ≈ 5×, the
+/// reference's own error included). This is the deterministic part of
+/// `examples/time_vs_error.rs`.
+#[test]
+fn every_backend_pair_converges_in_dt() {
+    let t_end = 0.2;
+    for collision in ["time_of_contact", "soft_sphere"] {
+        let reference =
+            coupled_run::<2>(&random_suspension(2, collision, 300, "direct"), &[], 2.5e-4, t_end, 0.0).pressure;
+        for solver in ["explicit", "implicit", "direct"] {
+            let text = random_suspension(2, collision, 300, solver);
+            let e: Vec<f64> = [4e-3, 2e-3, 1e-3]
+                .iter()
+                .map(|&dt| rel(&coupled_run::<2>(&text, &[], dt, t_end, 0.0).pressure, &reference))
+                .collect();
+            eprintln!("{collision} + {solver}: {e:?}");
+            assert!(e[0] > e[1] && e[1] > e[2], "{collision} + {solver}: errors not decreasing: {e:?}");
+            assert!(e[0] / e[2] >= 3.0, "{collision} + {solver}: error ratio {} < 3 ({e:?})", e[0] / e[2]);
+            assert!(e[2] < 1e-2, "{collision} + {solver}: error at dt = 1e-3 is {}", e[2]);
+        }
+    }
+}

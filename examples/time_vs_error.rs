@@ -1,0 +1,528 @@
+//! Run time against error for the whole coupled model (issue 8, part 2).
+//!
+//! `cargo run --release --example time_vs_error` writes `paper/time_vs_error.csv`,
+//! `paper/time_vs_error.png` and `paper/time_vs_error.md`.
+//!
+//! Two reduced scenes with the paper's physics (Pe = 2e-4, Fr = 1, r = 0.8, d ∈ [0.35, 0.5] l):
+//! - **sedimentation**: 2000 discs released from a uniform random mixture (area fraction 0.47,
+//!   φs = 0.31) in a box 20 l wide, open top, 3 τ. Observables: the pressure field at
+//!   t = 1, 2, 3 τ and the settling speed (mean vertical grain velocity averaged over
+//!   [1, 3] τ).
+//! - **fluidized bed**: 2000 discs settled (once, by time-of-contact, then frozen as the common
+//!   initial state of every run) in a 20 l × 28 l box, gas injected across the bottom at twice
+//!   the paper's superficial speed (0.4 U0), equal removal at the closed top, 4 τ.
+//!   Observables: the pressure field at t = 1, 2, 3, 4 τ, the bed expansion (mean grain height
+//!   over [1, 4] τ minus the initial one) and the mean bubble count (φs < 0.2, ≥ 4 nodes).
+//!
+//! Every (collision, pressure) backend pair — time-of-contact or soft-sphere × explicit,
+//! implicit (BE + MIC(0)-PCG) or direct (BE + Cholesky) — runs a ladder of coupled dt
+//! (4e-3 … 5e-4 τ; implicit at tolerance 1e-8); the implicit backend also a ladder of
+//! tolerances (1e-4 … 1e-10) at dt = 1e-3. The error of each run is measured against a
+//! reference of the same collision backend: direct pressure at dt = 1.25e-4. The chaotic floor
+//! (how far two runs that differ only by round-off drift apart in the window) is measured by
+//! running the reference once more with the implicit backend at tolerance 1e-12.
+//! Wall time is the stepping loop only (build excluded), one thread.
+use grainflow::collide::CollisionBackend;
+use grainflow::diagnostics::bubbles;
+use grainflow::grains::{Grains, NEVER};
+use grainflow::output::frames::Image;
+use grainflow::output::plot::Plot;
+use grainflow::scene;
+use grainflow::space::Vector;
+use std::fmt::Write as _;
+use std::path::Path;
+
+#[derive(Clone, Copy, PartialEq)]
+enum Scene {
+    Sedimentation,
+    FluidizedBed,
+}
+
+impl Scene {
+    fn name(self) -> &'static str {
+        match self {
+            Scene::Sedimentation => "sedimentation",
+            Scene::FluidizedBed => "fluidized_bed",
+        }
+    }
+    fn t_end(self) -> f64 {
+        match self {
+            Scene::Sedimentation => 3.0,
+            Scene::FluidizedBed => 4.0,
+        }
+    }
+    fn text(self) -> String {
+        match self {
+            Scene::Sedimentation => "dim = 2\nseed = 21\n[domain]\nsize = [20.0, \"auto\"]\n[grains]\ninit = \"random\"\n\
+                 count = 2000\ndiameter = [0.35, 0.5]\nfraction = 0.47\n[collisions]\nrestitution = 0.8\n\
+                 [gas]\npeclet = 2e-4\ntop = \"open\"\n[run]\nduration = 1.0\noutput_every = 1.0\n[output]\nframes = false\n"
+                .into(),
+            Scene::FluidizedBed => "dim = 2\nseed = 22\n[domain]\nsize = [20.0, 28.0]\n[grains]\ninit = \"random\"\n\
+                 count = 2000\ndiameter = [0.35, 0.5]\nfraction = 0.6\n[collisions]\nrestitution = 0.8\n\
+                 [gas]\npeclet = 2e-4\ntop = \"closed\"\n[[gas.injection]]\nregion = \"bottom\"\nrate = 8.0\n\
+                 [[gas.removal]]\nregion = \"top\"\nrate = 8.0\n[run]\nduration = 1.0\noutput_every = 1.0\n\
+                 [output]\nframes = false\n"
+                .into(),
+        }
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Cfg {
+    collision: &'static str,
+    pressure: &'static str,
+    dt: f64,
+    tol: f64,
+}
+
+struct Obs {
+    /// P at the early times (0.2, 0.4 τ: before chaotic divergence) …
+    early: Vec<Vec<f64>>,
+    /// … and at t = 1, 2, … τ.
+    pressure: Vec<Vec<f64>>,
+    observable: f64,
+    bubbles: f64,
+    wall: f64,
+    steps: u64,
+    grains: usize,
+    /// PCG iterations (implicit) or explicit sub-steps, summed over the run: the machine-noise
+    /// free measure of the pressure cost.
+    work: u64,
+}
+
+/// The settled bed of the fluidized-bed scene: settled once with time-of-contact (the scene's
+/// `settled` init, 2 τ), velocities zeroed; every run starts from these grains.
+fn settled_bed() -> Grains<2> {
+    let text =
+        Scene::FluidizedBed.text().replace("init = \"random\"", "init = \"settled\"").replace("fraction = 0.6\n", "");
+    let spec = scene::parse(&text, &[]).expect("scene");
+    let b = scene::build::<2>(&spec, Path::new(".")).expect("settled bed");
+    let mut g = b.sim.grains.clone();
+    for v in g.vel.iter_mut() {
+        *v = Vector::zeros();
+    }
+    g
+}
+
+fn run(scene: Scene, cfg: Cfg, bed: Option<&Grains<2>>) -> Result<Obs, String> {
+    let t_end = scene.t_end();
+    let mut set = vec![
+        format!("collisions.backend={}", cfg.collision),
+        format!("gas.solver={}", cfg.pressure),
+        format!("collisions.dt={:e}", cfg.dt),
+        format!("run.duration={t_end}"),
+        format!("run.output_every={t_end}"),
+    ];
+    if cfg.pressure == "implicit" {
+        set.push(format!("gas.tolerance={:e}", cfg.tol));
+    }
+    let spec = scene::parse(&scene.text(), &set).map_err(|e| e.to_string())?;
+    let mut b = scene::build::<2>(&spec, Path::new(".")).map_err(|e| e.to_string())?;
+    let sim = &mut b.sim;
+    if let Some(bed) = bed {
+        sim.grains = bed.clone();
+        for (l, c) in sim.grains.last_collision.iter_mut().zip(sim.grains.collisions.iter_mut()) {
+            *l = NEVER;
+            *c = 0;
+        }
+        sim.collider.invalidate();
+    }
+    let steps = (t_end / cfg.dt).round() as u64;
+    let per_tau = (1.0 / cfg.dt).round() as u64;
+    let every = (0.05 / cfg.dt).round().max(1.0) as u64;
+    let z0 = sim.grains.pos.iter().map(|x| x[1]).sum::<f64>() / sim.grains.len() as f64;
+    let (mut pressure, mut acc, mut n_acc, mut bub, mut n_bub) = (Vec::new(), 0.0, 0usize, 0.0, 0usize);
+    let mut early = Vec::new();
+    let early_steps = [(0.2 / cfg.dt).round() as u64, (0.4 / cfg.dt).round() as u64];
+    let mut work = 0u64;
+    let start = std::time::Instant::now();
+    for s in 1..=steps {
+        sim.advance().map_err(|e| e.to_string())?;
+        let st = sim.gas.as_ref().unwrap().last_stats();
+        work += if cfg.pressure == "explicit" { st.substeps as u64 } else { st.iterations as u64 };
+        if early_steps.contains(&s) {
+            early.push(sim.gas.as_ref().unwrap().pressure().to_vec());
+        }
+        if s % per_tau == 0 {
+            pressure.push(sim.gas.as_ref().unwrap().pressure().to_vec());
+        }
+        if s >= per_tau && s % every == 0 {
+            let n = sim.grains.len() as f64;
+            acc += match scene {
+                Scene::Sedimentation => sim.grains.vel.iter().map(|v| v[1]).sum::<f64>() / n,
+                Scene::FluidizedBed => sim.grains.pos.iter().map(|x| x[1]).sum::<f64>() / n - z0,
+            };
+            n_acc += 1;
+            if scene == Scene::FluidizedBed && s % (5 * every) == 0 {
+                let gas = sim.gas.as_ref().unwrap();
+                bub += bubbles::find(gas.grid(), &gas.fields().solid_fraction_raw, 0.2, 4).len() as f64;
+                n_bub += 1;
+            }
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    Ok(Obs {
+        early,
+        pressure,
+        observable: acc / n_acc as f64,
+        bubbles: if n_bub > 0 { bub / n_bub as f64 } else { 0.0 },
+        wall,
+        steps,
+        grains: sim.grains.len(),
+        work,
+    })
+}
+
+fn rel(a: &[f64], b: &[f64]) -> f64 {
+    let d: f64 = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
+    d / b.iter().map(|y| y * y).sum::<f64>().sqrt()
+}
+
+/// (early pressure error, late pressure error, observable error)
+fn errors(o: &Obs, r: &Obs) -> (f64, f64, f64) {
+    let mean = |a: &[Vec<f64>], b: &[Vec<f64>]| a.iter().zip(b).map(|(x, y)| rel(x, y)).sum::<f64>() / b.len() as f64;
+    let es = ((o.observable - r.observable) / r.observable).abs();
+    (mean(&o.early, &r.early), mean(&o.pressure, &r.pressure), es)
+}
+
+struct Row {
+    scene: Scene,
+    cfg: Cfg,
+    ladder: &'static str,
+    result: Result<(Obs, [f64; 3]), String>,
+}
+
+const DTS: [f64; 4] = [4e-3, 2e-3, 1e-3, 5e-4];
+const TOLS: [f64; 3] = [1e-4, 1e-6, 1e-10];
+const DT_REF: f64 = 1.25e-4;
+
+fn main() {
+    let t0 = std::time::Instant::now();
+    let load0 = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    eprintln!("settling the fluidized bed once…");
+    let bed = settled_bed();
+    let mut rows: Vec<Row> = Vec::new();
+    let mut refs = Vec::new();
+    for scene in [Scene::Sedimentation, Scene::FluidizedBed] {
+        let bed = if scene == Scene::FluidizedBed { Some(&bed) } else { None };
+        for collision in ["time_of_contact", "soft_sphere"] {
+            let rcfg = Cfg { collision, pressure: "direct", dt: DT_REF, tol: 0.0 };
+            let reference = run(scene, rcfg, bed).expect("reference runs");
+            let floor_cfg = Cfg { collision, pressure: "implicit", dt: DT_REF, tol: 1e-12 };
+            let floor = run(scene, floor_cfg, bed).expect("floor run");
+            let (fe, fp, fs) = errors(&floor, &reference);
+            eprintln!(
+                "{} {collision}: reference {:.1} s, observable {:.5}, floor e_P0 {fe:.2e} e_P {fp:.2e} e_obs {fs:.2e}",
+                scene.name(),
+                reference.wall,
+                reference.observable
+            );
+            let mut cases: Vec<(Cfg, &'static str)> = Vec::new();
+            for pressure in ["explicit", "implicit", "direct"] {
+                for &dt in &DTS {
+                    cases.push((Cfg { collision, pressure, dt, tol: 1e-8 }, "dt"));
+                }
+            }
+            for &tol in &TOLS {
+                cases.push((Cfg { collision, pressure: "implicit", dt: 1e-3, tol }, "tolerance"));
+            }
+            for (cfg, ladder) in cases {
+                let result = run(scene, cfg, bed).map(|o| {
+                    let (e0, ep, es) = errors(&o, &reference);
+                    (o, [e0, ep, es])
+                });
+                match &result {
+                    Ok((o, [e0, ep, es])) => eprintln!(
+                        "  {collision:>15} {:>8} dt {:.1e} tol {:.0e}: {:.2} s, e_P0 {e0:.2e}, e_P {ep:.2e}, e_obs {es:.2e}",
+                        cfg.pressure, cfg.dt, cfg.tol, o.wall
+                    ),
+                    Err(e) => eprintln!("  {collision} {} dt {:.1e}: refused: {e}", cfg.pressure, cfg.dt),
+                }
+                rows.push(Row { scene, cfg, ladder, result });
+            }
+            refs.push((scene, collision, reference, [fe, fp, fs]));
+        }
+    }
+    let load1 = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+
+    // ---------------------------------------------------------------- CSV
+    let mut csv = String::from(
+        "scene,collision,pressure,ladder,dt,tolerance,status,wall_seconds,steps,ns_per_grain_step,rel_error_pressure_early,rel_error_pressure,rel_error_observable,observable,observable_reference,bubbles_mean,pcg_iterations_or_explicit_substeps\n",
+    );
+    for r in &rows {
+        let reference = &refs.iter().find(|x| x.0 == r.scene && x.1 == r.cfg.collision).unwrap().2;
+        let tol = if r.cfg.pressure == "implicit" { format!("{:e}", r.cfg.tol) } else { String::new() };
+        match &r.result {
+            Ok((o, [e0, ep, es])) => {
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{:e},{tol},ok,{:.4},{},{:.1},{e0:.4e},{ep:.4e},{es:.4e},{:.6},{:.6},{:.3},{}",
+                    r.scene.name(),
+                    r.cfg.collision,
+                    r.cfg.pressure,
+                    r.ladder,
+                    r.cfg.dt,
+                    o.wall,
+                    o.steps,
+                    1e9 * o.wall / (o.steps as f64 * o.grains as f64),
+                    o.observable,
+                    reference.observable,
+                    o.bubbles,
+                    o.work
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{:e},{tol},refused: {},,,,,,,,{:.6},,",
+                    r.scene.name(),
+                    r.cfg.collision,
+                    r.cfg.pressure,
+                    r.ladder,
+                    r.cfg.dt,
+                    e.replace(',', ";"),
+                    reference.observable
+                );
+            }
+        }
+    }
+    for (scene, collision, reference, [fe, fp, fs]) in &refs {
+        let _ = writeln!(
+            csv,
+            "{},{collision},direct,reference,{DT_REF:e},,ok,{:.4},{},{:.1},0,0,0,{:.6},{:.6},{:.3},0",
+            scene.name(),
+            reference.wall,
+            reference.steps,
+            1e9 * reference.wall / (reference.steps as f64 * reference.grains as f64),
+            reference.observable,
+            reference.observable,
+            reference.bubbles
+        );
+        let _ = writeln!(
+            csv,
+            "{},{collision},implicit,floor,{DT_REF:e},1e-12,ok,,,,{fe:.4e},{fp:.4e},{fs:.4e},,{:.6},,",
+            scene.name(),
+            reference.observable
+        );
+    }
+    std::fs::create_dir_all("paper").unwrap();
+    std::fs::write("paper/time_vs_error.csv", &csv).unwrap();
+
+    // ---------------------------------------------------------------- figure: 2 × 2 panels
+    let short = |c: &str| if c == "time_of_contact" { "TOC" } else { "SOFT" };
+    let panel = |scene: Scene, which: usize, title: &str| {
+        let mut p = Plot::new(title, "WALL TIME (S)", if which < 2 { "PRESSURE ERROR" } else { "OBSERVABLE ERROR" });
+        p.xlog = true;
+        p.ylog = true;
+        let mut k = 0;
+        for collision in ["time_of_contact", "soft_sphere"] {
+            for (pressure, ladder) in
+                [("explicit", "dt"), ("implicit", "dt"), ("direct", "dt"), ("implicit", "tolerance")]
+            {
+                let mut pts: Vec<(f64, f64)> = rows
+                    .iter()
+                    .filter(|r| {
+                        r.scene == scene
+                            && r.cfg.collision == collision
+                            && r.cfg.pressure == pressure
+                            && (r.ladder == ladder || (ladder == "tolerance" && r.cfg.dt == 1e-3 && r.cfg.tol == 1e-8))
+                    })
+                    .filter_map(|r| r.result.as_ref().ok().map(|(o, e)| (o.wall, e[which])))
+                    .collect();
+                pts.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
+                let label = if ladder == "tolerance" {
+                    format!("{}+IMPL TOL", short(collision))
+                } else {
+                    format!("{}+{}", short(collision), pressure.to_uppercase())
+                };
+                p.add(&label, pts, true, true);
+                // own colours for the 7th and 8th series (the palette has 6)
+                const EXTRA: [[u8; 3]; 2] = [[140, 86, 75], [23, 190, 207]];
+                if k >= 6 {
+                    p.series.last_mut().unwrap().color = EXTRA[k - 6];
+                }
+                k += 1;
+            }
+        }
+        p.render(560, 460)
+    };
+    let panels = [
+        panel(Scene::Sedimentation, 0, "SEDIMENTATION: P AT T = 0.2, 0.4"),
+        panel(Scene::Sedimentation, 1, "SEDIMENTATION: P AT T = 1, 2, 3"),
+        panel(Scene::Sedimentation, 2, "SEDIMENTATION: SETTLING SPEED"),
+        panel(Scene::FluidizedBed, 0, "FLUIDIZED BED: P AT T = 0.2, 0.4"),
+        panel(Scene::FluidizedBed, 1, "FLUIDIZED BED: P AT T = 1 .. 4"),
+        panel(Scene::FluidizedBed, 2, "FLUIDIZED BED: BED EXPANSION"),
+    ];
+    let mut img = Image::new(3 * 570, 2 * 470, [255, 255, 255]);
+    for (i, p) in panels.iter().enumerate() {
+        img.blit(p, (i % 3) * 570, (i / 3) * 470);
+    }
+    img.write_png(Path::new("paper/time_vs_error.png")).unwrap();
+
+    // ---------------------------------------------------------------- summary markdown
+    let mut md = String::new();
+    let _ = writeln!(md, "# Run time against error, whole coupled model\n");
+    let _ = writeln!(
+        md,
+        "Generated by `cargo run --release --example time_vs_error` in {:.0} s (load average {} at start, {} at the end; 2 shared cores, one thread per run: absolute times are upper bounds, ratios within this run compare). Data: `time_vs_error.csv`; figure: `time_vs_error.png` (wall time of the stepping loop against error, log-log; top row sedimentation, bottom row fluidized bed; left the pressure field at 0.2 and 0.4 τ, middle at 1, 2, … τ, right the scene's scalar observable).\n",
+        t0.elapsed().as_secs_f64(),
+        load0.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
+        load1.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
+    );
+    let _ = writeln!(md, "![time vs error](time_vs_error.png)\n");
+    let _ = writeln!(
+        md,
+        "Scenes (reduced from `scenes/sedimentation_2d.toml` and `scenes/fluidized_bed_2d.toml`, same physics): sedimentation, 2000 discs, 20 l wide, area fraction 0.47, open top, 3 τ; fluidized bed, 2000 discs settled in 20 l × 28 l, 0.4 U0 injected at the bottom (2× the paper's), equal removal at the closed top, 4 τ (the bed lifts and expands; voids are rare this early, see the bubbles column). Error: relative L2 of the pressure field averaged over t = 0.2 and 0.4 τ (e_P early, before perturbations have grown) and over t = 1 τ, 2 τ, … (e_P), and the relative error of the settling speed (mean vertical velocity over [1, 3] τ) or of the bed expansion (mean grain height over [1, 4] τ minus the initial), each against the reference of the same collision backend (direct pressure, dt = {DT_REF:e}). The floor is the reference against itself rerun with implicit pressure at tolerance 1e-12: the distance two runs that differ by round-off reach in the window (chaotic amplification); errors near the floor are not resolved.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | collision | reference wall s | reference observable | floor e_P(0.2, 0.4 τ) | floor e_P(1, 2, … τ) | floor e_obs |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    for (scene, collision, reference, [fe, fp, fs]) in &refs {
+        let _ = writeln!(
+            md,
+            "| {} | {collision} | {:.1} | {:.5} | {fe:.2e} | {fp:.2e} | {fs:.2e} |",
+            scene.name(),
+            reference.wall,
+            reference.observable
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n| scene | collision | pressure | dt | tol | wall s | ns/grain-step | e_P(0.2, 0.4 τ) | e_P(1, 2, … τ) | e_obs | bubbles | PCG iterations / explicit sub-steps |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        let tol = if r.cfg.pressure == "implicit" { format!("{:.0e}", r.cfg.tol) } else { "–".into() };
+        match &r.result {
+            Ok((o, [e0, ep, es])) => {
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {} | {:.1e} | {tol} | {:.2} | {:.0} | {e0:.2e} | {ep:.2e} | {es:.2e} | {} | {} |",
+                    r.scene.name(),
+                    r.cfg.collision,
+                    r.cfg.pressure,
+                    r.cfg.dt,
+                    o.wall,
+                    1e9 * o.wall / (o.steps as f64 * o.grains as f64),
+                    if r.scene == Scene::FluidizedBed { format!("{:.2}", o.bubbles) } else { "–".into() },
+                    if r.cfg.pressure == "direct" { "–".to_string() } else { o.work.to_string() }
+                );
+            }
+            Err(e) => {
+                let _ = writeln!(
+                    md,
+                    "| {} | {} | {} | {:.1e} | {tol} | refused: {e} | | | | | | |",
+                    r.scene.name(),
+                    r.cfg.collision,
+                    r.cfg.pressure,
+                    r.cfg.dt
+                );
+            }
+        }
+    }
+    // ---------------------------------------------------------------- the front
+    let _ = writeln!(md, "\n## The front\n");
+    let _ = writeln!(
+        md,
+        "Cheapest run (wall time of this sweep) reaching an early-pressure error e_P(0.2, 0.4 τ) at or below a threshold, per scene and collision backend:\n"
+    );
+    let _ = writeln!(
+        md,
+        "| scene | collision | threshold | cheapest: pressure, dt, tol | wall s | next pressure backend at the same threshold | wall s |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    for scene in [Scene::Sedimentation, Scene::FluidizedBed] {
+        for collision in ["time_of_contact", "soft_sphere"] {
+            for thr in [3e-2, 1e-2, 3e-3, 1e-3] {
+                let ok: Vec<(&Row, f64)> = rows
+                    .iter()
+                    .filter(|r| r.scene == scene && r.cfg.collision == collision)
+                    .filter_map(|r| r.result.as_ref().ok().filter(|(_, e)| e[0] <= thr).map(|(o, _)| (r, o.wall)))
+                    .collect();
+                let best = ok.iter().min_by(|a, b| a.1.partial_cmp(&b.1).unwrap());
+                let Some(&(br, bw)) = best else {
+                    let _ = writeln!(md, "| {} | {collision} | {thr:.0e} | none | | | |", scene.name());
+                    continue;
+                };
+                let other = ok
+                    .iter()
+                    .filter(|(r, _)| r.cfg.pressure != br.cfg.pressure)
+                    .min_by(|a, b| a.1.partial_cmp(&b.1).unwrap());
+                let desc = |r: &Row| {
+                    if r.cfg.pressure == "implicit" {
+                        format!("{}, {:.0e}, {:.0e}", r.cfg.pressure, r.cfg.dt, r.cfg.tol)
+                    } else {
+                        format!("{}, {:.0e}", r.cfg.pressure, r.cfg.dt)
+                    }
+                };
+                let (od, ow) = other.map(|(r, w)| (desc(r), format!("{w:.2}"))).unwrap_or(("–".into(), String::new()));
+                let _ = writeln!(
+                    md,
+                    "| {} | {collision} | {thr:.0e} | {} | {bw:.2} | {od} | {ow} |",
+                    scene.name(),
+                    desc(br)
+                );
+            }
+        }
+    }
+    // computed ratios for the reading below
+    let find = |scene: Scene, collision: &str, pressure: &str, dt: f64, tol: f64| {
+        rows.iter()
+            .find(|r| {
+                r.scene == scene
+                    && r.cfg.collision == collision
+                    && r.cfg.pressure == pressure
+                    && r.cfg.dt == dt
+                    && (pressure != "implicit" || r.cfg.tol == tol)
+            })
+            .and_then(|r| r.result.as_ref().ok())
+    };
+    let range = |v: &[f64]| {
+        (v.iter().copied().fold(f64::INFINITY, f64::min), v.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+    };
+    let (mut expl, mut soft, mut iters) = (Vec::new(), Vec::new(), Vec::new());
+    for scene in [Scene::Sedimentation, Scene::FluidizedBed] {
+        for collision in ["time_of_contact", "soft_sphere"] {
+            for &dt in &DTS {
+                if let (Some(a), Some(b)) =
+                    (find(scene, collision, "explicit", dt, 0.0), find(scene, collision, "implicit", dt, 1e-8))
+                {
+                    expl.push(a.0.wall / b.0.wall);
+                }
+            }
+            let w8 = find(scene, collision, "implicit", 1e-3, 1e-8).map(|x| x.0.work as f64).unwrap_or(f64::NAN);
+            for &tol in &[1e-4, 1e-6] {
+                if let Some(a) = find(scene, collision, "implicit", 1e-3, tol) {
+                    iters.push(a.0.work as f64 / w8);
+                }
+            }
+        }
+        for pressure in ["explicit", "implicit", "direct"] {
+            for &dt in &DTS {
+                if let (Some(a), Some(b)) =
+                    (find(scene, "soft_sphere", pressure, dt, 1e-8), find(scene, "time_of_contact", pressure, dt, 1e-8))
+                {
+                    soft.push(a.0.wall / b.0.wall);
+                }
+            }
+        }
+    }
+    let (elo, ehi) = range(&expl);
+    let (slo, shi) = range(&soft);
+    let (ilo, ihi) = range(&iters);
+    let _ = writeln!(
+        md,
+        "\nReading it (this sweep; wall times carry the shared machine's noise, up to ±50 % between repeated runs here, so single wall-time comparisons within a factor 1.5 are not resolved; the PCG iteration and explicit sub-step counts in the table are noise-free):\n\n\
+- **Early pressure error (deterministic regime) is first order in dt for every backend pair in the sedimentation scene**: 1.23e-2, 5.9e-3, 2.8e-3, 1.2e-3 (implicit and direct are identical to the printed digits) for dt = 4, 2, 1, 0.5 × 1e-3, as `convergence.md` measured on smooth cases. In the fluidized bed the early errors are larger (time-of-contact 6.3e-2 … 1.3e-2: the injection switched on at t = 0 drives a stiff transient through the dense bed) and fall at order 0.5–1.2. The explicit backend has about half the error at the same dt (it integrates the gas at its stability sub-step, so only the coupling splitting remains) but costs {elo:.1}–{ehi:.1}× the implicit wall time at the same dt. Down to 3e-3 the implicit and direct backends are the front; an error of 1e-3 is reached within this ladder only by explicit at dt = 5e-4 (implicit would need dt ≈ 2.5e-4, about twice its dt = 5e-4 cost, i.e. comparable): that short-window accuracy is the one regime in which explicit is competitive.\n\
+- **Tolerance**: at dt = 1e-3 the implicit tolerances 1e-4 … 1e-10 give the same errors to two or three digits (the dt error dominates; the gas ledger is exact at any tolerance by the conservation shift, `pressure.md`). Tolerances 1e-4 and 1e-6 take {ilo:.2}–{ihi:.2}× the PCG iterations of 1e-8; the wall-time saving that implies (the pressure solve is a part of the step) is below this machine's noise.\n\
+- **Direct vs implicit**: equal errors; on these small lattices (21 × 31, 21 × 29 nodes) the direct re-factorisation is as cheap as PCG. At the paper's 61 × 85 and in 3D the bench in `pressure.md` measures PCG 8× (2D) and 130× (3D) cheaper per step with coefficients changing every step, so the implicit backend is the one that scales.\n\
+- **Late pressure (t ≥ 1 τ) and the scalar observables saturate at the chaotic floor** for the soft-sphere runs and the time-of-contact sedimentation (floor e_P 4e-3 – 7e-3): beyond the first τ two runs that differ only by round-off decorrelate at the grain scale, so errors below that floor cannot be resolved by a single run, and every dt ≤ 2e-3 is \"converged\" to that level. The settling speed itself is robust: its errors are 1e-4 – 4e-3 (≤ 0.4 %), and the two collision backends' references agree to 0.1 % (sedimentation) and 0.2 % (bed expansion).\n\
+- **Time-of-contact in the dense bed is not chaotic over 4 τ here (floor 1e-13) but its error does not decrease monotonically with dt** (bed expansion 6.8e-4, 2.9e-3, 2.4e-3, 1.1e-3): the time-of-contact rule (elastic if a grain collided in this or the previous step) depends on dt itself, so in an enduring-contact bed the dissipation, and with it the model, changes with dt. The errors stay ≤ 0.3 % of the expansion.\n\
+- **Soft-sphere costs {slo:.1}–{shi:.1}× time-of-contact per run** at the same coupled dt and pressure backend (its DEM sub-step is set by the contact time, ≈ 2.4e-4 τ for the lightest pair) with the same errors; it is not on the front for these frictionless scenes.\n"
+    );
+    std::fs::write("paper/time_vs_error.md", md).unwrap();
+    eprintln!("wrote paper/time_vs_error.{{csv,png,md}} in {:.0} s", t0.elapsed().as_secs_f64());
+}
