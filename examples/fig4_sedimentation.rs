@@ -2,7 +2,7 @@
 //!
 //! `cargo run --release --example fig4_sedimentation [-- --duration T]`
 //!
-//! Runs `scenes/sedimentation_2d.toml` at 6 initial densities (φs 0.22–0.42 after the 2/3 map,
+//! Runs `scenes/sedimentation_2d.toml` at 8 initial densities (φs 0.22–0.48 after the 2/3 map,
 //! the scene's 50 τ, or `--duration T`) and `scenes/sedimentation_3d.toml` at 2 (20 τ each), two runs at a time, measures each run's settling
 //! point by the paper's procedure (five records → one point), and writes `paper/fig4.csv`,
 //! `paper/fig4.png` (against eq. 20 and the model-consistent (1−φs)³/φs) and `paper/fig3.png`
@@ -88,7 +88,7 @@ fn main() {
     let duration =
         args.iter().position(|a| a == "--duration").and_then(|i| args.get(i + 1)).and_then(|s| s.parse().ok());
     std::fs::create_dir_all("paper").unwrap();
-    let mut jobs: Vec<Job> = [0.22, 0.26, 0.30, 0.3133, 0.36, 0.42]
+    let mut jobs: Vec<Job> = [0.22, 0.26, 0.30, 0.3133, 0.34, 0.38, 0.42, 0.48]
         .iter()
         .map(|&p| Job { dim: 2, phi_target: p, fig3: (p - 0.3133f64).abs() < 1e-9 })
         .collect();
