@@ -13,74 +13,142 @@ fn domain<const D: usize>(size: f64, periodic: bool) -> Domain<D> {
     Domain::new(Vector::<D>::repeat(size), p)
 }
 
-/// Head-on collision of two grains of radii 0.2 and 0.25 (different masses); returns the
-/// measured restitution. `offset` shifts the initial gap to vary the contact phase.
-fn binary<const D: usize>(cfg: SoftSphereConfig, offset: f64) -> f64 {
+/// One collision experiment: a head-on pair of radii `radii` (or, with `radii.1 = 0`, grain
+/// `radii.0` falling on the floor) at impact speed `speed`, stepped with coupled step `dt`
+/// (`None`: one sub-step per step, `dt = h = t_c/substeps_per_contact` exactly). `phase ∈ [0, 1)`
+/// shifts the initial gap by `phase · speed · h`, i.e. the contact start by that fraction of a
+/// sub-step. Returns the measured restitution (relative normal velocity out / in).
+#[derive(Clone, Copy, Debug)]
+struct Impact {
+    radii: (f64, f64),
+    speed: f64,
+    dt: Option<f64>,
+    phase: f64,
+}
+
+fn binary<const D: usize>(cfg: SoftSphereConfig, im: Impact) -> f64 {
     let dom = domain::<D>(10.0, false);
     let mut g = Grains::<D>::with_capacity(2);
     let mut x = Vector::<D>::repeat(5.0);
-    let u0 = 1.0;
-    x[0] = 4.0 - offset;
-    g.push(x, Vector::<D>::from_fn(|k, _| if k == 0 { 0.6 * u0 } else { 0.0 }), 0.2, 0);
-    x[0] = 4.5 + 0.2;
-    g.push(x, Vector::<D>::from_fn(|k, _| if k == 0 { -0.4 * u0 } else { 0.0 }), 0.25, 0);
+    let axis = if im.radii.1 > 0.0 { 0 } else { D - 1 };
+    let along = |v: f64| Vector::<D>::from_fn(|k, _| if k == axis { v } else { 0.0 });
+    let (r0, r1) = im.radii;
+    // Placeholder positions to size the sub-step.
+    g.push(x, along(0.0), r0, 0);
+    if r1 > 0.0 {
+        g.push(x + along(1.0), along(0.0), r1, 0);
+    }
     let mut b = SoftSphere::<D>::try_new(cfg).unwrap();
-    let dt = 1e-3;
+    let h0 = b.recommended_substep(&g);
+    let dt = im.dt.unwrap_or(h0);
+    let h = dt / b.substeps(&g, dt) as f64;
+    // Initial gap: 3 sub-steps of flight plus the phase shift.
+    let gap = im.speed * h * (3.0 + im.phase);
+    if r1 > 0.0 {
+        x[0] = 4.0;
+        g.pos[0] = x;
+        g.vel[0] = along(0.6 * im.speed);
+        x[0] = 4.0 + r0 + r1 + gap;
+        g.pos[1] = x;
+        g.vel[1] = along(-0.4 * im.speed);
+    } else {
+        x[D - 1] = r0 + gap;
+        g.pos[0] = x;
+        g.vel[0] = along(-im.speed);
+    }
     let mut touched = false;
-    for step in 0..20_000 {
+    let mut after = 0;
+    for step in 0..200_000 {
         let st = b.step(&mut g, &dom, 0.0, dt, step).unwrap();
         if st.collisions > 0 {
             touched = true;
         } else if touched {
-            break;
+            // One more step: the dashpot's end-of-contact impulse is added on the first
+            // sub-step after the separation, and kicked in over the next half-kicks.
+            after += 1;
+            if after == 2 {
+                break;
+            }
         }
     }
     assert!(touched);
-    let p = g.momentum();
-    assert!(p[0].is_finite());
-    let rel = g.vel[1][0] - g.vel[0][0];
-    rel / u0
+    let rel = if r1 > 0.0 { g.vel[1][0] - g.vel[0][0] } else { g.vel[0][D - 1] };
+    assert!(rel.is_finite());
+    rel / im.speed
 }
 
-/// Worst relative restitution error over seven contact phases.
-fn restitution_error<const D: usize>(law: ContactLaw, r: f64, substeps: f64) -> f64 {
+/// Impact configurations of the restitution tests: unequal pair (radii 0.2, 0.25) stepped with
+/// dt = 1e-3 (several sub-steps per step); equal lightest pair at exactly
+/// `substeps_per_contact` sub-steps (one per step); grain on the floor; each at impact speeds
+/// 0.1, 1 and 5 and 10 contact phases.
+fn impacts() -> Vec<Impact> {
+    let mut v = Vec::new();
+    for (radii, dt) in [((0.2, 0.25), Some(1e-3)), ((0.2, 0.2), None), ((0.2, 0.0), None)] {
+        for speed in [0.1, 1.0, 5.0] {
+            for k in 0..10 {
+                v.push(Impact { radii, speed, dt, phase: k as f64 / 10.0 });
+            }
+        }
+    }
+    v
+}
+
+/// Worst relative restitution error over [`impacts`] (`speed`: only impacts at that speed).
+fn restitution_error<const D: usize>(law: ContactLaw, r: f64, substeps: f64, speed: Option<f64>) -> f64 {
     let cfg =
         SoftSphereConfig { stiffness: 1e4, restitution: r, law, substeps_per_contact: substeps, ..Default::default() };
-    (0..7).map(|k| (binary::<D>(cfg, 0.0013 * k as f64) - r).abs() / r).fold(0.0, f64::max)
+    impacts()
+        .into_iter()
+        .filter(|im| speed.is_none_or(|s| im.speed == s))
+        .map(|im| (binary::<D>(cfg, im) - r).abs() / r)
+        .fold(0.0, f64::max)
 }
 
-/// r within 1% at 160 sub-steps per contact, and within 2% for r ≥ 0.5 at the default 20 (the
-/// error falls roughly as h^1–h^2 and is largest for small r, see `restitution_table`).
-fn check_restitution<const D: usize>(law: ContactLaw) {
+/// Linear law: r within 1% at the default sub-stepping, worst case over pairs, walls, speeds
+/// and contact phases (the damping is calibrated for the discrete scheme).
+fn check_restitution_linear<const D: usize>() {
+    let spc = SoftSphereConfig::default().substeps_per_contact;
     for r in [0.1, 0.5, 0.8, 1.0] {
-        let worst = restitution_error::<D>(law, r, 160.0);
-        println!("D={D} {law:?} r={r}: worst relative error {worst:.2e}");
+        let worst = restitution_error::<D>(ContactLaw::Linear, r, spc, None);
+        println!("D={D} linear r={r}: worst relative error {worst:.2e} at {spc} sub-steps per contact");
+        assert!(worst < 0.01, "D={D} r={r}: relative error {worst}");
+    }
+}
+
+/// Hertz (not calibrated; its sub-step is sized at the reference speed 1, faster impacts get
+/// fewer sub-steps): at impact speed 1, r within 1% at 160 sub-steps per contact and within 2%
+/// for r ≥ 0.5 at the default 20 (see `restitution_table` for the whole speed range).
+fn check_restitution_hertz<const D: usize>() {
+    let law = ContactLaw::Hertz { reference_speed: 1.0 };
+    for r in [0.1, 0.5, 0.8, 1.0] {
+        let worst = restitution_error::<D>(law, r, 160.0, Some(1.0));
+        println!("D={D} Hertz r={r}: worst relative error {worst:.2e} at 160 sub-steps, speed 1");
         assert!(worst < 0.01, "D={D} r={r}: relative error {worst}");
     }
     for r in [0.5, 0.8, 1.0] {
-        let worst = restitution_error::<D>(law, r, 20.0);
+        let worst = restitution_error::<D>(law, r, 20.0, Some(1.0));
         assert!(worst < 0.02, "D={D} r={r} at 20 sub-steps: relative error {worst}");
     }
 }
 
 #[test]
 fn restitution_linear_2d() {
-    check_restitution::<2>(ContactLaw::Linear);
+    check_restitution_linear::<2>();
 }
 
 #[test]
 fn restitution_linear_3d() {
-    check_restitution::<3>(ContactLaw::Linear);
+    check_restitution_linear::<3>();
 }
 
 #[test]
 fn restitution_hertz_2d() {
-    check_restitution::<2>(ContactLaw::Hertz { reference_speed: 1.0 });
+    check_restitution_hertz::<2>();
 }
 
 #[test]
 fn restitution_hertz_3d() {
-    check_restitution::<3>(ContactLaw::Hertz { reference_speed: 1.0 });
+    check_restitution_hertz::<3>();
 }
 
 /// The table in paper/dem.md: `cargo test --release --test soft_sphere restitution_table -- --ignored --nocapture`.
@@ -89,13 +157,18 @@ fn restitution_hertz_3d() {
 fn restitution_table() {
     for law in [ContactLaw::Linear, ContactLaw::Hertz { reference_speed: 1.0 }] {
         for spc in [20.0, 40.0, 80.0, 160.0] {
-            let row: Vec<String> = [0.1, 0.5, 0.8, 1.0]
-                .iter()
-                .map(|&r| {
-                    format!("{:.2e}/{:.2e}", restitution_error::<2>(law, r, spc), restitution_error::<3>(law, r, spc))
-                })
-                .collect();
-            println!("{law:?} spc={spc}: {}", row.join("  "));
+            for speed in [None, Some(1.0)] {
+                let row: Vec<String> = [0.1, 0.5, 0.8, 1.0]
+                    .iter()
+                    .map(|&r| {
+                        let (e2, e3) =
+                            (restitution_error::<2>(law, r, spc, speed), restitution_error::<3>(law, r, spc, speed));
+                        format!("{e2:.2e}/{e3:.2e}")
+                    })
+                    .collect();
+                let sp = speed.map_or("0.1–5".to_string(), |s| s.to_string());
+                println!("{law:?} spc={spc} speeds {sp}: {}", row.join("  "));
+            }
         }
     }
 }

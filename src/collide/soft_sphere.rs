@@ -173,8 +173,17 @@ const MAX_BLOCKS: usize = 64;
 #[derive(Clone, Debug)]
 pub struct SoftSphere<const D: usize> {
     cfg: SoftSphereConfig,
-    /// `c(r)`: `γ = c √(m* k)` (linear: `2ζ`; Hertz: Tsuji `α`).
+    /// `c(r)`: `γ = c √(m* k)` (linear: `2ζ`; Hertz: Tsuji `α`), the continuous value.
     damp_coef: f64,
+    /// Linear law: `c(θ)` calibrated for the discrete scheme at `θ = h √(k/m*)`.
+    calib: Option<law::LinearCalibration>,
+    /// The sub-step the per-pair and per-wall dashpot prefactors were computed for (NaN: none).
+    h_damp: f64,
+    /// Per grain: the wall dashpot prefactor `c(θ_i) √(m_i k)`, `θ_i = h √(k/m_i)`.
+    wall_damp: Vec<f64>,
+    /// Per grain: bit `2 axis + side` set if the grain touched that wall at the last force pass.
+    wall_touch: Vec<u8>,
+    scratch_u8: Vec<u8>,
     list: PairList<D>,
     force: Vec<Vector<D>>,
     /// Predicted end-of-sub-step velocities `v + ½h a` (the dashpot's velocity).
@@ -237,9 +246,22 @@ impl<const D: usize> SoftSphere<D> {
             ContactLaw::Linear => 2.0 * law::linear_damping_ratio(cfg.restitution),
             ContactLaw::Hertz { .. } => law::hertz_alpha(cfg.restitution),
         };
+        // The lightest pair has θ = ω₀ h ≤ π / substeps_per_contact.
+        let calib = match cfg.law {
+            ContactLaw::Linear if cfg.restitution > 0.0 && cfg.restitution < 1.0 => Some(law::LinearCalibration::new(
+                cfg.restitution,
+                std::f64::consts::PI / cfg.substeps_per_contact * 1.001,
+            )),
+            _ => None,
+        };
         Ok(Self {
             cfg,
             damp_coef,
+            calib,
+            h_damp: f64::NAN,
+            wall_damp: Vec::new(),
+            wall_touch: Vec::new(),
+            scratch_u8: Vec::new(),
             list: PairList::new(cfg.skin),
             force: Vec::new(),
             vpred: Vec::new(),
@@ -270,9 +292,31 @@ impl<const D: usize> SoftSphere<D> {
         &self.cfg
     }
 
-    /// The dashpot coefficient `c(r)` with `γ = c √(m* k)`.
+    /// The dashpot coefficient `c(r)` with `γ = c √(m* k)` of the continuous contact.
     pub fn damping_coefficient(&self) -> f64 {
         self.damp_coef
+    }
+
+    /// The dashpot coefficient the kernel uses for effective mass `m_eff` at sub-step `h`:
+    /// linear law `c(θ)`, `θ = h √(k/m_eff)`, calibrated so that the discrete binary collision
+    /// restitutes `r` ([`law::linear_calibrated_coefficient`]); Hertz: `α(r)`.
+    pub fn discrete_damping_coefficient(&self, m_eff: f64, h: f64) -> f64 {
+        damping_of(&self.calib, self.damp_coef, self.cfg.stiffness, h, m_eff)
+    }
+
+    /// Dashpot prefactor `c(θ) √(m* k)` of every pair and wall contact for sub-step `h`.
+    fn refresh_damping(&mut self, grains: &Grains<D>) {
+        self.fill_wall_damp(grains);
+        let (calib, c, k, h) = (&self.calib, self.damp_coef, self.cfg.stiffness, self.h_damp);
+        let mass = &grains.mass;
+        let l = &mut self.list;
+        for i in 0..l.start.len().saturating_sub(1) {
+            for p in l.start[i] as usize..l.start[i + 1] as usize {
+                let j = l.nbr[p] as usize;
+                let me = mass[i] * mass[j] / (mass[i] + mass[j]);
+                l.damp[p] = damping_of(calib, c, k, h, me) * (k * me).sqrt();
+            }
+        }
     }
 
     /// Contact time used to size the sub-step, for effective mass `m_eff`.
@@ -288,13 +332,16 @@ impl<const D: usize> SoftSphere<D> {
     /// grains (`m* = m_min / 2`). A step `dt` runs `⌈dt / h⌉` sub-steps.
     pub fn recommended_substep(&self, grains: &Grains<D>) -> f64 {
         let m = grains.mass.iter().copied().fold(f64::INFINITY, f64::min);
-        self.contact_time(0.5 * m) / self.cfg.substeps_per_contact
+        self.substep_for(m)
+    }
+
+    fn substep_for(&self, min_mass: f64) -> f64 {
+        self.contact_time(0.5 * min_mass) / self.cfg.substeps_per_contact
     }
 
     /// Sub-steps a coupled step `dt` takes.
     pub fn substeps(&self, grains: &Grains<D>, dt: f64) -> u64 {
-        let h = self.recommended_substep(grains);
-        ((dt / h) * (1.0 - 1e-12)).ceil().max(1.0) as u64
+        substeps_of(dt, self.recommended_substep(grains))
     }
 
     /// Angular velocities (3-vectors; only `z` is used in 2D); empty without friction.
@@ -377,6 +424,10 @@ impl<const D: usize> SoftSphere<D> {
                 self.wall_hist.resize(n, [Vector::zeros(); D]);
             }
         }
+        // Contact flags restart from the geometry (the initial force pass sets them).
+        self.wall_touch.clear();
+        self.wall_touch.resize(n, 0);
+        self.list.touch.clear();
         self.force.clear();
         self.force.resize(n, Vector::zeros());
         self.torque.clear();
@@ -404,6 +455,13 @@ impl<const D: usize> SoftSphere<D> {
         }
         self.ids.clear();
         self.ids.extend_from_slice(&grains.id);
+        self.fill_wall_damp(grains);
+    }
+
+    fn fill_wall_damp(&mut self, grains: &Grains<D>) {
+        let (calib, c, k, h) = (&self.calib, self.damp_coef, self.cfg.stiffness, self.h_damp);
+        self.wall_damp.clear();
+        self.wall_damp.extend(grains.mass.iter().map(|&m| damping_of(calib, c, k, h, m) * (k * m).sqrt()));
     }
 
     /// Rebuild the pair list, reordering the grains by cell first if due. Forces must be zero
@@ -416,7 +474,8 @@ impl<const D: usize> SoftSphere<D> {
         }
         let cutoff = 2.0 * self.max_radius + self.cfg.skin;
         self.list.sort_cells(domain, &grains.pos, cutoff);
-        if force_reorder || self.list.builds.is_multiple_of(REORDER_EVERY) {
+        let reorder = force_reorder || self.list.builds.is_multiple_of(REORDER_EVERY);
+        if reorder {
             self.perm.clear();
             self.perm.extend_from_slice(&self.list.order);
             grains.permute(&self.perm, &mut self.permute_work);
@@ -426,16 +485,19 @@ impl<const D: usize> SoftSphere<D> {
                 permute_into(&mut self.omega, &self.perm, &mut self.scratch_spin);
                 permute_into(&mut self.wall_hist, &self.perm, &mut self.scratch_wall);
             }
+            permute_into(&mut self.wall_touch, &self.perm, &mut self.scratch_u8);
             self.list.sort_cells(domain, &grains.pos, cutoff);
             self.reorders += 1;
         }
         self.refresh_per_grain(grains);
         let n = grains.len();
         let target = MIN_BLOCK.max(n.div_ceil(MAX_BLOCKS));
-        let (c, k) = (self.damp_coef, self.cfg.stiffness);
+        let (calib, c, k, h) = (&self.calib, self.damp_coef, self.cfg.stiffness, self.h_damp);
         let mass = &grains.mass;
-        self.list.build(domain, &grains.pos, &grains.radius, &grains.id, fr, target, |i, j| {
-            c * (k * mass[i] * mass[j] / (mass[i] + mass[j])).sqrt()
+        let prev = if reorder { Some(&self.perm[..]) } else { None };
+        self.list.build(domain, &grains.pos, &grains.radius, &grains.id, fr, target, prev, |i, j| {
+            let me = mass[i] * mass[j] / (mass[i] + mass[j]);
+            damping_of(calib, c, k, h, me) * (k * me).sqrt()
         });
         let nb = self.list.num_blocks();
         self.outs.clear();
@@ -453,7 +515,6 @@ impl<const D: usize> SoftSphere<D> {
             vpred: self.vpred.as_mut_ptr(),
             wpred: self.wpred.as_mut_ptr(),
             radius: grains.radius.as_ptr(),
-            mass: grains.mass.as_ptr(),
             accel: grains.accel.as_ptr(),
             inv_mass: self.inv_mass.as_ptr(),
             inv_inertia: self.inv_inertia.as_ptr(),
@@ -461,6 +522,9 @@ impl<const D: usize> SoftSphere<D> {
             start: self.list.start.as_ptr(),
             nbr: self.list.nbr.as_ptr(),
             damp: self.list.damp.as_ptr(),
+            wall_damp: self.wall_damp.as_ptr(),
+            touch: self.list.touch.as_mut_ptr(),
+            wall_touch: self.wall_touch.as_mut_ptr(),
             force: self.force.as_mut_ptr(),
             torque: self.torque.as_mut_ptr(),
             omega: self.omega.as_mut_ptr(),
@@ -470,7 +534,6 @@ impl<const D: usize> SoftSphere<D> {
             walls: &self.list.walls,
             wall_start: &self.list.wall_start,
             k: self.cfg.stiffness,
-            damp_coef: self.damp_coef,
             kappa: fr.tangential_stiffness_ratio,
             mu: fr.mu,
             gravity: g,
@@ -569,7 +632,7 @@ impl<const D: usize> SoftSphere<D> {
         dt: f64,
         step: u64,
     ) -> Result<StepStats, CollisionError> {
-        let n_sub = self.substeps(grains, dt);
+        let n_sub = substeps_of(dt, self.substep_for(self.min_mass));
         let h = dt / n_sub as f64;
         let mut max_overlap = 0.0f64;
         let mut contacts = 0;
@@ -615,6 +678,20 @@ impl<const D: usize> SoftSphere<D> {
     }
 }
 
+/// `⌈dt / h⌉`, at least 1.
+fn substeps_of(dt: f64, h: f64) -> u64 {
+    ((dt / h) * (1.0 - 1e-12)).ceil().max(1.0) as u64
+}
+
+/// `c` for effective mass `m_eff` at sub-step `h`: calibrated (linear law) or the constant `c`.
+#[inline]
+fn damping_of(calib: &Option<law::LinearCalibration>, c: f64, k: f64, h: f64, m_eff: f64) -> f64 {
+    match calib {
+        Some(t) if h.is_finite() => t.coefficient(h * (k / m_eff).sqrt()),
+        _ => c,
+    }
+}
+
 /// Undamped Hertz contact time in units of `(m*/k)^{2/5} u^{-1/5}` (see [`law`]).
 pub const HERTZ_S0: f64 = 3.218_065;
 
@@ -652,7 +729,6 @@ struct Shared<'a, const D: usize> {
     vpred: *mut Vector<D>,
     wpred: *mut Spin,
     radius: *const f64,
-    mass: *const f64,
     accel: *const Vector<D>,
     inv_mass: *const f64,
     inv_inertia: *const f64,
@@ -660,6 +736,12 @@ struct Shared<'a, const D: usize> {
     start: *const u32,
     nbr: *const u32,
     damp: *const f64,
+    /// Per pair: in contact at the last force pass (linear law).
+    touch: *mut u8,
+    /// Per grain: bit `2 axis + side` set if touching that wall at the last force pass.
+    wall_touch: *mut u8,
+    /// Per grain: the wall dashpot prefactor `c(θ_i) √(m_i k)`.
+    wall_damp: *const f64,
     force: *mut Vector<D>,
     torque: *mut Spin,
     omega: *mut Spin,
@@ -669,7 +751,6 @@ struct Shared<'a, const D: usize> {
     walls: &'a [u32],
     wall_start: &'a [u32],
     k: f64,
-    damp_coef: f64,
     kappa: f64,
     mu: f64,
     gravity: Vector<D>,
@@ -735,10 +816,12 @@ impl<const D: usize> Shared<'_, D> {
         let mut max_ov = 0.0f64;
         let mut wall: WallForces<D> = [[Vector::zeros(); 2]; D];
         let dom = self.domain;
-        let edge = L::EDGE_WEIGHT && self.damp_coef > 0.0 && h > 0.0;
+        // Edge treatment (linear law): the touch flags record which contacts were active at the
+        // previous force pass, so the first and the first-after-last evaluation of a contact
+        // are recognised exactly (not from round-off-prone back-drifted positions).
+        let track = L::EDGE_WEIGHT;
+        let edge = track && h > 0.0;
         let band = self.band;
-        // γ/m* = c² k / γ
-        let c2k = self.damp_coef * self.damp_coef * self.k;
         unsafe {
             for i in lo..hi {
                 let xi = *self.pos.add(i);
@@ -765,18 +848,18 @@ impl<const D: usize> Shared<'_, D> {
                         if FR {
                             *self.hist.add(p) = Vector::zeros();
                         }
-                        if edge {
-                            // The contact may have ended during the drift: add the dashpot
-                            // impulse of [t − h/2, t*] (negative if t* < t − h/2).
-                            let back = d - (*self.vel.add(j) - *self.vel.add(i)) * h;
-                            let ov_prev = s - back.norm();
-                            if ov_prev > 0.0 {
+                        if track && *self.touch.add(p) != 0 {
+                            *self.touch.add(p) = 0;
+                            if edge {
+                                // The contact ended during the drift: add the edge impulses
+                                // of [t − 3h/2, t*] the last kicks got wrong.
+                                let back = d - (*self.vel.add(j) - *self.vel.add(i)) * h;
+                                let ov_prev = (s - back.norm()).max(0.0);
                                 let dist = d2.sqrt();
                                 let n = d / dist;
                                 let ov = s - dist;
                                 let u = -(*self.vel.add(j) - *self.vel.add(i)).dot(&n);
-                                let w = ov_prev / (ov_prev - ov) - 0.5;
-                                let f = n * (*self.damp.add(p) * u * w);
+                                let f = n * law::linear_end_force(self.k, *self.damp.add(p), ov, ov_prev, u);
                                 fi -= f;
                                 *self.force.add(j) += f;
                             }
@@ -793,15 +876,15 @@ impl<const D: usize> Shared<'_, D> {
                     contacts += 1;
                     let vr = *self.vpred.add(j) - vi;
                     let u = -vr.dot(&n);
-                    let mut damp = *self.damp.add(p);
+                    let damp = *self.damp.add(p);
                     let mut nf = L::eval(self.k, damp, ov, u);
-                    if edge && ov < band {
-                        // First evaluation of a contact? Its dashpot stands for [t0, t + h/2].
-                        let back = d - (*self.vel.add(j) - *self.vel.add(i)) * h;
-                        let ov_prev = s - back.norm();
-                        if ov_prev <= 0.0 {
-                            damp *= start_weight(ov, ov_prev, c2k / damp, h);
-                            nf = L::eval(self.k, damp, ov, u);
+                    if track && *self.touch.add(p) == 0 {
+                        *self.touch.add(p) = 1;
+                        if edge {
+                            // First evaluation of a contact: it stands for [t0, t + h/2].
+                            let back = d - (*self.vel.add(j) - *self.vel.add(i)) * h;
+                            let ov_prev = (s - back.norm()).min(0.0);
+                            nf.force = law::linear_start_force(self.k, damp, ov, ov_prev, u, h);
                         }
                     }
                     let mut f = n * nf.force; // on j
@@ -862,14 +945,15 @@ impl<const D: usize> Shared<'_, D> {
                             if FR && other <= 0.0 {
                                 (*self.wall_hist.add(i))[ax] = Vector::zeros();
                             }
-                            if edge && ov > -band {
-                                let n = unit::<D>(ax) * sign;
-                                let ov_prev = ov - h * (*self.vel.add(i)).dot(&n);
-                                if ov_prev > 0.0 {
+                            let bit = 1u8 << (2 * ax + side);
+                            if track && *self.wall_touch.add(i) & bit != 0 {
+                                *self.wall_touch.add(i) &= !bit;
+                                if edge {
+                                    let n = unit::<D>(ax) * sign;
+                                    let ov_prev = (ov - h * (*self.vel.add(i)).dot(&n)).max(0.0);
                                     let u = (*self.vel.add(i)).dot(&n);
-                                    let damp = self.damp_coef * (self.k * *self.mass.add(i)).sqrt();
-                                    let w = ov_prev / (ov_prev - ov) - 0.5;
-                                    let f = n * (damp * u * w);
+                                    let damp = *self.wall_damp.add(i);
+                                    let f = n * law::linear_end_force(self.k, damp, ov, ov_prev, u);
                                     fi -= f;
                                     wall[ax][side] += f;
                                 }
@@ -880,13 +964,14 @@ impl<const D: usize> Shared<'_, D> {
                         max_ov = max_ov.max(ov / (2.0 * ri));
                         contacts += 1;
                         let u = vi.dot(&n);
-                        let mut damp = self.damp_coef * (self.k * *self.mass.add(i)).sqrt();
+                        let damp = *self.wall_damp.add(i);
                         let mut nf = L::eval(self.k, damp, ov, u);
-                        if edge && ov < band {
-                            let ov_prev = ov - h * (*self.vel.add(i)).dot(&n);
-                            if ov_prev <= 0.0 {
-                                damp *= start_weight(ov, ov_prev, c2k / damp, h);
-                                nf = L::eval(self.k, damp, ov, u);
+                        let bit = 1u8 << (2 * ax + side);
+                        if track && *self.wall_touch.add(i) & bit == 0 {
+                            *self.wall_touch.add(i) |= bit;
+                            if edge {
+                                let ov_prev = (ov - h * (*self.vel.add(i)).dot(&n)).min(0.0);
+                                nf.force = law::linear_start_force(self.k, damp, ov, ov_prev, u, h);
                             }
                         }
                         let mut f = n * nf.force; // on the wall
@@ -987,17 +1072,6 @@ impl<const D: usize> Shared<'_, D> {
     }
 }
 
-/// Dashpot weight at the first evaluation of a contact that began at `t0` during the drift:
-/// its impulse stands for `[t0, t + h/2]`, of length `T = h δ/(δ − δ_prev) + h/2` (the drift is
-/// linear in time, so the start is exact), during which the dashpot has already slowed the
-/// approach: `∫ γ u ≈ γ u T (1 − γT/(2m*))`. `rate = γ/m*`.
-#[inline(never)]
-#[cold]
-fn start_weight(ov: f64, ov_prev: f64, rate: f64, h: f64) -> f64 {
-    let t = h * (ov / (ov - ov_prev) + 0.5);
-    (t / h) * (1.0 - 0.5 * rate * t).max(0.0)
-}
-
 #[inline(always)]
 fn unit<const D: usize>(k: usize) -> Vector<D> {
     let mut e = Vector::<D>::zeros();
@@ -1041,6 +1115,19 @@ impl<const D: usize> CollisionBackend<D> for SoftSphere<D> {
                 }
             };
         }
+        // The lightest grain is cached while the grains are the same.
+        let m_min = if self.ready && self.ids.len() == grains.len() {
+            self.min_mass
+        } else {
+            grains.mass.iter().copied().fold(f64::INFINITY, f64::min)
+        };
+        let h = dt / substeps_of(dt, self.substep_for(m_min)) as f64;
+        if h != self.h_damp {
+            self.h_damp = h;
+            if self.ready && self.ids.len() == grains.len() {
+                self.refresh_damping(grains);
+            }
+        }
         if !self.ready || self.ids.len() != grains.len() {
             self.prepare(grains, domain)?;
             // Contact forces at the initial state, for the first half-kick.
@@ -1057,12 +1144,12 @@ impl<const D: usize> SoftSphere<D> {
     /// `perm` and `scratch_*` (overwritten before every use).
     pub fn save_state(&self, e: &mut crate::persist::Encoder) {
         self.list.save_state(e);
-        crate::persist_fields!(save e, self; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, ids,
+        crate::persist_fields!(save e, self; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, wall_touch, ids,
             ready, min_mass, max_radius, wall_impulse, wall_time, reorders, band);
     }
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
         self.list.load_state(d)?;
-        crate::persist_fields!(load d, self; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, ids,
+        crate::persist_fields!(load d, self; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, wall_touch, ids,
             ready, min_mass, max_radius, wall_impulse, wall_time, reorders, band);
         Ok(())
     }

@@ -100,6 +100,160 @@ pub fn hertz_alpha(r: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// Spring impulse the midpoint kick misses at a contact edge, as a force over one sub-step
+/// (`k = 1`). The overlap is linear in time near the edge, `δ = u (t − t₀)`; the kick
+/// windows `[t_n − h/2, t_n + h/2]` then give `k u τ h` where the contact contributes
+/// `k u (τ + h/2)²/2` (`τ = t_n − t₀` at the start, `t₀ − t_n` at the end, `τ ∈ (0, h]`):
+///
+/// ```text
+///     ΔF = k u (τ − h/2)² / (2h) = k |δ − δ_prev| (τ/h − ½)² / 2,   τ/h = δ_in/(δ_in − δ_out),
+/// ```
+///
+/// with `δ_in > 0 ≥ δ_out` the overlaps inside and outside the contact (repulsive, ≥ 0).
+#[inline(always)]
+pub fn spring_edge(ov_in: f64, ov_out: f64) -> f64 {
+    let d = ov_in - ov_out;
+    let x = ov_in / d - 0.5;
+    0.5 * d * x * x
+}
+
+/// Linear-law normal force at the first evaluation of a contact that began during the last
+/// drift (`δ > 0 ≥ δ_prev`), chosen so that the kick window `[t_n − h/2, t_n + h/2]` carries
+/// the contact's impulse since its start `t₀`. The dashpot's impulse is exact in terms of the
+/// overlap, `∫ γ u dt = γ δ(t_n + h/2)`, with `δ(t_n + h/2) = δ + ½h u` (`u` the predicted
+/// approach speed); the spring's is `k (δ + ΔF)` ([`spring_edge`]):
+///
+/// ```text
+///     F_n = k (δ + ΔF) + γ (δ + ½h u)/h.
+/// ```
+///
+/// This makes the error of the restitution nearly independent of the contact phase (the
+/// phase-independent rest is calibrated away, [`linear_calibrated_coefficient`]).
+#[inline(never)]
+#[cold]
+pub fn linear_start_force(k: f64, damp: f64, ov: f64, ov_prev: f64, u: f64, h: f64) -> f64 {
+    k * (ov + spring_edge(ov, ov_prev)) + damp * (ov + 0.5 * h * u) / h
+}
+
+/// Linear-law correction on the first evaluation after a contact ended during the last drift
+/// (`δ ≤ 0 < δ_prev`, at `t* = t_n − h + τ`, `τ/h = δ_prev/(δ_prev − δ)`). The last kick
+/// window in contact, `[t_n − 3h/2, t_n − h/2]`, carried the full dashpot `γ u h`; the
+/// contact covered `τ + h/2` of it (negative part if `τ < h/2`), and the spring missed
+/// [`spring_edge`]:
+///
+/// ```text
+///     F_n = γ u (τ/h − ½) + k ΔF       (u: the drift's approach speed, negative: separating).
+/// ```
+#[inline(never)]
+#[cold]
+pub fn linear_end_force(k: f64, damp: f64, ov: f64, ov_prev: f64, u: f64) -> f64 {
+    damp * u * (ov_prev / (ov_prev - ov) - 0.5) + k * spring_edge(ov_prev, ov)
+}
+
+/// Restitution of a head-on binary collision of the linear law as the kernel integrates it,
+/// in units `m* = k = 1` (so `h = θ = ω₀ h`, the sub-step in radians of the undamped
+/// oscillation), impact speed 1, damping coefficient `c` (`γ = c √(m* k)`) and contact
+/// phase `φ ∈ (0, 1]` (the first overlap is `φ h`). The scheme is the kernel's, step for
+/// step, in the pair's relative coordinate `d = |x_j − x_i|` (exact: every operation of the
+/// kernel is linear in the two grains' velocities, `d'' = F_n/m*`):
+///
+/// ```text
+///     v ← v + h F/m*,   v_p = v + ½h F/m*,   d ← d + h v,   δ = s − d,   δ_prev = δ + h v
+///     δ > 0:          F = k δ − γ v_p        ([`linear_start_force`] on the first overlap)
+///     δ ≤ 0 < δ_prev: F = [`linear_end_force`], once; the collision is over
+/// ```
+///
+/// The linear law is homogeneous in the impact speed, so the result holds at any speed.
+pub fn linear_discrete_restitution(c: f64, theta: f64, phase: f64) -> f64 {
+    let h = theta;
+    let s = 1.0;
+    let (mut d, mut v, mut f) = (s + (2.0 - phase) * h, -1.0f64, 0.0f64);
+    let max_steps = (200.0 / h) as usize + 10;
+    for _ in 0..max_steps {
+        v += f * h;
+        let vp = v + 0.5 * h * f;
+        d += v * h;
+        let ov = s - d;
+        let ov_prev = s - (d - v * h);
+        if ov > 0.0 {
+            f = if ov_prev <= 0.0 { linear_start_force(1.0, c, ov, ov_prev, -vp, h) } else { ov - c * vp };
+        } else if ov_prev > 0.0 {
+            f = linear_end_force(1.0, c, ov, ov_prev, -v);
+            return v + f * h;
+        } else {
+            f = 0.0;
+        }
+    }
+    0.0
+}
+
+/// Contact phases averaged over in [`linear_calibrated_coefficient`].
+pub const CALIBRATION_PHASES: usize = 8;
+
+/// The damping coefficient `c` for which the discrete binary collision
+/// ([`linear_discrete_restitution`]), averaged over [`CALIBRATION_PHASES`] contact phases
+/// `φ = (k + ½)/N`, restitutes `r` at the sub-step `θ = ω₀ h`:
+///
+/// ```text
+///     (1/N) Σ_k r_h(c; θ, φ_k) = r,      found by bisection on c ∈ [0, min(4, 1.9/θ)],
+/// ```
+///
+/// (`r_h` falls monotonically with `c`). `θ → 0` gives the continuous `c = 2ζ(r)`; `r = 1`
+/// gives 0, `r = 0` the critical `c = 2`.
+pub fn linear_calibrated_coefficient(r: f64, theta: f64) -> f64 {
+    let c0 = 2.0 * linear_damping_ratio(r);
+    if r <= 0.0 || r >= 1.0 || theta <= 0.0 {
+        return c0;
+    }
+    let mean = |c: f64| {
+        (0..CALIBRATION_PHASES)
+            .map(|k| linear_discrete_restitution(c, theta, (k as f64 + 0.5) / CALIBRATION_PHASES as f64))
+            .sum::<f64>()
+            / CALIBRATION_PHASES as f64
+    };
+    // The explicit dashpot is stable for γh/m* = cθ < 2.
+    let (mut lo, mut hi) = (0.0f64, (1.9 / theta).min(4.0));
+    for _ in 0..44 {
+        let mid = 0.5 * (lo + hi);
+        if mean(mid) > r {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// `c(θ)` of the linear law tabulated on `θ ∈ [0, θ_max]` (built once per backend), read by
+/// linear interpolation: `θ_k = k θ_max / N`, `c(θ) = c_k + (c_{k+1} − c_k)(θ/Δθ − k)`. Beyond
+/// `θ_max` the last value is used.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinearCalibration {
+    theta_max: f64,
+    table: Vec<f64>,
+}
+
+/// Intervals of [`LinearCalibration`]'s table.
+pub const CALIBRATION_INTERVALS: usize = 48;
+
+impl LinearCalibration {
+    /// Tabulate `c(θ)` for restitution `r` up to `θ_max`.
+    pub fn new(r: f64, theta_max: f64) -> Self {
+        let n = CALIBRATION_INTERVALS;
+        let table = (0..=n).map(|k| linear_calibrated_coefficient(r, theta_max * k as f64 / n as f64)).collect();
+        Self { theta_max, table }
+    }
+
+    /// `c` at `θ = ω₀ h`.
+    pub fn coefficient(&self, theta: f64) -> f64 {
+        let n = self.table.len() - 1;
+        let x = (theta / self.theta_max).clamp(0.0, 1.0) * n as f64;
+        let k = (x.floor() as usize).min(n - 1);
+        let f = x - k as f64;
+        self.table[k] + (self.table[k + 1] - self.table[k]) * f
+    }
+}
+
 /// The normal law a kernel is compiled for (static dispatch: one monomorphised kernel per law).
 pub trait NormalLaw: Copy + Send + Sync + 'static {
     /// True if the dashpot force jumps at the contact edges (linear law): the kernel then

@@ -32,6 +32,12 @@ pub struct PairList<const D: usize> {
     pub nbr: Vec<u32>,
     pub damp: Vec<f64>,
     pub hist: Vec<Vector<D>>,
+    /// Per pair: 1 if the pair was in contact at the last force pass (the linear law's edge
+    /// treatment). Carried over a rebuild by looking each new pair up in the old list.
+    pub touch: Vec<u8>,
+    old_start: Vec<u32>,
+    old_nbr: Vec<u32>,
+    old_touch: Vec<u8>,
     pub blocks: Vec<u32>,
     /// Grains within `skin` of a wall at the build (ascending), and their split by block:
     /// `walls[wall_start[b]..wall_start[b+1]]` are the wall candidates of block `b`.
@@ -152,7 +158,8 @@ impl<const D: usize> PairList<D> {
 
     /// Build the pair list from the cells of the last [`sort_cells`](Self::sort_cells) call.
     /// `damp_of(i, j)` gives the per-pair dashpot prefactor; with `history` the saved
-    /// tangential history is restored by `ids`.
+    /// tangential history is restored by `ids`. `prev[i]` is grain `i`'s index in the previous
+    /// list (`None`: the same order), used to carry the touch flags over.
     #[allow(clippy::too_many_arguments)]
     pub fn build(
         &mut self,
@@ -162,9 +169,13 @@ impl<const D: usize> PairList<D> {
         ids: &[u32],
         history: bool,
         block_target: usize,
+        prev: Option<&[u32]>,
         damp_of: impl Fn(usize, usize) -> f64,
     ) {
         let n = pos.len();
+        std::mem::swap(&mut self.start, &mut self.old_start);
+        std::mem::swap(&mut self.nbr, &mut self.old_nbr);
+        std::mem::swap(&mut self.touch, &mut self.old_touch);
         self.start.clear();
         self.nbr.clear();
         self.damp.clear();
@@ -213,6 +224,22 @@ impl<const D: usize> PairList<D> {
                 }
             }
             self.start.push(self.nbr.len() as u32);
+        }
+        self.touch.clear();
+        self.touch.resize(self.nbr.len(), 0);
+        if self.old_start.len() == n + 1 && self.old_touch.len() == self.old_nbr.len() && self.old_touch.contains(&1) {
+            let old = |i: usize| prev.map_or(i, |q| q[i] as usize);
+            for i in 0..n {
+                let oi = old(i);
+                for p in self.start[i] as usize..self.start[i + 1] as usize {
+                    let oj = old(self.nbr[p] as usize);
+                    let (a, b) = if oi < oj { (oi, oj) } else { (oj, oi) };
+                    let row = self.old_start[a] as usize..self.old_start[a + 1] as usize;
+                    if let Some(q) = self.old_nbr[row.clone()].iter().position(|&x| x as usize == b) {
+                        self.touch[p] = self.old_touch[row.start + q];
+                    }
+                }
+            }
         }
         self.hist.clear();
         if history {
@@ -285,11 +312,11 @@ impl<const D: usize> PairList<D> {
 impl<const D: usize> PairList<D> {
     /// Checkpoint: the whole list, tangential history included.
     pub fn save_state(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist,
+        crate::persist_fields!(save e, self; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist, touch,
             blocks, walls, wall_start, ref_pos, saved, builds);
     }
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
-        crate::persist_fields!(load d, self; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist,
+        crate::persist_fields!(load d, self; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist, touch,
             blocks, walls, wall_start, ref_pos, saved, builds);
         Ok(())
     }
