@@ -157,7 +157,9 @@ fn restitution_hertz_3d() {
 fn restitution_table() {
     for law in [ContactLaw::Linear, ContactLaw::Hertz { reference_speed: 1.0 }] {
         for spc in [20.0, 40.0, 80.0, 160.0] {
-            for speed in [None, Some(1.0)] {
+            // Hertz at speed 5 overlaps the wall by more than the 10 % limit (k = 1e4).
+            let speeds = if law == ContactLaw::Linear { [None, Some(1.0)] } else { [Some(0.1), Some(1.0)] };
+            for speed in speeds {
                 let row: Vec<String> = [0.1, 0.5, 0.8, 1.0]
                     .iter()
                     .map(|&r| {

@@ -867,11 +867,12 @@ impl<const D: usize> Shared<'_, D> {
                         continue;
                     }
                     let dist = d2.sqrt();
-                    let n = if dist > 0.0 { d / dist } else { unit::<D>(D - 1) };
+                    let n = if dist > 0.0 { d * (1.0 / dist) } else { unit::<D>(D - 1) };
                     let ov = s - dist;
-                    let rel = ov / (2.0 * ri.min(rj));
-                    if rel > max_ov {
-                        max_ov = rel;
+                    // max of δ / (2 min(r_i, r_j)), with the division only for a new maximum
+                    let dmin = 2.0 * ri.min(rj);
+                    if ov > max_ov * dmin {
+                        max_ov = ov / dmin;
                     }
                     contacts += 1;
                     let vr = *self.vpred.add(j) - vi;

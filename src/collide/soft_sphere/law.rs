@@ -229,7 +229,8 @@ pub fn linear_calibrated_coefficient(r: f64, theta: f64) -> f64 {
 /// `θ_max` the last value is used.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinearCalibration {
-    theta_max: f64,
+    /// `N / θ_max`.
+    scale: f64,
     table: Vec<f64>,
 }
 
@@ -241,14 +242,14 @@ impl LinearCalibration {
     pub fn new(r: f64, theta_max: f64) -> Self {
         let n = CALIBRATION_INTERVALS;
         let table = (0..=n).map(|k| linear_calibrated_coefficient(r, theta_max * k as f64 / n as f64)).collect();
-        Self { theta_max, table }
+        Self { scale: n as f64 / theta_max, table }
     }
 
     /// `c` at `θ = ω₀ h`.
     pub fn coefficient(&self, theta: f64) -> f64 {
         let n = self.table.len() - 1;
-        let x = (theta / self.theta_max).clamp(0.0, 1.0) * n as f64;
-        let k = (x.floor() as usize).min(n - 1);
+        let x = (theta * self.scale).clamp(0.0, n as f64);
+        let k = (x as usize).min(n - 1);
         let f = x - k as f64;
         self.table[k] + (self.table[k + 1] - self.table[k]) * f
     }
