@@ -44,6 +44,7 @@ fn run(steps: u64, threads: usize) {
         b.substeps(&grains, dt)
     );
     let t0 = Instant::now();
+    let cpu0 = cpu_seconds();
     let mut last = t0;
     let mut contacts = 0;
     let mut max_ov = 0.0f64;
@@ -68,10 +69,29 @@ fn run(steps: u64, threads: usize) {
     let ns = el * 1e9 / (steps as f64 * grains.len() as f64);
     let (pairs, blocks, span) = b.list_stats();
     println!("total {el:.2} s: {ns:.2} ns per grain-step over {steps} steps");
+    if let (Some(a), Some(b)) = (cpu0, cpu_seconds()) {
+        // On a shared machine the wall clock also counts the time other jobs held the core.
+        let cpu = b - a;
+        println!(
+            "process CPU time {cpu:.2} s (user + system, all threads): {:.2} ns per grain-step",
+            cpu * 1e9 / (steps as f64 * grains.len() as f64)
+        );
+    }
     println!(
         "contacts {contacts}, max overlap {max_ov:.4} of a diameter, pairs {pairs}, blocks {blocks}, span {span}, rebuilds/reorders {:?}",
         b.rebuilds()
     );
     let checksum: f64 = grains.pos.iter().map(|x| x[0] * 1.3 + x[1]).sum();
     println!("checksum {checksum:.12e}");
+}
+
+/// User + system CPU time of this process (all threads) from `/proc/self/stat` (Linux; fields
+/// 14 and 15, in clock ticks of 1/100 s), or `None` elsewhere.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The command name (field 2) may contain spaces; the fields after it start past ')'.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let (utime, stime): (f64, f64) = (f.get(11)?.parse().ok()?, f.get(12)?.parse().ok()?);
+    Some((utime + stime) / 100.0)
 }

@@ -9,7 +9,10 @@
 //! either (see [`law`] for the derivations)
 //!
 //! * linear: `F_n = k δ + γ u`, `γ = −2 ln r √(m* k / (π² + ln² r))` (critical damping
-//!   `γ = 2√(m* k)` at `r = 0`, none at `r = 1`): a binary collision restitutes `r` exactly;
+//!   `γ = 2√(m* k)` at `r = 0`, none at `r = 1`): a binary collision restitutes `r` exactly
+//!   in continuous time. The kernel uses `γ = c(θ) √(m* k)` instead, calibrated per pair for
+//!   its sub-step `θ = h √(k/m*)` so that the *discrete* binary collision restitutes `r`
+//!   ([`law::LinearCalibration`]). The contact edges are integrated exactly in time.
 //! * Hertz: `F_n = k δ^{3/2} + α(r) √(m* k) δ^{1/4} u` (Tsuji damping; `α(r)` solved
 //!   numerically so that a binary collision restitutes `r` at any impact speed).
 //!
@@ -805,10 +808,11 @@ fn tangential<const D: usize>(
 impl<const D: usize> Shared<'_, D> {
     /// Contact forces of the pairs whose first grain is in block `b`, plus its wall contacts.
     ///
-    /// The dashpot uses the predicted velocities `vpred`; with the linear law its force is
-    /// weighted on the first and last sub-step of a contact by the covered fraction
-    /// `w = ½ + δ/(|u| h)` (when `δ < |u| h`), which removes the first-order error of the
-    /// dashpot's jump at the contact edges.
+    /// The dashpot uses the predicted velocities `vpred`. With the linear law, the first
+    /// evaluation of a contact applies [`law::linear_start_force`] and the first evaluation
+    /// after its end adds [`law::linear_end_force`]. The edges are recognised by the touch
+    /// flags, and the edge time within the drift comes from the overlaps before and after it
+    /// (`τ/h = δ_in/(δ_in − δ_out)`).
     #[inline(always)]
     unsafe fn pair_forces<L: NormalLaw, const FR: bool, const P: bool>(&self, b: usize, h: f64, out: &mut BlockOut<D>) {
         let (lo, hi) = (self.blocks[b] as usize, self.blocks[b + 1] as usize);

@@ -257,9 +257,9 @@ impl LinearCalibration {
 
 /// The normal law a kernel is compiled for (static dispatch: one monomorphised kernel per law).
 pub trait NormalLaw: Copy + Send + Sync + 'static {
-    /// True if the dashpot force jumps at the contact edges (linear law): the kernel then
-    /// weights the dashpot on the first and last sub-step of a contact by the fraction of the
-    /// sub-step the contact actually covers.
+    /// True if the dashpot force jumps at the contact edges (linear law). The kernel then
+    /// keeps touch flags and applies [`linear_start_force`] and [`linear_end_force`] at the
+    /// edges.
     const EDGE_WEIGHT: bool;
 
     /// Normal force (repulsive positive) and the factor `s(δ)` that scales the tangential
