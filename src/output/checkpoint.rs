@@ -32,8 +32,9 @@ use std::path::{Path, PathBuf};
 pub const FILE: &str = "checkpoint.bin";
 /// Temporary file the writer fills before the rename.
 pub const TEMP: &str = ".checkpoint.bin.tmp";
-/// The format version this build reads and writes.
-pub const VERSION: u32 = 1;
+/// The format version this build reads and writes. 2: the soft-sphere backend saves its contact
+/// touch flags (a version-1 checkpoint is refused with [`CheckpointError::Version`]).
+pub const VERSION: u32 = 2;
 const MAGIC: &[u8; 8] = b"GFCKPT\r\n";
 const PREFIX: usize = 8 + 4 + 8;
 
