@@ -12,7 +12,7 @@ use crate::grains::Grains;
 #[cfg(feature = "time-of-contact")]
 pub mod time_of_contact;
 #[cfg(feature = "time-of-contact")]
-pub use time_of_contact::TimeOfContact;
+pub use time_of_contact::{SleepConfig, TimeOfContact};
 
 #[cfg(feature = "soft-sphere")]
 pub mod soft_sphere;

@@ -13,6 +13,9 @@
 //! of grains whose velocity changed in the previous sweep are revisited, so a step costs
 //! O(contacts + collisions) rather than O(sweeps × contacts).
 
+pub mod sleep;
+pub use sleep::{Sleep, SleepConfig};
+
 use super::{CollisionBackend, CollisionError, StepStats};
 use crate::domain::Domain;
 use crate::grains::{Grains, NEVER, PermuteWork};
@@ -59,6 +62,8 @@ pub struct TimeOfContact<const D: usize> {
     permute_work: PermuteWork<D>,
     /// Overlap (fraction of the smaller diameter) above which a step is refused.
     pub overlap_limit: f64,
+    /// Sleeping grains (off unless [`Self::with_sleep`]).
+    sleep: Option<Sleep>,
 }
 
 impl<const D: usize> TimeOfContact<D> {
@@ -78,7 +83,24 @@ impl<const D: usize> TimeOfContact<D> {
             perm: Vec::new(),
             permute_work: PermuteWork::default(),
             overlap_limit: 0.25,
+            sleep: None,
         }
+    }
+
+    /// Let grains at rest in a supported bed sleep (see [`sleep`]).
+    pub fn with_sleep(mut self, cfg: SleepConfig) -> Self {
+        self.sleep = Some(Sleep::new(cfg));
+        self
+    }
+
+    /// True if grain `i` (storage order) sleeps.
+    pub fn is_asleep(&self, i: usize) -> bool {
+        self.sleep.as_ref().is_some_and(|s| i < s.asleep.len() && s.is_asleep(i))
+    }
+
+    /// Number of sleeping grains (0 without sleeping).
+    pub fn sleeping(&self) -> usize {
+        self.sleep.as_ref().map_or(0, Sleep::sleeping)
     }
 
     /// Number of Verlet-list builds so far.
@@ -86,11 +108,14 @@ impl<const D: usize> TimeOfContact<D> {
         self.verlet.builds()
     }
 
-    fn free_flight(grains: &mut Grains<D>, domain: &Domain<D>, gravity: f64, dt: f64) {
+    fn free_flight(grains: &mut Grains<D>, domain: &Domain<D>, gravity: f64, dt: f64, sleep: Option<&Sleep>) {
         let mut g = Vector::<D>::zeros();
         g[D - 1] = -gravity;
         let h = 0.5 * dt * dt;
-        for ((x, v), a) in grains.pos.iter_mut().zip(grains.vel.iter_mut()).zip(&grains.accel) {
+        for (i, ((x, v), a)) in grains.pos.iter_mut().zip(grains.vel.iter_mut()).zip(&grains.accel).enumerate() {
+            if sleep.is_some_and(|s| s.is_asleep(i)) {
+                continue;
+            }
             let acc = a + g;
             *x += *v * dt + acc * h;
             *v += acc * dt;
@@ -104,8 +129,12 @@ impl<const D: usize> TimeOfContact<D> {
         let mut max_ov = 0.0f64;
         let pos = &grains.pos;
         let rad = &grains.radius;
+        let asleep = |k: usize| self.sleep.as_ref().is_some_and(|s| s.is_asleep(k));
         for &[i, j] in self.verlet.pairs() {
             let (iu, ju) = (i as usize, j as usize);
+            if asleep(iu) && asleep(ju) {
+                continue;
+            }
             let d = domain.delta(&pos[iu], &pos[ju]);
             let s = rad[iu] + rad[ju];
             let d2 = d.norm_squared();
@@ -119,6 +148,9 @@ impl<const D: usize> TimeOfContact<D> {
             }
         }
         for (i, (x, &r)) in pos.iter().zip(rad).enumerate() {
+            if asleep(i) {
+                continue;
+            }
             for k in 0..D {
                 if domain.periodic[k] {
                     continue;
@@ -233,7 +265,10 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
         step: u64,
     ) -> Result<StepStats, CollisionError> {
         let n = grains.len();
-        Self::free_flight(grains, domain, gravity, dt);
+        if let Some(s) = self.sleep.as_mut() {
+            s.fit(n);
+        }
+        Self::free_flight(grains, domain, gravity, dt, self.sleep.as_ref());
         let rmax = grains.max_radius();
         if self.verlet.update(domain, &grains.pos, &grains.radius, rmax)
             && self.verlet.builds() % REORDER_EVERY_BUILDS == 1
@@ -242,6 +277,9 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             self.perm.clear();
             self.perm.extend_from_slice(self.verlet.cells().order());
             grains.permute(&self.perm, &mut self.permute_work);
+            if let Some(s) = self.sleep.as_mut() {
+                s.permute(&self.perm);
+            }
             self.verlet.invalidate();
             self.verlet.update(domain, &grains.pos, &grains.radius, rmax);
         }
@@ -256,6 +294,9 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             });
         }
         if self.contacts.is_empty() {
+            if let Some(s) = self.sleep.as_mut() {
+                s.update(grains, domain, &self.verlet, gravity);
+            }
             return Ok(StepStats { collisions: 0, max_overlap, iterations: 0 });
         }
         self.build_adjacency(n);
@@ -273,7 +314,13 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             self.changed.clear();
             for &ci in &self.work {
                 let c = &self.contacts[ci as usize];
-                if collide(c, vel, mass, last, count, r, step) {
+                let hit = match self.sleep.as_mut() {
+                    Some(s) if c.j < WALL_BASE && (s.is_asleep(c.i as usize) || s.is_asleep(c.j as usize)) => {
+                        collide_sleeper(c, s, vel, mass, last, count, r, step)
+                    }
+                    _ => collide(c, vel, mass, last, count, r, step),
+                };
+                if hit {
                     collisions += 1;
                     for g in [c.i, c.j] {
                         if g < WALL_BASE && self.grain_mark[g as usize] != stamp {
@@ -304,8 +351,52 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             }
             std::mem::swap(&mut self.work, &mut self.next);
         }
+        if let Some(s) = self.sleep.as_mut() {
+            s.update(grains, domain, &self.verlet, gravity);
+        }
         Ok(StepStats { collisions, max_overlap, iterations: sweeps })
     }
+}
+
+/// A contact with a sleeper (see [`sleep`]): struck faster than `wake_speed` it wakes and the
+/// pair collides normally; otherwise the awake grain is reflected as at a wall. Returns true if
+/// it collided.
+#[inline]
+fn collide_sleeper<const D: usize>(
+    c: &Contact<D>,
+    sleep: &mut Sleep,
+    vel: &mut [Vector<D>],
+    mass: &[f64],
+    last: &mut [u64],
+    count: &mut [u64],
+    restitution: f64,
+    step: u64,
+) -> bool {
+    let (iu, ju) = (c.i as usize, c.j as usize);
+    if sleep.is_asleep(iu) && sleep.is_asleep(ju) {
+        return false;
+    }
+    // approach speed along n (from i to j)
+    let vn = (vel[iu] - vel[ju]).dot(&c.n);
+    let awake = if sleep.is_asleep(ju) { iu } else { ju };
+    if vn > sleep.cfg.wake_speed || (vn > 0.0 && sleep.hits[awake] >= sleep::MAX_SLEEPER_HITS) {
+        sleep.wake(iu);
+        sleep.wake(ju);
+        return collide(c, vel, mass, last, count, restitution, step);
+    }
+    // the awake grain meets an immovable obstacle with normal `n` (pointing into it)
+    let (a, n) = if sleep.is_asleep(ju) { (iu, c.n) } else { (ju, -c.n) };
+    let vn = vel[a].dot(&n);
+    if vn <= 0.0 || vn * vn <= APPROACH_EPS * APPROACH_EPS * vel[a].norm_squared() {
+        return false;
+    }
+    let recent = last[a] != NEVER && last[a] + 1 >= step;
+    let e = if recent { 1.0 } else { restitution };
+    vel[a] -= n * ((1.0 + e) * vn);
+    last[a] = step;
+    count[a] += 1;
+    sleep.hits[a] += 1;
+    true
 }
 
 impl<const D: usize> TimeOfContact<D> {
@@ -313,8 +404,15 @@ impl<const D: usize> TimeOfContact<D> {
     /// adjacency, worklists and marks are rebuilt or reset every step).
     pub fn save_state(&self, e: &mut crate::persist::Encoder) {
         self.verlet.save_state(e);
+        if let Some(s) = &self.sleep {
+            s.save_state(e);
+        }
     }
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
-        self.verlet.load_state(d)
+        self.verlet.load_state(d)?;
+        if let Some(s) = self.sleep.as_mut() {
+            s.load_state(d)?;
+        }
+        Ok(())
     }
 }

@@ -183,6 +183,16 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
     if let Some(k) = c.stiffness {
         positive("collisions.stiffness", k)?;
     }
+    if let Some(v) = c.sleep_speed {
+        positive("collisions.sleep_speed", v)?;
+    }
+    if c.sleep && c.backend != "time_of_contact" {
+        return Err(SceneError::invalid(
+            "collisions.sleep",
+            "true",
+            format!("sleeping is implemented for backend = \"time_of_contact\" only (backend is \"{}\")", c.backend),
+        ));
+    }
     if let Some(mu) = c.friction {
         if !(mu.is_finite() && mu >= 0.0) {
             return Err(SceneError::invalid("collisions.friction", mu, "must be a finite number ≥ 0"));
@@ -570,7 +580,18 @@ fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64, speed: f64) -> Res
     let _ = speed;
     match c.backend.as_str() {
         #[cfg(feature = "time-of-contact")]
-        "time_of_contact" => Ok(Collider::TimeOfContact(crate::collide::TimeOfContact::new(c.restitution, skin))),
+        "time_of_contact" => {
+            let mut toc = crate::collide::TimeOfContact::new(c.restitution, skin);
+            if c.sleep {
+                let mut cfg = crate::collide::SleepConfig::default();
+                if let Some(v) = c.sleep_speed {
+                    cfg.speed = v;
+                    cfg.wake_speed = 5.0 * v;
+                }
+                toc = toc.with_sleep(cfg);
+            }
+            Ok(Collider::TimeOfContact(toc))
+        }
         #[cfg(feature = "soft-sphere")]
         "soft_sphere" => {
             use crate::collide::{ContactLaw, Friction, SoftSphere, SoftSphereConfig};

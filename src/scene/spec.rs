@@ -134,6 +134,12 @@ pub struct CollisionSpec {
     /// Soft-sphere sub-steps per contact time (default 20).
     #[serde(default)]
     pub substeps_per_contact: Option<f64>,
+    /// Time-of-contact: let grains at rest in a supported bed sleep (default false).
+    #[serde(default)]
+    pub sleep: bool,
+    /// Speed below which a grain counts as at rest for sleeping (default 0.1).
+    #[serde(default)]
+    pub sleep_speed: Option<f64>,
 }
 
 impl Default for CollisionSpec {
@@ -147,6 +153,8 @@ impl Default for CollisionSpec {
             law: None,
             friction: None,
             substeps_per_contact: None,
+            sleep: false,
+            sleep_speed: None,
         }
     }
 }

@@ -154,9 +154,13 @@ pub fn lattice_block(dim: usize, backend: &str) -> String {
 pub fn random_suspension(dim: usize, backend: &str, count: usize, solver: &str) -> String {
     let size = if dim == 2 { "[10.0, \"auto\"]" } else { "[4.0, 4.0, \"auto\"]" };
     let fraction = if dim == 2 { 0.47 } else { 0.31 };
+    // soft-sphere: initial thermal speeds, so that contacts occur within the short window (the
+    // packing leaves every pair apart); time-of-contact stays at rest (its dt response is not
+    // smooth once collisions start)
+    let speed = if backend == "soft_sphere" { "speed = 0.3\n" } else { "" };
     format!(
         "dim = {dim}\nseed = 5\n[domain]\nsize = {size}\n[grains]\ninit = \"random\"\ncount = {count}\n\
-         diameter = [0.35, 0.5]\nfraction = {fraction}\n[collisions]\nbackend = \"{backend}\"\n\
+         diameter = [0.35, 0.5]\nfraction = {fraction}\n{speed}[collisions]\nbackend = \"{backend}\"\n\
          restitution = 0.8\n[gas]\npeclet = 2e-4\nsolver = \"{solver}\"\ntolerance = 1e-12\ntop = \"open\"\n\
          [run]\nduration = 1.0\noutput_every = 1.0\n[output]\nframes = false\n"
     )

@@ -1,0 +1,183 @@
+//! Sleeping grains: a settled bed that does not pay for carrying its own weight (issue #8,
+//! "grains at rest deep in a settled bed cost less than moving ones").
+//!
+//! Under the elastic rule a resting column of `n` grains receives `g Δt` of downward speed per
+//! step in free flight and gives it back through the floor by elastic exchanges that travel up
+//! and down the column: O(n²) collisions per column and step, O(n) per grain. A 50 τ
+//! sedimentation run, whose bed grows to ~40 layers, spends over 90 % of its time there.
+//!
+//! A grain **falls asleep** when (i) its speed stayed below `speed` for `steps` consecutive
+//! steps, (ii) the pressure acceleration on it is below `wake_accel · g`, and (iii) it is
+//! *supported*: it touches the floor, or a sleeping grain whose centre lies below its own
+//! (`(x_j − x_i)·ẑ < −½ (r_i + r_j)`). An asleep grain does not move: free flight skips it, its
+//! velocity is zero, and a pair of sleepers is no contact. An awake grain meets a sleeper as
+//! an immovable obstacle (reflected like at a wall, with the same restitution rule) unless it
+//! approaches faster than `wake_speed`, or has already been reflected off sleepers
+//! [`MAX_SLEEPER_HITS`] times in the step (wedged), which wakes the sleeper first and collides
+//! the two normally. A sleeper **wakes** when its pressure acceleration exceeds `wake_accel · g`
+//! (fluidization), when it lost its support, or when it is struck faster than `wake_speed`.
+//! Wakes cascade: a grain whose only support woke loses its support at the next step.
+//!
+//! What it costs in accuracy: momentum given to a sleeper goes to the floor at once (the bed is
+//! rigid), and grains slower than `speed` are stopped. Sleeping is off by default
+//! (`collisions.sleep`); `paper/skip.md` measures speed and error.
+
+use crate::domain::Domain;
+use crate::grains::{Grains, permute_into};
+use crate::neighbors::VerletList;
+
+/// Touching, for the support test: centre distance below `(1 + TOUCH) (r_i + r_j)`.
+const TOUCH: f64 = 1e-3;
+
+/// Reflections off sleepers one awake grain may take in one step before the sleeper it meets
+/// is woken: a grain wedged between two immovable sleepers would otherwise be reflected back and
+/// forth for ever (elastic by the recency rule), where two movable grains share the momentum.
+pub const MAX_SLEEPER_HITS: u32 = 8;
+
+/// When grains sleep and wake (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SleepConfig {
+    /// Speed below which a grain counts as at rest.
+    pub speed: f64,
+    /// Consecutive slow steps before it may fall asleep.
+    pub steps: u32,
+    /// Approach speed above which a struck sleeper wakes.
+    pub wake_speed: f64,
+    /// Pressure acceleration, in units of g, above which a sleeper wakes (and no grain sleeps).
+    pub wake_accel: f64,
+}
+
+impl Default for SleepConfig {
+    fn default() -> Self {
+        Self { speed: 0.1, steps: 20, wake_speed: 0.5, wake_accel: 0.5 }
+    }
+}
+
+/// Per-grain sleep state, in the grains' storage order.
+#[derive(Clone, Debug)]
+pub struct Sleep {
+    pub cfg: SleepConfig,
+    pub asleep: Vec<u8>,
+    slow: Vec<u32>,
+    supported: Vec<u8>,
+    /// Reflections off sleepers in the current step, per awake grain.
+    pub hits: Vec<u32>,
+    scratch8: Vec<u8>,
+    scratch32: Vec<u32>,
+}
+
+impl Sleep {
+    pub fn new(cfg: SleepConfig) -> Self {
+        Self {
+            cfg,
+            asleep: Vec::new(),
+            slow: Vec::new(),
+            supported: Vec::new(),
+            hits: Vec::new(),
+            scratch8: Vec::new(),
+            scratch32: Vec::new(),
+        }
+    }
+
+    /// Size the state for `n` grains (new grains awake).
+    pub fn fit(&mut self, n: usize) {
+        self.asleep.resize(n, 0);
+        self.slow.resize(n, 0);
+        self.supported.resize(n, 0);
+        self.hits.resize(n, 0);
+    }
+
+    #[inline]
+    pub fn is_asleep(&self, i: usize) -> bool {
+        self.asleep[i] != 0
+    }
+
+    /// Wake grain `i`.
+    #[inline]
+    pub fn wake(&mut self, i: usize) {
+        self.asleep[i] = 0;
+        self.slow[i] = 0;
+    }
+
+    /// Number of sleeping grains.
+    pub fn sleeping(&self) -> usize {
+        self.asleep.iter().filter(|&&a| a != 0).count()
+    }
+
+    /// Follow the grains' permutation.
+    pub fn permute(&mut self, perm: &[u32]) {
+        permute_into(&mut self.asleep, perm, &mut self.scratch8);
+        permute_into(&mut self.slow, perm, &mut self.scratch32);
+    }
+
+    /// End of a step: wake sleepers that lost their support or feel the gas, put slow
+    /// supported grains to sleep (velocity set to zero).
+    pub fn update<const D: usize>(
+        &mut self,
+        grains: &mut Grains<D>,
+        domain: &Domain<D>,
+        verlet: &VerletList<D>,
+        gravity: f64,
+    ) {
+        let up = D - 1;
+        let floor = !domain.periodic[up];
+        // support: the floor, or a touching sleeper below
+        for (s, (x, &r)) in self.supported.iter_mut().zip(grains.pos.iter().zip(&grains.radius)) {
+            *s = (floor && x[up] < r * (1.0 + TOUCH)) as u8;
+        }
+        let (pos, rad) = (&grains.pos, &grains.radius);
+        for &[i, j] in verlet.pairs() {
+            let (i, j) = (i as usize, j as usize);
+            let (ai, aj) = (self.asleep[i] != 0, self.asleep[j] != 0);
+            if !(ai || aj) {
+                continue;
+            }
+            let d = domain.delta(&pos[i], &pos[j]);
+            let s = rad[i] + rad[j];
+            let reach = s * (1.0 + TOUCH);
+            if d.norm_squared() >= reach * reach {
+                continue;
+            }
+            // d points from i to j
+            if aj && d[up] < -0.5 * s {
+                self.supported[i] = 1;
+            }
+            if ai && d[up] > 0.5 * s {
+                self.supported[j] = 1;
+            }
+        }
+        let (speed2, wake_a2) = (self.cfg.speed * self.cfg.speed, (self.cfg.wake_accel * gravity).powi(2));
+        self.hits.fill(0);
+        for i in 0..grains.len() {
+            let lifted = grains.accel[i].norm_squared() > wake_a2;
+            if self.asleep[i] != 0 {
+                if lifted || self.supported[i] == 0 {
+                    self.wake(i);
+                }
+                continue;
+            }
+            if grains.vel[i].norm_squared() < speed2 {
+                self.slow[i] = self.slow[i].saturating_add(1);
+            } else {
+                self.slow[i] = 0;
+            }
+            if self.slow[i] >= self.cfg.steps && self.supported[i] != 0 && !lifted {
+                self.asleep[i] = 1;
+                grains.vel[i].fill(0.0);
+            }
+        }
+    }
+}
+
+impl Sleep {
+    /// Checkpoint: the sleep flags and slow-step counters.
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; asleep, slow);
+    }
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        crate::persist_fields!(load d, self; asleep, slow);
+        self.supported.resize(self.asleep.len(), 0);
+        self.hits.resize(self.asleep.len(), 0);
+        Ok(())
+    }
+}
