@@ -143,6 +143,49 @@ fn coupled<const D: usize>(text: &str, steps: u64) -> (usize, f64) {
     (s.grains.len(), t.elapsed().as_secs_f64() * 1e9 / (steps as f64 * s.grains.len() as f64))
 }
 
+/// Sleeping (time-of-contact, `collisions.sleep`): the same settled bed awake and asleep after
+/// `warm` τ, then `steps` steps each: collisions, ns per grain-step, sleeping fraction, and the
+/// error it costs (mean grain height against the awake bed).
+fn sleeping<const D: usize>(size: &str, n: usize, warm: f64, steps: u64) -> String {
+    let text = |sleep: bool| {
+        format!(
+            "dim = {D}\nseed = 4\n[domain]\nsize = {size}\n[grains]\ninit = \"settled\"\ncount = {n}\n\
+             diameter = [0.35, 0.5]\n[collisions]\nrestitution = 0.8\nsleep = {sleep}\n[run]\nduration = 1.0\n\
+             output_every = 1.0\n[output]\nframes = false\n"
+        )
+    };
+    let mut out = Vec::new();
+    for sleep in [false, true] {
+        let mut s = build::<D>(&text(sleep)).sim;
+        s.advance_steps((warm / s.dt).round() as u64).unwrap();
+        let t = Instant::now();
+        let mut collisions = 0u64;
+        for _ in 0..steps {
+            collisions += s.advance().unwrap().collisions;
+        }
+        let ns = t.elapsed().as_secs_f64() * 1e9 / (steps as f64 * n as f64);
+        let asleep = match &s.collider {
+            grainflow::collide::Collider::TimeOfContact(t) => t.sleeping(),
+            #[allow(unreachable_patterns)]
+            _ => 0,
+        };
+        let h = s.grains.pos.iter().map(|x| x[D - 1]).sum::<f64>() / n as f64;
+        out.push((collisions as f64 / (steps as f64 * n as f64), ns, asleep as f64 / n as f64, h));
+    }
+    let (a, z) = (out[0], out[1]);
+    format!(
+        "| {D}D settled bed, {n} grains, after {warm} τ | {:.2} / {:.2} | {:.1} / {:.1} ({:.2}×) | {:.0} % | {:+.2} % ({:+.3} l) |\n",
+        a.0,
+        z.0,
+        a.1,
+        z.1,
+        a.1 / z.1,
+        100.0 * z.2,
+        100.0 * (z.3 / a.3 - 1.0),
+        z.3 - a.3
+    )
+}
+
 fn main() {
     let blocks = 15;
     let mut rows = Vec::new();
@@ -197,8 +240,23 @@ fn main() {
         "\nFor reference, the same 2D bed with the gas (implicit backend, Pe = 2e-4): {n_c} grains, \
          {ns_c:.1} ns per grain-step through `advance` (deposit + pressure + drag + collisions).\n"
     );
-    md += "Requirement: the dry scene within 5 % of the bare collision backend. Sleeping of resting \
-           grains was not attempted (out of scope).\n";
+    md += "Requirement: the dry scene within 5 % of the bare collision backend.\n\n";
+    md += "## Sleeping grains (time-of-contact, `collisions.sleep = true`)\n\n\
+           Under the elastic rule a resting bed of n layers carries its weight by O(n) collisions per grain and \
+           step. With `collisions.sleep`, slow grains (|v| < 0.1 for 20 steps) resting on the floor or on \
+           sleepers freeze; they wake when struck faster than 0.5, when the gas pushes them with more than \
+           0.5 g, or when their support wakes (`src/collide/time_of_contact/sleep.rs`). The same settled bed \
+           awake and asleep, 400 steps each after the warm-up; the error is the mean grain height against \
+           the awake bed (the sleeping bed freezes before it has finished compacting):\n\n\
+           | bed | collisions per grain-step awake / asleep | ns per grain-step awake / asleep | asleep | mean height error |\n\
+           |---|---|---|---|---|\n";
+    md += &sleeping::<2>("[20.0, 30.0]", 2000, 1.0, 400);
+    md += &sleeping::<2>("[60.0, 30.0]", 6000, 2.0, 400);
+    md += &sleeping::<3>("[5.0, 5.0, 12.0]", 2500, 1.0, 400);
+    md += "\nWhere it does not help (measured): the 50 τ sedimentation of `scenes/sedimentation_2d.toml` \
+           spent > 90 % of its time in the collisions with and without sleeping after 10 min of a run \
+           (stopped): the growing bed is kept awake by the grains raining onto it and by the gas force of \
+           the compacting bed. Sleeping is therefore off by default.\n";
     print!("{md}");
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("paper/skip.md");
     std::fs::write(&path, md).expect("write paper/skip.md");
