@@ -245,7 +245,7 @@ fn main() {
            Under the elastic rule a resting bed of n layers carries its weight by O(n) collisions per grain and \
            step. With `collisions.sleep`, slow grains (|v| < 0.1 for 20 steps) resting on the floor or on \
            sleepers freeze; they wake when struck faster than 0.5, when the gas pushes them with more than \
-           0.5 g, or when their support wakes (`src/collide/time_of_contact/sleep.rs`). The same settled bed \
+           0.5 g, or when their support wakes (support pass every 8 steps; `src/collide/time_of_contact/sleep.rs`). The same settled bed \
            awake and asleep, 400 steps each after the warm-up; the error is the mean grain height against \
            the awake bed (the sleeping bed freezes before it has finished compacting):\n\n\
            | bed | collisions per grain-step awake / asleep | ns per grain-step awake / asleep | asleep | mean height error |\n\

@@ -16,7 +16,8 @@
 //! [`MAX_SLEEPER_HITS`] times in the step (wedged), which wakes the sleeper first and collides
 //! the two normally. A sleeper **wakes** when its pressure acceleration exceeds `wake_accel · g`
 //! (fluidization), when it lost its support, or when it is struck faster than `wake_speed`.
-//! Wakes cascade: a grain whose only support woke loses its support at the next step.
+//! Wakes cascade: a grain whose only support woke loses its support at the next support pass
+//! (every [`SUPPORT_EVERY`] steps; the gas test runs every step).
 //!
 //! What it costs in accuracy: momentum given to a sleeper goes to the floor at once (the bed is
 //! rigid), and grains slower than `speed` are stopped. Sleeping is off by default
@@ -33,6 +34,11 @@ const TOUCH: f64 = 1e-3;
 /// is woken: a grain wedged between two immovable sleepers would otherwise be reflected back and
 /// forth for ever (elastic by the recency rule), where two movable grains share the momentum.
 pub const MAX_SLEEPER_HITS: u32 = 8;
+
+/// The support test (a pass over the neighbour pairs) and the falling-asleep decisions run every
+/// this many steps; the gas wake test and the slow-step counters run every step. A sleeper that
+/// lost its support therefore hangs for at most this many steps.
+pub const SUPPORT_EVERY: u32 = 8;
 
 /// When grains sleep and wake (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -62,6 +68,8 @@ pub struct Sleep {
     supported: Vec<u8>,
     /// Reflections off sleepers in the current step, per awake grain.
     pub hits: Vec<u32>,
+    /// Steps since the last support pass.
+    since_support: u32,
     scratch8: Vec<u8>,
     scratch32: Vec<u32>,
 }
@@ -74,6 +82,7 @@ impl Sleep {
             slow: Vec::new(),
             supported: Vec::new(),
             hits: Vec::new(),
+            since_support: 0,
             scratch8: Vec::new(),
             scratch32: Vec::new(),
         }
@@ -121,6 +130,25 @@ impl Sleep {
     ) {
         let up = D - 1;
         let floor = !domain.periodic[up];
+        self.hits.fill(0);
+        self.since_support += 1;
+        if self.since_support < SUPPORT_EVERY {
+            // between support passes: count slow steps, wake sleepers the gas lifts
+            let (speed2, wake_a2) = (self.cfg.speed * self.cfg.speed, (self.cfg.wake_accel * gravity).powi(2));
+            for i in 0..grains.len() {
+                if self.asleep[i] != 0 {
+                    if grains.accel[i].norm_squared() > wake_a2 {
+                        self.wake(i);
+                    }
+                } else if grains.vel[i].norm_squared() < speed2 {
+                    self.slow[i] = self.slow[i].saturating_add(1);
+                } else {
+                    self.slow[i] = 0;
+                }
+            }
+            return;
+        }
+        self.since_support = 0;
         // support: the floor, or a touching sleeper below
         for (s, (x, &r)) in self.supported.iter_mut().zip(grains.pos.iter().zip(&grains.radius)) {
             *s = (floor && x[up] < r * (1.0 + TOUCH)) as u8;
@@ -147,7 +175,6 @@ impl Sleep {
             }
         }
         let (speed2, wake_a2) = (self.cfg.speed * self.cfg.speed, (self.cfg.wake_accel * gravity).powi(2));
-        self.hits.fill(0);
         for i in 0..grains.len() {
             let lifted = grains.accel[i].norm_squared() > wake_a2;
             if self.asleep[i] != 0 {
