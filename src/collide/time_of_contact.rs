@@ -219,15 +219,7 @@ fn collide<const D: usize>(
     let iu = c.i as usize;
     let recent = |l: u64| l != NEVER && l + 1 >= step;
     if c.j >= WALL_BASE {
-        let vn = vel[iu].dot(&c.n);
-        if vn <= 0.0 || vn * vn <= APPROACH_EPS * APPROACH_EPS * vel[iu].norm_squared() {
-            return false;
-        }
-        let e = if recent(last[iu]) { 1.0 } else { restitution };
-        vel[iu] -= c.n * ((1.0 + e) * vn);
-        last[iu] = step;
-        count[iu] += 1;
-        return true;
+        return reflect(iu, &c.n, vel, last, count, restitution, step);
     }
     let ju = c.j as usize;
     let vn = (vel[ju] - vel[iu]).dot(&c.n);
@@ -358,6 +350,31 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
     }
 }
 
+/// Grain `a` meets an immovable obstacle (a wall, or a sleeper) whose normal `n` points into it:
+/// if approaching, `v ← v − (1 + e)(v·n) n` with `e = r`, or 1 if `a` collided in this or the
+/// previous step (the elastic rule). Returns true if it collided.
+#[inline(always)]
+fn reflect<const D: usize>(
+    a: usize,
+    n: &Vector<D>,
+    vel: &mut [Vector<D>],
+    last: &mut [u64],
+    count: &mut [u64],
+    restitution: f64,
+    step: u64,
+) -> bool {
+    let vn = vel[a].dot(n);
+    if vn <= 0.0 || vn * vn <= APPROACH_EPS * APPROACH_EPS * vel[a].norm_squared() {
+        return false;
+    }
+    let recent = last[a] != NEVER && last[a] + 1 >= step;
+    let e = if recent { 1.0 } else { restitution };
+    vel[a] -= n * ((1.0 + e) * vn);
+    last[a] = step;
+    count[a] += 1;
+    true
+}
+
 /// A contact with a sleeper (see [`sleep`]): struck faster than `wake_speed` it wakes and the
 /// pair collides normally; otherwise the awake grain is reflected as at a wall. Returns true if
 /// it collided.
@@ -386,17 +403,11 @@ fn collide_sleeper<const D: usize>(
     }
     // the awake grain meets an immovable obstacle with normal `n` (pointing into it)
     let (a, n) = if sleep.is_asleep(ju) { (iu, c.n) } else { (ju, -c.n) };
-    let vn = vel[a].dot(&n);
-    if vn <= 0.0 || vn * vn <= APPROACH_EPS * APPROACH_EPS * vel[a].norm_squared() {
-        return false;
+    let hit = reflect(a, &n, vel, last, count, restitution, step);
+    if hit {
+        sleep.hits[a] += 1;
     }
-    let recent = last[a] != NEVER && last[a] + 1 >= step;
-    let e = if recent { 1.0 } else { restitution };
-    vel[a] -= n * ((1.0 + e) * vn);
-    last[a] = step;
-    count[a] += 1;
-    sleep.hits[a] += 1;
-    true
+    hit
 }
 
 impl<const D: usize> TimeOfContact<D> {
