@@ -205,6 +205,13 @@ impl<const D: usize> TimeOfContact<D> {
     }
 }
 
+/// The elastic rule: a grain that collided in the current or the preceding step collides
+/// elastically (`r = 1`), which prevents inelastic collapse.
+#[inline(always)]
+fn recent(last: u64, step: u64) -> bool {
+    last != NEVER && last + 1 >= step
+}
+
 /// Resolve one contact if approaching. Returns true if it collided.
 #[inline(always)]
 fn collide<const D: usize>(
@@ -217,7 +224,6 @@ fn collide<const D: usize>(
     step: u64,
 ) -> bool {
     let iu = c.i as usize;
-    let recent = |l: u64| l != NEVER && l + 1 >= step;
     if c.j >= WALL_BASE {
         return reflect(iu, &c.n, vel, last, count, restitution, step);
     }
@@ -226,7 +232,7 @@ fn collide<const D: usize>(
     if vn >= 0.0 || vn * vn <= APPROACH_EPS * APPROACH_EPS * 2.0 * (vel[iu].norm_squared() + vel[ju].norm_squared()) {
         return false;
     }
-    let e = if recent(last[iu]) || recent(last[ju]) { 1.0 } else { restitution };
+    let e = if recent(last[iu], step) || recent(last[ju], step) { 1.0 } else { restitution };
     let (mi, mj) = (mass[iu], mass[ju]);
     // impulse J along n: v_i ← v_i + J/m_i n, v_j ← v_j − J/m_j n, J = (1+e) vn m_i m_j/(m_i+m_j)
     let jimp = (1.0 + e) * vn * (mi * mj / (mi + mj));
@@ -367,8 +373,7 @@ fn reflect<const D: usize>(
     if vn <= 0.0 || vn * vn <= APPROACH_EPS * APPROACH_EPS * vel[a].norm_squared() {
         return false;
     }
-    let recent = last[a] != NEVER && last[a] + 1 >= step;
-    let e = if recent { 1.0 } else { restitution };
+    let e = if recent(last[a], step) { 1.0 } else { restitution };
     vel[a] -= n * ((1.0 + e) * vn);
     last[a] = step;
     count[a] += 1;
