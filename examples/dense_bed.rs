@@ -1,0 +1,104 @@
+//! Where a long sedimentation run spends its collisions: the 2D sedimentation scene is run to
+//! `--warm` τ once (state cached in `--state FILE`), then continued for `--steps` steps with
+//! each collision variant. Reported per variant and per height band: collisions per grain-step,
+//! median speed, the asleep fraction, and the wall time per grain-step.
+//!
+//! `cargo run --release --example dense_bed -- [--warm 30] [--steps 300] [--state /tmp/sed30.bin]`
+
+use grainflow::collide::Collider;
+use grainflow::persist::{Decoder, Encoder};
+use grainflow::scene;
+use std::time::Instant;
+
+fn build(text: &str, sets: &[String]) -> scene::Built<2> {
+    let spec = scene::parse(text, sets).unwrap();
+    scene::build::<2>(&spec, std::path::Path::new(".")).unwrap()
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (mut warm, mut steps, mut state_path) = (30.0, 300u64, "/tmp/sed30.bin".to_string());
+    let mut i = 0;
+    while i < args.len() {
+        match args[i].as_str() {
+            "--warm" => warm = args[i + 1].parse().unwrap(),
+            "--steps" => steps = args[i + 1].parse().unwrap(),
+            "--state" => state_path = args[i + 1].clone(),
+            a => panic!("unknown argument {a}"),
+        }
+        i += 2;
+    }
+    let text = std::fs::read_to_string(format!("{}/scenes/sedimentation_2d.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let state = match std::fs::read(&state_path) {
+        Ok(s) => s,
+        Err(_) => {
+            let mut b = build(&text, &[]);
+            let t0 = Instant::now();
+            b.sim.advance_steps((warm / b.sim.dt).round() as u64).unwrap();
+            eprintln!("warm-up to {warm} τ: {:.1} s", t0.elapsed().as_secs_f64());
+            let mut e = Encoder::new();
+            b.sim.save_state(&mut e);
+            std::fs::write(&state_path, &e.buf).unwrap();
+            e.buf
+        }
+    };
+    let variants: Vec<(&str, Vec<String>)> = vec![("awake", vec![]), ("sleep", vec!["collisions.sleep=true".into()])];
+    for (name, sets) in variants {
+        let mut b = build(&text, &[]);
+        b.sim.load_state(&mut Decoder::new(&state)).unwrap();
+        if !sets.is_empty() {
+            b.sim.collider = build(&text, &sets).sim.collider;
+        }
+        let n = b.sim.grains.len();
+        let bands = 10usize;
+        let height = b.sim.domain.size[1];
+        let mut c0 = vec![0u64; n];
+        for (k, &id) in b.sim.grains.id.iter().enumerate() {
+            c0[id as usize] = b.sim.grains.collisions[k];
+        }
+        let t0 = Instant::now();
+        let mut colls = 0u64;
+        for _ in 0..steps {
+            colls += b.sim.advance().unwrap().collisions;
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        println!(
+            "{name}: {:.2} collisions per grain-step, {:.1} ns per grain-step, {} asleep",
+            colls as f64 / (n as f64 * steps as f64),
+            wall * 1e9 / (n as f64 * steps as f64),
+            match &b.sim.collider {
+                Collider::TimeOfContact(t) => t.sleeping(),
+                _ => 0,
+            }
+        );
+        let g = &b.sim.grains;
+        let mut per: Vec<(u64, usize, Vec<f64>, usize, Vec<f64>)> = vec![(0, 0, Vec::new(), 0, Vec::new()); bands];
+        for k in 0..n {
+            let band = ((g.pos[k][1] / height * bands as f64) as usize).min(bands - 1);
+            per[band].0 += g.collisions[k] - c0[g.id[k] as usize];
+            per[band].1 += 1;
+            per[band].2.push(g.vel[k].norm());
+            per[band].4.push(g.accel[k].norm() / b.sim.gravity);
+            if let Collider::TimeOfContact(t) = &b.sim.collider {
+                per[band].3 += t.is_asleep(k) as usize;
+            }
+        }
+        for (bi, (c, cnt, v, asl, acc)) in per.iter_mut().enumerate() {
+            if *cnt == 0 {
+                continue;
+            }
+            v.sort_by(f64::total_cmp);
+            acc.sort_by(f64::total_cmp);
+            println!(
+                "  band {:5.1}-{:5.1} l: {:5} grains, {:6.2} collisions per grain-step, median speed {:.4}, median |a_gas|/g {:.3}, asleep {:.0} %",
+                bi as f64 * height / bands as f64,
+                (bi + 1) as f64 * height / bands as f64,
+                cnt,
+                *c as f64 / (*cnt as f64 * steps as f64),
+                v[v.len() / 2],
+                acc[acc.len() / 2],
+                100.0 * *asl as f64 / *cnt as f64
+            );
+        }
+    }
+}
