@@ -2,20 +2,34 @@
 //!
 //! `cargo run --release --example fig5_fluidized_bed [-- --3d]`
 //!
-//! Runs `scenes/fluidized_bed_2d.toml` as written (240 l² of gas over 20 τ, the paper's) and once
-//! with twice the gas (480 l²), writes montages of the frames at t = 0, 4, …, 20 τ to
-//! `paper/fig5.png` and `paper/fig5_480.png`, and the bubble statistics of both runs to
-//! `paper/fig5_bubbles.csv` and `paper/fig5_summary.csv`. With `--3d` it also runs
+//! Runs `scenes/fluidized_bed_2d.toml` four times, the bubble tracker every 0.25 τ:
+//!
+//! - `2d_240`: as written, the paper's 240 l² of gas over 20 τ (superficial speed 0.2 U0);
+//! - `2d_480`: twice the gas over the same 20 τ (0.4 U0);
+//! - `2d_240_60`, `2d_480_60`: the same two superficial speeds held for 60 τ, the time a
+//!   bubble rising at ≈ 1 l/τ needs to cross the ≈ 55 l deep bed.
+//!
+//! Writes montages of the frames at t = 0, 4, …, 20 τ to `paper/fig5.png` and
+//! `paper/fig5_480.png` and at t = 0, 10, …, 60 τ to `paper/fig5_480_60.png`; every bubble of
+//! every output (with how the tracker linked it) to `paper/fig5_bubbles.csv`; per run and
+//! height band of 7 l the bubbles per output, their mean area and equivalent diameter, and the
+//! births, splits, coalescences, rejoins and vanished bubbles counted there, with the run's totals and
+//! rise speeds, to `paper/fig5_summary.csv`. With `--3d` it also runs
 //! `scenes/fluidized_bed_3d.toml` (montage `paper/fig5_3d.png`, central slice).
 use grainflow::output::frames::Image;
 use grainflow::output::{self, RunOptions};
 use grainflow::scene;
 use std::path::{Path, PathBuf};
 
-fn montage(dir: &Path, picks: &[usize], out: &Path) {
-    let imgs: Vec<Image> = picks
+/// Tracker cadence (τ): well under the time a bubble takes to rise through its own height
+/// (≈ 4 τ for D ≈ 4 l), so a merger is seen while both predecessors overlap the merged void.
+const OUTPUT_EVERY: f64 = 0.25;
+
+fn montage(dir: &Path, times: &[f64], out: &Path) {
+    let imgs: Vec<Image> = times
         .iter()
-        .map(|k| {
+        .map(|t| {
+            let k = (t / OUTPUT_EVERY).round() as usize;
             let p = dir.join(format!("frames/frame_{k:04}.png"));
             let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&p).unwrap()));
             let mut r = dec.read_info().unwrap();
@@ -37,36 +51,63 @@ fn montage(dir: &Path, picks: &[usize], out: &Path) {
 }
 
 fn run<const D: usize>(scene_path: &str, tag: &str, set: &[String]) -> (PathBuf, serde_json::Value) {
-    let spec = scene::load(scene_path, set).unwrap();
+    let mut set = set.to_vec();
+    set.push(format!("run.output_every={OUTPUT_EVERY}"));
+    let spec = scene::load(scene_path, &set).unwrap();
     let mut built = scene::build::<D>(&spec, Path::new(".")).unwrap();
     let out = PathBuf::from(format!("out/fig5/{tag}"));
     let o = output::run(&mut built, &RunOptions { out: out.clone(), force: true, progress: Some(false) }).unwrap();
     assert_eq!(o.status, "completed", "{:?}", o.message);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    eprintln!("{tag}: {:.1} s wall, {} steps", o.wall_seconds, o.steps);
+    let b = &summary["bubbles"];
+    eprintln!(
+        "{tag}: {:.1} s wall, {} steps; coalescences {}, rejoins {}, births {}, splits {}, vanished {}, rise samples {}",
+        o.wall_seconds,
+        o.steps,
+        b["coalescences"],
+        b["rejoins"],
+        b["births"],
+        b["splits"],
+        b["vanished"],
+        b["rise_samples"]
+    );
     (out, summary)
+}
+
+/// Injection of `volume` across the bottom over `[0, end]`, the same removed at the top.
+fn gas(volume: f64, end: f64) -> Vec<String> {
+    let mut s = vec![
+        format!("gas.injection=[{{region=\"bottom\",volume={volume:?},start=0.0,end={end:?}}}]"),
+        format!("gas.removal=[{{region=\"top\",volume={volume:?},start=0.0,end={end:?}}}]"),
+    ];
+    if end > 20.0 {
+        s.push(format!("run.duration={end:?}"));
+    }
+    s
 }
 
 fn main() {
     let three = std::env::args().any(|a| a == "--3d");
     std::fs::create_dir_all("paper").unwrap();
-    let picks = [0, 4, 8, 12, 16, 20];
-    let double = [
-        "gas.injection=[{region=\"bottom\",volume=480.0,start=0.0,end=20.0}]".to_string(),
-        "gas.removal=[{region=\"top\",volume=480.0,start=0.0,end=20.0}]".to_string(),
-    ];
-    let mut runs = vec![("2d_240", run::<2>("scenes/fluidized_bed_2d.toml", "2d_240", &[]))];
-    montage(&runs[0].1.0, &picks, Path::new("paper/fig5.png"));
-    runs.push(("2d_480", run::<2>("scenes/fluidized_bed_2d.toml", "2d_480", &double)));
-    montage(&runs[1].1.0, &picks, Path::new("paper/fig5_480.png"));
+    let scene = "scenes/fluidized_bed_2d.toml";
+    let early = [0.0, 4.0, 8.0, 12.0, 16.0, 20.0];
+    let mut runs = vec![("2d_240", run::<2>(scene, "2d_240", &[]))];
+    montage(&runs[0].1.0, &early, Path::new("paper/fig5.png"));
+    runs.push(("2d_480", run::<2>(scene, "2d_480", &gas(480.0, 20.0))));
+    montage(&runs[1].1.0, &early, Path::new("paper/fig5_480.png"));
+    runs.push(("2d_240_60", run::<2>(scene, "2d_240_60", &gas(720.0, 60.0))));
+    runs.push(("2d_480_60", run::<2>(scene, "2d_480_60", &gas(1440.0, 60.0))));
+    montage(&runs[3].1.0, &[0.0, 10.0, 20.0, 30.0, 40.0, 50.0, 60.0], Path::new("paper/fig5_480_60.png"));
     if three {
         runs.push(("3d", run::<3>("scenes/fluidized_bed_3d.toml", "3d", &[])));
-        montage(&runs[2].1.0, &picks, Path::new("paper/fig5_3d.png"));
+        montage(&runs[4].1.0, &early, Path::new("paper/fig5_3d.png"));
     }
-    let mut bubbles = String::from("run,t,id,measure,equivalent_diameter,aspect_ratio,cx,cz\n");
+    let mut bubbles = String::from("run,t,id,measure,equivalent_diameter,aspect_ratio,cx,cz,origin,predecessors\n");
     let mut summary = String::from(
-        "run,wall_seconds,steps,coalescences,rise_samples,mean_rise_velocity,mean_equivalent_diameter,rise_relation_0.5_sqrt_gD,band,z_from,z_to,bubbles_per_output,mean_measure\n",
+        "run,wall_seconds,steps,outputs,threshold,coalescences,rejoins,births,splits,vanished,rise_samples,mean_rise_velocity,\
+         mean_equivalent_diameter,rise_relation_0.5_sqrt_gD,band,z_from,z_to,bubbles_per_output,mean_measure,\
+         mean_equivalent_diameter_in_band,band_births,band_splits,band_coalescences,band_rejoins,band_vanished\n",
     );
     for (tag, (dir, s)) in &runs {
         for l in std::fs::read_to_string(dir.join("bubbles.csv")).unwrap().lines().skip(1) {
@@ -77,10 +118,16 @@ fn main() {
         let g = 1.0; // 1/Fr with Fr = 1
         for (i, band) in b["by_height"].as_array().unwrap().iter().enumerate() {
             summary.push_str(&format!(
-                "{tag},{:.2},{},{},{},{:.4},{:.3},{:.4},{i},{},{},{:.3},{:.3}\n",
+                "{tag},{:.2},{},{},{},{},{},{},{},{},{},{:.4},{:.3},{:.4},{i},{},{},{:.4},{:.3},{:.3},{},{},{},{},{}\n",
                 s["wall_seconds"].as_f64().unwrap(),
                 s["steps"],
+                b["outputs"],
+                b["threshold"],
                 b["coalescences"],
+                b["rejoins"],
+                b["births"],
+                b["splits"],
+                b["vanished"],
                 b["rise_samples"],
                 b["mean_rise_velocity"].as_f64().unwrap_or(0.0),
                 d,
@@ -88,7 +135,13 @@ fn main() {
                 band["z_from"],
                 band["z_to"],
                 band["bubbles_per_output"].as_f64().unwrap(),
-                band["mean_measure"].as_f64().unwrap()
+                band["mean_measure"].as_f64().unwrap(),
+                band["mean_equivalent_diameter"].as_f64().unwrap(),
+                band["births"],
+                band["splits"],
+                band["coalescences"],
+                band["rejoins"],
+                band["vanished"],
             ));
         }
     }

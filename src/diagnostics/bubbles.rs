@@ -2,12 +2,40 @@
 //!
 //! A *void* node has an (uncut) solid fraction below `threshold`. Void nodes connected to the
 //! top row form the freeboard above the bed; every other connected component (face
-//! neighbours) of at least `min_nodes` nodes is a bubble. For each bubble: its measure (area in
-//! 2D, volume in 3D, from the node control volumes), centroid, equivalent diameter and aspect
-//! ratio (vertical over horizontal r.m.s. extent). [`Tracker`] links bubbles between outputs:
-//! each bubble of the earlier output is matched to the nearest bubble of the later one that
-//! contains or nearly contains its centroid; a later bubble with two or more predecessors
-//! records a coalescence, one with exactly one gives a rise-velocity sample.
+//! neighbours) of at least `min_nodes` nodes is a bubble. For each bubble: its nodes, its
+//! measure (area in 2D, volume in 3D, from the node control volumes), centroid, equivalent
+//! diameter and aspect ratio (vertical over horizontal r.m.s. extent).
+//!
+//! ## Tracking rule
+//!
+//! [`Tracker`] links the bubbles of consecutive outputs by **node overlap**. Each earlier
+//! bubble `p` (equivalent diameter `D_p`) is swept upward through its expected rise: its node
+//! set is taken together with copies shifted up by `1, …, S` nodes, where
+//! `S = ⌈c_D √(g D_p) Δt / l⌉` (`U = c_D √(g D)` is the rise speed of an isolated bubble,
+//! `c_2 = 0.5` for plane bubbles in 2D, `c_3 = 0.711` in 3D; `g = 0` gives `S = 0`, plain
+//! overlap). The later bubble that shares the most nodes with this swept set is `p`'s
+//! *successor* (a tie goes to the nearer centroid); `p` has none if the swept set touches no
+//! later bubble. Then, for each later bubble `b`:
+//!
+//! - two or more predecessors: they merged, and `b` keeps the identity of its largest
+//!   predecessor (of equal ones, the older). Every bubble belongs to a *family*: the bubble it was born as, passed on to
+//!   the parts that split off it. A merger of predecessors from `f` different families counts
+//!   `f − 1` **coalescences**; predecessors of one family merging again (a split healed, as a
+//!   void flickers across the threshold along a thin neck) are a **rejoin**, not a
+//!   coalescence;
+//! - exactly one: `b` keeps that identity and gives a rise-velocity sample
+//!   `(mean equivalent diameter, Δz/Δt)` of the centroid;
+//! - none, but it shares nodes with the swept set of an earlier bubble whose successor is
+//!   another bubble: a **split** (a part broken off), with a new identity and the family of
+//!   the earlier bubble it shares the most nodes with;
+//! - none at all: a **birth**, with a new identity.
+//!
+//! An earlier bubble without a successor has **vanished** (its void refilled above the
+//! threshold, or it left through the bed surface into the freeboard). A split therefore never
+//! counts as a coalescence, a bubble that refills beside another is no coalescence, and a
+//! merger is found as long as every predecessor still overlaps (after the sweep) the bubble it
+//! merged into — true whenever the outputs are closer than the time a bubble takes to rise
+//! through its own height, `Δt ≪ D / U ≈ 2 √(D/g)` (≈ 4 τ for D = 4 l at g = 1).
 
 use crate::gas::Grid;
 use crate::space::{Vector, radius_of_measure};
@@ -22,6 +50,16 @@ pub struct Bubble {
     /// Vertical over horizontal r.m.s. extent (1 for a circle).
     pub aspect_ratio: f64,
     pub nodes: usize,
+    /// The bubble's grid nodes (linear indices, ascending).
+    pub members: Vec<usize>,
+    /// The identity of the bubble this one was born as or split off from (set by the tracker).
+    pub family: u64,
+}
+
+/// The coefficient `c_D` of the isolated-bubble rise speed `U = c_D √(g D)`: 0.5 for plane
+/// (2D) bubbles (Davies–Taylor, as used for 2D beds), 0.711 in 3D (Davidson–Harrison).
+pub const fn rise_coefficient(dim: usize) -> f64 {
+    if dim == 2 { 0.5 } else { 0.711 }
 }
 
 /// Find the bubbles in `solid_fraction` (one value per grid node).
@@ -64,6 +102,7 @@ pub fn find<const D: usize>(grid: &Grid<D>, solid_fraction: &[f64], threshold: f
             if members.len() < min_nodes {
                 continue;
             }
+            members.sort_unstable();
             let mut m = 0.0;
             let mut c = Vector::<D>::zeros();
             for &j in &members {
@@ -87,95 +126,222 @@ pub fn find<const D: usize>(grid: &Grid<D>, solid_fraction: &[f64], threshold: f
                 equivalent_diameter: 2.0 * radius_of_measure::<D>(m),
                 aspect_ratio: aspect,
                 nodes: members.len(),
+                members: members.clone(),
+                family: 0,
             });
         }
     }
     out
 }
 
-/// Links bubbles between outputs.
+/// How a bubble of the later output came about (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Origin {
+    Born,
+    Split,
+    Tracked,
+    /// A merger of `predecessors` earlier bubbles counting `coalescences` coalescences (the
+    /// number of families merged, less one; 0: a rejoin).
+    Merged {
+        predecessors: usize,
+        coalescences: usize,
+    },
+}
+
+impl Origin {
+    pub fn name(self) -> &'static str {
+        match self {
+            Origin::Born => "born",
+            Origin::Split => "split",
+            Origin::Tracked => "tracked",
+            Origin::Merged { coalescences: 0, .. } => "rejoined",
+            Origin::Merged { .. } => "merged",
+        }
+    }
+
+    /// Earlier bubbles linked to this one.
+    pub fn predecessors(self) -> usize {
+        match self {
+            Origin::Born | Origin::Split => 0,
+            Origin::Tracked => 1,
+            Origin::Merged { predecessors, .. } => predecessors,
+        }
+    }
+}
+
+/// What one [`Tracker::update`] found.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Events {
+    /// Per later bubble, in order.
+    pub origin: Vec<Origin>,
+    /// Centroid heights of the earlier bubbles that vanished.
+    pub vanished: Vec<f64>,
+}
+
+/// Links bubbles between outputs (the rule is in the module doc).
 #[derive(Clone, Debug, Default)]
 pub struct Tracker {
     previous: Vec<Bubble>,
     t_previous: f64,
     next_id: u64,
-    /// Coalescence events counted so far.
+    /// Coalescence events counted so far (a merger of `f` families counts `f − 1`).
     pub coalescences: u64,
+    /// Mergers of bubbles of one family (a split healed).
+    pub rejoins: u64,
+    /// Bubbles that appeared without any earlier bubble overlapping them.
+    pub births: u64,
+    /// Bubbles broken off an earlier bubble that lives on in another.
+    pub splits: u64,
+    /// Earlier bubbles that no later bubble overlaps (refilled, or escaped at the surface).
+    pub vanished: u64,
     /// Rise-velocity samples `(equivalent diameter, vertical speed)`.
     pub rise_samples: Vec<(f64, f64)>,
 }
 
 impl Tracker {
-    /// Assign identities to `bubbles` (found at time `t`), count coalescences, sample rise
-    /// velocities.
-    pub fn update(&mut self, t: f64, bubbles: &mut [Bubble]) {
-        let dt = t - self.t_previous;
+    /// Assign identities to `bubbles` (found on `grid` at time `t`, under gravity `g`), count
+    /// coalescences, splits, births and vanished bubbles, sample rise velocities.
+    pub fn update<const D: usize>(&mut self, grid: &Grid<D>, g: f64, t: f64, bubbles: &mut [Bubble]) -> Events {
+        let dt = (t - self.t_previous).max(0.0);
+        let z = D - 1;
+        let (stride, rows) = (grid.stride(z), grid.nodes()[z]);
+        // owner of each node among the later bubbles
+        let mut owner = vec![u32::MAX; grid.len()];
+        for (bi, b) in bubbles.iter().enumerate() {
+            for &k in &b.members {
+                owner[k] = bi as u32;
+            }
+        }
+        let mut stamp = vec![u32::MAX; grid.len()];
         let mut preds: Vec<Vec<usize>> = vec![Vec::new(); bubbles.len()];
+        // per later bubble: the earlier bubble sharing the most nodes with it (for splits)
+        let mut touched: Vec<Option<(usize, usize)>> = vec![None; bubbles.len()];
+        let mut events = Events::default();
         for (pi, p) in self.previous.iter().enumerate() {
-            let mut best: Option<(usize, f64)> = None;
-            for (bi, b) in bubbles.iter().enumerate() {
-                let dist2: f64 = p.centroid.iter().zip(&b.centroid).map(|(a, c)| (a - c) * (a - c)).sum();
-                let dz = b.centroid[b.centroid.len() - 1] - p.centroid[p.centroid.len() - 1];
-                // a bubble moves up (allow a little sinking) by less than its own size plus
-                // the distance a fast bubble travels between outputs
-                let reach = 0.5 * (p.equivalent_diameter + b.equivalent_diameter) + 2.0 * dt.max(0.0);
-                if dz > -0.5 * p.equivalent_diameter && dist2 < reach * reach && best.is_none_or(|(_, d)| dist2 < d) {
-                    best = Some((bi, dist2));
+            let rise = rise_coefficient(D) * (g.max(0.0) * p.equivalent_diameter).sqrt() * dt;
+            let sweep = (rise / grid.lattice()).ceil() as usize;
+            let mut overlap: Vec<(usize, usize)> = Vec::new();
+            for &k in &p.members {
+                let row = grid.coord(k, z);
+                for s in 0..=sweep.min(rows - 1 - row) {
+                    let m = k + s * stride;
+                    if stamp[m] == pi as u32 {
+                        continue;
+                    }
+                    stamp[m] = pi as u32;
+                    if owner[m] != u32::MAX {
+                        let bi = owner[m] as usize;
+                        match overlap.iter_mut().find(|e| e.0 == bi) {
+                            Some(e) => e.1 += 1,
+                            None => overlap.push((bi, 1)),
+                        }
+                    }
                 }
             }
-            if let Some((bi, _)) = best {
-                preds[bi].push(pi);
+            let dist2 = |bi: usize| -> f64 {
+                p.centroid.iter().zip(&bubbles[bi].centroid).map(|(a, c)| (a - c) * (a - c)).sum()
+            };
+            let mut best: Option<(usize, usize)> = None;
+            for &(bi, n) in &overlap {
+                if touched[bi].is_none_or(|(_, m)| n > m) {
+                    touched[bi] = Some((pi, n));
+                }
+                best = match best {
+                    Some((bj, nj)) if nj > n || (nj == n && dist2(bj) <= dist2(bi)) => Some((bj, nj)),
+                    _ => Some((bi, n)),
+                };
+            }
+            match best {
+                Some((bi, _)) => preds[bi].push(pi),
+                None => {
+                    self.vanished += 1;
+                    events.vanished.push(p.centroid[z]);
+                }
             }
         }
         for (bi, b) in bubbles.iter_mut().enumerate() {
-            match preds[bi].as_slice() {
+            let origin = match preds[bi].as_slice() {
                 [] => {
                     b.id = self.next_id;
                     self.next_id += 1;
+                    if let Some((pi, _)) = touched[bi] {
+                        self.splits += 1;
+                        b.family = self.previous[pi].family;
+                        Origin::Split
+                    } else {
+                        self.births += 1;
+                        b.family = b.id;
+                        Origin::Born
+                    }
                 }
                 [pi] => {
                     let p = &self.previous[*pi];
                     b.id = p.id;
+                    b.family = p.family;
                     if dt > 0.0 {
-                        let dz = b.centroid[b.centroid.len() - 1] - p.centroid[p.centroid.len() - 1];
+                        let dz = b.centroid[z] - p.centroid[z];
                         self.rise_samples.push((0.5 * (p.equivalent_diameter + b.equivalent_diameter), dz / dt));
                     }
+                    Origin::Tracked
                 }
                 many => {
-                    // the largest predecessor keeps its identity
+                    // the largest predecessor keeps its identity (equal sizes: the older one)
                     let keep = many
                         .iter()
-                        .max_by(|a, c| self.previous[**a].measure.partial_cmp(&self.previous[**c].measure).unwrap())
+                        .map(|&pi| &self.previous[pi])
+                        .max_by(|a, c| a.measure.total_cmp(&c.measure).then(c.id.cmp(&a.id)))
                         .unwrap();
-                    b.id = self.previous[*keep].id;
-                    self.coalescences += many.len() as u64 - 1;
+                    (b.id, b.family) = (keep.id, keep.family);
+                    let mut families: Vec<u64> = many.iter().map(|&pi| self.previous[pi].family).collect();
+                    families.sort_unstable();
+                    families.dedup();
+                    let coalescences = families.len() - 1;
+                    self.coalescences += coalescences as u64;
+                    self.rejoins += (coalescences == 0) as u64;
+                    Origin::Merged { predecessors: many.len(), coalescences }
                 }
-            }
+            };
+            events.origin.push(origin);
         }
         self.previous = bubbles.to_vec();
         self.t_previous = t;
+        events
     }
 }
 
 impl crate::persist::Codec for Bubble {
     fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; id, measure, centroid, equivalent_diameter, aspect_ratio, nodes);
+        crate::persist_fields!(save e, self; id, measure, centroid, equivalent_diameter, aspect_ratio, nodes, members,
+            family);
     }
     fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
-        let mut b =
-            Bubble { id: 0, measure: 0.0, centroid: Vec::new(), equivalent_diameter: 0.0, aspect_ratio: 0.0, nodes: 0 };
-        crate::persist_fields!(load d, b; id, measure, centroid, equivalent_diameter, aspect_ratio, nodes);
+        let mut b = Bubble {
+            id: 0,
+            measure: 0.0,
+            centroid: Vec::new(),
+            equivalent_diameter: 0.0,
+            aspect_ratio: 0.0,
+            nodes: 0,
+            members: Vec::new(),
+            family: 0,
+        };
+        crate::persist_fields!(load d, b; id, measure, centroid, equivalent_diameter, aspect_ratio, nodes, members,
+            family);
         Ok(b)
     }
 }
 
 impl crate::persist::Codec for Tracker {
     fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; previous, t_previous, next_id, coalescences, rise_samples);
+        crate::persist_fields!(save e, self; previous, t_previous, next_id, coalescences, rejoins, births, splits,
+            vanished,
+            rise_samples);
     }
     fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
         let mut t = Self::default();
-        crate::persist_fields!(load d, t; previous, t_previous, next_id, coalescences, rise_samples);
+        crate::persist_fields!(load d, t; previous, t_previous, next_id, coalescences, rejoins, births, splits,
+            vanished,
+            rise_samples);
         Ok(t)
     }
 }

@@ -1,46 +1,108 @@
 //! `bubbles.csv` and the bubble statistics of `summary.json` (fluidized beds).
+//!
+//! `bubbles.csv` has one row per bubble and output: time, identity, measure, equivalent
+//! diameter, aspect ratio, centroid, and how the tracker linked it to the previous output
+//! (`origin`: `born`, `split`, `tracked`, `merged`, `rejoined`; `predecessors`: 0, 1, or the
+//! number of bubbles that merged into it).
+//!
+//! The statistics are kept per height band of [`BAND_HEIGHT`] lattice constants (the box
+//! height split into `round(H / 7 l)` equal bands, at least one): bubbles per output, their
+//! mean measure and mean equivalent diameter (each bubble binned by its centroid at every
+//! output), and the tracker's events binned by where they happen — births, splits,
+//! coalescences and rejoins at the later bubble's centroid, vanished bubbles at the earlier
+//! one's.
 
-use crate::diagnostics::bubbles::{self, Tracker};
+use crate::diagnostics::bubbles::{self, Origin, Tracker};
 use crate::sim::Simulation;
 use std::io::Write;
 
-/// Height bands for the bubble statistics (fractions of the box height).
-const BANDS: usize = 4;
+/// Height of a statistics band in lattice constants: about two diameters of the bubbles of
+/// the 2D fluidized bed (D ≈ 3.7 l), so that a band resolves where bubbles are, not inside one.
+pub const BAND_HEIGHT: f64 = 7.0;
+
+/// Sums over the outputs for one height band.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Band {
+    bubbles: u64,
+    measure: f64,
+    diameter: f64,
+    births: u64,
+    splits: u64,
+    coalescences: u64,
+    rejoins: u64,
+    vanished: u64,
+}
+
+impl crate::persist::Codec for Band {
+    fn encode(&self, e: &mut crate::persist::Encoder) {
+        crate::persist_fields!(save e, self; bubbles, measure, diameter, births, splits, coalescences, rejoins, vanished);
+    }
+    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
+        let mut b = Self::default();
+        crate::persist_fields!(load d, b; bubbles, measure, diameter, births, splits, coalescences, rejoins, vanished);
+        Ok(b)
+    }
+}
 
 pub struct BubbleLog {
     file: std::io::BufWriter<std::fs::File>,
     tracker: Tracker,
     threshold: f64,
     min_nodes: usize,
-    /// Per height band: (bubble count summed over outputs, summed measure).
-    bands: [(u64, f64); BANDS],
+    /// Per height band (sized at the first record, from the box height and lattice).
+    bands: Vec<Band>,
     outputs: u64,
 }
 
 impl BubbleLog {
     pub fn create(path: &std::path::Path, threshold: f64, min_nodes: usize) -> std::io::Result<Self> {
         let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
-        writeln!(file, "t,id,measure,equivalent_diameter,aspect_ratio,cx,cz")?;
-        Ok(Self { file, tracker: Tracker::default(), threshold, min_nodes, bands: [(0, 0.0); BANDS], outputs: 0 })
+        writeln!(file, "t,id,measure,equivalent_diameter,aspect_ratio,cx,cz,origin,predecessors")?;
+        Ok(Self { file, tracker: Tracker::default(), threshold, min_nodes, bands: Vec::new(), outputs: 0 })
     }
 
     /// Record the bubbles now; returns (count, mean measure, coalescences so far).
     pub fn record<const D: usize>(&mut self, sim: &Simulation<D>) -> std::io::Result<(usize, f64, u64)> {
         let Some(gas) = &sim.gas else { return Ok((0, 0.0, 0)) };
-        let mut found = bubbles::find(gas.grid(), &gas.fields().solid_fraction_raw, self.threshold, self.min_nodes);
+        let grid = gas.grid();
+        let mut found = bubbles::find(grid, &gas.fields().solid_fraction_raw, self.threshold, self.min_nodes);
         let t = sim.time();
-        self.tracker.update(t, &mut found);
+        let events = self.tracker.update(grid, sim.gravity, t, &mut found);
         let h = sim.domain.size[D - 1];
-        for b in &found {
+        if self.bands.is_empty() {
+            let n = ((h / (BAND_HEIGHT * grid.lattice())).round() as usize).max(1);
+            self.bands = vec![Band::default(); n];
+        }
+        let n = self.bands.len();
+        let band = |z: f64| ((z.max(0.0) / h * n as f64) as usize).min(n - 1);
+        for (b, origin) in found.iter().zip(&events.origin) {
             let cz = b.centroid[D - 1];
             writeln!(
                 self.file,
-                "{t:.6},{},{:.5},{:.5},{:.4},{:.4},{:.4}",
-                b.id, b.measure, b.equivalent_diameter, b.aspect_ratio, b.centroid[0], cz
+                "{t:.6},{},{:.5},{:.5},{:.4},{:.4},{:.4},{},{}",
+                b.id,
+                b.measure,
+                b.equivalent_diameter,
+                b.aspect_ratio,
+                b.centroid[0],
+                cz,
+                origin.name(),
+                origin.predecessors()
             )?;
-            let band = ((cz / h * BANDS as f64) as usize).min(BANDS - 1);
-            self.bands[band].0 += 1;
-            self.bands[band].1 += b.measure;
+            let s = &mut self.bands[band(cz)];
+            s.bubbles += 1;
+            s.measure += b.measure;
+            s.diameter += b.equivalent_diameter;
+            match origin {
+                Origin::Born => s.births += 1,
+                Origin::Split => s.splits += 1,
+                Origin::Tracked => {}
+                Origin::Merged { coalescences: 0, .. } => s.rejoins += 1,
+                Origin::Merged { coalescences, .. } => s.coalescences += *coalescences as u64,
+            }
+        }
+        for &z in &events.vanished {
+            self.bands[band(z)].vanished += 1;
         }
         self.outputs += 1;
         let mean =
@@ -60,7 +122,7 @@ impl BubbleLog {
             tracker: Tracker::default(),
             threshold,
             min_nodes,
-            bands: [(0, 0.0); BANDS],
+            bands: Vec::new(),
             outputs: 0,
         })
     }
@@ -87,23 +149,40 @@ impl BubbleLog {
 
     /// Statistics for `summary.json`.
     pub fn summary(&self, height: f64) -> serde_json::Value {
+        let n = self.bands.len().max(1);
+        let outputs = self.outputs.max(1) as f64;
         let bands: Vec<serde_json::Value> = self
             .bands
             .iter()
             .enumerate()
-            .map(|(i, &(n, m))| {
+            .map(|(i, b)| {
+                let per = |x: f64| if b.bubbles > 0 { x / b.bubbles as f64 } else { 0.0 };
                 serde_json::json!({
-                    "z_from": height * i as f64 / BANDS as f64,
-                    "z_to": height * (i + 1) as f64 / BANDS as f64,
-                    "bubbles_per_output": n as f64 / self.outputs.max(1) as f64,
-                    "mean_measure": if n > 0 { m / n as f64 } else { 0.0 },
+                    "z_from": height * i as f64 / n as f64,
+                    "z_to": height * (i + 1) as f64 / n as f64,
+                    "bubbles_per_output": b.bubbles as f64 / outputs,
+                    "mean_measure": per(b.measure),
+                    "mean_equivalent_diameter": per(b.diameter),
+                    "births": b.births,
+                    "splits": b.splits,
+                    "coalescences": b.coalescences,
+                    "rejoins": b.rejoins,
+                    "vanished": b.vanished,
                 })
             })
             .collect();
-        let rise: Vec<f64> = self.tracker.rise_samples.iter().map(|s| s.1).collect();
-        let mean_d = self.tracker.rise_samples.iter().map(|s| s.0).sum::<f64>() / rise.len().max(1) as f64;
+        let t = &self.tracker;
+        let rise: Vec<f64> = t.rise_samples.iter().map(|s| s.1).collect();
+        let mean_d = t.rise_samples.iter().map(|s| s.0).sum::<f64>() / rise.len().max(1) as f64;
         serde_json::json!({
-            "coalescences": self.tracker.coalescences,
+            "threshold": self.threshold,
+            "min_nodes": self.min_nodes,
+            "outputs": self.outputs,
+            "coalescences": t.coalescences,
+            "rejoins": t.rejoins,
+            "births": t.births,
+            "splits": t.splits,
+            "vanished": t.vanished,
             "rise_samples": rise.len(),
             "mean_rise_velocity": rise.iter().sum::<f64>() / rise.len().max(1) as f64,
             "mean_equivalent_diameter_of_samples": mean_d,
