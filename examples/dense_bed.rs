@@ -10,6 +10,21 @@ use grainflow::persist::{Decoder, Encoder};
 use grainflow::scene;
 use std::time::Instant;
 
+/// Tallies of one height band.
+#[derive(Default)]
+struct Band {
+    collisions: u64,
+    grains: usize,
+    asleep: usize,
+    speed: Vec<f64>,
+    gas: Vec<f64>,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 fn build(text: &str, sets: &[String]) -> scene::Built<2> {
     let spec = scene::parse(text, sets).unwrap();
     scene::build::<2>(&spec, std::path::Path::new(".")).unwrap()
@@ -72,32 +87,31 @@ fn main() {
             }
         );
         let g = &b.sim.grains;
-        let mut per: Vec<(u64, usize, Vec<f64>, usize, Vec<f64>)> = vec![(0, 0, Vec::new(), 0, Vec::new()); bands];
+        let mut per: Vec<Band> = (0..bands).map(|_| Band::default()).collect();
         for k in 0..n {
-            let band = ((g.pos[k][1] / height * bands as f64) as usize).min(bands - 1);
-            per[band].0 += g.collisions[k] - c0[g.id[k] as usize];
-            per[band].1 += 1;
-            per[band].2.push(g.vel[k].norm());
-            per[band].4.push(g.accel[k].norm() / b.sim.gravity);
+            let p = &mut per[((g.pos[k][1] / height * bands as f64) as usize).min(bands - 1)];
+            p.collisions += g.collisions[k] - c0[g.id[k] as usize];
+            p.grains += 1;
+            p.speed.push(g.vel[k].norm());
+            p.gas.push(g.accel[k].norm() / b.sim.gravity);
             if let Collider::TimeOfContact(t) = &b.sim.collider {
-                per[band].3 += t.is_asleep(k) as usize;
+                p.asleep += t.is_asleep(k) as usize;
             }
         }
-        for (bi, (c, cnt, v, asl, acc)) in per.iter_mut().enumerate() {
-            if *cnt == 0 {
+        for (bi, p) in per.iter_mut().enumerate() {
+            if p.grains == 0 {
                 continue;
             }
-            v.sort_by(f64::total_cmp);
-            acc.sort_by(f64::total_cmp);
             println!(
-                "  band {:5.1}-{:5.1} l: {:5} grains, {:6.2} collisions per grain-step, median speed {:.4}, median |a_gas|/g {:.3}, asleep {:.0} %",
+                "  band {:5.1}-{:5.1} l: {:5} grains, {:6.2} collisions per grain-step, median speed {:.4}, \
+                 median |a_gas|/g {:.3}, asleep {:.0} %",
                 bi as f64 * height / bands as f64,
                 (bi + 1) as f64 * height / bands as f64,
-                cnt,
-                *c as f64 / (*cnt as f64 * steps as f64),
-                v[v.len() / 2],
-                acc[acc.len() / 2],
-                100.0 * *asl as f64 / *cnt as f64
+                p.grains,
+                p.collisions as f64 / (p.grains as f64 * steps as f64),
+                median(&mut p.speed),
+                median(&mut p.gas),
+                100.0 * p.asleep as f64 / p.grains as f64
             );
         }
     }

@@ -33,8 +33,9 @@ pub const FILE: &str = "checkpoint.bin";
 /// Temporary file the writer fills before the rename.
 pub const TEMP: &str = ".checkpoint.bin.tmp";
 /// The format version this build reads and writes. 2: the soft-sphere backend saves its contact
-/// touch flags (a version-1 checkpoint is refused with [`CheckpointError::Version`]).
-pub const VERSION: u32 = 2;
+/// touch flags. 3: the bubble tracker saves node sets, families and event counts. An older
+/// checkpoint is refused with [`CheckpointError::Version`].
+pub const VERSION: u32 = 3;
 const MAGIC: &[u8; 8] = b"GFCKPT\r\n";
 const PREFIX: usize = 8 + 4 + 8;
 
