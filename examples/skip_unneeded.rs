@@ -154,23 +154,43 @@ fn sleeping<const D: usize>(size: &str, n: usize, warm: f64, steps: u64) -> Stri
              output_every = 1.0\n[output]\nframes = false\n"
         )
     };
-    let mut out = Vec::new();
-    for sleep in [false, true] {
-        let mut s = build::<D>(&text(sleep)).sim;
-        s.advance_steps((warm / s.dt).round() as u64).unwrap();
-        let t = Instant::now();
-        let mut collisions = 0u64;
-        for _ in 0..steps {
-            collisions += s.advance().unwrap().collisions;
+    // both beds warmed up, then alternating blocks of `steps / BLOCKS` steps: the best block
+    // of each is its cost (the machine is shared), the collisions are counted over all blocks
+    const BLOCKS: u64 = 8;
+    let mut sims: Vec<_> = [false, true]
+        .iter()
+        .map(|&sleep| {
+            let mut s = build::<D>(&text(sleep)).sim;
+            s.advance_steps((warm / s.dt).round() as u64).unwrap();
+            s
+        })
+        .collect();
+    let mut best = [f64::INFINITY; 2];
+    let mut collisions = [0u64; 2];
+    for _ in 0..BLOCKS {
+        for (k, s) in sims.iter_mut().enumerate() {
+            let t = Instant::now();
+            for _ in 0..steps / BLOCKS {
+                collisions[k] += s.advance().unwrap().collisions;
+            }
+            best[k] = best[k].min(t.elapsed().as_secs_f64());
         }
-        let ns = t.elapsed().as_secs_f64() * 1e9 / (steps as f64 * n as f64);
+    }
+    let mut out = Vec::new();
+    for (k, s) in sims.iter().enumerate() {
+        let ns = best[k] * 1e9 / ((steps / BLOCKS) as f64 * n as f64);
         let asleep = match &s.collider {
             grainflow::collide::Collider::TimeOfContact(t) => t.sleeping(),
             #[allow(unreachable_patterns)]
             _ => 0,
         };
         let h = s.grains.pos.iter().map(|x| x[D - 1]).sum::<f64>() / n as f64;
-        out.push((collisions as f64 / (steps as f64 * n as f64), ns, asleep as f64 / n as f64, h));
+        out.push((
+            collisions[k] as f64 / ((steps / BLOCKS * BLOCKS) as f64 * n as f64),
+            ns,
+            asleep as f64 / n as f64,
+            h,
+        ));
     }
     let (a, z) = (out[0], out[1]);
     format!(
@@ -246,13 +266,13 @@ fn main() {
            step. With `collisions.sleep`, slow grains (|v| < 0.1 for 20 steps) resting on the floor or on \
            sleepers freeze; they wake when struck faster than 0.5, when the gas pushes them with more than \
            0.5 g, or when their support wakes (support pass every 8 steps; `src/collide/time_of_contact/sleep.rs`). The same settled bed \
-           awake and asleep, 400 steps each after the warm-up; the error is the mean grain height against \
+           awake and asleep, 800 steps each after the warm-up in 8 alternating blocks (cost: the best block); the error is the mean grain height against \
            the awake bed (the sleeping bed freezes before it has finished compacting):\n\n\
            | bed | collisions per grain-step awake / asleep | ns per grain-step awake / asleep | asleep | mean height error |\n\
            |---|---|---|---|---|\n";
-    md += &sleeping::<2>("[20.0, 30.0]", 2000, 1.0, 400);
-    md += &sleeping::<2>("[60.0, 30.0]", 6000, 2.0, 400);
-    md += &sleeping::<3>("[5.0, 5.0, 12.0]", 2500, 1.0, 400);
+    md += &sleeping::<2>("[20.0, 30.0]", 2000, 1.0, 800);
+    md += &sleeping::<2>("[60.0, 30.0]", 6000, 2.0, 800);
+    md += &sleeping::<3>("[5.0, 5.0, 12.0]", 2500, 1.0, 800);
     md += "\nWhere it does not help (measured): the 50 τ sedimentation of `scenes/sedimentation_2d.toml` \
            spent > 90 % of its time in the collisions with and without sleeping after 10 min of a run \
            (stopped): the growing bed is kept awake by the grains raining onto it and by the gas force of \

@@ -22,6 +22,11 @@
 //! (how far two runs that differ only by round-off drift apart in the window) is measured by
 //! running the reference once more with the implicit backend at tolerance 1e-12.
 //! Wall time is the stepping loop only (build excluded), one thread.
+//!
+//! A third, dry scene prices **sleeping** (`collisions.sleep`, issue 8 part 5): the settled bed
+//! above without gas, time-of-contact, 3 τ; observable the mean grain height over [1, 3] τ.
+//! Awake runs take the dt ladder, sleeping runs a ladder of sleep speeds at dt = 1e-3; the
+//! reference is the awake bed at dt = 1.25e-4.
 use grainflow::collide::CollisionBackend;
 use grainflow::diagnostics::bubbles;
 use grainflow::grains::{Grains, NEVER};
@@ -173,6 +178,57 @@ fn run(scene: Scene, cfg: Cfg, bed: Option<&Grains<2>>) -> Result<Obs, String> {
     })
 }
 
+/// A run of the dry settled bed (sleeping ladder): wall time, mean height over [1, 3] τ,
+/// steps, collisions, asleep fraction at the end.
+struct BedRun {
+    wall: f64,
+    observable: f64,
+    steps: u64,
+    collisions: u64,
+    asleep: f64,
+}
+
+const BED_T_END: f64 = 3.0;
+const SLEEP_SPEEDS: [f64; 4] = [0.025, 0.05, 0.1, 0.2];
+
+fn run_bed(bed: &Grains<2>, dt: f64, sleep_speed: Option<f64>) -> BedRun {
+    let text = "dim = 2\nseed = 22\n[domain]\nsize = [20.0, 28.0]\n[grains]\ninit = \"random\"\ncount = 2000\n\
+                diameter = [0.35, 0.5]\nfraction = 0.6\n[collisions]\nrestitution = 0.8\n[run]\nduration = 3.0\n\
+                output_every = 3.0\n[output]\nframes = false\n";
+    let mut set = vec![format!("collisions.dt={dt:e}")];
+    if let Some(v) = sleep_speed {
+        set.push("collisions.sleep=true".into());
+        set.push(format!("collisions.sleep_speed={v:e}"));
+    }
+    let spec = scene::parse(text, &set).expect("bed scene");
+    let mut b = scene::build::<2>(&spec, Path::new(".")).expect("bed");
+    let sim = &mut b.sim;
+    sim.grains = bed.clone();
+    for (l, c) in sim.grains.last_collision.iter_mut().zip(sim.grains.collisions.iter_mut()) {
+        *l = NEVER;
+        *c = 0;
+    }
+    sim.collider.invalidate();
+    let steps = (BED_T_END / dt).round() as u64;
+    let (per_tau, every) = ((1.0 / dt).round() as u64, (0.05 / dt).round().max(1.0) as u64);
+    let (mut acc, mut n_acc, mut collisions) = (0.0, 0usize, 0u64);
+    let start = std::time::Instant::now();
+    for s in 1..=steps {
+        collisions += sim.advance().expect("bed step").collisions;
+        if s >= per_tau && s % every == 0 {
+            acc += sim.grains.pos.iter().map(|x| x[1]).sum::<f64>() / sim.grains.len() as f64;
+            n_acc += 1;
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let asleep = match &sim.collider {
+        grainflow::collide::Collider::TimeOfContact(t) => t.sleeping() as f64 / sim.grains.len() as f64,
+        #[allow(unreachable_patterns)]
+        _ => 0.0,
+    };
+    BedRun { wall, observable: acc / n_acc as f64, steps, collisions, asleep }
+}
+
 fn rel(a: &[f64], b: &[f64]) -> f64 {
     let d: f64 = a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt();
     d / b.iter().map(|y| y * y).sum::<f64>().sqrt()
@@ -243,6 +299,23 @@ fn main() {
             refs.push((scene, collision, reference, [fe, fp, fs]));
         }
     }
+    // the dry settled bed, awake (dt ladder) and sleeping (sleep-speed ladder)
+    let bed_ref = run_bed(&bed, DT_REF, None);
+    let mut bed_rows: Vec<(&'static str, f64, Option<f64>, BedRun)> = Vec::new();
+    for &dt in &DTS {
+        bed_rows.push(("dt", dt, None, run_bed(&bed, dt, None)));
+    }
+    for &v in &SLEEP_SPEEDS {
+        bed_rows.push(("sleep", 1e-3, Some(v), run_bed(&bed, 1e-3, Some(v))));
+    }
+    for (ladder, dt, v, r) in &bed_rows {
+        eprintln!(
+            "  settled bed {ladder} dt {dt:.1e} sleep {v:?}: {:.2} s, e_obs {:.2e}, asleep {:.0} %",
+            r.wall,
+            ((r.observable - bed_ref.observable) / bed_ref.observable).abs(),
+            100.0 * r.asleep
+        );
+    }
     let load1 = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
 
     // ---------------------------------------------------------------- CSV
@@ -305,6 +378,24 @@ fn main() {
             reference.observable
         );
     }
+    let bed_err = |r: &BedRun| ((r.observable - bed_ref.observable) / bed_ref.observable).abs();
+    for (ladder, dt, v, r) in &bed_rows {
+        let ladder = match v {
+            Some(v) => format!("{ladder} {v}"),
+            None => ladder.to_string(),
+        };
+        let _ = writeln!(
+            csv,
+            "settled_bed_dry,time_of_contact,none,{ladder},{dt:e},,ok,{:.4},{},{:.1},,,{:.4e},{:.6},{:.6},,{}",
+            r.wall,
+            r.steps,
+            1e9 * r.wall / (r.steps as f64 * bed.len() as f64),
+            bed_err(r),
+            r.observable,
+            bed_ref.observable,
+            r.collisions
+        );
+    }
     std::fs::create_dir_all("paper").unwrap();
     std::fs::write("paper/time_vs_error.csv", &csv).unwrap();
 
@@ -354,8 +445,20 @@ fn main() {
         panel(Scene::FluidizedBed, 1, "FLUIDIZED BED: P AT T = 1 .. 4"),
         panel(Scene::FluidizedBed, 2, "FLUIDIZED BED: BED EXPANSION"),
     ];
-    let mut img = Image::new(3 * 570, 2 * 470, [255, 255, 255]);
-    for (i, p) in panels.iter().enumerate() {
+    let sleep_panel = {
+        let mut p = Plot::new("SETTLED BED (DRY, TOC): MEAN HEIGHT", "WALL TIME (S)", "OBSERVABLE ERROR");
+        p.xlog = true;
+        p.ylog = true;
+        for (ladder, label) in [("dt", "AWAKE, DT LADDER"), ("sleep", "SLEEP, SPEED LADDER")] {
+            let mut pts: Vec<(f64, f64)> =
+                bed_rows.iter().filter(|r| r.0 == ladder).map(|r| (r.3.wall, bed_err(&r.3).max(1e-9))).collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            p.add(label, pts, true, true);
+        }
+        p.render(560, 460)
+    };
+    let mut img = Image::new(3 * 570, 3 * 470, [255, 255, 255]);
+    for (i, p) in panels.iter().chain(std::iter::once(&sleep_panel)).enumerate() {
         img.blit(p, (i % 3) * 570, (i / 3) * 470);
     }
     img.write_png(Path::new("paper/time_vs_error.png")).unwrap();
@@ -365,7 +468,7 @@ fn main() {
     let _ = writeln!(md, "# Run time against error, whole coupled model\n");
     let _ = writeln!(
         md,
-        "Generated by `cargo run --release --example time_vs_error` in {:.0} s (load average {} at start, {} at the end; 2 shared cores, one thread per run: absolute times are upper bounds, ratios within this run compare). Data: `time_vs_error.csv`; figure: `time_vs_error.png` (wall time of the stepping loop against error, log-log; top row sedimentation, bottom row fluidized bed; left the pressure field at 0.2 and 0.4 τ, middle at 1, 2, … τ, right the scene's scalar observable).\n",
+        "Generated by `cargo run --release --example time_vs_error` in {:.0} s (load average {} at start, {} at the end; 2 shared cores, one thread per run: absolute times are upper bounds, ratios within this run compare). Data: `time_vs_error.csv`; figure: `time_vs_error.png` (wall time of the stepping loop against error, log-log; top row sedimentation, middle row fluidized bed, bottom row the dry settled bed awake and sleeping; left the pressure field at 0.2 and 0.4 τ, middle at 1, 2, … τ, right the scene's scalar observable).\n",
         t0.elapsed().as_secs_f64(),
         load0.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
         load1.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
@@ -523,6 +626,44 @@ fn main() {
 - **Time-of-contact in the dense bed is not chaotic over 4 τ here (floor 1e-13) but its error does not decrease monotonically with dt** (bed expansion 6.8e-4, 2.9e-3, 2.4e-3, 1.1e-3): the time-of-contact rule (elastic if a grain collided in this or the previous step) depends on dt itself, so in an enduring-contact bed the dissipation, and with it the model, changes with dt. The errors stay ≤ 0.3 % of the expansion.\n\
 - **Soft-sphere costs {slo:.1}–{shi:.1}× time-of-contact per run** at the same coupled dt and pressure backend (its DEM sub-step is set by the contact time, ≈ 2.4e-4 τ for the lightest pair) with the same errors; it is not on the front for these frictionless scenes.\n"
     );
+    let _ = writeln!(
+        md,
+        "\n## Sleeping: the dry settled bed\n\n\
+The settled bed of the fluidized-bed scene without gas (2000 discs, 20 l × 28 l, time-of-contact, r = 0.8, 3 τ). \
+Observable: the mean grain height over [1, 3] τ; reference: awake at dt = {DT_REF:e} (mean height {:.5} l). \
+Awake runs take the dt ladder; sleeping runs (`collisions.sleep = true`, `collisions.sleep_speed` = v, wake speed 5 v) \
+run at dt = 1e-3. Bottom panel of the figure.\n\n\
+| run | dt | wall s | ns/grain-step | collisions per grain-step | asleep at 3 τ | e_obs (mean height) |\n|---|---|---|---|---|---|---|",
+        bed_ref.observable
+    );
+    for (ladder, dt, v, r) in &bed_rows {
+        let name = match v {
+            Some(v) => format!("sleep, v = {v}"),
+            None => format!("awake ({ladder} ladder)"),
+        };
+        let _ = writeln!(
+            md,
+            "| {name} | {dt:.1e} | {:.2} | {:.1} | {:.3} | {:.0} % | {:.2e} |",
+            r.wall,
+            1e9 * r.wall / (r.steps as f64 * bed.len() as f64),
+            r.collisions as f64 / (r.steps as f64 * bed.len() as f64),
+            100.0 * r.asleep,
+            bed_err(r)
+        );
+    }
+    if let Some(awake) = bed_rows.iter().find(|r| r.0 == "dt" && r.1 == 1e-3) {
+        let _ = writeln!(md);
+        for r in bed_rows.iter().filter(|r| r.0 == "sleep") {
+            let _ = writeln!(
+                md,
+                "- sleep speed {}: {:.2}× the awake wall time at the same dt, mean-height error {:.2e} (awake at dt = 1e-3: {:.2e})",
+                r.2.unwrap_or(0.0),
+                r.3.wall / awake.3.wall,
+                bed_err(&r.3),
+                bed_err(&awake.3)
+            );
+        }
+    }
     std::fs::write("paper/time_vs_error.md", md).unwrap();
     eprintln!("wrote paper/time_vs_error.{{csv,png,md}} in {:.0} s", t0.elapsed().as_secs_f64());
 }

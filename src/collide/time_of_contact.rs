@@ -112,14 +112,25 @@ impl<const D: usize> TimeOfContact<D> {
         let mut g = Vector::<D>::zeros();
         g[D - 1] = -gravity;
         let h = 0.5 * dt * dt;
-        for (i, ((x, v), a)) in grains.pos.iter_mut().zip(grains.vel.iter_mut()).zip(&grains.accel).enumerate() {
-            if sleep.is_some_and(|s| s.is_asleep(i)) {
-                continue;
-            }
+        let fly = |x: &mut Vector<D>, v: &mut Vector<D>, a: &Vector<D>| {
             let acc = a + g;
             *x += *v * dt + acc * h;
             *v += acc * dt;
             domain.wrap(x);
+        };
+        match sleep {
+            // sleepers do not move: only the awake grains fly
+            Some(s) => {
+                for &i in s.awake() {
+                    let i = i as usize;
+                    fly(&mut grains.pos[i], &mut grains.vel[i], &grains.accel[i]);
+                }
+            }
+            None => {
+                for ((x, v), a) in grains.pos.iter_mut().zip(grains.vel.iter_mut()).zip(&grains.accel) {
+                    fly(x, v, a);
+                }
+            }
         }
     }
 
@@ -129,10 +140,21 @@ impl<const D: usize> TimeOfContact<D> {
         let mut max_ov = 0.0f64;
         let pos = &grains.pos;
         let rad = &grains.radius;
-        let asleep = |k: usize| self.sleep.as_ref().is_some_and(|s| s.is_asleep(k));
-        for &[i, j] in self.verlet.pairs() {
+        // with sleeping, only the pairs with an awake grain and the awake grains' walls
+        if let Some(s) = self.sleep.as_mut() {
+            s.refresh(&self.verlet);
+        }
+        let sleep = self.sleep.as_ref();
+        let (pairs, awake) = match sleep {
+            Some(s) => (s.active_pairs(), Some(s.awake())),
+            None => (self.verlet.pairs(), None),
+        };
+        for &[i, j] in pairs {
             let (iu, ju) = (i as usize, j as usize);
-            if asleep(iu) && asleep(ju) {
+            if let Some(s) = sleep
+                && s.is_asleep(iu)
+                && s.is_asleep(ju)
+            {
                 continue;
             }
             let d = domain.delta(&pos[iu], &pos[ju]);
@@ -147,10 +169,10 @@ impl<const D: usize> TimeOfContact<D> {
                 self.contacts.push(Contact { i, j, n });
             }
         }
-        for (i, (x, &r)) in pos.iter().zip(rad).enumerate() {
-            if asleep(i) {
-                continue;
-            }
+        let n = pos.len();
+        for idx in 0..awake.map_or(n, <[u32]>::len) {
+            let i = awake.map_or(idx, |a| a[idx] as usize);
+            let (x, r) = (&pos[i], rad[i]);
             for k in 0..D {
                 if domain.periodic[k] {
                     continue;
@@ -265,6 +287,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
         let n = grains.len();
         if let Some(s) = self.sleep.as_mut() {
             s.fit(n);
+            s.refresh(&self.verlet);
         }
         Self::free_flight(grains, domain, gravity, dt, self.sleep.as_ref());
         let rmax = grains.max_radius();

@@ -33,7 +33,8 @@ pub const FILE: &str = "checkpoint.bin";
 /// Temporary file the writer fills before the rename.
 pub const TEMP: &str = ".checkpoint.bin.tmp";
 /// The format version this build reads and writes. 2: the soft-sphere backend saves its contact
-/// touch flags. 3: the bubble tracker saves node sets, families and event counts. An older
+/// touch flags. 3: the bubble tracker saves node sets, families and event counts; sleeping saves its
+/// support-pass phase and its awake and candidate-pair lists. An older
 /// checkpoint is refused with [`CheckpointError::Version`].
 pub const VERSION: u32 = 3;
 const MAGIC: &[u8; 8] = b"GFCKPT\r\n";

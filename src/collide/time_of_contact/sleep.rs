@@ -19,6 +19,12 @@
 //! Wakes cascade: a grain whose only support woke loses its support at the next support pass
 //! (every [`SUPPORT_EVERY`] steps; the gas test runs every step).
 //!
+//! What a sleeper costs: nothing in free flight and the wall search (only the awake list is
+//! visited) and nothing in the contact search (the candidate pairs exclude pairs of sleepers;
+//! the list is remade at a Verlet rebuild or when grains fell asleep, and a woken grain's pairs
+//! are appended); what remains per step is one flag test per grain for the slow counters and
+//! the gas wake test, and the support pass every [`SUPPORT_EVERY`] steps.
+//!
 //! What it costs in accuracy: momentum given to a sleeper goes to the floor at once (the bed is
 //! rigid), and grains slower than `speed` are stopped. Sleeping is off by default
 //! (`collisions.sleep`); `paper/skip.md` measures speed and error.
@@ -72,6 +78,25 @@ pub struct Sleep {
     since_support: u32,
     scratch8: Vec<u8>,
     scratch32: Vec<u32>,
+    /// Awake grains and sleepers (indices). Between two full refreshes a grain that wakes is
+    /// appended to `awake` and stays in `sleepers` (the flags decide).
+    awake: Vec<u32>,
+    sleepers: Vec<u32>,
+    /// Candidate contacts: the Verlet pairs with an awake grain at the last full refresh, plus
+    /// those of grains woken since (a superset: a pair of sleepers in it is skipped).
+    active_pairs: Vec<[u32; 2]>,
+    /// Verlet build the pair lists belong to.
+    pairs_build: u64,
+    /// Per grain, its Verlet pairs (CSR into the list's pairs), for the woken grains; made for
+    /// Verlet build `csr_build`.
+    csr_build: u64,
+    pair_start: Vec<u32>,
+    pair_of: Vec<u32>,
+    /// Grains woken since the last refresh.
+    woken: Vec<u32>,
+    /// Some grain fell asleep (or the grains were permuted, or resized) since the last full
+    /// refresh.
+    dirty: bool,
 }
 
 impl Sleep {
@@ -85,11 +110,23 @@ impl Sleep {
             since_support: 0,
             scratch8: Vec::new(),
             scratch32: Vec::new(),
+            awake: Vec::new(),
+            sleepers: Vec::new(),
+            active_pairs: Vec::new(),
+            pairs_build: u64::MAX,
+            csr_build: u64::MAX,
+            pair_start: Vec::new(),
+            pair_of: Vec::new(),
+            woken: Vec::new(),
+            dirty: true,
         }
     }
 
     /// Size the state for `n` grains (new grains awake).
     pub fn fit(&mut self, n: usize) {
+        if self.asleep.len() != n {
+            self.dirty = true;
+        }
         self.asleep.resize(n, 0);
         self.slow.resize(n, 0);
         self.supported.resize(n, 0);
@@ -104,8 +141,74 @@ impl Sleep {
     /// Wake grain `i`.
     #[inline]
     pub fn wake(&mut self, i: usize) {
+        if self.asleep[i] != 0 {
+            self.woken.push(i as u32);
+        }
         self.asleep[i] = 0;
         self.slow[i] = 0;
+    }
+
+    /// Bring the awake list and the candidate pairs up to date with the flags and `verlet`:
+    /// in full after a rebuild of the list, a permutation or a support pass that put grains to
+    /// sleep (O(grains + pairs)); otherwise only the grains woken since are added, with their
+    /// pairs to sleepers (O(woken · neighbours)). A pair of sleepers is no contact, so the
+    /// contact search never looks at the bed's interior.
+    pub fn refresh<const D: usize>(&mut self, verlet: &VerletList<D>) {
+        let pairs = verlet.pairs();
+        if self.csr_build != verlet.builds() {
+            {
+                // per-grain pair lists of the new Verlet list
+                let n = self.asleep.len();
+                self.pair_start.clear();
+                self.pair_start.resize(n + 1, 0);
+                for &[i, j] in pairs {
+                    self.pair_start[i as usize + 1] += 1;
+                    self.pair_start[j as usize + 1] += 1;
+                }
+                for k in 0..n {
+                    self.pair_start[k + 1] += self.pair_start[k];
+                }
+                self.pair_of.resize(self.pair_start[n] as usize, 0);
+                self.scratch32.clear();
+                self.scratch32.extend_from_slice(&self.pair_start[..n]);
+                for (p, &[i, j]) in pairs.iter().enumerate() {
+                    for g in [i, j] {
+                        let c = &mut self.scratch32[g as usize];
+                        self.pair_of[*c as usize] = p as u32;
+                        *c += 1;
+                    }
+                }
+                self.csr_build = verlet.builds();
+            }
+        }
+        if self.dirty || self.pairs_build != verlet.builds() {
+            self.pairs_build = verlet.builds();
+            self.awake.clear();
+            self.sleepers.clear();
+            for (i, &a) in self.asleep.iter().enumerate() {
+                if a != 0 { &mut self.sleepers } else { &mut self.awake }.push(i as u32);
+            }
+            self.active_pairs.clear();
+            let asleep = &self.asleep;
+            self.active_pairs
+                .extend(pairs.iter().filter(|&&[i, j]| asleep[i as usize] == 0 || asleep[j as usize] == 0));
+            self.woken.clear();
+            self.dirty = false;
+            return;
+        }
+        for k in 0..self.woken.len() {
+            let w = self.woken[k] as usize;
+            self.awake.push(w as u32);
+            for &p in &self.pair_of[self.pair_start[w] as usize..self.pair_start[w + 1] as usize] {
+                let [i, j] = pairs[p as usize];
+                let partner = if i as usize == w { j } else { i };
+                // a partner awake now already had this pair listed (or appended it)
+                if self.asleep[partner as usize] != 0 {
+                    self.active_pairs.push([i, j]);
+                }
+            }
+        }
+        self.woken.clear();
     }
 
     /// Number of sleeping grains.
@@ -113,10 +216,21 @@ impl Sleep {
         self.asleep.iter().filter(|&&a| a != 0).count()
     }
 
+    /// The awake grains (after [`Self::refresh`]).
+    pub fn awake(&self) -> &[u32] {
+        &self.awake
+    }
+
+    /// The candidate contact pairs (after [`Self::refresh`]).
+    pub fn active_pairs(&self) -> &[[u32; 2]] {
+        &self.active_pairs
+    }
+
     /// Follow the grains' permutation.
     pub fn permute(&mut self, perm: &[u32]) {
         permute_into(&mut self.asleep, perm, &mut self.scratch8);
         permute_into(&mut self.slow, perm, &mut self.scratch32);
+        self.dirty = true;
     }
 
     /// End of a step: wake sleepers that lost their support or feel the gas, put slow
@@ -135,15 +249,18 @@ impl Sleep {
         if self.since_support < SUPPORT_EVERY {
             // between support passes: count slow steps, wake sleepers the gas lifts
             let (speed2, wake_a2) = (self.cfg.speed * self.cfg.speed, (self.cfg.wake_accel * gravity).powi(2));
-            for i in 0..grains.len() {
-                if self.asleep[i] != 0 {
-                    if grains.accel[i].norm_squared() > wake_a2 {
-                        self.wake(i);
-                    }
-                } else if grains.vel[i].norm_squared() < speed2 {
+            for &i in &self.awake {
+                let i = i as usize;
+                if grains.vel[i].norm_squared() < speed2 {
                     self.slow[i] = self.slow[i].saturating_add(1);
                 } else {
                     self.slow[i] = 0;
+                }
+            }
+            for k in 0..self.sleepers.len() {
+                let i = self.sleepers[k] as usize;
+                if self.asleep[i] != 0 && grains.accel[i].norm_squared() > wake_a2 {
+                    self.wake(i);
                 }
             }
             return;
@@ -190,6 +307,7 @@ impl Sleep {
             }
             if self.slow[i] >= self.cfg.steps && self.supported[i] != 0 && !lifted {
                 self.asleep[i] = 1;
+                self.dirty = true;
                 grains.vel[i].fill(0.0);
             }
         }
@@ -198,11 +316,14 @@ impl Sleep {
 
 impl Sleep {
     /// Checkpoint: the sleep flags and slow-step counters.
+    /// The lists are saved as they are (their order, which grows by appending between full
+    /// refreshes, is the order of the contact sweeps, so a resumed run stays bit-identical).
     pub fn save_state(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; asleep, slow);
+        crate::persist_fields!(save e, self; asleep, slow, since_support, awake, sleepers, active_pairs, pairs_build, woken, dirty);
     }
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
-        crate::persist_fields!(load d, self; asleep, slow);
+        crate::persist_fields!(load d, self; asleep, slow, since_support, awake, sleepers, active_pairs, pairs_build, woken, dirty);
+        self.csr_build = u64::MAX;
         self.supported.resize(self.asleep.len(), 0);
         self.hits.resize(self.asleep.len(), 0);
         Ok(())
