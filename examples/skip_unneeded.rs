@@ -194,12 +194,12 @@ fn sleeping<const D: usize>(size: &str, n: usize, warm: f64, steps: u64) -> Stri
     }
     let (a, z) = (out[0], out[1]);
     format!(
-        "| {D}D settled bed, {n} grains, after {warm} τ | {:.2} / {:.2} | {:.1} / {:.1} ({:.2}×) | {:.0} % | {:+.2} % ({:+.3} l) |\n",
+        "| {D}D settled bed, {n} grains, after {warm} τ | {:.2} / {:.2} | {:.1} / {:.1} (asleep {:.2}× awake) | {:.0} % | {:+.2} % ({:+.3} l) |\n",
         a.0,
         z.0,
         a.1,
         z.1,
-        a.1 / z.1,
+        z.1 / a.1,
         100.0 * z.2,
         100.0 * (z.3 / a.3 - 1.0),
         z.3 - a.3
@@ -273,10 +273,13 @@ fn main() {
     md += &sleeping::<2>("[20.0, 30.0]", 2000, 1.0, 800);
     md += &sleeping::<2>("[60.0, 30.0]", 6000, 2.0, 800);
     md += &sleeping::<3>("[5.0, 5.0, 12.0]", 2500, 1.0, 800);
-    md += "\nWhere it does not help (measured): the 50 τ sedimentation of `scenes/sedimentation_2d.toml` \
-           spent > 90 % of its time in the collisions with and without sleeping after 10 min of a run \
-           (stopped): the growing bed is kept awake by the grains raining onto it and by the gas force of \
-           the compacting bed. Sleeping is therefore off by default.\n";
+    md += "\nA sleeper is skipped by free flight, the wall search and the contact search (an awake list and a \
+           candidate-pair list without sleeper–sleeper pairs, kept incrementally as grains wake); what it still \
+           costs is a flag test per step and its share of the support pass every 8 steps.\n\n\
+           Where it does not help (measured, `examples/dense_bed.rs`): the 50 τ sedimentation of \
+           `scenes/sedimentation_2d.toml`. Its bed boils under the elastic rule (67–81 collisions per grain-step in \
+           the bottom 9 l at 30 τ, median speed 0.01–0.02), so the cascade of sleepers from the floor stalls after \
+           the first row (about 1 % of the bed asleep after 600 steps). Sleeping is therefore off by default.\n";
     print!("{md}");
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("paper/skip.md");
     std::fs::write(&path, md).expect("write paper/skip.md");

@@ -190,6 +190,10 @@ struct BedRun {
 
 const BED_T_END: f64 = 3.0;
 const SLEEP_SPEEDS: [f64; 4] = [0.025, 0.05, 0.1, 0.2];
+/// The dt ladder of the bed, down to about the dry scene's recommended dt (2.3e-4).
+const BED_DTS: [f64; 5] = [4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4];
+/// dt of the sleep-speed ladder.
+const SLEEP_DT: f64 = 2.5e-4;
 
 fn run_bed(bed: &Grains<2>, dt: f64, sleep_speed: Option<f64>) -> BedRun {
     let text = "dim = 2\nseed = 22\n[domain]\nsize = [20.0, 28.0]\n[grains]\ninit = \"random\"\ncount = 2000\n\
@@ -302,11 +306,16 @@ fn main() {
     // the dry settled bed, awake (dt ladder) and sleeping (sleep-speed ladder)
     let bed_ref = run_bed(&bed, DT_REF, None);
     let mut bed_rows: Vec<(&'static str, f64, Option<f64>, BedRun)> = Vec::new();
-    for &dt in &DTS {
+    for &dt in &BED_DTS {
         bed_rows.push(("dt", dt, None, run_bed(&bed, dt, None)));
     }
     for &v in &SLEEP_SPEEDS {
-        bed_rows.push(("sleep", 1e-3, Some(v), run_bed(&bed, 1e-3, Some(v))));
+        bed_rows.push(("sleep", SLEEP_DT, Some(v), run_bed(&bed, SLEEP_DT, Some(v))));
+    }
+    for &dt in &BED_DTS {
+        if dt != SLEEP_DT {
+            bed_rows.push(("sleep dt", dt, Some(0.1), run_bed(&bed, dt, Some(0.1))));
+        }
     }
     for (ladder, dt, v, r) in &bed_rows {
         eprintln!(
@@ -449,10 +458,18 @@ fn main() {
         let mut p = Plot::new("SETTLED BED (DRY, TOC): MEAN HEIGHT", "WALL TIME (S)", "OBSERVABLE ERROR");
         p.xlog = true;
         p.ylog = true;
-        for (ladder, label) in [("dt", "AWAKE, DT LADDER"), ("sleep", "SLEEP, SPEED LADDER")] {
-            let mut pts: Vec<(f64, f64)> =
-                bed_rows.iter().filter(|r| r.0 == ladder).map(|r| (r.3.wall, bed_err(&r.3).max(1e-9))).collect();
-            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        // each series in its ladder's order (dt falling, or sleep speed rising)
+        type BedRow = (&'static str, f64, Option<f64>, BedRun);
+        let keep = |k: usize, r: &BedRow| match k {
+            0 => r.0 == "dt",
+            1 => r.0 == "sleep",
+            _ => r.0 == "sleep dt" || (r.0 == "sleep" && r.2 == Some(0.1)),
+        };
+        let series = ["AWAKE, DT LADDER", "SLEEP V = 0.025 .. 0.2, DT 2.5E-4", "SLEEP V = 0.1, DT LADDER"];
+        for (k, label) in series.iter().enumerate() {
+            let mut rows: Vec<_> = bed_rows.iter().filter(|r| keep(k, r)).collect();
+            rows.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.2.unwrap_or(0.0).total_cmp(&b.2.unwrap_or(0.0))));
+            let pts = rows.iter().map(|r| (r.3.wall, bed_err(&r.3).max(1e-9))).collect();
             p.add(label, pts, true, true);
         }
         p.render(560, 460)
@@ -631,8 +648,8 @@ fn main() {
         "\n## Sleeping: the dry settled bed\n\n\
 The settled bed of the fluidized-bed scene without gas (2000 discs, 20 l × 28 l, time-of-contact, r = 0.8, 3 τ). \
 Observable: the mean grain height over [1, 3] τ; reference: awake at dt = {DT_REF:e} (mean height {:.5} l). \
-Awake runs take the dt ladder; sleeping runs (`collisions.sleep = true`, `collisions.sleep_speed` = v, wake speed 5 v) \
-run at dt = 1e-3. Bottom panel of the figure.\n\n\
+Awake runs take a dt ladder down to the dry scene's recommended dt (2.3e-4); sleeping runs (`collisions.sleep = true`, \
+`collisions.sleep_speed` = v, wake speed 5 v) a ladder of v at dt = {SLEEP_DT:e} and v = 0.1 over the dt ladder. Bottom panel of the figure.\n\n\
 | run | dt | wall s | ns/grain-step | collisions per grain-step | asleep at 3 τ | e_obs (mean height) |\n|---|---|---|---|---|---|---|",
         bed_ref.observable
     );
@@ -651,14 +668,16 @@ run at dt = 1e-3. Bottom panel of the figure.\n\n\
             bed_err(r)
         );
     }
-    if let Some(awake) = bed_rows.iter().find(|r| r.0 == "dt" && r.1 == 1e-3) {
-        let _ = writeln!(md);
-        for r in bed_rows.iter().filter(|r| r.0 == "sleep") {
+    let _ = writeln!(md);
+    for r in bed_rows.iter().filter(|r| r.0 != "dt") {
+        if let Some(awake) = bed_rows.iter().find(|a| a.0 == "dt" && a.1 == r.1) {
             let _ = writeln!(
                 md,
-                "- sleep speed {}: {:.2}× the awake wall time at the same dt, mean-height error {:.2e} (awake at dt = 1e-3: {:.2e})",
+                "- sleep speed {} at dt = {:.1e}: {:.2}× the awake wall time at the same dt, {:.0} % asleep at 3 τ, mean-height error {:.2e} (awake at the same dt: {:.2e})",
                 r.2.unwrap_or(0.0),
+                r.1,
                 r.3.wall / awake.3.wall,
+                100.0 * r.3.asleep,
                 bed_err(&r.3),
                 bed_err(&awake.3)
             );

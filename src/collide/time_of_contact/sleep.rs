@@ -25,6 +25,11 @@
 //! are appended); what remains per step is one flag test per grain for the slow counters and
 //! the gas wake test, and the support pass every [`SUPPORT_EVERY`] steps.
 //!
+//! When it takes hold: a bed falls asleep from the floor up only if its grains stay slower than
+//! `speed` for `steps` steps, and under the elastic rule a resting bed "boils" at speeds of order
+//! `g Δt` per layer. At the dry scenes' recommended dt (≈ 2.3e-4) a 35-layer 2D bed is 65–75 %
+//! asleep within 1–3 τ; at dt = 1e-3 under 3 % (`paper/time_vs_error.md`).
+//!
 //! What it costs in accuracy: momentum given to a sleeper goes to the floor at once (the bed is
 //! rigid), and grains slower than `speed` are stopped. Sleeping is off by default
 //! (`collisions.sleep`); `paper/skip.md` measures speed and error.
