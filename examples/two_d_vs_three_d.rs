@@ -456,7 +456,7 @@ fn main() {
     );
     let _ = writeln!(
         md,
-        "**Caveats.** The 3D columns are narrow (6 l × 6 l: walls within 3 l of every grain) and the settling points come from five records of a 10 τ transient; `README.md`'s Fig. 4 table has the 3D point at φs = 0.31 −13 % *below* the law in an 8 l × 8 l column over 20 τ, here it is above: the 3D settling measurement scatters by ±15 % between set-ups and is not converged in size. Cost: 3D costs {:.1}–{:.1}× more per grain-step than 2D (more neighbours per grain, 8 halo nodes instead of 4, a 3D pressure solve), and a 3D scene needs far more grains for the same box in l.\n",
+        "**Caveats.** The 3D columns are narrow (6 l × 6 l: walls within 3 l of every grain) and the settling points come from five records of a 10 τ transient; `paper/README.md`'s Fig. 4 table has the 3D points +14.9 % (φs 0.32) and +26.0 % (0.40) above the law in an 8 l × 8 l column of 40 000 spheres over 20 τ (an earlier −13 … −18 % came from a column so short that its last records measured the consolidating bed), the same sign as here: the 3D suspension settles faster than the law, by more the older and denser it is (its structured lattice is more permeable than κ at the mean φs), and the size of the excess depends on the set-up. Cost: 3D costs {:.1}–{:.1}× more per grain-step than 2D (more neighbours per grain, 8 halo nodes instead of 4, a 3D pressure solve), and a 3D scene needs far more grains for the same box in l.\n",
         [settle_cost_ratio(&settle, &phis), bub3.ns / bub2.ns, umf3.ns / umf2.ns]
             .iter()
             .copied()
