@@ -238,6 +238,44 @@ impl<const D: usize> VerletList<D> {
     }
 }
 
+/// Grain → incident items as CSR: `start[g]..start[g + 1]` indexes `items`, which holds, for
+/// every grain, the items that touch it in increasing item order. Item `k` touches the grains
+/// `ends(k)`; an end `>= n` (a wall) is no grain. `cursor` is scratch. O(n + items), no
+/// allocation once the buffers have grown.
+pub fn incidence(
+    n: usize,
+    count: usize,
+    ends: impl Fn(usize) -> [u32; 2],
+    start: &mut Vec<u32>,
+    items: &mut Vec<u32>,
+    cursor: &mut Vec<u32>,
+) {
+    start.clear();
+    start.resize(n + 1, 0);
+    for k in 0..count {
+        for g in ends(k) {
+            if (g as usize) < n {
+                start[g as usize + 1] += 1;
+            }
+        }
+    }
+    for g in 0..n {
+        start[g + 1] += start[g];
+    }
+    items.resize(start[n] as usize, 0);
+    cursor.clear();
+    cursor.extend_from_slice(&start[..n]);
+    for k in 0..count {
+        for g in ends(k) {
+            if (g as usize) < n {
+                let c = &mut cursor[g as usize];
+                items[*c as usize] = k as u32;
+                *c += 1;
+            }
+        }
+    }
+}
+
 use crate::persist::{DecodeError, Decoder, Encoder};
 
 impl<const D: usize> CellList<D> {

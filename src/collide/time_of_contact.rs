@@ -195,31 +195,16 @@ impl<const D: usize> TimeOfContact<D> {
     }
 
     fn build_adjacency(&mut self, n: usize) {
-        self.adj_start.clear();
-        self.adj_start.resize(n + 1, 0);
-        for c in &self.contacts {
-            self.adj_start[c.i as usize + 1] += 1;
-            if c.j < WALL_BASE {
-                self.adj_start[c.j as usize + 1] += 1;
-            }
-        }
-        for k in 0..n {
-            self.adj_start[k + 1] += self.adj_start[k];
-        }
-        self.adj.resize(self.adj_start[n] as usize, 0);
-        // use `grain_mark` as a cursor temporarily
-        self.grain_mark.clear();
-        self.grain_mark.extend_from_slice(&self.adj_start[..n]);
-        for (ci, c) in self.contacts.iter().enumerate() {
-            let a = &mut self.grain_mark[c.i as usize];
-            self.adj[*a as usize] = ci as u32;
-            *a += 1;
-            if c.j < WALL_BASE {
-                let b = &mut self.grain_mark[c.j as usize];
-                self.adj[*b as usize] = ci as u32;
-                *b += 1;
-            }
-        }
+        // walls (`j >= WALL_BASE`) are no grain: `incidence` skips ends `>= n`
+        let contacts = &self.contacts;
+        crate::neighbors::incidence(
+            n,
+            contacts.len(),
+            |k| [contacts[k].i, contacts[k].j],
+            &mut self.adj_start,
+            &mut self.adj,
+            &mut self.grain_mark,
+        );
         self.grain_mark.clear();
         self.grain_mark.resize(n, 0);
         self.contact_mark.clear();

@@ -161,30 +161,16 @@ impl Sleep {
     pub fn refresh<const D: usize>(&mut self, verlet: &VerletList<D>) {
         let pairs = verlet.pairs();
         if self.csr_build != verlet.builds() {
-            {
-                // per-grain pair lists of the new Verlet list
-                let n = self.asleep.len();
-                self.pair_start.clear();
-                self.pair_start.resize(n + 1, 0);
-                for &[i, j] in pairs {
-                    self.pair_start[i as usize + 1] += 1;
-                    self.pair_start[j as usize + 1] += 1;
-                }
-                for k in 0..n {
-                    self.pair_start[k + 1] += self.pair_start[k];
-                }
-                self.pair_of.resize(self.pair_start[n] as usize, 0);
-                self.scratch32.clear();
-                self.scratch32.extend_from_slice(&self.pair_start[..n]);
-                for (p, &[i, j]) in pairs.iter().enumerate() {
-                    for g in [i, j] {
-                        let c = &mut self.scratch32[g as usize];
-                        self.pair_of[*c as usize] = p as u32;
-                        *c += 1;
-                    }
-                }
-                self.csr_build = verlet.builds();
-            }
+            // per-grain pair lists of the new Verlet list
+            crate::neighbors::incidence(
+                self.asleep.len(),
+                pairs.len(),
+                |p| pairs[p],
+                &mut self.pair_start,
+                &mut self.pair_of,
+                &mut self.scratch32,
+            );
+            self.csr_build = verlet.builds();
         }
         if self.dirty || self.pairs_build != verlet.builds() {
             self.pairs_build = verlet.builds();
