@@ -403,9 +403,8 @@ fn collide_sleeper<const D: usize>(
     step: u64,
 ) -> bool {
     let (iu, ju) = (c.i as usize, c.j as usize);
-    if sleep.is_asleep(iu) && sleep.is_asleep(ju) {
-        return false;
-    }
+    // the contact search lists no pair of sleepers, and grains only wake during the sweeps
+    debug_assert!(!(sleep.is_asleep(iu) && sleep.is_asleep(ju)));
     // approach speed along n (from i to j)
     let vn = (vel[iu] - vel[ju]).dot(&c.n);
     let awake = if sleep.is_asleep(ju) { iu } else { ju };
