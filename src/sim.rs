@@ -25,6 +25,8 @@ pub struct Tally {
     pub steps: u64,
     pub collisions: u64,
     pub max_overlap: f64,
+    /// Σ floor impulse ([`StepStats::floor_impulse`]).
+    pub floor_impulse: f64,
 }
 
 impl Tally {
@@ -32,6 +34,7 @@ impl Tally {
         self.steps += 1;
         self.collisions += s.collisions;
         self.max_overlap = self.max_overlap.max(s.max_overlap);
+        self.floor_impulse += s.floor_impulse;
     }
 }
 
@@ -129,11 +132,11 @@ impl<const D: usize> Simulation<D> {
 
 impl crate::persist::Codec for Tally {
     fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; steps, collisions, max_overlap);
+        crate::persist_fields!(save e, self; steps, collisions, max_overlap, floor_impulse);
     }
     fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
         let mut t = Self::default();
-        crate::persist_fields!(load d, t; steps, collisions, max_overlap);
+        crate::persist_fields!(load d, t; steps, collisions, max_overlap, floor_impulse);
         Ok(t)
     }
 }

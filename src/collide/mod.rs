@@ -12,7 +12,7 @@ use crate::grains::Grains;
 #[cfg(feature = "time-of-contact")]
 pub mod time_of_contact;
 #[cfg(feature = "time-of-contact")]
-pub use time_of_contact::{SleepConfig, TimeOfContact};
+pub use time_of_contact::{RestingConfig, RestingStats, SleepConfig, TimeOfContact};
 
 #[cfg(feature = "soft-sphere")]
 pub mod soft_sphere;
@@ -28,6 +28,10 @@ pub struct StepStats {
     pub max_overlap: f64,
     /// Sweeps of the contact list (time-of-contact) or sub-steps (soft-sphere).
     pub iterations: u64,
+    /// Upward impulse the floor gave the grains this step (time-of-contact: collisions and
+    /// resting impulses; 0 where the backend does not measure it). Averaged over time and
+    /// divided by `Δt`, the floor load, to compare with the bed's weight.
+    pub floor_impulse: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -63,6 +67,12 @@ pub trait CollisionBackend<const D: usize> {
 
     /// Forget cached neighbour information (after grains were moved or reordered externally).
     fn invalidate(&mut self);
+
+    /// The step length changes from `old` to `new`: rescale what the backend carries from step
+    /// to step in units of a step (time-of-contact: the resting impulses, `λ ∝ Δt`).
+    fn dt_changed(&mut self, old: f64, new: f64) {
+        let _ = (old, new);
+    }
 }
 
 /// The backend a scene picked. One variant per compiled-in backend (with none compiled in,
@@ -111,6 +121,16 @@ impl<const D: usize> CollisionBackend<D> for Collider<D> {
             Collider::TimeOfContact(ref mut b) => b.invalidate(),
             #[cfg(feature = "soft-sphere")]
             Collider::SoftSphere(ref mut b) => b.invalidate(),
+        }
+    }
+
+    fn dt_changed(&mut self, old: f64, new: f64) {
+        let _ = (old, new);
+        match *self {
+            #[cfg(feature = "time-of-contact")]
+            Collider::TimeOfContact(ref mut b) => b.dt_changed(old, new),
+            #[cfg(feature = "soft-sphere")]
+            Collider::SoftSphere(ref mut b) => b.dt_changed(old, new),
         }
     }
 }

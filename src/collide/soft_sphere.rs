@@ -639,6 +639,7 @@ impl<const D: usize> SoftSphere<D> {
         let h = dt / n_sub as f64;
         let mut max_overlap = 0.0f64;
         let mut contacts = 0;
+        let mut floor_impulse = 0.0;
         let mut m = self.motion::<FR, P>(grains, domain, gravity, 0.5 * h, h);
         for s in 0..n_sub {
             if !m.speed2.is_finite() {
@@ -655,6 +656,8 @@ impl<const D: usize> SoftSphere<D> {
                 }
             }
             self.wall_time += h;
+            // the grains push the floor down; the floor pushes them up
+            floor_impulse -= out.wall[D - 1][0][D - 1] * h;
             contacts = out.contacts;
             max_overlap = max_overlap.max(out.max_overlap);
             if max_overlap > self.cfg.overlap_limit {
@@ -671,7 +674,7 @@ impl<const D: usize> SoftSphere<D> {
         if !m.speed2.is_finite() {
             return Err(self.non_finite(grains, step));
         }
-        Ok(StepStats { collisions: contacts, max_overlap, iterations: n_sub })
+        Ok(StepStats { collisions: contacts, max_overlap, iterations: n_sub, floor_impulse })
     }
 
     fn non_finite(&mut self, grains: &Grains<D>, step: u64) -> CollisionError {

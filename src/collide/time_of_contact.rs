@@ -13,7 +13,9 @@
 //! of grains whose velocity changed in the previous sweep are revisited, so a step costs
 //! O(contacts + collisions) rather than O(sweeps × contacts).
 
+pub mod resting;
 pub mod sleep;
+pub use resting::{Resting, RestingConfig, RestingStats};
 pub use sleep::{Sleep, SleepConfig};
 
 use super::{CollisionBackend, CollisionError, StepStats};
@@ -42,6 +44,10 @@ struct Contact<const D: usize> {
     j: u32,
     /// Unit normal from `i` towards the partner.
     n: Vector<D>,
+    /// Index of the Verlet pair (unused for a wall).
+    p: u32,
+    /// Overlap (a length).
+    overlap: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -64,6 +70,8 @@ pub struct TimeOfContact<const D: usize> {
     pub overlap_limit: f64,
     /// Sleeping grains (off unless [`Self::with_sleep`]).
     sleep: Option<Sleep>,
+    /// Resting contacts by contact dynamics (off unless [`Self::with_resting`]).
+    resting: Option<Resting>,
 }
 
 impl<const D: usize> TimeOfContact<D> {
@@ -84,7 +92,19 @@ impl<const D: usize> TimeOfContact<D> {
             permute_work: PermuteWork::default(),
             overlap_limit: 0.25,
             sleep: None,
+            resting: None,
         }
+    }
+
+    /// Carry resting contacts by contact impulses (see [`resting`]).
+    pub fn with_resting(mut self, cfg: RestingConfig) -> Self {
+        self.resting = Some(Resting::new(cfg));
+        self
+    }
+
+    /// The resting-contact solver, if on.
+    pub fn resting(&self) -> Option<&Resting> {
+        self.resting.as_ref()
     }
 
     /// Let grains at rest in a supported bed sleep (see [`sleep`]).
@@ -145,11 +165,18 @@ impl<const D: usize> TimeOfContact<D> {
             s.refresh(&self.verlet);
         }
         let sleep = self.sleep.as_ref();
-        let (pairs, awake) = match sleep {
-            Some(s) => (s.active_pairs(), Some(s.awake())),
-            None => (self.verlet.pairs(), None),
+        // with the resting solver, contacts that persist from the last step stay contacts
+        // while their gap is below the margin (they do not flicker)
+        let rest = self.resting.as_ref();
+        let margin = 1.0 + rest.map_or(0.0, |r| r.cfg.margin);
+        let all = self.verlet.pairs();
+        let (active, awake) = match sleep {
+            Some(s) => (Some(s.active_pairs()), Some(s.awake())),
+            None => (None, None),
         };
-        for &[i, j] in pairs {
+        for idx in 0..active.map_or(all.len(), <[u32]>::len) {
+            let p = active.map_or(idx as u32, |a| a[idx]);
+            let [i, j] = all[p as usize];
             let (iu, ju) = (i as usize, j as usize);
             if let Some(s) = sleep
                 && s.is_asleep(iu)
@@ -160,13 +187,14 @@ impl<const D: usize> TimeOfContact<D> {
             let d = domain.delta(&pos[iu], &pos[ju]);
             let s = rad[iu] + rad[ju];
             let d2 = d.norm_squared();
-            if d2 < s * s {
+            let reach = s * margin;
+            if d2 < reach * reach && (d2 < s * s || rest.is_some_and(|r| r.held_pair(p))) {
                 let dist = d2.sqrt();
                 let ov = (s - dist) / (2.0 * rad[iu].min(rad[ju]));
                 max_ov = max_ov.max(ov);
                 let n =
                     if dist > 0.0 { d / dist } else { Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 }) };
-                self.contacts.push(Contact { i, j, n });
+                self.contacts.push(Contact { i, j, n, p, overlap: s - dist });
             }
         }
         let n = pos.len();
@@ -177,17 +205,30 @@ impl<const D: usize> TimeOfContact<D> {
                 if domain.periodic[k] {
                     continue;
                 }
-                if x[k] < r {
+                let near = |side: usize| rest.is_some_and(|rs| rs.held_wall::<D>(i, 2 * k + side));
+                if x[k] < r || (x[k] < r * margin && near(0)) {
                     max_ov = max_ov.max((r - x[k]) / (2.0 * r));
                     let mut n = Vector::<D>::zeros();
                     n[k] = -1.0;
-                    self.contacts.push(Contact { i: i as u32, j: WALL_BASE + 2 * k as u32, n });
+                    self.contacts.push(Contact {
+                        i: i as u32,
+                        j: WALL_BASE + 2 * k as u32,
+                        n,
+                        p: 0,
+                        overlap: r - x[k],
+                    });
                 }
-                if x[k] > domain.size[k] - r {
+                if x[k] > domain.size[k] - r || (x[k] > domain.size[k] - r * margin && near(1)) {
                     max_ov = max_ov.max((x[k] + r - domain.size[k]) / (2.0 * r));
                     let mut n = Vector::<D>::zeros();
                     n[k] = 1.0;
-                    self.contacts.push(Contact { i: i as u32, j: WALL_BASE + 2 * k as u32 + 1, n });
+                    self.contacts.push(Contact {
+                        i: i as u32,
+                        j: WALL_BASE + 2 * k as u32 + 1,
+                        n,
+                        p: 0,
+                        overlap: x[k] + r - domain.size[k],
+                    });
                 }
             }
         }
@@ -219,7 +260,8 @@ fn recent(last: u64, step: u64) -> bool {
     last != NEVER && last + 1 >= step
 }
 
-/// Resolve one contact if approaching. Returns true if it collided.
+/// Resolve one contact if approaching faster than `min_approach` (0 without the resting
+/// solver). Returns true if it collided.
 #[inline(always)]
 fn collide<const D: usize>(
     c: &Contact<D>,
@@ -229,14 +271,18 @@ fn collide<const D: usize>(
     count: &mut [u64],
     restitution: f64,
     step: u64,
+    min_approach: f64,
 ) -> bool {
     let iu = c.i as usize;
     if c.j >= WALL_BASE {
-        return reflect(iu, &c.n, vel, last, count, restitution, step);
+        return reflect(iu, &c.n, vel, last, count, restitution, step, min_approach);
     }
     let ju = c.j as usize;
     let vn = (vel[ju] - vel[iu]).dot(&c.n);
-    if vn >= 0.0 || vn * vn <= APPROACH_EPS * APPROACH_EPS * 2.0 * (vel[iu].norm_squared() + vel[ju].norm_squared()) {
+    if vn >= 0.0
+        || -vn <= min_approach
+        || vn * vn <= APPROACH_EPS * APPROACH_EPS * 2.0 * (vel[iu].norm_squared() + vel[ju].norm_squared())
+    {
         return false;
     }
     let e = if recent(last[iu], step) || recent(last[ju], step) { 1.0 } else { restitution };
@@ -259,6 +305,16 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
 
     fn invalidate(&mut self) {
         self.verlet.invalidate();
+        // the impulses are keyed by storage slot: grains moved or reordered outside start cold
+        if let Some(r) = self.resting.as_mut() {
+            r.reset();
+        }
+    }
+
+    fn dt_changed(&mut self, old: f64, new: f64) {
+        if let Some(r) = self.resting.as_mut() {
+            r.rescale(new / old);
+        }
     }
 
     fn step(
@@ -276,6 +332,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
         }
         Self::free_flight(grains, domain, gravity, dt, self.sleep.as_ref());
         let rmax = grains.max_radius();
+        let mut permuted = false;
         if self.verlet.update(domain, &grains.pos, &grains.radius, rmax)
             && self.verlet.builds() % REORDER_EVERY_BUILDS == 1
         {
@@ -288,6 +345,10 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             }
             self.verlet.invalidate();
             self.verlet.update(domain, &grains.pos, &grains.radius, rmax);
+            permuted = true;
+        }
+        if let Some(rest) = self.resting.as_mut() {
+            rest.sync(&self.verlet, n, permuted.then_some(&self.perm[..]));
         }
         let max_overlap = self.find_contacts(grains, domain);
         let safe_dt = |f: f64| dt * f;
@@ -300,18 +361,31 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             });
         }
         if self.contacts.is_empty() {
+            if let Some(rest) = self.resting.as_mut() {
+                rest.finish(&self.contacts, grains, domain);
+            }
             if let Some(s) = self.sleep.as_mut() {
                 s.update(grains, domain, &self.verlet, gravity);
             }
-            return Ok(StepStats { collisions: 0, max_overlap, iterations: 0 });
+            return Ok(StepStats { collisions: 0, max_overlap, iterations: 0, floor_impulse: 0.0 });
         }
         self.build_adjacency(n);
+        if let Some(rest) = self.resting.as_mut() {
+            // 1. warm start (the resting module's step 1)
+            let sleep = self.sleep.as_ref();
+            rest.begin(&self.contacts, grains, gravity, dt, |i| sleep.is_some_and(|s| s.is_asleep(i)));
+        }
         let (vel, mass) = (&mut grains.vel, &grains.mass);
         let (last, count) = (&mut grains.last_collision, &mut grains.collisions);
         let r = self.restitution;
         let limit = 200 * (self.contacts.len() as u64) + 10_000;
         let mut collisions = 0u64;
         let mut sweeps = 0u64;
+        // 2. impacts by the paper's rules; with the resting solver only those faster than
+        // its impact speed and not load-bearing
+        let impact_speed = self.resting.as_ref().map(|rest| &rest.impact_speed[..]);
+        let floor = WALL_BASE + 2 * (D as u32 - 1);
+        let mut floor_impulse = 0.0;
         self.work.clear();
         self.work.extend(0..self.contacts.len() as u32);
         while !self.work.is_empty() {
@@ -320,14 +394,19 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             self.changed.clear();
             for &ci in &self.work {
                 let c = &self.contacts[ci as usize];
+                let min_approach = impact_speed.map_or(0.0, |v| v[ci as usize]);
+                let before = if c.j == floor { vel[c.i as usize][D - 1] } else { 0.0 };
                 let hit = match self.sleep.as_mut() {
                     Some(s) if c.j < WALL_BASE && (s.is_asleep(c.i as usize) || s.is_asleep(c.j as usize)) => {
-                        collide_sleeper(c, s, vel, mass, last, count, r, step)
+                        collide_sleeper(c, s, vel, mass, last, count, r, step, min_approach)
                     }
-                    _ => collide(c, vel, mass, last, count, r, step),
+                    _ => collide(c, vel, mass, last, count, r, step, min_approach),
                 };
                 if hit {
                     collisions += 1;
+                    if c.j == floor {
+                        floor_impulse += mass[c.i as usize] * (vel[c.i as usize][D - 1] - before);
+                    }
                     for g in [c.i, c.j] {
                         if g < WALL_BASE && self.grain_mark[g as usize] != stamp {
                             self.grain_mark[g as usize] = stamp;
@@ -357,10 +436,28 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             }
             std::mem::swap(&mut self.work, &mut self.next);
         }
+        if let Some(rest) = self.resting.as_mut() {
+            // 3. the resting solve, 4. position correction and the impulses kept
+            rest.solve(
+                &self.contacts,
+                &mut grains.vel,
+                &self.adj_start,
+                &self.adj,
+                &mut self.work,
+                &mut self.next,
+                &mut self.changed,
+                &mut self.grain_mark,
+                &mut self.contact_mark,
+                gravity * dt,
+            );
+            rest.finish(&self.contacts, grains, domain);
+            sweeps += rest.stats.sweeps;
+            floor_impulse += rest.floor_impulse;
+        }
         if let Some(s) = self.sleep.as_mut() {
             s.update(grains, domain, &self.verlet, gravity);
         }
-        Ok(StepStats { collisions, max_overlap, iterations: sweeps })
+        Ok(StepStats { collisions, max_overlap, iterations: sweeps, floor_impulse })
     }
 }
 
@@ -376,9 +473,10 @@ fn reflect<const D: usize>(
     count: &mut [u64],
     restitution: f64,
     step: u64,
+    min_approach: f64,
 ) -> bool {
     let vn = vel[a].dot(n);
-    if vn <= 0.0 || vn * vn <= APPROACH_EPS * APPROACH_EPS * vel[a].norm_squared() {
+    if vn <= 0.0 || vn <= min_approach || vn * vn <= APPROACH_EPS * APPROACH_EPS * vel[a].norm_squared() {
         return false;
     }
     let e = if recent(last[a], step) { 1.0 } else { restitution };
@@ -401,6 +499,7 @@ fn collide_sleeper<const D: usize>(
     count: &mut [u64],
     restitution: f64,
     step: u64,
+    min_approach: f64,
 ) -> bool {
     let (iu, ju) = (c.i as usize, c.j as usize);
     // the contact search lists no pair of sleepers, and grains only wake during the sweeps
@@ -411,11 +510,11 @@ fn collide_sleeper<const D: usize>(
     if vn > sleep.cfg.wake_speed || (vn > 0.0 && sleep.hits[awake] >= sleep::MAX_SLEEPER_HITS) {
         sleep.wake(iu);
         sleep.wake(ju);
-        return collide(c, vel, mass, last, count, restitution, step);
+        return collide(c, vel, mass, last, count, restitution, step, min_approach);
     }
     // the awake grain meets an immovable obstacle with normal `n` (pointing into it)
     let (a, n) = if sleep.is_asleep(ju) { (iu, c.n) } else { (ju, -c.n) };
-    let hit = reflect(a, &n, vel, last, count, restitution, step);
+    let hit = reflect(a, &n, vel, last, count, restitution, step, min_approach);
     if hit {
         sleep.hits[a] += 1;
     }
@@ -430,11 +529,17 @@ impl<const D: usize> TimeOfContact<D> {
         if let Some(s) = &self.sleep {
             s.save_state(e);
         }
+        if let Some(r) = &self.resting {
+            r.save_state(e);
+        }
     }
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
         self.verlet.load_state(d)?;
         if let Some(s) = self.sleep.as_mut() {
             s.load_state(d)?;
+        }
+        if let Some(r) = self.resting.as_mut() {
+            r.load_state(d)?;
         }
         Ok(())
     }

@@ -36,7 +36,7 @@ pub const TEMP: &str = ".checkpoint.bin.tmp";
 /// touch flags. 3: the bubble tracker saves node sets, families and event counts; sleeping saves its
 /// support-pass phase and its awake and candidate-pair lists. An older
 /// checkpoint is refused with [`CheckpointError::Version`].
-pub const VERSION: u32 = 3;
+pub const VERSION: u32 = 4;
 const MAGIC: &[u8; 8] = b"GFCKPT\r\n";
 const PREFIX: usize = 8 + 4 + 8;
 

@@ -70,7 +70,7 @@ pub fn prepare_dir(out: &Path, force: bool) -> Result<(), RunError> {
 
 /// Columns of `series.csv`; a scene with gas adds the sedimentation and gas-balance columns.
 pub fn series_header(with_gas: bool) -> String {
-    let mut h = String::from("t,kinetic_energy,potential_energy,max_overlap,collisions");
+    let mut h = String::from("t,kinetic_energy,potential_energy,max_overlap,collisions,floor_load");
     if with_gas {
         h.push_str(
             ",phi_s,settling_velocity,front_height,front_width,pressure_max,gas_stored,gas_injected,gas_removed,gas_left,gas_displaced,gas_balance_residual,pressure_iterations",
@@ -80,18 +80,22 @@ pub fn series_header(with_gas: bool) -> String {
 }
 
 /// One record: the row of `series.csv` and the record's settling point `(φs, v)`.
-pub fn series_row<const D: usize>(
-    sim: &Simulation<D>,
-    max_overlap: f64,
-    collisions: u64,
-) -> (String, Option<(f64, f64)>) {
+pub fn series_row<const D: usize>(sim: &Simulation<D>, tally: &crate::sim::Tally) -> (String, Option<(f64, f64)>) {
+    // the floor load over the interval, in units of the grains' weight
+    let weight = sim.grains.total_measure() * sim.gravity;
+    let floor_load = if tally.steps > 0 && weight > 0.0 {
+        format!("{:.9e}", tally.floor_impulse / (tally.steps as f64 * sim.dt) / weight)
+    } else {
+        String::new()
+    };
     let mut row = format!(
-        "{:.9e},{:.12e},{:.12e},{:.6e},{}",
+        "{:.9e},{:.12e},{:.12e},{:.6e},{},{}",
         sim.time(),
         sim.grains.kinetic_energy(),
         sim.grains.potential_energy(sim.gravity),
-        max_overlap,
-        collisions
+        tally.max_overlap,
+        tally.collisions,
+        floor_load
     );
     let mut point = None;
     if let Some(gas) = &sim.gas {
@@ -218,7 +222,7 @@ pub fn run_controlled<const D: usize>(
     let bubble_cols = w.bubbles.is_some();
     let extra = if bubble_cols { ",bubbles,bubble_mean_measure,coalescences" } else { "" };
     w.line(&(series_header(sim.gas.is_some()) + extra))?;
-    w.line(&(series_row(sim, 0.0, 0).0 + if bubble_cols { ",0,0,0" } else { "" }))?;
+    w.line(&(series_row(sim, &crate::sim::Tally::default()).0 + if bubble_cols { ",0,0,0" } else { "" }))?;
     let mut book = Book { checkpoint_every_steps: checkpoint_steps(ctl.checkpoint_every, sim.dt), ..Book::default() };
     // VTK files of an earlier run (--force) must not mix into this one's series
     let _ = std::fs::remove_dir_all(out.join("vtk"));
@@ -439,7 +443,7 @@ fn drive<const D: usize>(
             }
             let k = sim.step / spo;
             let tally = sim.take_tally();
-            let (mut row, point) = series_row(sim, tally.max_overlap, tally.collisions);
+            let (mut row, point) = series_row(sim, &tally);
             book.points.extend(point);
             if let Some(log) = w.bubbles.as_mut() {
                 let (n, mean, coal) = log.record(sim).map_err(|e| io_err(out, e))?;

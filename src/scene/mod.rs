@@ -186,6 +186,18 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
     if let Some(v) = c.sleep_speed {
         positive("collisions.sleep_speed", v)?;
     }
+    if !["contact_dynamics", "collisions"].contains(&c.resting.as_str()) {
+        return Err(SceneError::invalid(
+            "collisions.resting",
+            format!("\"{}\"", c.resting),
+            "must be one of \"contact_dynamics\", \"collisions\"",
+        ));
+    }
+    if let Some(k) = c.resting_sweeps {
+        if k == 0 {
+            return Err(SceneError::invalid("collisions.resting_sweeps", k, "must be at least 1"));
+        }
+    }
     if c.sleep && c.backend != "time_of_contact" {
         return Err(SceneError::invalid(
             "collisions.sleep",
@@ -590,6 +602,13 @@ fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64, speed: f64) -> Res
                 }
                 toc = toc.with_sleep(cfg);
             }
+            if c.resting == "contact_dynamics" {
+                let mut cfg = crate::collide::RestingConfig::default();
+                if let Some(k) = c.resting_sweeps {
+                    cfg.max_sweeps = k;
+                }
+                toc = toc.with_resting(cfg);
+            }
             Ok(Collider::TimeOfContact(toc))
         }
         #[cfg(feature = "soft-sphere")]
@@ -620,7 +639,10 @@ fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64, speed: f64) -> Res
     }
 }
 
-/// Pour and settle: let the packed mixture fall under gravity for `time`, then stop every grain.
+/// Pour and settle: let the packed mixture fall under gravity for `time`, then relax it to
+/// rest — velocities zeroed every 0.1 τ until, 0.1 τ after a quench, the rms speed is below
+/// `2 g Δt` (the speed a resting grain picks up in two steps), or for at most `time` more —
+/// and stop every grain.
 fn settle<const D: usize>(sim: &mut Simulation<D>, time: f64, d_min: f64) -> Result<(), crate::sim::SimError> {
     let g = sim.gravity.max(1e-3);
     let saved_dt = sim.dt;
@@ -629,6 +651,18 @@ fn settle<const D: usize>(sim: &mut Simulation<D>, time: f64, d_min: f64) -> Res
     sim.dt = dt;
     let steps = (time / dt).ceil() as u64;
     sim.advance_steps(steps)?;
+    let window = (0.1 / dt).ceil() as u64;
+    let rest2 = (2.0 * g * dt).powi(2);
+    for _ in 0..steps.div_ceil(window) {
+        for v in sim.grains.vel.iter_mut() {
+            *v = Vector::zeros();
+        }
+        sim.advance_steps(window)?;
+        let m = sim.grains.total_measure();
+        if 2.0 * sim.grains.kinetic_energy() < rest2 * m {
+            break;
+        }
+    }
     for v in sim.grains.vel.iter_mut() {
         *v = Vector::zeros();
     }
@@ -641,6 +675,7 @@ fn settle<const D: usize>(sim: &mut Simulation<D>, time: f64, d_min: f64) -> Res
     sim.dt = saved_dt;
     sim.step = 0;
     sim.take_tally();
-    sim.collider.invalidate();
+    // the bed is where it settled: its contacts stay (their impulses scaled to the new step)
+    sim.collider.dt_changed(dt, saved_dt);
     Ok(())
 }

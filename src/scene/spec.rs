@@ -140,6 +140,15 @@ pub struct CollisionSpec {
     /// Speed below which a grain counts as at rest for sleeping (default 0.1).
     #[serde(default)]
     pub sleep_speed: Option<f64>,
+    /// Time-of-contact: how resting contacts carry load — `contact_dynamics` (accumulated,
+    /// warm-started contact impulses; `paper/dense_bed.md`) or `collisions` (the elastic rule
+    /// alone, the paper's scheme).
+    #[serde(default = "default_resting")]
+    pub resting: String,
+    /// Time-of-contact with `resting = "contact_dynamics"`: at most this many sweeps of the
+    /// resting solve per step (default 20).
+    #[serde(default)]
+    pub resting_sweeps: Option<u32>,
 }
 
 impl Default for CollisionSpec {
@@ -155,12 +164,17 @@ impl Default for CollisionSpec {
             substeps_per_contact: None,
             sleep: false,
             sleep_speed: None,
+            resting: default_resting(),
+            resting_sweeps: None,
         }
     }
 }
 
 fn default_backend() -> String {
     "time_of_contact".into()
+}
+fn default_resting() -> String {
+    "collisions".into()
 }
 fn default_restitution() -> f64 {
     0.8

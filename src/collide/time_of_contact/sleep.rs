@@ -87,9 +87,9 @@ pub struct Sleep {
     /// appended to `awake` and stays in `sleepers` (the flags decide).
     awake: Vec<u32>,
     sleepers: Vec<u32>,
-    /// Candidate contacts: the Verlet pairs with an awake grain at the last full refresh, plus
+    /// Candidate contacts (indices into the Verlet pairs): the pairs with an awake grain at the last full refresh, plus
     /// those of grains woken since (a superset: a pair of sleepers in it is skipped).
-    active_pairs: Vec<[u32; 2]>,
+    active_pairs: Vec<u32>,
     /// Verlet build the pair lists belong to.
     pairs_build: u64,
     /// Per grain, its Verlet pairs (CSR into the list's pairs), for the woken grains; made for
@@ -181,8 +181,10 @@ impl Sleep {
             }
             self.active_pairs.clear();
             let asleep = &self.asleep;
-            self.active_pairs
-                .extend(pairs.iter().filter(|&&[i, j]| asleep[i as usize] == 0 || asleep[j as usize] == 0));
+            self.active_pairs.extend((0..pairs.len() as u32).filter(|&p| {
+                let [i, j] = pairs[p as usize];
+                asleep[i as usize] == 0 || asleep[j as usize] == 0
+            }));
             self.woken.clear();
             self.dirty = false;
             return;
@@ -195,7 +197,7 @@ impl Sleep {
                 let partner = if i as usize == w { j } else { i };
                 // a partner awake now already had this pair listed (or appended it)
                 if self.asleep[partner as usize] != 0 {
-                    self.active_pairs.push([i, j]);
+                    self.active_pairs.push(p);
                 }
             }
         }
@@ -212,8 +214,9 @@ impl Sleep {
         &self.awake
     }
 
-    /// The candidate contact pairs (after [`Self::refresh`]).
-    pub fn active_pairs(&self) -> &[[u32; 2]] {
+    /// The candidate contact pairs, as indices into the Verlet list's pairs (after
+    /// [`Self::refresh`]).
+    pub fn active_pairs(&self) -> &[u32] {
         &self.active_pairs
     }
 

@@ -1,0 +1,455 @@
+//! Resting contacts by non-smooth contact dynamics (Moreau–Jean), inside the time-of-contact
+//! backend: a packed bed carries its weight through contact impulses instead of repeated
+//! collisions (MODEL.md in the repository root of the docs: `paper/dense_bed.md`).
+//!
+//! Under the elastic rule alone a resting column of `L` grains hands the `g Δt` it gains per
+//! step to the floor by elastic exchanges that run up and down the column: O(L) collisions per
+//! grain and step. Here every overlapping contact carries an accumulated normal impulse
+//! `λ_c ≥ 0`, kept from step to step (warm start), and each step
+//!
+//! 1. **warm start**: the contacts present in the previous step apply their previous impulse;
+//! 2. **impacts** (the paper's rules, untouched): the time-of-contact sweeps collide the
+//!    approaching contacts that are not load-bearing (`λ_c = 0` after the warm start is
+//!    looked up) and approach faster than `v_rest = c_rest (g + |a_i| + |a_j|) Δt` — restitution
+//!    `r`, the elastic rule for grains that collided in this or the previous step;
+//! 3. **resting solve**: projected Gauss–Seidel on the velocity-level Signorini condition
+//!    ```text
+//!    λ_c ≥ 0,   u_c ≥ 0,   λ_c u_c = 0,     u_c = (w_j − w_i)·n̂_c,   w = v + ½ a Δt      (R1)
+//!    ```
+//!    where `w` is the velocity the coming free flight moves with (`x ← x + Δt (v + ½ a Δt)`),
+//!    so that a satisfied contact neither closes nor opens in the next flight: a bed at rest
+//!    stays where it is, with no position drift and no restitution (`e = 0` below `v_rest`).
+//!    Each update is `λ_c ← max(0, λ_c − m_eff u_c)` on the *accumulated* impulse (a warm
+//!    impulse that now pushes too hard is taken back, which is what keeps an unconverged warm
+//!    start from heating the bed); sweeps revisit only the contacts of grains whose velocity
+//!    changed by more than `tol · g Δt`, up to `max_sweeps`;
+//! 4. **position correction** (split impulse): a load-bearing contact whose overlap exceeds
+//!    `slop` of the smaller diameter is pushed apart by `β` of the excess, positions only — the
+//!    velocities, hence the kinetic energy, are not touched.
+//!
+//! In a bed at rest the warm start is the exact answer (gravity is the same every step), the
+//! first sweep finds every `u_c` at round-off and the step costs O(contacts): independent of
+//! the bed's depth. A change of load (a grain landing on top) travels `max_sweeps` contacts per
+//! step at most and is finished over the next steps.
+//!
+//! The impulses are held per Verlet pair (a dense array indexed like the list's pairs) and per
+//! grain and wall; between list builds a contact finds its impulse by its pair index, across a
+//! build (and the grain reordering that may follow it) by its two grains.
+
+use super::{Contact, WALL_BASE};
+use crate::grains::Grains;
+use crate::neighbors::VerletList;
+use crate::space::Vector;
+
+/// The resting-contact solver's settings (scene keys under `[collisions]`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RestingConfig {
+    /// `c_rest`: a contact that is not load-bearing is an impact (time-of-contact rules) only if
+    /// it approaches faster than `c_rest (g + |a_i| + |a_j|) Δt`.
+    pub impact_factor: f64,
+    /// Sweeps stop revisiting a grain whose velocity changed by less than `tol · g Δt`.
+    pub tolerance: f64,
+    /// At most this many sweeps per step.
+    pub max_sweeps: u32,
+    /// Overlap (fraction of the smaller diameter) tolerated without position correction.
+    pub slop: f64,
+    /// Fraction `β` of the excess overlap removed per step by the position correction.
+    pub correction: f64,
+    /// A contact stays one, once made, until its gap exceeds this fraction of `r_i + r_j`
+    /// (its constraint then reads `u_c ≥ −gap/Δt`).
+    pub margin: f64,
+}
+
+impl Default for RestingConfig {
+    fn default() -> Self {
+        Self { impact_factor: 4.0, tolerance: 3.0, max_sweeps: 20, slop: 2e-3, correction: 0.2, margin: 0.02 }
+    }
+}
+
+/// Marks a pair or wall that was no contact in the last step (impulses are ≥ 0).
+const ABSENT: f64 = -1.0;
+
+/// A contact at the end of a step, in that step's storage numbering: grain `i`,
+/// partner `j` (a grain, or `WALL_BASE + 2·axis + side`), where its impulse sits in the dense
+/// arrays (`slot`: pair index, or `grain · 2D + wall`), and the impulse.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct Held {
+    i: u32,
+    j: u32,
+    slot: u32,
+    lambda: f64,
+}
+
+impl crate::persist::Codec for Held {
+    fn encode(&self, e: &mut crate::persist::Encoder) {
+        e.put(&self.i);
+        e.put(&self.j);
+        e.put(&self.slot);
+        e.put(&self.lambda);
+    }
+    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
+        Ok(Self { i: d.get()?, j: d.get()?, slot: d.get()?, lambda: d.get()? })
+    }
+}
+
+/// What the resting solve did in one step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RestingStats {
+    /// Sweeps of the resting solve.
+    pub sweeps: u64,
+    /// Contact updates (one per contact per sweep it was visited in).
+    pub updates: u64,
+    /// Contacts corrected in position.
+    pub corrected: u64,
+    /// Contacts that were none in the last step.
+    pub new_contacts: u64,
+}
+
+/// Accumulated contact impulses and the solver's workspace.
+#[derive(Clone, Debug)]
+pub struct Resting {
+    pub cfg: RestingConfig,
+    /// Impulse per Verlet pair of build `build`; [`ABSENT`] where the pair was no contact in
+    /// the last step.
+    lambda_pair: Vec<f64>,
+    /// Impulse per grain and wall (`grain · 2D + 2·axis + side`).
+    lambda_wall: Vec<f64>,
+    /// Verlet build the dense arrays are indexed for (`u64::MAX`: to be rebuilt from `held`).
+    build: u64,
+    /// Load-bearing contacts at the end of the last step.
+    held: Vec<Held>,
+    /// Per contact of the current step: impulse, `m_eff`, inverse masses, bias `½ Δt Δa·n̂`,
+    /// dense slot.
+    pub(super) lam: Vec<f64>,
+    meff: Vec<f64>,
+    inv_i: Vec<f64>,
+    inv_j: Vec<f64>,
+    bias: Vec<f64>,
+    slot: Vec<u32>,
+    /// Per contact: the approach speed above which it is an impact (infinite if load-bearing).
+    pub(super) impact_speed: Vec<f64>,
+    /// Scratch: per-grain pair CSR of a new list, inverse permutation.
+    pair_start: Vec<u32>,
+    pair_of: Vec<u32>,
+    cursor: Vec<u32>,
+    inverse: Vec<u32>,
+    /// Last step's tallies.
+    pub stats: RestingStats,
+    /// Total impulse the floor gave in the last step (the floor load × Δt).
+    pub floor_impulse: f64,
+}
+
+impl Resting {
+    pub fn new(cfg: RestingConfig) -> Self {
+        Self {
+            cfg,
+            lambda_pair: Vec::new(),
+            lambda_wall: Vec::new(),
+            build: u64::MAX,
+            held: Vec::new(),
+            lam: Vec::new(),
+            meff: Vec::new(),
+            inv_i: Vec::new(),
+            inv_j: Vec::new(),
+            bias: Vec::new(),
+            slot: Vec::new(),
+            impact_speed: Vec::new(),
+            pair_start: Vec::new(),
+            pair_of: Vec::new(),
+            cursor: Vec::new(),
+            inverse: Vec::new(),
+            stats: RestingStats::default(),
+            floor_impulse: 0.0,
+        }
+    }
+
+    /// Pair `p` of the current Verlet list was a contact in the last step.
+    #[inline(always)]
+    pub fn held_pair(&self, p: u32) -> bool {
+        self.lambda_pair[p as usize] >= 0.0
+    }
+
+    /// Grain `i` touched wall `w` (`2·axis + side`) in the last step.
+    #[inline(always)]
+    pub fn held_wall<const D: usize>(&self, i: usize, w: usize) -> bool {
+        self.lambda_wall[i * 2 * D + w] >= 0.0
+    }
+
+    /// Forget every contact (the next step starts cold: all contacts new).
+    pub fn reset(&mut self) {
+        self.held.clear();
+        self.build = u64::MAX;
+    }
+
+    /// Scale every held impulse by `f` (the step length changed by `f`).
+    pub fn rescale(&mut self, f: f64) {
+        for h in &mut self.held {
+            h.lambda *= f;
+        }
+        self.build = u64::MAX;
+    }
+
+    /// Bring the dense impulse arrays to the current Verlet list. After a build (or a resume),
+    /// the held contacts are found again by their grains; `perm` is the reordering applied to
+    /// the grains since the held list was written (new slot `k` holds old grain `perm[k]`).
+    pub fn sync<const D: usize>(&mut self, verlet: &VerletList<D>, n: usize, perm: Option<&[u32]>) {
+        let walls = 2 * D;
+        if self.build == verlet.builds() && self.lambda_wall.len() == n * walls && perm.is_none() {
+            return;
+        }
+        let pairs = verlet.pairs();
+        self.lambda_pair.clear();
+        self.lambda_pair.resize(pairs.len(), ABSENT);
+        self.lambda_wall.clear();
+        self.lambda_wall.resize(n * walls, ABSENT);
+        self.build = verlet.builds();
+        if self.held.is_empty() {
+            return;
+        }
+        if let Some(p) = perm {
+            self.inverse.clear();
+            self.inverse.resize(p.len(), 0);
+            for (k, &old) in p.iter().enumerate() {
+                self.inverse[old as usize] = k as u32;
+            }
+        }
+        crate::neighbors::incidence(
+            n,
+            pairs.len(),
+            |p| pairs[p],
+            &mut self.pair_start,
+            &mut self.pair_of,
+            &mut self.cursor,
+        );
+        let inverse = &self.inverse;
+        let map = |g: u32| if perm.is_some() { inverse[g as usize] } else { g };
+        let mut kept = 0;
+        for h in 0..self.held.len() {
+            let Held { i, j, lambda, .. } = self.held[h];
+            if i as usize >= n || (j < WALL_BASE && j as usize >= n) {
+                continue;
+            }
+            let i = map(i);
+            let found = if j >= WALL_BASE {
+                let s = i * walls as u32 + (j - WALL_BASE);
+                self.lambda_wall[s as usize] = lambda;
+                Some((j, s))
+            } else {
+                let j = map(j);
+                let (a, b) = (self.pair_start[i as usize] as usize, self.pair_start[i as usize + 1] as usize);
+                self.pair_of[a..b].iter().find(|&&p| pairs[p as usize] == [i.min(j), i.max(j)]).map(|&p| {
+                    self.lambda_pair[p as usize] = lambda;
+                    (j, p)
+                })
+            };
+            if let Some((j, slot)) = found {
+                self.held[kept] = Held { i, j, slot, lambda };
+                kept += 1;
+            }
+        }
+        self.held.truncate(kept);
+    }
+
+    /// Start of the contact phase: look up each contact's impulse, set up the per-contact
+    /// constants and apply the warm start (step 1). `pair_index[c]` is the Verlet pair of
+    /// contact `c` (ignored for walls).
+    pub(super) fn begin<const D: usize>(
+        &mut self,
+        contacts: &[Contact<D>],
+        grains: &mut Grains<D>,
+        gravity: f64,
+        dt: f64,
+        immovable: impl Fn(usize) -> bool,
+    ) {
+        for v in
+            [&mut self.lam, &mut self.meff, &mut self.inv_i, &mut self.inv_j, &mut self.bias, &mut self.impact_speed]
+        {
+            v.clear();
+        }
+        self.slot.clear();
+        let mut gvec = Vector::<D>::zeros();
+        gvec[D - 1] = -gravity;
+        let (vel, mass, accel) = (&mut grains.vel, &grains.mass, &grains.accel);
+        let c_rest = self.cfg.impact_factor * dt;
+        let mut fresh = 0u64;
+        for k in contacts.iter() {
+            let i = k.i as usize;
+            let ii = if immovable(i) { 0.0 } else { 1.0 / mass[i] };
+            let (lam, slot, ij, bias, aj) = if k.j >= WALL_BASE {
+                let s = i * 2 * D + (k.j - WALL_BASE) as usize;
+                // the wall is the partner: w_j = 0, u = −w_i·n̂
+                (self.lambda_wall[s], s as u32, 0.0, -0.5 * dt * (accel[i] + gvec).dot(&k.n), 0.0)
+            } else {
+                let j = k.j as usize;
+                let ij = if immovable(j) { 0.0 } else { 1.0 / mass[j] };
+                (self.lambda_pair[k.p as usize], k.p, ij, 0.5 * dt * (accel[j] - accel[i]).dot(&k.n), accel[j].norm())
+            };
+            // a contact kept open within the margin may close its gap in this step
+            let bias = bias + (-k.overlap).max(0.0) / dt;
+            let sum = ii + ij;
+            self.meff.push(if sum > 0.0 { 1.0 / sum } else { 0.0 });
+            self.inv_i.push(ii);
+            self.inv_j.push(ij);
+            self.bias.push(bias);
+            self.slot.push(slot);
+            // a contact that persists from the last step is resting; a new one is an impact
+            // if it approaches fast enough
+            self.impact_speed.push(if lam >= 0.0 { f64::INFINITY } else { c_rest * (gravity + accel[i].norm() + aj) });
+            fresh += (lam < 0.0) as u64;
+            let lam = lam.max(0.0);
+            self.lam.push(lam);
+            if lam > 0.0 {
+                apply(k, lam, ii, ij, vel);
+            }
+        }
+        self.stats.new_contacts = fresh;
+    }
+
+    /// The resting solve (step 3): projected Gauss–Seidel on (R1), sweeps on a worklist of
+    /// the contacts of grains whose velocity changed. `adj_start`/`adj` is the grain → contact
+    /// CSR; `grain_mark`/`contact_mark` are zeroed scratch of grain and contact length.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn solve<const D: usize>(
+        &mut self,
+        contacts: &[Contact<D>],
+        vel: &mut [Vector<D>],
+        adj_start: &[u32],
+        adj: &[u32],
+        work: &mut Vec<u32>,
+        next: &mut Vec<u32>,
+        changed: &mut Vec<u32>,
+        grain_mark: &mut [u32],
+        contact_mark: &mut [u32],
+        gdt: f64,
+    ) {
+        let tol = self.cfg.tolerance * gdt;
+        work.clear();
+        work.extend(0..contacts.len() as u32);
+        let mut sweeps = 0u64;
+        let mut updates = 0u64;
+        // marks continue from the impact sweeps' stamps: offset them out of their range
+        let base = u32::MAX / 2;
+        while !work.is_empty() && sweeps < self.cfg.max_sweeps as u64 {
+            sweeps += 1;
+            let stamp = base + sweeps as u32;
+            changed.clear();
+            updates += work.len() as u64;
+            for &ci in work.iter() {
+                let c = ci as usize;
+                let k = &contacts[c];
+                let i = k.i as usize;
+                let u = if k.j >= WALL_BASE { -vel[i].dot(&k.n) } else { (vel[k.j as usize] - vel[i]).dot(&k.n) }
+                    + self.bias[c];
+                let lam = (self.lam[c] - u * self.meff[c]).max(0.0);
+                let d = lam - self.lam[c];
+                if d == 0.0 {
+                    continue;
+                }
+                self.lam[c] = lam;
+                let (ii, ij) = (self.inv_i[c], self.inv_j[c]);
+                apply(k, d, ii, ij, vel);
+                if d.abs() * ii > tol && grain_mark[i] != stamp {
+                    grain_mark[i] = stamp;
+                    changed.push(k.i);
+                }
+                if k.j < WALL_BASE && d.abs() * ij > tol && grain_mark[k.j as usize] != stamp {
+                    grain_mark[k.j as usize] = stamp;
+                    changed.push(k.j);
+                }
+            }
+            next.clear();
+            for &g in changed.iter() {
+                let g = g as usize;
+                for &ci in &adj[adj_start[g] as usize..adj_start[g + 1] as usize] {
+                    if contact_mark[ci as usize] != stamp {
+                        contact_mark[ci as usize] = stamp;
+                        next.push(ci);
+                    }
+                }
+            }
+            std::mem::swap(work, next);
+        }
+        self.stats.sweeps = sweeps;
+        self.stats.updates = updates;
+    }
+
+    /// Position correction (step 4) for load-bearing contacts overlapping by more than the slop,
+    /// then the impulses written back for the next step's warm start.
+    pub(super) fn finish<const D: usize>(
+        &mut self,
+        contacts: &[Contact<D>],
+        grains: &mut Grains<D>,
+        domain: &crate::domain::Domain<D>,
+    ) {
+        let (slop, beta) = (self.cfg.slop, self.cfg.correction);
+        let pos = &mut grains.pos;
+        let rad = &grains.radius;
+        let mut corrected = 0u64;
+        let mut floor = 0.0;
+        for h in &self.held {
+            if h.j >= WALL_BASE {
+                self.lambda_wall[h.slot as usize] = ABSENT;
+            } else {
+                self.lambda_pair[h.slot as usize] = ABSENT;
+            }
+        }
+        self.held.clear();
+        let floor_code = WALL_BASE + 2 * (D as u32 - 1);
+        for (c, k) in contacts.iter().enumerate() {
+            let lam = self.lam[c];
+            let i = k.i as usize;
+            if k.j >= WALL_BASE {
+                self.lambda_wall[self.slot[c] as usize] = lam;
+                if k.j == floor_code {
+                    floor += lam;
+                }
+            } else {
+                self.lambda_pair[self.slot[c] as usize] = lam;
+            }
+            self.held.push(Held { i: k.i, j: k.j, slot: self.slot[c], lambda: lam });
+            if lam <= 0.0 {
+                continue;
+            }
+            // split impulse: positions only
+            let dmin = if k.j >= WALL_BASE { 2.0 * rad[i] } else { 2.0 * rad[i].min(rad[k.j as usize]) };
+            let excess = k.overlap - slop * dmin;
+            if excess > 0.0 {
+                let (ii, ij) = (self.inv_i[c], self.inv_j[c]);
+                let shift = beta * excess * self.meff[c];
+                pos[i] -= k.n * (shift * ii);
+                domain.wrap(&mut pos[i]);
+                if k.j < WALL_BASE {
+                    let j = k.j as usize;
+                    pos[j] += k.n * (shift * ij);
+                    domain.wrap(&mut pos[j]);
+                }
+                corrected += 1;
+            }
+        }
+        self.stats.corrected = corrected;
+        self.floor_impulse = floor;
+    }
+
+    /// Checkpoint: the load-bearing contacts with their impulses (the dense arrays are rebuilt
+    /// from them at the next step).
+    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
+        e.put(&self.held);
+        e.put(&self.floor_impulse);
+    }
+    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        self.held = d.get()?;
+        self.floor_impulse = d.get()?;
+        self.build = u64::MAX;
+        Ok(())
+    }
+}
+
+/// Apply impulse `d` along the contact: it pushes `i` away from its partner (along −n̂).
+#[inline(always)]
+fn apply<const D: usize>(k: &Contact<D>, d: f64, ii: f64, ij: f64, vel: &mut [Vector<D>]) {
+    let i = k.i as usize;
+    vel[i] -= k.n * (d * ii);
+    if k.j < WALL_BASE {
+        vel[k.j as usize] += k.n * (d * ij);
+    }
+}

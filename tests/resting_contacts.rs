@@ -1,0 +1,246 @@
+//! Resting contacts by contact impulses (`collisions.resting = "contact_dynamics"`,
+//! `paper/dense_bed.md`): dilute collisions keep the paper's time-of-contact rules exactly; a
+//! bed made by grainflow's own settler carries its weight on the floor, stays at rest without
+//! heating and within the overlap bound, at a cost per grain and step that does not grow with
+//! the bed's depth; checkpoints resume bit-identically.
+mod common;
+
+use grainflow::collide::{Collider, CollisionBackend, RestingConfig, TimeOfContact};
+use grainflow::domain::Domain;
+use grainflow::grains::Grains;
+use grainflow::sim::Simulation;
+use grainflow::space::Vector;
+
+/// Two grains meeting head-on (obliquely) with the resting solver on: the normal relative
+/// velocity reverses with factor r (an impact, far above the resting threshold) and momentum
+/// is conserved, as without it.
+fn binary<const D: usize>(r: f64, r1: f64, r2: f64) -> (f64, f64, Vector<D>, Vector<D>) {
+    let domain = Domain::new(Vector::<D>::from_element(20.0), [false; D]);
+    let mut g = Grains::<D>::with_capacity(2);
+    let mut x1 = Vector::<D>::from_element(10.0);
+    let mut x2 = x1;
+    x1[0] = 10.0 - r1 - 0.05;
+    x2[0] = 10.0 + r2 + 0.05;
+    x2[1] += 0.1 * r2;
+    let mut v1 = Vector::<D>::zeros();
+    v1[0] = 1.0;
+    v1[1] = 0.3;
+    let mut v2 = Vector::<D>::zeros();
+    v2[0] = -0.5;
+    g.push(x1, v1, r1, 0);
+    g.push(x2, v2, r2, 0);
+    let p0 = g.momentum();
+    let mut toc = TimeOfContact::<D>::new(r, 0.1).with_resting(RestingConfig::default());
+    let mut first = None;
+    for step in 0..400 {
+        let dv = g.vel[1] - g.vel[0];
+        toc.step(&mut g, &domain, 0.0, 1e-3, step).unwrap();
+        let n = domain.delta(&g.pos[0], &g.pos[1]).normalize();
+        if g.collisions[0] > 0 && first.is_none() {
+            first = Some((dv.dot(&n), (g.vel[1] - g.vel[0]).dot(&n)));
+        }
+    }
+    let (vn, vn_after) = first.expect("the grains collided");
+    (vn, vn_after, p0, g.momentum())
+}
+
+fn dilute_unchanged<const D: usize>() {
+    for r in [0.0, 0.5, 0.8, 1.0] {
+        for (r1, r2) in [(0.25, 0.25), (0.2, 0.5)] {
+            let (vn, vn_after, p0, p1) = binary::<D>(r, r1, r2);
+            assert!(vn < 0.0);
+            assert!((vn_after + r * vn).abs() < 1e-12, "{D}D r = {r}: v_n' = {vn_after}, expected {}", -r * vn);
+            assert!((p1 - p0).norm() < 1e-12 * p0.norm(), "{D}D: momentum {p0} → {p1}");
+        }
+    }
+}
+
+#[test]
+fn dilute_binary_collision_unchanged_2d() {
+    dilute_unchanged::<2>();
+}
+
+#[test]
+fn dilute_binary_collision_unchanged_3d() {
+    dilute_unchanged::<3>();
+}
+
+/// A bed poured and settled by grainflow's settler, `width` wide with `count` grains.
+fn bed(dim: usize, count: usize, height: f64, resting: &str) -> String {
+    let size = if dim == 2 { format!("[12.0, {height}]") } else { format!("[4.0, 4.0, {height}]") };
+    format!(
+        r#"
+dim = {dim}
+seed = 3
+[domain]
+size = {size}
+[grains]
+init = "settled"
+count = {count}
+diameter = [0.35, 0.5]
+settle_time = 3.0
+[collisions]
+restitution = 0.8
+resting = "{resting}"
+[run]
+duration = 2.0
+output_every = 1.0
+"#
+    )
+}
+
+fn resting_stats<const D: usize>(sim: &Simulation<D>) -> grainflow::collide::RestingStats {
+    match &sim.collider {
+        Collider::TimeOfContact(t) => t.resting().expect("resting solver on").stats,
+        #[allow(unreachable_patterns)]
+        _ => unreachable!(),
+    }
+}
+
+/// What one τ of a settled bed shows: mean floor load / weight, the same corrected by the
+/// change of the grains' vertical momentum (`(J_floor − ΔP_z)/(W T)`, exactly 1 by Newton's
+/// second law), largest overlap, total energy at the start and end, largest KE/PE, resting-solve
+/// updates per grain-step.
+struct Tau {
+    load: f64,
+    balance: f64,
+    overlap: f64,
+    energy: (f64, f64),
+    ke: f64,
+    updates: f64,
+}
+
+fn one_tau<const D: usize>(sim: &mut Simulation<D>) -> Tau {
+    let steps = (1.0 / sim.dt).round() as u64;
+    let n = sim.grains.len() as f64;
+    sim.take_tally();
+    let energy = |s: &Simulation<D>| s.grains.kinetic_energy() + s.grains.potential_energy(s.gravity);
+    let (e0, p0) = (energy(sim), sim.grains.momentum()[D - 1]);
+    let (mut ke, mut updates) = (0.0f64, 0u64);
+    for _ in 0..steps {
+        sim.advance().unwrap();
+        updates += resting_stats(sim).updates;
+        ke = ke.max(sim.grains.kinetic_energy() / sim.grains.potential_energy(sim.gravity));
+    }
+    let t = sim.take_tally();
+    let span = t.steps as f64 * sim.dt;
+    let weight = sim.grains.total_measure() * sim.gravity;
+    let dp = sim.grains.momentum()[D - 1] - p0;
+    Tau {
+        load: t.floor_impulse / span / weight,
+        balance: (t.floor_impulse - dp) / (weight * span),
+        overlap: t.max_overlap,
+        energy: (e0, energy(sim)),
+        ke,
+        updates: updates as f64 / (n * steps as f64),
+    }
+}
+
+/// On a settled bed, over the τ after the first: the floor carries the weight (within 0.5 %
+/// averaged over the τ, and exactly once the change of the bed's momentum is counted), no
+/// overlap exceeds 1 % of a diameter, the energy does not grow (no heating: what moves is the
+/// frictionless bed's free surface flattening, paid by its potential energy), the kinetic
+/// energy stays below 1e-3 of the potential energy, and the resting solve visits each contact
+/// about once per step.
+fn settled_bed_rests<const D: usize>() {
+    let (count, height) = if D == 2 { (900, 16.0) } else { (1000, 12.0) };
+    let mut b = common::build::<D>(&bed(D, count, height, "contact_dynamics"));
+    let _ = one_tau(&mut b.sim);
+    let t = one_tau(&mut b.sim);
+    eprintln!(
+        "{D}D: floor load {:.6} W (balance {:.12}), overlap {:.2e} d, energy {:.9e} → {:.9e}, max KE/PE {:.2e}, {:.2} updates per grain-step",
+        t.load, t.balance, t.overlap, t.energy.0, t.energy.1, t.ke, t.updates
+    );
+    assert!((t.load - 1.0).abs() < 5e-3, "{D}D: floor load {} of the weight", t.load);
+    assert!((t.balance - 1.0).abs() < 1e-9, "{D}D: floor impulse − Δp = {} W T", t.balance);
+    assert!(t.overlap <= 0.01, "{D}D: overlap {} of a diameter", t.overlap);
+    assert!(t.energy.1 <= t.energy.0 * (1.0 + 1e-9), "{D}D: energy grew {:?}", t.energy);
+    assert!(t.ke < 1e-3, "{D}D: kinetic energy {} of the potential energy", t.ke);
+    assert!(t.updates < 4.0, "{D}D: {} contact updates per grain-step", t.updates);
+}
+
+#[test]
+fn settled_bed_rests_2d() {
+    settled_bed_rests::<2>();
+}
+
+#[test]
+fn settled_bed_rests_3d() {
+    settled_bed_rests::<3>();
+}
+
+/// The work per grain and step does not grow with the bed's depth: a bed three times deeper
+/// costs less than twice the contact updates and collisions per grain-step of the shallow one,
+/// while the elastic rule alone pays O(depth) collisions per grain-step there.
+#[test]
+fn work_independent_of_depth_2d() {
+    let work = |resting: &str, count: usize, height: f64| {
+        let mut b = common::build::<2>(&bed(2, count, height, resting));
+        b.sim.advance_steps((1.0 / b.sim.dt).round() as u64).unwrap();
+        let steps = (0.5 / b.sim.dt).round() as u64;
+        let mut w = 0u64;
+        for _ in 0..steps {
+            w += b.sim.advance().unwrap().collisions;
+            if let Collider::TimeOfContact(t) = &b.sim.collider {
+                w += t.resting().map_or(0, |r| r.stats.updates);
+            }
+        }
+        w as f64 / (count as f64 * steps as f64)
+    };
+    let (shallow, deep) = (work("contact_dynamics", 450, 10.0), work("contact_dynamics", 1800, 30.0));
+    let (old_shallow, old_deep) = (work("collisions", 450, 10.0), work("collisions", 1800, 30.0));
+    eprintln!(
+        "work per grain-step: contact dynamics shallow {shallow:.3}, deep {deep:.3}; elastic rule shallow {old_shallow:.3}, deep {old_deep:.3}"
+    );
+    assert!(deep < 2.0 * shallow, "deep bed {deep:.3} vs shallow {shallow:.3} per grain-step");
+    assert!(old_deep > 5.0 * old_shallow, "the elastic rule alone: deep {old_deep:.3} vs shallow {old_shallow:.3}");
+    assert!(deep < 0.5 * old_deep, "contact dynamics {deep:.3} vs the elastic rule {old_deep:.3} in the deep bed");
+}
+
+/// A run with the resting solver saved mid-way and restored into a freshly built simulation
+/// continues bit-identically (the contacts and their impulses are in the state).
+fn resumes_bit_identically<const D: usize>() {
+    use grainflow::persist::{Decoder, Encoder};
+    let text = bed(D, if D == 2 { 600 } else { 700 }, 12.0, "contact_dynamics");
+    let mut a = common::build::<D>(&text);
+    a.sim.advance_steps(137).unwrap();
+    let mut e = Encoder::new();
+    a.sim.save_state(&mut e);
+    let mut b = common::build::<D>(&text);
+    b.sim.load_state(&mut Decoder::new(&e.buf)).unwrap();
+    for step in 0..400 {
+        a.sim.advance().unwrap();
+        b.sim.advance().unwrap();
+        for (i, (x, y)) in a.sim.grains.pos.iter().zip(&b.sim.grains.pos).enumerate() {
+            for k in 0..D {
+                assert!(x[k].to_bits() == y[k].to_bits(), "step {step}, grain {i}: {x:?} vs {y:?}");
+            }
+        }
+        assert_eq!(a.sim.grains.vel, b.sim.grains.vel, "step {step}");
+    }
+}
+
+#[test]
+fn resting_run_resumes_bit_identically_2d() {
+    resumes_bit_identically::<2>();
+}
+
+#[test]
+fn resting_run_resumes_bit_identically_3d() {
+    resumes_bit_identically::<3>();
+}
+
+/// An unknown `collisions.resting` is refused with exit status 2 and a message naming the key,
+/// the value and what is allowed.
+#[test]
+fn resting_key_is_validated() {
+    let dir = common::tempdir("resting_key");
+    let scene = dir.join("s.toml");
+    std::fs::write(&scene, bed(2, 300, 10.0, "gauss_seidel")).unwrap();
+    let (code, _, err) = common::grainflow(&["check", scene.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("collisions.resting") && err.contains("gauss_seidel") && err.contains("contact_dynamics"),
+        "{err}"
+    );
+}
