@@ -1,6 +1,9 @@
-//! Where a long sedimentation run spends its collisions: the 2D sedimentation scene is run to
-//! `--warm` τ once (state cached in `--state FILE`), then continued for `--steps` steps with
-//! each collision variant. Reported per variant and per height band: collisions per grain-step,
+//! Where a long sedimentation run spends its work: the 2D sedimentation scene is run to
+//! `--warm` τ once with the elastic rule alone (state cached in `--state FILE`), then continued
+//! for `--steps` steps with each collision variant — the elastic rule alone (`awake`), with
+//! sleeping (`sleep`), and resting contacts by contact dynamics (`contact_dynamics`; its impulses
+//! start cold at the cached state, so the first steps rebuild the bed's load). Reported per
+//! variant and per height band: collisions and resting-solve contact updates per grain-step,
 //! median speed, the asleep fraction, and the wall time per grain-step.
 //!
 //! `cargo run --release --example dense_bed -- [--warm 30] [--steps 300] [--state /tmp/sed30.bin]`
@@ -18,6 +21,7 @@ struct Band {
     asleep: usize,
     speed: Vec<f64>,
     gas: Vec<f64>,
+    updates: u64,
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -57,7 +61,11 @@ fn main() {
             e.buf
         }
     };
-    let variants: Vec<(&str, Vec<String>)> = vec![("awake", vec![]), ("sleep", vec!["collisions.sleep=true".into()])];
+    let variants: Vec<(&str, Vec<String>)> = vec![
+        ("awake", vec![]),
+        ("sleep", vec!["collisions.sleep=true".into()]),
+        ("contact_dynamics", vec!["collisions.resting=contact_dynamics".into()]),
+    ];
     for (name, sets) in variants {
         let mut b = build(&text, &[]);
         b.sim.load_state(&mut Decoder::new(&state)).unwrap();
@@ -65,6 +73,14 @@ fn main() {
             b.sim.collider = build(&text, &sets).sim.collider;
         }
         let n = b.sim.grains.len();
+        let resting = matches!(&b.sim.collider, Collider::TimeOfContact(t) if t.resting().is_some());
+        if resting {
+            // 400 untallied steps rebuild the bed's load from the cold impulses
+            b.sim.advance_steps(400).unwrap();
+            if let Collider::TimeOfContact(t) = &mut b.sim.collider {
+                t.resting_mut().unwrap().tally_per_grain(n);
+            }
+        }
         let bands = 10usize;
         let height = b.sim.domain.size[1];
         let mut c0 = vec![0u64; n];
@@ -73,13 +89,18 @@ fn main() {
         }
         let t0 = Instant::now();
         let mut colls = 0u64;
+        let mut updates = 0u64;
         for _ in 0..steps {
             colls += b.sim.advance().unwrap().collisions;
+            if let Collider::TimeOfContact(t) = &b.sim.collider {
+                updates += t.resting().map_or(0, |r| r.stats.updates);
+            }
         }
         let wall = t0.elapsed().as_secs_f64();
         println!(
-            "{name}: {:.2} collisions per grain-step, {:.1} ns per grain-step, {} asleep",
+            "{name}: {:.2} collisions and {:.2} contact updates per grain-step, {:.1} ns per grain-step, {} asleep",
             colls as f64 / (n as f64 * steps as f64),
+            updates as f64 / (n as f64 * steps as f64),
             wall * 1e9 / (n as f64 * steps as f64),
             match &b.sim.collider {
                 Collider::TimeOfContact(t) => t.sleeping(),
@@ -96,6 +117,9 @@ fn main() {
             p.gas.push(g.accel[k].norm() / b.sim.gravity);
             if let Collider::TimeOfContact(t) = &b.sim.collider {
                 p.asleep += t.is_asleep(k) as usize;
+                if let Some(u) = t.resting().and_then(|r| r.grain_updates.as_ref()) {
+                    p.updates += u[k];
+                }
             }
         }
         for (bi, p) in per.iter_mut().enumerate() {
@@ -103,12 +127,13 @@ fn main() {
                 continue;
             }
             println!(
-                "  band {:5.1}-{:5.1} l: {:5} grains, {:6.2} collisions per grain-step, median speed {:.4}, \
-                 median |a_gas|/g {:.3}, asleep {:.0} %",
+                "  band {:5.1}-{:5.1} l: {:5} grains, {:6.2} collisions + {:6.2} contact updates per grain-step, \
+                 median speed {:.4}, median |a_gas|/g {:.3}, asleep {:.0} %",
                 bi as f64 * height / bands as f64,
                 (bi + 1) as f64 * height / bands as f64,
                 p.grains,
                 p.collisions as f64 / (p.grains as f64 * steps as f64),
+                p.updates as f64 / (p.grains as f64 * steps as f64),
                 median(&mut p.speed),
                 median(&mut p.gas),
                 100.0 * p.asleep as f64 / p.grains as f64

@@ -1,6 +1,10 @@
 //! Reproduce the paper's Figs. 3 and 4: sedimentation speed against solid fraction, 2D and 3D.
 //!
-//! `cargo run --release --example fig4_sedimentation [-- --duration T]`
+//! `cargo run --release --example fig4_sedimentation [-- --duration T] [--dims 2] [--set KEY=VALUE]… [--csv PATH]`
+//!
+//! `--dims 2` (or 3) runs one dimension only; `--set` is applied to every run (e.g.
+//! `--set collisions.resting=collisions` for the paper's elastic rule alone); `--csv PATH` writes
+//! the table there and no figures (for comparisons that must not replace the report's).
 //!
 //! Runs `scenes/sedimentation_2d.toml` at 8 initial densities (φs 0.22–0.48 after the 2/3 map,
 //! the scene's 50 τ, or `--duration T`) and `scenes/sedimentation_3d.toml` at 2 (40 000 spheres,
@@ -33,11 +37,12 @@ struct Row {
     grains: usize,
 }
 
-fn run_job<const D: usize>(job: &Job, duration: Option<f64>) -> Row {
+fn run_job<const D: usize>(job: &Job, duration: Option<f64>, extra: &[String]) -> Row {
     let scene_path = if D == 2 { "scenes/sedimentation_2d.toml" } else { "scenes/sedimentation_3d.toml" };
     // 2D: the scene's fraction is an area fraction; φs = (2/3) × area fraction.
     let fraction = job.phi_target / grainflow::space::fraction_map::<D>();
     let mut set = vec![format!("grains.fraction={fraction}"), format!("output.frames={}", job.fig3)];
+    set.extend(extra.iter().cloned());
     // 3D: 20 τ with records every 4 τ (five records, as in 2D), in a column of 40 000 spheres
     // (the scene's 20 000 fill 8 l × 8 l only 32–43 l high: the front met the bed at ~17 τ
     // (φs 0.40) and ~21 τ (0.30), and the 16–20 τ records measured the consolidating bed —
@@ -96,12 +101,23 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let duration =
         args.iter().position(|a| a == "--duration").and_then(|i| args.get(i + 1)).and_then(|s| s.parse().ok());
+    let opt = |k: &str| args.iter().position(|a| a == k).and_then(|i| args.get(i + 1)).cloned();
+    let dims: Option<usize> = opt("--dims").and_then(|s| s.parse().ok());
+    let csv_path = opt("--csv");
+    let extra: Vec<String> =
+        args.iter().enumerate().filter(|(_, a)| *a == "--set").filter_map(|(i, _)| args.get(i + 1).cloned()).collect();
     std::fs::create_dir_all("paper").unwrap();
     let mut jobs: Vec<Job> = [0.22, 0.26, 0.30, 0.3133, 0.34, 0.38, 0.42, 0.48]
         .iter()
         .map(|&p| Job { dim: 2, phi_target: p, fig3: (p - 0.3133f64).abs() < 1e-9 })
         .collect();
     jobs.extend([0.30, 0.40].iter().map(|&p| Job { dim: 3, phi_target: p, fig3: false }));
+    jobs.retain(|j| dims.is_none_or(|d| d == j.dim));
+    if csv_path.is_some() {
+        for j in &mut jobs {
+            j.fig3 = false;
+        }
+    }
     // largest first, so the two workers finish together
     jobs.sort_by(|a, b| b.dim.cmp(&a.dim).then(b.phi_target.partial_cmp(&a.phi_target).unwrap()));
     let next = AtomicUsize::new(0);
@@ -114,7 +130,11 @@ fn main() {
                 loop {
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(job) = jobs.get(i) else { break };
-                    let row = if job.dim == 2 { run_job::<2>(job, duration) } else { run_job::<3>(job, duration) };
+                    let row = if job.dim == 2 {
+                        run_job::<2>(job, duration, &extra)
+                    } else {
+                        run_job::<3>(job, duration, &extra)
+                    };
                     rows.lock().unwrap().push(row);
                 }
             });
@@ -144,6 +164,11 @@ fn main() {
             r.steps,
             r.wall
         ));
+    }
+    if let Some(p) = csv_path {
+        std::fs::write(&p, csv).unwrap();
+        eprintln!("fig4 sweep: {} runs in {total:.1} s wall on {workers} threads, table in {p}", rows.len());
+        return;
     }
     std::fs::write("paper/fig4.csv", csv).unwrap();
     let mut p = Plot::new("SEDIMENTATION SPEED (FIG. 4)", "PHI_S", "-U/U0");

@@ -195,11 +195,11 @@ const BED_DTS: [f64; 5] = [4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4];
 /// dt of the sleep-speed ladder.
 const SLEEP_DT: f64 = 2.5e-4;
 
-fn run_bed(bed: &Grains<2>, dt: f64, sleep_speed: Option<f64>) -> BedRun {
+fn run_bed(bed: &Grains<2>, dt: f64, sleep_speed: Option<f64>, resting: &str) -> BedRun {
     let text = "dim = 2\nseed = 22\n[domain]\nsize = [20.0, 28.0]\n[grains]\ninit = \"random\"\ncount = 2000\n\
                 diameter = [0.35, 0.5]\nfraction = 0.6\n[collisions]\nrestitution = 0.8\n[run]\nduration = 3.0\n\
                 output_every = 3.0\n[output]\nframes = false\n";
-    let mut set = vec![format!("collisions.dt={dt:e}")];
+    let mut set = vec![format!("collisions.dt={dt:e}"), format!("collisions.resting={resting}")];
     if let Some(v) = sleep_speed {
         set.push("collisions.sleep=true".into());
         set.push(format!("collisions.sleep_speed={v:e}"));
@@ -304,17 +304,20 @@ fn main() {
         }
     }
     // the dry settled bed, awake (dt ladder) and sleeping (sleep-speed ladder)
-    let bed_ref = run_bed(&bed, DT_REF, None);
+    let bed_ref = run_bed(&bed, DT_REF, None, "collisions");
     let mut bed_rows: Vec<(&'static str, f64, Option<f64>, BedRun)> = Vec::new();
     for &dt in &BED_DTS {
-        bed_rows.push(("dt", dt, None, run_bed(&bed, dt, None)));
+        bed_rows.push(("dt", dt, None, run_bed(&bed, dt, None, "collisions")));
+    }
+    for &dt in &BED_DTS {
+        bed_rows.push(("contact dynamics dt", dt, None, run_bed(&bed, dt, None, "contact_dynamics")));
     }
     for &v in &SLEEP_SPEEDS {
-        bed_rows.push(("sleep", SLEEP_DT, Some(v), run_bed(&bed, SLEEP_DT, Some(v))));
+        bed_rows.push(("sleep", SLEEP_DT, Some(v), run_bed(&bed, SLEEP_DT, Some(v), "collisions")));
     }
     for &dt in &BED_DTS {
         if dt != SLEEP_DT {
-            bed_rows.push(("sleep dt", dt, Some(0.1), run_bed(&bed, dt, Some(0.1))));
+            bed_rows.push(("sleep dt", dt, Some(0.1), run_bed(&bed, dt, Some(0.1), "collisions")));
         }
     }
     for (ladder, dt, v, r) in &bed_rows {
@@ -463,9 +466,15 @@ fn main() {
         let keep = |k: usize, r: &BedRow| match k {
             0 => r.0 == "dt",
             1 => r.0 == "sleep",
-            _ => r.0 == "sleep dt" || (r.0 == "sleep" && r.2 == Some(0.1)),
+            2 => r.0 == "sleep dt" || (r.0 == "sleep" && r.2 == Some(0.1)),
+            _ => r.0 == "contact dynamics dt",
         };
-        let series = ["AWAKE, DT LADDER", "SLEEP V = 0.025 .. 0.2, DT 2.5E-4", "SLEEP V = 0.1, DT LADDER"];
+        let series = [
+            "ELASTIC RULE, DT LADDER",
+            "SLEEP V = 0.025 .. 0.2, DT 2.5E-4",
+            "SLEEP V = 0.1, DT LADDER",
+            "CONTACT DYNAMICS, DT LADDER",
+        ];
         for (k, label) in series.iter().enumerate() {
             let mut rows: Vec<_> = bed_rows.iter().filter(|r| keep(k, r)).collect();
             rows.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.2.unwrap_or(0.0).total_cmp(&b.2.unwrap_or(0.0))));
@@ -669,7 +678,19 @@ Awake runs take a dt ladder down to the dry scene's recommended dt (2.3e-4); sle
         );
     }
     let _ = writeln!(md);
-    for r in bed_rows.iter().filter(|r| r.0 != "dt") {
+    for r in bed_rows.iter().filter(|r| r.0 == "contact dynamics dt") {
+        if let Some(awake) = bed_rows.iter().find(|a| a.0 == "dt" && a.1 == r.1) {
+            let _ = writeln!(
+                md,
+                "- contact dynamics (`collisions.resting = \"contact_dynamics\"`) at dt = {:.1e}: {:.2}× the elastic rule's wall time at the same dt, mean-height error {:.2e} against the elastic rule's reference (elastic rule at the same dt: {:.2e}; the two schemes carry the bed differently, so this error includes the model difference)",
+                r.1,
+                r.3.wall / awake.3.wall,
+                bed_err(&r.3),
+                bed_err(&awake.3)
+            );
+        }
+    }
+    for r in bed_rows.iter().filter(|r| r.0 != "dt" && r.0 != "contact dynamics dt") {
         if let Some(awake) = bed_rows.iter().find(|a| a.0 == "dt" && a.1 == r.1) {
             let _ = writeln!(
                 md,

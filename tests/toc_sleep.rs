@@ -21,6 +21,7 @@ diameter = [0.35, 0.5]
 [collisions]
 restitution = 0.8
 sleep = {sleep}
+resting = "collisions"
 [run]
 duration = 2.0
 output_every = 1.0

@@ -107,6 +107,11 @@ impl<const D: usize> TimeOfContact<D> {
         self.resting.as_ref()
     }
 
+    /// The resting-contact solver, if on (to switch on its diagnostics).
+    pub fn resting_mut(&mut self) -> Option<&mut Resting> {
+        self.resting.as_mut()
+    }
+
     /// Let grains at rest in a supported bed sleep (see [`sleep`]).
     pub fn with_sleep(mut self, cfg: SleepConfig) -> Self {
         self.sleep = Some(Sleep::new(cfg));

@@ -34,7 +34,9 @@ pub const FILE: &str = "checkpoint.bin";
 pub const TEMP: &str = ".checkpoint.bin.tmp";
 /// The format version this build reads and writes. 2: the soft-sphere backend saves its contact
 /// touch flags. 3: the bubble tracker saves node sets, families and event counts; sleeping saves its
-/// support-pass phase and its awake and candidate-pair lists. An older
+/// support-pass phase and its awake and candidate-pair lists. 4: the run tally saves the floor
+/// impulse, sleeping lists its candidate pairs by Verlet index, the resting-contact solver saves
+/// its contacts and impulses. An older
 /// checkpoint is refused with [`CheckpointError::Version`].
 pub const VERSION: u32 = 4;
 const MAGIC: &[u8; 8] = b"GFCKPT\r\n";

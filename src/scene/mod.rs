@@ -564,7 +564,10 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
 
     if let Some(g) = &spec.grains {
         if g.init == InitKind::Settled {
-            settle(&mut sim, g.settle_time.unwrap_or(2.0), d_min).map_err(|e| SceneError::Init {
+            // relaxing to rest pays where resting contacts carry the bed; under the elastic rule
+            // alone the bed boils at ~g Δt per layer and never meets the rest criterion
+            let relax = spec.collisions.backend == "time_of_contact" && spec.collisions.resting == "contact_dynamics";
+            settle(&mut sim, g.settle_time.unwrap_or(2.0), d_min, relax).map_err(|e| SceneError::Init {
                 key: "grains.init".into(),
                 value: "\"settled\"".into(),
                 reason: format!("settling failed: {e}"),
@@ -639,11 +642,16 @@ fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64, speed: f64) -> Res
     }
 }
 
-/// Pour and settle: let the packed mixture fall under gravity for `time`, then relax it to
-/// rest — velocities zeroed every 0.1 τ until, 0.1 τ after a quench, the rms speed is below
-/// `2 g Δt` (the speed a resting grain picks up in two steps), or for at most `time` more —
-/// and stop every grain.
-fn settle<const D: usize>(sim: &mut Simulation<D>, time: f64, d_min: f64) -> Result<(), crate::sim::SimError> {
+/// Pour and settle: let the packed mixture fall under gravity for `time`, then (if `relax`)
+/// relax it to rest — velocities zeroed every 0.1 τ until, 0.1 τ after a quench, the rms speed
+/// is below `2 g Δt` (the speed a resting grain picks up in two steps), or for at most `time`
+/// more — and stop every grain.
+fn settle<const D: usize>(
+    sim: &mut Simulation<D>,
+    time: f64,
+    d_min: f64,
+    relax: bool,
+) -> Result<(), crate::sim::SimError> {
     let g = sim.gravity.max(1e-3);
     let saved_dt = sim.dt;
     // grains fall at most a few diameters: speeds ~ sqrt(2 g · 5 d)
@@ -653,7 +661,7 @@ fn settle<const D: usize>(sim: &mut Simulation<D>, time: f64, d_min: f64) -> Res
     sim.advance_steps(steps)?;
     let window = (0.1 / dt).ceil() as u64;
     let rest2 = (2.0 * g * dt).powi(2);
-    for _ in 0..steps.div_ceil(window) {
+    for _ in 0..if relax { steps.div_ceil(window) } else { 0 } {
         for v in sim.grains.vel.iter_mut() {
             *v = Vector::zeros();
         }

@@ -1,6 +1,7 @@
 //! Resting contacts by non-smooth contact dynamics (Moreau–Jean), inside the time-of-contact
 //! backend: a packed bed carries its weight through contact impulses instead of repeated
-//! collisions (MODEL.md in the repository root of the docs: `paper/dense_bed.md`).
+//! collisions. The scheme, its deviations from the paper and its measurements:
+//! `paper/dense_bed.md`.
 //!
 //! Under the elastic rule alone a resting column of `L` grains hands the `g Δt` it gains per
 //! step to the floor by elastic exchanges that run up and down the column: O(L) collisions per
@@ -9,9 +10,12 @@
 //!
 //! 1. **warm start**: the contacts present in the previous step apply their previous impulse;
 //! 2. **impacts** (the paper's rules, untouched): the time-of-contact sweeps collide the
-//!    approaching contacts that are not load-bearing (`λ_c = 0` after the warm start is
-//!    looked up) and approach faster than `v_rest = c_rest (g + |a_i| + |a_j|) Δt` — restitution
-//!    `r`, the elastic rule for grains that collided in this or the previous step;
+//!    contacts that are new this step (no contact in the last one) and approach faster than
+//!    `v_rest = c_rest (g + |a_i| + |a_j|) Δt` — restitution `r`, the elastic rule for grains
+//!    that collided in this or the previous step. A contact that persists is resting: it is the
+//!    resting solve's alone, with no restitution. Where nothing presses grains together
+//!    (`v_rest = 0`: no gravity, no gas force) there is no resting regime and every touching
+//!    contact that carried no load is an impact, as in the paper;
 //! 3. **resting solve**: projected Gauss–Seidel on the velocity-level Signorini condition
 //!    ```text
 //!    λ_c ≥ 0,   u_c ≥ 0,   λ_c u_c = 0,     u_c = (w_j − w_i)·n̂_c,   w = v + ½ a Δt      (R1)
@@ -22,7 +26,11 @@
 //!    Each update is `λ_c ← max(0, λ_c − m_eff u_c)` on the *accumulated* impulse (a warm
 //!    impulse that now pushes too hard is taken back, which is what keeps an unconverged warm
 //!    start from heating the bed); sweeps revisit only the contacts of grains whose velocity
-//!    changed by more than `tol · g Δt`, up to `max_sweeps`;
+//!    changed by more than `tol · g Δt` (default 3: a bed at rest moves at ~`g Δt`; a strict
+//!    `tol` of 1e-3 gave the same bed energy at 100× the sweeps), up to `max_sweeps`;
+//!    A contact, once made, stays one while its gap is below `margin (r_i + r_j)`; its
+//!    condition then reads `u_c ≥ −gap/Δt` (it may close the gap in one step), so contacts at
+//!    touching distance do not flicker in and out of the list and lose their impulse;
 //! 4. **position correction** (split impulse): a load-bearing contact whose overlap exceeds
 //!    `slop` of the smaller diameter is pushed apart by `β` of the excess, positions only — the
 //!    velocities, hence the kinetic energy, are not touched.
@@ -137,6 +145,9 @@ pub struct Resting {
     pub stats: RestingStats,
     /// Total impulse the floor gave in the last step (the floor load × Δt).
     pub floor_impulse: f64,
+    /// Diagnostics (off unless [`Self::tally_per_grain`]): contact updates each grain took part
+    /// in since the tally was switched on, in storage order (follows reorderings).
+    pub grain_updates: Option<Vec<u64>>,
 }
 
 impl Resting {
@@ -160,7 +171,13 @@ impl Resting {
             inverse: Vec::new(),
             stats: RestingStats::default(),
             floor_impulse: 0.0,
+            grain_updates: None,
         }
+    }
+
+    /// Count the contact updates per grain from now on (a diagnostic: `examples/dense_bed.rs`).
+    pub fn tally_per_grain(&mut self, n: usize) {
+        self.grain_updates = Some(vec![0; n]);
     }
 
     /// Pair `p` of the current Verlet list was a contact in the last step.
@@ -203,6 +220,9 @@ impl Resting {
         self.lambda_wall.clear();
         self.lambda_wall.resize(n * walls, ABSENT);
         self.build = verlet.builds();
+        if let (Some(p), Some(t)) = (perm, self.grain_updates.as_mut()) {
+            crate::grains::permute_into(t, p, &mut Vec::new());
+        }
         if self.held.is_empty() {
             return;
         }
@@ -287,14 +307,20 @@ impl Resting {
             // a contact kept open within the margin may close its gap in this step
             let bias = bias + (-k.overlap).max(0.0) / dt;
             let sum = ii + ij;
-            self.meff.push(if sum > 0.0 { 1.0 / sum } else { 0.0 });
+            let v_rest = c_rest * (gravity + accel[i].norm() + aj);
+            // with nothing pressing grains together (v_rest = 0) a contact kept open within the
+            // margin is inactive: the paper's rules alone decide
+            let active = sum > 0.0 && (k.overlap > 0.0 || v_rest > 0.0);
+            self.meff.push(if active { 1.0 / sum } else { 0.0 });
             self.inv_i.push(ii);
             self.inv_j.push(ij);
             self.bias.push(bias);
             self.slot.push(slot);
-            // a contact that persists from the last step is resting; a new one is an impact
-            // if it approaches fast enough
-            self.impact_speed.push(if lam >= 0.0 { f64::INFINITY } else { c_rest * (gravity + accel[i].norm() + aj) });
+            // a contact that persists from the last step is resting (where something presses the
+            // grains together: v_rest > 0); a new one is an impact if it approaches faster than
+            // v_rest. A contact kept open within the margin is never one: it does not touch.
+            let resting = lam > 0.0 || k.overlap <= 0.0 || (lam >= 0.0 && v_rest > 0.0);
+            self.impact_speed.push(if resting { f64::INFINITY } else { v_rest });
             fresh += (lam < 0.0) as u64;
             let lam = lam.max(0.0);
             self.lam.push(lam);
@@ -334,6 +360,15 @@ impl Resting {
             let stamp = base + sweeps as u32;
             changed.clear();
             updates += work.len() as u64;
+            if let Some(t) = self.grain_updates.as_mut() {
+                for &ci in work.iter() {
+                    let k = &contacts[ci as usize];
+                    t[k.i as usize] += 1;
+                    if k.j < WALL_BASE {
+                        t[k.j as usize] += 1;
+                    }
+                }
+            }
             for &ci in work.iter() {
                 let c = ci as usize;
                 let k = &contacts[c];
