@@ -91,10 +91,7 @@ fn main() -> ExitCode {
             resume(RunOptions { out: dir, force: true, progress }, checkpoint_every)
         }),
         Some(Command::Info { dir }) => match output::info::describe(&dir) {
-            Ok(text) => {
-                print!("{text}");
-                Ok(())
-            }
+            Ok(text) => stdout(&text),
             Err(e) => Err(Failure::Input(e.to_string())),
         },
         Some(Command::Check { scene: path, set }) => load(&path, &set).and_then(|spec| check(spec, base_dir(&path))),
@@ -117,6 +114,27 @@ fn main() -> ExitCode {
             eprintln!("{m}");
             ExitCode::from(130)
         }
+    }
+}
+
+/// Print to stdout; a reader that went away (`grainflow check … | head`) is no error.
+fn stdout(text: &str) -> Result<(), Failure> {
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()).and_then(|()| std::io::stdout().flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(Failure::Io(format!("cannot write to stdout: {e}")))
+        }
+        _ => Ok(()),
+    }
+}
+
+fn run_failure(e: output::run::RunError) -> Failure {
+    if e.is_input() { Failure::Input(e.to_string()) } else { Failure::Io(e.to_string()) }
+}
+
+fn warn(warnings: &[scene::SceneWarning]) {
+    for w in warnings {
+        eprintln!("warning: {w}");
     }
 }
 
@@ -155,12 +173,22 @@ fn resume_dim<const D: usize>(
     loaded: &output::checkpoint::Loaded,
     checkpoint_every: Option<f64>,
 ) -> Result<(), Failure> {
-    use output::run::ResumeError;
-    let (built, outcome) = output::run::resume::<D>(&opts, loaded, checkpoint_every).map_err(|e| match e {
-        ResumeError::Run(e) => Failure::Io(e.to_string()),
+    use output::resume::{ResumeError, Resumed};
+    let (built, resumed) = output::resume::resume::<D>(&opts, loaded, checkpoint_every).map_err(|e| match e {
+        ResumeError::Run(e) => run_failure(e),
         e => Failure::Input(e.to_string()),
     })?;
-    report(&opts, &built.sim, &outcome)
+    match resumed {
+        Resumed::Ran(outcome) => report(&opts, &built.sim, &outcome),
+        Resumed::AlreadyComplete { t_end, steps } => {
+            eprintln!(
+                "nothing to do: the run in {} is complete (t = {t_end:.6}, {steps} steps); raise run.duration in its \
+                 scene.toml to extend it",
+                opts.out.display()
+            );
+            Ok(())
+        }
+    }
 }
 
 fn report<const D: usize>(
@@ -188,10 +216,9 @@ fn report<const D: usize>(
 }
 
 fn run(spec: SceneSpec, base: &Path, opts: RunOptions, checkpoint_every: Option<f64>) -> Result<(), Failure> {
-    // Refuse an occupied output directory before any work.
-    if !opts.force {
-        output::run::prepare_dir(&opts.out, false).map_err(|e| Failure::Input(e.to_string()))?;
-    }
+    // Refuse bad input and an occupied or unusable output directory before any work.
+    scene::validate(&spec).map_err(input)?;
+    output::run::prepare_dir(&opts.out, opts.force).map_err(run_failure)?;
     match spec.dim {
         2 => run_dim::<2>(spec, base, opts, checkpoint_every),
         3 => run_dim::<3>(spec, base, opts, checkpoint_every),
@@ -205,10 +232,14 @@ fn run_dim<const D: usize>(
     opts: RunOptions,
     checkpoint_every: Option<f64>,
 ) -> Result<(), Failure> {
+    if opts.progress.is_some() {
+        eprintln!("grainflow: building the scene `{}`", spec.name);
+    }
     let mut built = scene::build::<D>(&spec, base).map_err(input)?;
+    warn(&built.derived.warnings);
     let ctl = output::RunControl { checkpoint_every, base_dir: base.to_path_buf() };
-    let outcome = output::run_controlled(&mut built, &RunOptions { force: true, ..opts.clone() }, &ctl)
-        .map_err(|e| Failure::Io(e.to_string()))?;
+    let outcome =
+        output::run_controlled(&mut built, &RunOptions { force: true, ..opts.clone() }, &ctl).map_err(run_failure)?;
     report(&opts, &built.sim, &outcome)
 }
 
@@ -221,31 +252,35 @@ fn check(spec: SceneSpec, base: &Path) -> Result<(), Failure> {
 }
 
 fn check_dim<const D: usize>(spec: SceneSpec, base: &Path) -> Result<(), Failure> {
+    use std::fmt::Write as _;
     let built = scene::build::<D>(&spec, base).map_err(input)?;
-    println!("# resolved scene");
-    println!("{}", toml::to_string_pretty(&built.spec).map_err(|e| Failure::Io(e.to_string()))?);
+    warn(&built.derived.warnings);
+    let mut o = String::new();
+    let toml = toml::to_string_pretty(&built.spec).map_err(|e| Failure::Io(e.to_string()))?;
+    let _ = writeln!(o, "# resolved scene\n{toml}");
     let d = &built.derived;
-    println!("# derived");
-    println!("grains               = {}", built.sim.grains.len());
+    let _ = writeln!(o, "# derived");
+    let _ = writeln!(o, "grains               = {}", built.sim.grains.len());
     if let Some(f) = d.grain_fraction {
-        println!("fill fraction        = {f:.4}");
+        let _ = writeln!(o, "fill fraction        = {f:.4}");
     }
-    println!("gravity (1/Fr)       = {}", d.gravity);
-    println!("characteristic speed = {:.4}", d.characteristic_speed);
-    println!("Froude number Fr     = {}", built.sim.froude);
+    let _ = writeln!(o, "gravity (1/Fr)       = {}", d.gravity);
+    let _ = writeln!(o, "characteristic speed = {:.4}", d.characteristic_speed);
+    let _ = writeln!(o, "Froude number Fr     = {}", built.sim.froude);
     if let Some(g) = &built.spec.gas {
-        println!("Peclet number Pe     = {:e}", scene::gas::peclet(&built.spec, g).map_err(input)?);
+        let _ = writeln!(o, "Peclet number Pe     = {:e}", scene::gas::peclet(&built.spec, g).map_err(input)?);
     }
     if let Some(u) = &built.spec.units {
         let s = scene::units::scales(u).map_err(input)?;
-        println!("kappa0 = a^2/45      = {:.4e} m^2", s.kappa0);
-        println!("U0 = kappa0 rho g/mu = {:.4e} m/s", s.u0);
-        println!("tau = l/U0           = {:.4e} s", s.tau);
-        println!("dt (physical)        = {:.4e} s", d.dt * s.tau);
+        let _ = writeln!(o, "kappa0 = a^2/45      = {:.4e} m^2", s.kappa0);
+        let _ = writeln!(o, "U0 = kappa0 rho g/mu = {:.4e} m/s", s.u0);
+        let _ = writeln!(o, "tau = l/U0           = {:.4e} s", s.tau);
+        let _ = writeln!(o, "dt (physical)        = {:.4e} s", d.dt * s.tau);
     }
-    println!("recommended dt       = {:.4e}", d.recommended_dt);
-    println!("dt (used)            = {:.4e}", d.dt);
-    println!("steps                = {}", d.steps);
-    println!("steps per output     = {}", d.steps_per_output);
-    Ok(())
+    let _ = writeln!(o, "recommended dt       = {:.4e}", d.recommended_dt);
+    let _ = writeln!(o, "dt (used)            = {:.4e}", d.dt);
+    let _ = writeln!(o, "steps                = {}", d.steps);
+    let _ = writeln!(o, "steps per output     = {}", d.steps_per_output);
+    let _ = write!(o, "{}", d.memory);
+    stdout(&o)
 }

@@ -276,15 +276,53 @@ pub fn incidence(
     }
 }
 
-use crate::persist::{DecodeError, Decoder, Encoder};
+use crate::persist::{DecodeError, Decoder, Encoder, check_csr, check_finite, check_indices, check_len};
 
 impl<const D: usize> CellList<D> {
     /// Checkpoint: the whole list (its order is used right after a rebuild).
     pub fn save_state(&self, e: &mut Encoder) {
         crate::persist_fields!(save e, self; dims, cell_len, start, order, cell_of, half);
     }
+    /// Restore, checked against the scene's grain count (see [`crate::persist`]): a list never
+    /// built is empty; a built one has a cell per `dims`, an offset table over `n` grains, grain
+    /// indices `< n`, cell indices `< cells` and a half stencil of unit offsets.
     pub fn load_state(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
-        crate::persist_fields!(load d, self; dims, cell_len, start, order, cell_of, half);
+        let n = d.grains("the cell list")?;
+        let mut c = Self::new();
+        crate::persist_fields!(load d, c; dims, cell_len, start, order, cell_of, half);
+        if c.start.is_empty() && c.order.is_empty() && c.cell_of.is_empty() {
+            *self = Self { half: c.half, ..Self::new() };
+            return self.check_half();
+        }
+        let mut cells = 1usize;
+        for &k in &c.dims {
+            cells = cells.checked_mul(k).filter(|_| k > 0).ok_or(DecodeError::Value {
+                what: "the cell list's dimensions",
+                reason: format!("{:?} is no grid of cells", c.dims),
+            })?;
+        }
+        if c.cell_len.iter().any(|l| !(l.is_finite() && *l > 0.0)) {
+            return Err(DecodeError::Value {
+                what: "the cell list's cell lengths",
+                reason: "not all finite and > 0".into(),
+            });
+        }
+        check_len("the cell list's grain order", c.order.len(), n)?;
+        check_len("the cell list's cell of each grain", c.cell_of.len(), n)?;
+        check_csr("the cell list's offsets", &c.start, cells, n)?;
+        check_indices("the cell list's grain order", &c.order, n)?;
+        check_indices("the cell list's cell of each grain", &c.cell_of, cells)?;
+        *self = c;
+        self.check_half()
+    }
+
+    fn check_half(&self) -> Result<(), DecodeError> {
+        if self.half.len() > stencil_len::<D>() || self.half.iter().flatten().any(|o| !(-1..=1).contains(o)) {
+            return Err(DecodeError::Value {
+                what: "the cell list's stencil",
+                reason: "offsets outside -1..=1".into(),
+            });
+        }
         Ok(())
     }
 }
@@ -296,9 +334,35 @@ impl<const D: usize> VerletList<D> {
         self.cells.save_state(e);
         crate::persist_fields!(save e, self; skin, pairs, ref_pos, builds);
     }
+    /// Restore, checked against the scene (see [`crate::persist`]): the skin is the scene's,
+    /// every pair `[i, j]` has `i < j < n`, the reference positions are finite, one per grain
+    /// (or none: the list is rebuilt at the next step).
     pub fn load_state(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
-        self.cells.load_state(d)?;
-        crate::persist_fields!(load d, self; skin, pairs, ref_pos, builds);
+        let n = d.grains("the Verlet list")?;
+        let mut cells = CellList::new();
+        cells.load_state(d)?;
+        let skin: f64 = d.get()?;
+        if skin.to_bits() != self.skin.to_bits() {
+            return Err(DecodeError::Value {
+                what: "the Verlet skin",
+                reason: format!("the checkpoint has {skin:e}, the scene gives {:e}", self.skin),
+            });
+        }
+        let pairs: Vec<[u32; 2]> = d.get()?;
+        check_indices("the Verlet pairs", pairs.as_flattened(), n)?;
+        if let Some(p) = pairs.iter().find(|p| p[0] >= p[1]) {
+            return Err(DecodeError::Value {
+                what: "the Verlet pairs",
+                reason: format!("the pair [{}, {}] is not ordered i < j", p[0], p[1]),
+            });
+        }
+        let ref_pos: Vec<Vector<D>> = d.get()?;
+        if !ref_pos.is_empty() {
+            check_len("the Verlet reference positions", ref_pos.len(), n)?;
+        }
+        check_finite("the Verlet reference positions", ref_pos.iter().flat_map(|x| x.iter()))?;
+        let builds: u64 = d.get()?;
+        *self = Self { skin, cells, pairs, ref_pos, builds };
         Ok(())
     }
 }

@@ -9,6 +9,29 @@
 //! Why not serde + a binary format: the state holds `[T; D]` arrays with a const-generic `D`
 //! (which serde cannot derive for) and backend internals whose scratch buffers must *not* be
 //! written; listing the fields by hand keeps the on-disk contract visible in review.
+//!
+//! ## Decoding is total
+//!
+//! A checkpoint's checksum only proves that the bytes are the ones written; a file edited and
+//! re-checksummed, or a checkpoint of another build, must still be refused with a typed
+//! [`DecodeError`], never a panic (and never undefined behaviour in the unchecked kernels that
+//! trust their lists). The pattern every `load_state`/[`Codec::decode`] follows:
+//!
+//! 1. **Lengths before allocation**: a length prefix larger than the bytes left is refused
+//!    before anything is allocated ([`Vec`] and [`String`] do this here).
+//! 2. **Sizes from the scene, not from the file**: the state is restored into objects built from
+//!    the scene, so the scene fixes how many grains and grid nodes there are. The owner sets
+//!    them on the decoder ([`Decoder::set_bounds`], [`Bounds`]) before its parts load; a part
+//!    checks every per-grain or per-node array with [`Decoder::expect_len`] (or loads it with
+//!    [`Decoder::into_same_len`] when the constructor sized it already), and every stored index
+//!    with [`check_indices`] or [`check_csr`].
+//! 3. **Derived invariants**: a part whose unchecked code relies on a relation between its
+//!    arrays (a CSR offset table, a block partition, a permutation) checks that relation in its
+//!    `load_state` before returning, and restores into temporaries so that a refused load
+//!    leaves nothing half-written that a later step could trust.
+//!
+//! `tests/checkpoint_fuzz.rs` mutates a valid checkpoint 10 000 times, recomputes the checksum
+//! and demands a typed refusal or a state that steps without panicking.
 
 use crate::space::Vector;
 
@@ -17,8 +40,66 @@ use crate::space::Vector;
 pub enum DecodeError {
     #[error("the data ends early: {need} more bytes wanted at byte {at} of {len}")]
     Truncated { at: usize, need: usize, len: usize },
+    /// An array whose length the scene fixes has another length.
+    #[error("{what} holds {found} entries, the scene needs {expected}")]
+    Length { what: &'static str, found: usize, expected: usize },
+    /// A stored index points outside what it indexes.
+    #[error("{what} holds the index {index}, outside 0..{bound}")]
+    Index { what: &'static str, index: u64, bound: u64 },
+    /// A value outside what the state can hold (not finite, not ascending, …).
+    #[error("{what}: {reason}")]
+    Value { what: &'static str, reason: String },
+    /// The decoder was not told a size the part needs (a programming error in the caller, refused
+    /// rather than guessed).
+    #[error("cannot check {what}: the scene's {size} is not known to the decoder")]
+    Unbounded { what: &'static str, size: &'static str },
     #[error("{0}")]
     Invalid(String),
+}
+
+/// Sizes fixed by the scene a state is restored into, set by the owner of the state
+/// ([`Decoder::set_bounds`]) so that every part can check its arrays and indices against them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Bounds {
+    /// Number of grains.
+    pub grains: Option<usize>,
+    /// Number of nodes of the pressure grid (gas scenes).
+    pub nodes: Option<usize>,
+}
+
+/// `Err` unless `found == expected`.
+pub fn check_len(what: &'static str, found: usize, expected: usize) -> Result<(), DecodeError> {
+    if found == expected { Ok(()) } else { Err(DecodeError::Length { what, found, expected }) }
+}
+
+/// `Err` unless every index is `< bound`.
+pub fn check_indices<I: Copy + TryInto<u64>>(what: &'static str, idx: &[I], bound: usize) -> Result<(), DecodeError> {
+    match idx.iter().map(|&i| i.try_into().unwrap_or(u64::MAX)).find(|&i| i >= bound as u64) {
+        Some(index) => Err(DecodeError::Index { what, index, bound: bound as u64 }),
+        None => Ok(()),
+    }
+}
+
+/// `Err` unless `start` is a CSR offset table of `rows` rows over `items` entries: `rows + 1`
+/// offsets, the first 0, non-decreasing, the last `items`.
+pub fn check_csr(what: &'static str, start: &[u32], rows: usize, items: usize) -> Result<(), DecodeError> {
+    check_len(what, start.len(), rows + 1)?;
+    if start[0] != 0 || start.windows(2).any(|w| w[0] > w[1]) || start[rows] as usize != items {
+        return Err(DecodeError::Value {
+            what,
+            reason: format!("not an offset table from 0 to {items} (first {}, last {})", start[0], start[rows]),
+        });
+    }
+    Ok(())
+}
+
+/// `Err` unless every value is finite.
+pub fn check_finite<'a>(what: &'static str, v: impl IntoIterator<Item = &'a f64>) -> Result<(), DecodeError> {
+    if v.into_iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(DecodeError::Value { what, reason: "holds a value that is not finite".into() })
+    }
 }
 
 /// Appends values to a byte buffer.
@@ -45,11 +126,39 @@ impl Encoder {
 pub struct Decoder<'a> {
     buf: &'a [u8],
     pos: usize,
+    bounds: Bounds,
 }
 
 impl<'a> Decoder<'a> {
     pub fn new(buf: &'a [u8]) -> Self {
-        Self { buf, pos: 0 }
+        Self { buf, pos: 0, bounds: Bounds::default() }
+    }
+    /// Tell the parts decoded from here on the sizes the scene fixes.
+    pub fn set_bounds(&mut self, bounds: Bounds) {
+        self.bounds = bounds;
+    }
+    pub fn bounds(&self) -> Bounds {
+        self.bounds
+    }
+    /// The scene's grain count (refused if the owner did not set it).
+    pub fn grains(&self, what: &'static str) -> Result<usize, DecodeError> {
+        self.bounds.grains.ok_or(DecodeError::Unbounded { what, size: "grain count" })
+    }
+    /// The scene's grid node count (refused if the owner did not set it).
+    pub fn nodes(&self, what: &'static str) -> Result<usize, DecodeError> {
+        self.bounds.nodes.ok_or(DecodeError::Unbounded { what, size: "grid node count" })
+    }
+    /// Read a vector that must hold exactly `n` values.
+    pub fn expect_len<T: Codec>(&mut self, what: &'static str, n: usize) -> Result<Vec<T>, DecodeError> {
+        let v: Vec<T> = self.get()?;
+        check_len(what, v.len(), n)?;
+        Ok(v)
+    }
+    /// Read a vector into `slot`, which the constructor sized: the stored one must have its length.
+    pub fn into_same_len<T: Codec>(&mut self, what: &'static str, slot: &mut Vec<T>) -> Result<(), DecodeError> {
+        let v = self.expect_len(what, slot.len())?;
+        *slot = v;
+        Ok(())
     }
     pub fn position(&self) -> usize {
         self.pos
@@ -77,6 +186,9 @@ impl<'a> Decoder<'a> {
 
 /// A value written and read back bit for bit.
 pub trait Codec: Sized {
+    /// The fewest bytes one value takes: a stored element count is checked against the bytes
+    /// left before anything is allocated.
+    const MIN_BYTES: usize = 1;
     fn encode(&self, e: &mut Encoder);
     fn decode(d: &mut Decoder<'_>) -> Result<Self, DecodeError>;
 }
@@ -84,6 +196,7 @@ pub trait Codec: Sized {
 macro_rules! int_codec {
     ($($t:ty),*) => {$(
         impl Codec for $t {
+            const MIN_BYTES: usize = std::mem::size_of::<$t>();
             #[inline]
             fn encode(&self, e: &mut Encoder) {
                 e.bytes(&self.to_le_bytes());
@@ -99,6 +212,7 @@ macro_rules! int_codec {
 int_codec!(u8, u32, u64, i32, i64);
 
 impl Codec for usize {
+    const MIN_BYTES: usize = 8;
     fn encode(&self, e: &mut Encoder) {
         (*self as u64).encode(e)
     }
@@ -109,6 +223,7 @@ impl Codec for usize {
 }
 
 impl Codec for f64 {
+    const MIN_BYTES: usize = 8;
     #[inline]
     fn encode(&self, e: &mut Encoder) {
         self.to_bits().encode(e)
@@ -133,6 +248,7 @@ impl Codec for bool {
 }
 
 impl Codec for String {
+    const MIN_BYTES: usize = 8;
     fn encode(&self, e: &mut Encoder) {
         self.len().encode(e);
         e.bytes(self.as_bytes());
@@ -145,6 +261,7 @@ impl Codec for String {
 }
 
 impl<T: Codec> Codec for Vec<T> {
+    const MIN_BYTES: usize = 8;
     fn encode(&self, e: &mut Encoder) {
         self.len().encode(e);
         for v in self {
@@ -153,15 +270,17 @@ impl<T: Codec> Codec for Vec<T> {
     }
     fn decode(d: &mut Decoder<'_>) -> Result<Self, DecodeError> {
         let n = usize::decode(d)?;
-        // every element takes at least one byte: a corrupt length cannot allocate wildly
-        if n > d.remaining() {
-            return Err(DecodeError::Truncated { at: d.position(), need: n, len: d.position() + d.remaining() });
+        // every element takes at least `MIN_BYTES`: a corrupt length cannot allocate wildly
+        let need = n.saturating_mul(T::MIN_BYTES.max(1));
+        if need > d.remaining() {
+            return Err(DecodeError::Truncated { at: d.position(), need, len: d.position() + d.remaining() });
         }
         (0..n).map(|_| T::decode(d)).collect()
     }
 }
 
 impl<T: Codec, const N: usize> Codec for [T; N] {
+    const MIN_BYTES: usize = N * T::MIN_BYTES;
     fn encode(&self, e: &mut Encoder) {
         for v in self {
             v.encode(e);
@@ -174,6 +293,7 @@ impl<T: Codec, const N: usize> Codec for [T; N] {
 }
 
 impl<const D: usize> Codec for Vector<D> {
+    const MIN_BYTES: usize = 8 * D;
     #[inline]
     fn encode(&self, e: &mut Encoder) {
         for x in self.iter() {
@@ -191,6 +311,7 @@ impl<const D: usize> Codec for Vector<D> {
 }
 
 impl<A: Codec, B: Codec> Codec for (A, B) {
+    const MIN_BYTES: usize = A::MIN_BYTES + B::MIN_BYTES;
     fn encode(&self, e: &mut Encoder) {
         self.0.encode(e);
         self.1.encode(e);

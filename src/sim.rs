@@ -150,17 +150,29 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
-    /// Restore into a simulation built from the same scene.
+    /// The sizes a checkpoint of this simulation must match (see [`crate::persist`]).
+    pub fn bounds(&self) -> crate::persist::Bounds {
+        crate::persist::Bounds { grains: Some(self.grains.len()), nodes: self.gas.as_ref().map(|g| g.grid().len()) }
+    }
+
+    /// Restore into a simulation built from the same scene. Every part is checked against the
+    /// scene ([`Self::bounds`]); a refused load leaves the grains as built.
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
         use crate::persist::DecodeError::Invalid;
+        d.set_bounds(self.bounds());
         for (what, mine) in [("dt", self.dt), ("gravity", self.gravity), ("froude", self.froude)] {
             let theirs: f64 = d.get()?;
             if theirs.to_bits() != mine.to_bits() {
                 return Err(Invalid(format!("the checkpoint has {what} = {theirs:e}, the scene gives {mine:e}")));
             }
         }
-        crate::persist_fields!(load d, self; step, tally, grains);
+        let step: u64 = d.get()?;
+        let tally: Tally = d.get()?;
+        let grains: Grains<D> = d.get()?;
+        check_grains(&grains, &self.grains, &self.domain, step)?;
+        (self.step, self.tally, self.grains) = (step, tally, grains);
         self.collider.load_state(d)?;
+        self.collider.check_loaded(&self.grains)?;
         let has_gas: bool = d.get()?;
         match (has_gas, self.gas.as_mut()) {
             (true, Some(g)) => g.load_state(d)?,
@@ -170,4 +182,55 @@ impl<const D: usize> Simulation<D> {
         }
         Ok(())
     }
+}
+
+/// Loaded grains against the ones the scene built: as many, every number finite, every centre
+/// in the box, identities a permutation of `0..n` with the radius, mass and tag the scene gave
+/// each, collision steps not after `step`.
+fn check_grains<const D: usize>(
+    g: &Grains<D>,
+    built: &Grains<D>,
+    domain: &Domain<D>,
+    step: u64,
+) -> Result<(), crate::persist::DecodeError> {
+    use crate::persist::{DecodeError, check_finite, check_indices, check_len};
+    let n = built.len();
+    check_len("the grains", g.len(), n)?;
+    check_finite("the grain positions", g.pos.iter().flat_map(|x| x.iter()))?;
+    check_finite("the grain velocities", g.vel.iter().flat_map(|x| x.iter()))?;
+    check_finite("the grain gas accelerations", g.accel.iter().flat_map(|x| x.iter()))?;
+    let value = |what, reason: String| DecodeError::Value { what, reason };
+    if let Some(i) = (0..n).find(|&i| !domain.contains(&g.pos[i], 0.0)) {
+        return Err(value("the grain positions", format!("grain {i} lies outside the box")));
+    }
+    check_indices("the grain identities", &g.id, n)?;
+    // radius, mass and tag of every identity are the scene's (they never change in a run)
+    let mut of_id = vec![usize::MAX; n];
+    for (i, &id) in built.id.iter().enumerate() {
+        of_id[id as usize] = i;
+    }
+    let mut seen = vec![false; n];
+    for (i, &id) in g.id.iter().enumerate() {
+        if std::mem::replace(&mut seen[id as usize], true) {
+            return Err(value("the grain identities", format!("identity {id} appears twice")));
+        }
+        let k = of_id[id as usize];
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
+        if !(same(g.radius[i], built.radius[k]) && same(g.mass[i], built.mass[k]) && g.tag[i] == built.tag[k]) {
+            return Err(value(
+                "the grains",
+                format!(
+                    "grain {i} (identity {id}) has radius {:e}, mass {:e}, tag {}; the scene's are {:e}, {:e}, {}",
+                    g.radius[i], g.mass[i], g.tag[i], built.radius[k], built.mass[k], built.tag[k]
+                ),
+            ));
+        }
+    }
+    if let Some(i) = (0..n).find(|&i| g.last_collision[i] != crate::grains::NEVER && g.last_collision[i] > step) {
+        return Err(value(
+            "the grains' last collisions",
+            format!("grain {i} collided after the checkpoint's step {step}"),
+        ));
+    }
+    Ok(())
 }

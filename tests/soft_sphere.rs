@@ -511,7 +511,8 @@ fn config_is_validated() {
     );
 }
 
-/// A grain thrown hard at a soft wall stops the run with `OverlapTooLarge`; NaN with `NonFinite`.
+/// A grain thrown hard at a soft wall stops the run with `SoftOverlap` (naming the stiffness, not
+/// dt); NaN with `NonFinite`.
 #[test]
 fn errors_are_reported() {
     use grainflow::collide::CollisionError;
@@ -520,7 +521,9 @@ fn errors_are_reported() {
     g.push(Vector::<2>::new(0.5, 5.0), Vector::<2>::new(-200.0, 0.0), 0.25, 0);
     let mut b = SoftSphere::<2>::try_new(SoftSphereConfig { stiffness: 100.0, ..Default::default() }).unwrap();
     let e = (0..100).find_map(|s| b.step(&mut g, &dom, 0.0, 1e-3, s).err());
-    assert!(matches!(e, Some(CollisionError::OverlapTooLarge { .. })), "{e:?}");
+    assert!(matches!(e, Some(CollisionError::SoftOverlap { stiffness: 100.0, .. })), "{e:?}");
+    let m = e.unwrap().to_string();
+    assert!(m.contains("collisions.stiffness") && !m.contains("reduce collisions.dt"), "{m}");
     let mut g = Grains::<2>::with_capacity(1);
     g.push(Vector::<2>::new(5.0, 5.0), Vector::<2>::new(f64::NAN, 0.0), 0.25, 0);
     let mut b = SoftSphere::<2>::try_new(SoftSphereConfig::default()).unwrap();

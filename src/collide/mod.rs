@@ -42,6 +42,14 @@ pub enum CollisionError {
          reduce collisions.dt (at most {safe_dt:.3e})"
     )]
     OverlapTooLarge { step: u64, overlap: f64, limit: f64, safe_dt: f64 },
+    /// Soft-sphere: the contacts are too soft for the grains' speeds (the sub-step follows the
+    /// contact time, so a smaller dt does not help).
+    #[error(
+        "overlap limit crossed at step {step}: overlap {overlap:.3} of a diameter exceeds {limit}; the soft-sphere \
+         contacts are too soft for these speeds: raise collisions.stiffness = {stiffness} to at least \
+         {safe_stiffness:.3e} (a smaller collisions.dt does not help: each contact is sub-stepped)"
+    )]
+    SoftOverlap { step: u64, overlap: f64, limit: f64, stiffness: f64, safe_stiffness: f64 },
     #[error("grain {grain} has a non-finite {field} at step {step}: the simulation went unstable")]
     NonFinite { step: u64, grain: usize, field: &'static str },
 }
@@ -142,6 +150,18 @@ impl<const D: usize> Collider<D> {
             Collider::TimeOfContact(ref mut b) => b.load_state(d),
             #[cfg(feature = "soft-sphere")]
             Collider::SoftSphere(ref mut b) => b.load_state(d),
+        }
+    }
+
+    /// After [`load_state`](Self::load_state): the restored state against the restored grains
+    /// (what the lists cache about them must be what the grains say).
+    pub fn check_loaded(&self, grains: &Grains<D>) -> Result<(), crate::persist::DecodeError> {
+        let _ = grains;
+        match *self {
+            #[cfg(feature = "time-of-contact")]
+            Collider::TimeOfContact(_) => Ok(()),
+            #[cfg(feature = "soft-sphere")]
+            Collider::SoftSphere(ref b) => b.check_loaded(grains),
         }
     }
 }

@@ -342,6 +342,23 @@ impl crate::persist::Codec for Tracker {
         crate::persist_fields!(load d, t; previous, t_previous, next_id, coalescences, rejoins, births, splits,
             vanished,
             rise_samples);
+        // node sets index the scene's grid (see `crate::persist`)
+        let nodes = d.nodes("the bubble tracker")?;
+        for b in &t.previous {
+            crate::persist::check_indices("a tracked bubble's nodes", &b.members, nodes)?;
+            if b.members.windows(2).any(|w| w[0] >= w[1]) {
+                return Err(crate::persist::DecodeError::Value {
+                    what: "a tracked bubble's nodes",
+                    reason: "not ascending".into(),
+                });
+            }
+        }
+        if t.next_id == u64::MAX {
+            return Err(crate::persist::DecodeError::Value {
+                what: "the bubble tracker",
+                reason: "identities exhausted".into(),
+            });
+        }
         Ok(t)
     }
 }

@@ -488,14 +488,12 @@ impl<const D: usize> Gas<D> {
     }
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
         let n = self.grid.len();
-        crate::persist_fields!(load d, self; pressure, previous, balance);
-        if self.pressure.len() != n || self.previous.len() != n {
-            return Err(crate::persist::DecodeError::Invalid(format!(
-                "the checkpoint holds a pressure field of {} nodes, the scene's grid has {n}",
-                self.pressure.len()
-            )));
-        }
+        let pressure: Vec<f64> = d.expect_len("the pressure field", n)?;
+        let previous: Vec<f64> = d.expect_len("the previous pressure level", n)?;
+        crate::persist::check_finite("the pressure field", pressure.iter().chain(&previous))?;
+        let balance: GasBalance = d.get()?;
         self.backend.load_state(d)?;
+        (self.pressure, self.previous, self.balance) = (pressure, previous, balance);
         self.update_gradient();
         Ok(())
     }

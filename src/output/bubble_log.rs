@@ -143,6 +143,13 @@ impl BubbleLog {
         Ok(())
     }
 
+    /// Decode (and so check) a state written by [`save_state`](Self::save_state) without
+    /// keeping it.
+    pub fn check_state(d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+        let _: (Tracker, Vec<Band>, u64) = (d.get()?, d.get()?, d.get()?);
+        Ok(())
+    }
+
     pub fn finish(&mut self) -> std::io::Result<()> {
         self.file.flush()
     }

@@ -62,6 +62,13 @@ pub enum CheckpointError {
          a restart must continue the same run (only run.duration may change, to extend it)"
     )]
     SceneChanged { scene: String, keys: String },
+    #[error(
+        "{path} is shorter than the checkpoint recorded ({found} bytes, the checkpoint saw {expected}): \
+         it was truncated, or the checkpoint comes from another run; refusing to resume"
+    )]
+    OutputShort { path: String, found: u64, expected: u64 },
+    #[error("{path} is listed by the checkpoint's .pvd entries but is missing; refusing to resume")]
+    OutputMissing { path: String },
     #[error("{0}")]
     Mismatch(String),
 }
@@ -170,10 +177,17 @@ pub fn read(dir: &Path) -> Result<Loaded, CheckpointError> {
         }
         Err(e) => return Err(CheckpointError::Io { path: p, reason: e.to_string() }),
     };
+    parse(&path, &bytes)
+}
+
+/// Verify the bytes of a checkpoint read from `path`: magic, version, length, checksum, header.
+pub fn parse(path: &Path, bytes: &[u8]) -> Result<Loaded, CheckpointError> {
+    let p = path.display().to_string();
+    let path = path.to_path_buf();
     let size = bytes.len() as u64;
     if bytes.len() < 8 || &bytes[..8] != MAGIC {
         // a file shorter than the magic but a prefix of it is a truncated checkpoint
-        if bytes.len() < 8 && MAGIC.starts_with(&bytes) {
+        if bytes.len() < 8 && MAGIC.starts_with(bytes) {
             return Err(CheckpointError::Truncated { path: p, got: size, expected: PREFIX as u64 });
         }
         return Err(CheckpointError::NotACheckpoint { path: p });
@@ -186,7 +200,7 @@ pub fn read(dir: &Path) -> Result<Loaded, CheckpointError> {
         return Err(CheckpointError::Version { path: p, found: version, supported: VERSION });
     }
     let len = u64::from_le_bytes(bytes[12..20].try_into().expect("8"));
-    let expected = PREFIX as u64 + len + 4;
+    let expected = len.saturating_add(PREFIX as u64 + 4);
     if size != expected {
         if size < expected {
             return Err(CheckpointError::Truncated { path: p, got: size, expected });

@@ -1,6 +1,8 @@
-//! Interrupt safety: the first Ctrl-C (SIGINT, or SIGTERM) asks the run driver to stop after
-//! the current step, write a final checkpoint and a `summary.json` with status
-//! `interrupted`; a second one exits at once (status 130).
+//! Interrupt safety: once a run has started writing its outputs ([`arm`]), the first Ctrl-C
+//! (SIGINT, or SIGTERM) asks the run driver to stop after the current step, write a final
+//! checkpoint and a `summary.json` with status `interrupted`; a second one exits at once
+//! (status 130). Before that — while the scene is parsed, built, packed and settled — there is
+//! nothing to save, and the first Ctrl-C exits at once (status 130, nothing written).
 //!
 //! The handler (the `ctrlc` crate: a dedicated thread woken by the signal, so no work is done
 //! in signal context) only sets an [`AtomicBool`]; the driver reads it once per step with a
@@ -10,6 +12,7 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 
 static REQUESTED: AtomicBool = AtomicBool::new(false);
 static COUNT: AtomicU32 = AtomicU32::new(0);
+static ARMED: AtomicBool = AtomicBool::new(false);
 
 /// Install the handler (once per process; later calls do nothing). Returns false if another
 /// handler was installed already by someone else.
@@ -17,6 +20,10 @@ pub fn install() -> bool {
     static INSTALLED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *INSTALLED.get_or_init(|| {
         ctrlc::set_handler(|| {
+            if !ARMED.load(Ordering::SeqCst) {
+                eprintln!("\ninterrupt: the run had not started; nothing written, exiting");
+                std::process::exit(130);
+            }
             if COUNT.fetch_add(1, Ordering::SeqCst) == 0 {
                 REQUESTED.store(true, Ordering::SeqCst);
                 eprintln!(
@@ -30,6 +37,12 @@ pub fn install() -> bool {
         })
         .is_ok()
     })
+}
+
+/// The run has started writing outputs: from now on the first Ctrl-C stops it cleanly (after
+/// the current step, with a checkpoint) instead of exiting at once. Called by the run driver.
+pub fn arm() {
+    ARMED.store(true, Ordering::SeqCst);
 }
 
 /// Has an interrupt been requested?

@@ -1,13 +1,16 @@
 //! Outputs of a run: the resolved `scene.toml`, `series.csv`, `summary.json`, PNG frames, VTK
 //! files for ParaView ([`vtk`]), checkpoints ([`checkpoint`]) and interrupt handling
-//! ([`interrupt`]); `grainflow info` ([`info`]).
+//! ([`interrupt`]), resume ([`resume`]) and the output directory's guard ([`guard`]);
+//! `grainflow info` ([`info`]).
 
 pub mod bubble_log;
 pub mod checkpoint;
 pub mod frames;
+pub mod guard;
 pub mod info;
 pub mod interrupt;
 pub mod plot;
+pub mod resume;
 pub mod run;
 pub mod vtk;
 

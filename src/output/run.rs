@@ -8,7 +8,8 @@
 //! checkpoint saw and the continuation is byte-identical to an uninterrupted run.
 
 use super::bubble_log::BubbleLog;
-use super::checkpoint::{self, CheckpointError};
+use super::checkpoint;
+use super::guard::GuardError;
 use super::{frames, interrupt, vtk};
 use crate::collide::CollisionBackend;
 use crate::diagnostics::sedimentation;
@@ -19,9 +20,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Files a run writes; an existing directory holding any of them is not overwritten without
-/// `force`.
-pub const RUN_FILES: [&str; 6] = ["scene.toml", "series.csv", "summary.json", "frames", "checkpoint.bin", "vtk"];
+pub use super::guard::RUN_FILES;
 
 #[derive(Clone, Debug)]
 pub struct RunOptions {
@@ -33,10 +32,18 @@ pub struct RunOptions {
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    #[error("output directory {dir} already holds a run ({file}); pass --force to overwrite it")]
-    Exists { dir: String, file: String },
+    /// The output directory is occupied (exit status 2) or unusable (exit status 1).
+    #[error(transparent)]
+    Guard(#[from] GuardError),
     #[error("cannot write {path}: {reason}")]
     Io { path: String, reason: String },
+}
+
+impl RunError {
+    /// Bad input (an occupied output directory) rather than an I/O failure.
+    pub fn is_input(&self) -> bool {
+        matches!(self, RunError::Guard(GuardError::Exists { .. }))
+    }
 }
 
 /// How a run ended.
@@ -55,17 +62,10 @@ fn io_err(path: &Path, e: std::io::Error) -> RunError {
     RunError::Io { path: path.display().to_string(), reason: e.to_string() }
 }
 
-/// Refuse to overwrite an earlier run unless `force`.
+/// Refuse to overwrite an earlier run unless `force`; with `force`, remove it (see
+/// [`super::guard`]).
 pub fn prepare_dir(out: &Path, force: bool) -> Result<(), RunError> {
-    if !force {
-        for f in RUN_FILES {
-            if out.join(f).exists() {
-                return Err(RunError::Exists { dir: out.display().to_string(), file: f.into() });
-            }
-        }
-    }
-    std::fs::create_dir_all(out.join("frames")).map_err(|e| io_err(out, e))?;
-    Ok(())
+    Ok(super::guard::claim(out, force)?)
 }
 
 /// Columns of `series.csv`; a scene with gas adds the sedimentation and gas-balance columns.
@@ -134,27 +134,16 @@ pub struct RunControl {
     pub base_dir: PathBuf,
 }
 
-/// What can stop a resume.
-#[derive(Debug, thiserror::Error)]
-pub enum ResumeError {
-    #[error(transparent)]
-    Checkpoint(#[from] CheckpointError),
-    #[error(transparent)]
-    Scene(#[from] crate::scene::SceneError),
-    #[error(transparent)]
-    Run(#[from] RunError),
-}
-
 /// The driver's bookkeeping between outputs; saved in checkpoints.
 #[derive(Clone, Debug, Default)]
-struct Book {
+pub(super) struct Book {
     points: Vec<(f64, f64)>,
-    series_len: u64,
-    bubbles_len: u64,
-    grains_pvd: vtk::Collection,
-    grid_pvd: vtk::Collection,
-    wall_before: f64,
-    checkpoint_every_steps: u64,
+    pub(super) series_len: u64,
+    pub(super) bubbles_len: u64,
+    pub(super) grains_pvd: vtk::Collection,
+    pub(super) grid_pvd: vtk::Collection,
+    pub(super) wall_before: f64,
+    pub(super) checkpoint_every_steps: u64,
 }
 
 impl Codec for Book {
@@ -171,13 +160,13 @@ impl Codec for Book {
 }
 
 /// Open output files of a run.
-struct Writers {
-    series_path: PathBuf,
-    series: std::io::BufWriter<std::fs::File>,
-    bubbles: Option<BubbleLog>,
+pub(super) struct Writers {
+    pub(super) series_path: PathBuf,
+    pub(super) series: std::io::BufWriter<std::fs::File>,
+    pub(super) bubbles: Option<BubbleLog>,
 }
 
-fn checkpoint_steps(every: Option<f64>, dt: f64) -> u64 {
+pub(super) fn checkpoint_steps(every: Option<f64>, dt: f64) -> u64 {
     every.map(|t| ((t / dt).round() as u64).max(1)).unwrap_or(0)
 }
 
@@ -194,11 +183,10 @@ pub fn run_controlled<const D: usize>(
     ctl: &RunControl,
 ) -> Result<RunOutcome, RunError> {
     let out = &opts.out;
-    prepare_dir(out, opts.force)?;
-    // an earlier run's checkpoint must not be resumed into this one
-    for stale in [checkpoint::FILE, checkpoint::TEMP] {
-        let _ = std::fs::remove_file(out.join(stale));
-    }
+    // refuses an earlier run without `force`, removes every file of it with `force`
+    super::guard::claim(out, opts.force)?;
+    // from here on a Ctrl-C stops the run cleanly (with a checkpoint) instead of exiting
+    interrupt::arm();
     write_scene(out, &built.spec)?;
     let series_path = out.join("series.csv");
     let series = std::io::BufWriter::new(std::fs::File::create(&series_path).map_err(|e| io_err(&series_path, e))?);
@@ -220,101 +208,14 @@ pub fn run_controlled<const D: usize>(
     w.line(&(series_header(sim.gas.is_some()) + extra))?;
     w.line(&(series_row(sim, 0.0, 0).0 + if bubble_cols { ",0,0,0" } else { "" }))?;
     let mut book = Book { checkpoint_every_steps: checkpoint_steps(ctl.checkpoint_every, sim.dt), ..Book::default() };
-    // VTK files of an earlier run (--force) must not mix into this one's series
-    let _ = std::fs::remove_dir_all(out.join("vtk"));
-    for stale in ["grains.pvd", "grid.pvd"] {
-        let _ = std::fs::remove_file(out.join(stale));
+    if spec.output.frames {
+        std::fs::create_dir_all(out.join("frames")).map_err(|e| io_err(out, e))?;
     }
     if spec.output.vtk {
         std::fs::create_dir_all(out.join("vtk")).map_err(|e| io_err(out, e))?;
     }
     write_outputs(out, built, &mut book, 0)?;
     drive(built, opts, ctl, w, book)
-}
-
-/// Continue the run in `out` from its checkpoint (already read and checked by the caller with
-/// [`checkpoint::read`]): rebuild the scene now in `out/scene.toml` (it may differ from the
-/// checkpoint's only in `run.duration`), restore the state, cut `series.csv` (and
-/// `bubbles.csv`) back to what the checkpoint saw and append from there.
-pub fn resume<const D: usize>(
-    opts: &RunOptions,
-    loaded: &checkpoint::Loaded,
-    checkpoint_every: Option<f64>,
-) -> Result<(Built<D>, RunOutcome), ResumeError> {
-    let out = &opts.out;
-    let h = &loaded.header;
-    if h.dim != D {
-        return Err(
-            CheckpointError::Mismatch(format!("the checkpoint is {}D, resume was asked for {D}D", h.dim)).into()
-        );
-    }
-    let scene_path = out.join("scene.toml");
-    let now_text = std::fs::read_to_string(&scene_path)
-        .map_err(|e| CheckpointError::Io { path: scene_path.display().to_string(), reason: e.to_string() })?;
-    let spec = check_scene(&h.scene, &now_text, &scene_path)?;
-    let base = PathBuf::from(&h.base_dir);
-    let mut built = crate::scene::build::<D>(&spec, &base)?;
-    if built.derived.steps < h.step {
-        return Err(CheckpointError::Mismatch(format!(
-            "run.duration = {} in {} ends before the checkpoint's t = {}",
-            spec.run.duration,
-            scene_path.display(),
-            h.time
-        ))
-        .into());
-    }
-    let p = loaded.path.display().to_string();
-    let bad = |e: DecodeError| CheckpointError::Decode { path: p.clone(), reason: e.to_string() };
-    let mut d = Decoder::new(&loaded.body);
-    let mut book: Book = d.get().map_err(bad)?;
-    let mut bubbles = match (&built.sim.gas, built.spec.output.bubbles) {
-        (Some(_), true) => {
-            let bp = out.join("bubbles.csv");
-            let s = &built.spec.output;
-            Some(
-                BubbleLog::reopen(&bp, book.bubbles_len, s.bubble_threshold, s.bubble_min_nodes)
-                    .map_err(|e| RunError::from_io(&bp, e))?,
-            )
-        }
-        _ => None,
-    };
-    if let Some(log) = bubbles.as_mut() {
-        log.load_state(&mut d).map_err(bad)?;
-    }
-    built.sim.load_state(&mut d).map_err(bad)?;
-    if d.remaining() != 0 {
-        return Err(bad(DecodeError::Invalid(format!("{} bytes left over after the state", d.remaining()))).into());
-    }
-    if let Some(t) = checkpoint_every {
-        book.checkpoint_every_steps = checkpoint_steps(Some(t), built.sim.dt);
-    }
-    let series_path = out.join("series.csv");
-    let f =
-        std::fs::OpenOptions::new().write(true).open(&series_path).map_err(|e| RunError::from_io(&series_path, e))?;
-    f.set_len(book.series_len).map_err(|e| RunError::from_io(&series_path, e))?;
-    let mut f = f;
-    std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map_err(|e| RunError::from_io(&series_path, e))?;
-    let w = Writers { series_path, series: std::io::BufWriter::new(f), bubbles };
-    let ctl = RunControl { checkpoint_every: None, base_dir: base };
-    let outcome = drive(&mut built, opts, &ctl, w, book)?;
-    Ok((built, outcome))
-}
-
-/// The scene now in `scene.toml` against the checkpoint's: equal but for `run.duration`.
-pub fn check_scene(checkpoint_scene: &str, now: &str, path: &Path) -> Result<SceneSpec, CheckpointError> {
-    let show = path.display().to_string();
-    let parse_table = |text: &str, what: &str| {
-        toml::from_str::<toml::Table>(text)
-            .map_err(|e| CheckpointError::Mismatch(format!("{what} is not a valid scene: {e}")))
-    };
-    let a = parse_table(checkpoint_scene, "the checkpoint's scene")?;
-    let b = parse_table(now, &show)?;
-    let keys: Vec<String> =
-        checkpoint::scene_differences(&a, &b).into_iter().filter(|k| !k.starts_with("run.duration ")).collect();
-    if !keys.is_empty() {
-        return Err(CheckpointError::SceneChanged { scene: show, keys: keys.join(", ") });
-    }
-    crate::scene::parse(now, &[]).map_err(|e| CheckpointError::Mismatch(format!("{show}: {e}")))
 }
 
 impl Writers {
@@ -324,7 +225,7 @@ impl Writers {
 }
 
 impl RunError {
-    fn from_io(path: &Path, e: std::io::Error) -> Self {
+    pub(super) fn from_io(path: &Path, e: std::io::Error) -> Self {
         io_err(path, e)
     }
 }
@@ -361,7 +262,7 @@ fn write_outputs<const D: usize>(out: &Path, built: &Built<D>, book: &mut Book, 
     Ok(())
 }
 
-fn save_checkpoint<const D: usize>(
+pub(super) fn save_checkpoint<const D: usize>(
     out: &Path,
     built: &Built<D>,
     ctl: &RunControl,
@@ -400,7 +301,7 @@ fn save_checkpoint<const D: usize>(
 }
 
 /// The time loop from wherever the simulation stands to the end of the run.
-fn drive<const D: usize>(
+pub(super) fn drive<const D: usize>(
     built: &mut Built<D>,
     opts: &RunOptions,
     ctl: &RunControl,
@@ -464,7 +365,10 @@ fn drive<const D: usize>(
             out.display()
         ));
     }
-    if status == "interrupted" || (status == "completed" && every > 0) {
+    // a completed run leaves a final checkpoint whenever it has one at all: an earlier
+    // (interrupted or periodic) checkpoint must not outlive the run it belongs to
+    let had_checkpoint = out.join(checkpoint::FILE).exists();
+    if status == "interrupted" || (status == "completed" && (every > 0 || had_checkpoint)) {
         let reason = if status == "interrupted" { "interrupted" } else { "final" };
         save_checkpoint(out, built, ctl, &mut book, &mut w, wall(), reason)?;
     }

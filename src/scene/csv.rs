@@ -21,7 +21,21 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
     let (hl, header) =
         lines.next().ok_or_else(|| err(1, "the file is empty; expected a header line such as `x,y,r`".into()))?;
+    // a UTF-8 byte-order mark (as some spreadsheets write) is no part of the first column's name
+    let header = header.strip_prefix('\u{feff}').unwrap_or(header);
     let cols: Vec<String> = header.split(',').map(|s| s.trim().to_lowercase()).collect();
+    let allowed: Vec<&str> = AXES[..D].iter().chain(&VAXES[..D]).copied().chain(["r", "tag"]).collect();
+    for (k, c) in cols.iter().enumerate() {
+        if !allowed.contains(&c.as_str()) {
+            return Err(err(
+                hl + 1,
+                format!("unknown column `{c}`; a {D}D grains CSV has the columns {}", allowed.join(", ")),
+            ));
+        }
+        if cols[..k].contains(c) {
+            return Err(err(hl + 1, format!("column `{c}` appears twice")));
+        }
+    }
     let find = |name: &str| cols.iter().position(|c| c == name);
     let mut pos_col = [0usize; D];
     for (k, c) in pos_col.iter_mut().enumerate() {
@@ -74,7 +88,11 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
         if !domain.contains(&x, r) {
             return Err(err(
                 ln + 1,
-                format!("grain at {:?} with radius {r} is outside the box {:?}", x.as_slice(), domain.size.as_slice()),
+                format!(
+                    "grain at {} with radius {r} is outside the box {}",
+                    show(x.as_slice()),
+                    show(domain.size.as_slice())
+                ),
             ));
         }
         grains.push(x, v, r, tag);
@@ -106,4 +124,9 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
         ));
     }
     Ok((grains, line_of))
+}
+
+fn show(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| x.to_string()).collect();
+    format!("({})", parts.join(", "))
 }

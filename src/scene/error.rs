@@ -4,6 +4,8 @@
 pub enum SceneError {
     #[error("cannot read scene file {path}: {reason}")]
     Read { path: String, reason: String },
+    #[error("cannot read grains CSV {path}: {reason}")]
+    ReadCsv { path: String, reason: String },
     #[error("scene file is not valid: {0}")]
     Parse(String),
     #[error("scene key `{key}` = {value}: {allowed}")]

@@ -39,8 +39,13 @@ pub fn peclet(spec: &SceneSpec, g: &GasSpec) -> Result<f64, SceneError> {
 
 pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
     peclet(spec, g)?;
-    if !(g.phi_min > 0.0 && g.phi_min < 1.0) {
-        return Err(SceneError::invalid("gas.phi_min", g.phi_min, "must lie in (0, 1) (the paper uses 0.25)"));
+    let cap = GasConfig::default().phi_s_max;
+    if !(g.phi_min > 0.0 && g.phi_min <= cap) {
+        return Err(SceneError::invalid(
+            "gas.phi_min",
+            g.phi_min,
+            format!("must lie in (0, {cap}]: the cut solid fraction is capped at {cap} (the paper uses 0.25)"),
+        ));
     }
     if !(g.lattice.is_finite() && g.lattice > 0.0) {
         return Err(SceneError::invalid("gas.lattice", g.lattice, "must be a finite number > 0"));
@@ -59,8 +64,8 @@ pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
             "gas.solver",
             format!("\"{}\"", g.solver),
             format!(
-                "this binary was built without the `{feature}` feature; compiled in: {:?}",
-                compiled_pressure_backends()
+                "this binary was built without the `{feature}` feature; compiled in: {}",
+                compiled_pressure_backends().join(", ")
             ),
         ));
     }
@@ -131,7 +136,10 @@ fn source(spec: &SceneSpec, what: &str, i: usize, s: &SourceSpec) -> Result<Sour
         }
     };
     let end = s.end.unwrap_or(spec.run.duration);
-    if !(s.start >= 0.0 && end > s.start) {
+    if !(s.start.is_finite() && s.start >= 0.0) {
+        return Err(SceneError::invalid(&key("start"), s.start, "must be a finite time ≥ 0"));
+    }
+    if !(end.is_finite() && end > s.start) {
         return Err(SceneError::invalid(&key("end"), end, format!("must exceed start = {}", s.start)));
     }
     let rate = match (s.rate, s.volume) {
@@ -183,6 +191,13 @@ pub fn config(spec: &SceneSpec, g: &GasSpec) -> Result<GasConfig, SceneError> {
 /// Largest speed the grains reach in the gas: the Darcy settling speed at the cutoff,
 /// `(1 − φmin)³/φmin` (U0 units), plus the superficial speed of the injected gas.
 pub fn characteristic_speed(g: &GasSpec, cross_section: f64) -> f64 {
+    let (settle, inj) = characteristic_parts(g, cross_section);
+    settle + inj
+}
+
+/// The two parts of [`characteristic_speed`]: `(settling speed at the cutoff, injected gas's
+/// superficial speed)`.
+pub fn characteristic_parts(g: &GasSpec, cross_section: f64) -> (f64, f64) {
     let settle = (1.0 - g.phi_min).powi(3) / g.phi_min;
     let inj: f64 = g
         .injection
@@ -192,5 +207,5 @@ pub fn characteristic_speed(g: &GasSpec, cross_section: f64) -> f64 {
         })
         .sum::<f64>()
         / cross_section;
-    settle + inj
+    (settle, inj)
 }

@@ -9,11 +9,15 @@ pub mod csv;
 pub mod error;
 pub mod gas;
 pub mod init;
+pub mod limits;
 pub mod spec;
 pub mod units;
+pub mod warnings;
 
 pub use error::SceneError;
+pub use limits::MemoryEstimate;
 pub use spec::*;
+pub use warnings::SceneWarning;
 
 use crate::collide::{Collider, CollisionBackend};
 use crate::domain::Domain;
@@ -103,6 +107,11 @@ pub struct Derived {
     pub gravity: f64,
     pub characteristic_speed: f64,
     pub grain_fraction: Option<f64>,
+    /// Memory the scene needs, estimated before building it.
+    pub memory: MemoryEstimate,
+    /// Legal but likely mistakes (printed, not refused).
+    #[serde(skip)]
+    pub warnings: Vec<SceneWarning>,
 }
 
 /// Check every key of `spec` against what is allowed (everything that does not need the
@@ -115,7 +124,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
     if spec.domain.size.len() != d {
         return Err(SceneError::invalid(
             "domain.size",
-            format!("{:?}", spec.domain.size),
+            show_list(&spec.domain.size),
             format!("needs {d} lengths for a {d}D scene"),
         ));
     }
@@ -137,14 +146,14 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
         if spec.domain.periodic.len() != d {
             return Err(SceneError::invalid(
                 "domain.periodic",
-                format!("{:?}", spec.domain.periodic),
+                show_list(&spec.domain.periodic),
                 format!("needs {d} booleans, or leave it out"),
             ));
         }
         if spec.domain.periodic[d - 1] {
             return Err(SceneError::invalid(
                 "domain.periodic",
-                format!("{:?}", spec.domain.periodic),
+                show_list(&spec.domain.periodic),
                 "the last (vertical) axis cannot be periodic: gravity points along it",
             ));
         }
@@ -164,8 +173,8 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
                     "collisions.backend",
                     format!("\"{name}\""),
                     format!(
-                        "this binary was built without the `{feature}` feature; compiled in: {:?}",
-                        compiled_collision_backends()
+                        "this binary was built without the `{feature}` feature; compiled in: {}",
+                        compiled_collision_backends().join(", ")
                     ),
                 ));
             }
@@ -219,6 +228,24 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
         ));
     }
     positive("output.pixels_per_length", spec.output.pixels_per_length)?;
+    let o = &spec.output;
+    if !(o.bubble_threshold > 0.0 && o.bubble_threshold < 1.0) {
+        return Err(SceneError::invalid(
+            "output.bubble_threshold",
+            o.bubble_threshold,
+            "must lie in (0, 1): a node whose solid fraction is below it is void (default 0.2)",
+        ));
+    }
+    if o.bubble_min_nodes == 0 {
+        return Err(SceneError::invalid("output.bubble_min_nodes", 0, "must be ≥ 1 (default 4)"));
+    }
+    if o.bubbles && spec.gas.is_none() {
+        return Err(SceneError::invalid(
+            "output.bubbles",
+            "true",
+            "bubbles are voids of the gas lattice: they need a [gas] table",
+        ));
+    }
     if let Some(t) = spec.output.vtk_every {
         positive("output.vtk_every", t)?;
     }
@@ -386,10 +413,63 @@ pub fn recommended_dt(d_min: f64, speed: f64) -> f64 {
     0.005 * d_min / speed.max(1e-12)
 }
 
+/// A list of values as TOML writes it (`[60.0, "auto"]`), for messages.
+fn show_list<T: serde::Serialize>(v: &[T]) -> String {
+    toml::Value::try_from(v).map(|v| v.to_string()).unwrap_or_else(|_| "(a list)".into())
+}
+
+/// What sets the characteristic speed: `(key, value, description)`.
+fn speed_cause(
+    spec: &SceneSpec,
+    fr: f64,
+    width: f64,
+    fall: f64,
+    speed0: f64,
+    vmax0: f64,
+    speed: f64,
+) -> (String, String, String) {
+    if speed == 4.0 * speed0 && speed0 > 0.0 {
+        return (
+            "grains.speed".into(),
+            speed0.to_string(),
+            format!("grains.speed = {speed0} (4σ of the initial velocities)"),
+        );
+    }
+    if speed == vmax0 && vmax0 > fall {
+        return ("grains.csv".into(), "(velocities)".into(), "the fastest initial velocity in the CSV".into());
+    }
+    match &spec.gas {
+        Some(g) => {
+            let (settle, inj) = gas::characteristic_parts(g, width);
+            if inj > settle {
+                (
+                    "gas.injection".into(),
+                    format!("{inj:e}"),
+                    format!("the injected gas's superficial speed {inj:.3e} (gas.injection)"),
+                )
+            } else {
+                (
+                    "gas.phi_min".into(),
+                    g.phi_min.to_string(),
+                    format!("gas.phi_min = {} (the Darcy settling speed (1 − φmin)³/φmin)", g.phi_min),
+                )
+            }
+        }
+        None => (
+            "physics.froude".into(),
+            fr.to_string(),
+            format!("physics.froude = {fr} (the free fall across the box under 1/Fr)"),
+        ),
+    }
+}
+
 /// Build the simulation. `base_dir` resolves relative paths (the CSV).
 pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Result<Built<D>, SceneError> {
     validate(spec)?;
     assert_eq!(spec.dim, D, "build::<D> called with a scene of another dimension");
+    // sizes bounded before anything is allocated
+    let memory = limits::estimate(spec, base_dir)?;
+    let user_dt = spec.collisions.dt.is_some();
     let mut spec = spec.clone();
     let mut rng = Rng::new(spec.seed);
     let periodic: [bool; D] = std::array::from_fn(|k| spec.domain.periodic.get(k).copied().unwrap_or(false));
@@ -434,7 +514,7 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
     if let Some(g) = spec.grains.clone() {
         let err_init = |e: init::InitError| SceneError::Init {
             key: "grains.fraction".into(),
-            value: format!("{:?}", g.fraction),
+            value: g.fraction.map_or_else(|| "(unset)".into(), |f| f.to_string()),
             reason: e.to_string(),
         };
         match g.init {
@@ -476,16 +556,22 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
                 // thinner than two of the largest diameters does not relax (stress suite).
                 let dmax = diam.iter().copied().fold(0.0, f64::max);
                 if fill < 2.0 * dmax {
+                    // rounded down, so that the printed value is safe
+                    let safe = (1000.0 * total / (width * 2.0 * dmax)).floor() / 1000.0;
+                    let remedy = if safe >= 0.001 {
+                        format!("use a fraction ≤ {safe:.3}, more grains or a narrower box")
+                    } else {
+                        "no fraction is small enough for so few grains in so wide a box: use more grains or a narrower box"
+                            .into()
+                    };
                     return Err(SceneError::invalid(
                         "grains.fraction",
                         f,
                         format!(
                             "{} grains at this fraction fill a layer of height {fill:.3}, thinner than two of the \
-                             largest diameters ({:.3}); use a fraction ≤ {:.3}, more grains or a narrower box",
+                             largest diameters ({:.3}); {remedy}",
                             diam.len(),
                             2.0 * dmax,
-                            // rounded down, so that the printed value is safe
-                            (1000.0 * total / (width * 2.0 * dmax)).floor() / 1000.0
                         ),
                     ));
                 }
@@ -508,8 +594,14 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
                 let rel = g.csv.clone().expect("validated");
                 let path = base_dir.join(&rel);
                 let text = std::fs::read_to_string(&path)
-                    .map_err(|e| SceneError::Read { path: path.display().to_string(), reason: e.to_string() })?;
+                    .map_err(|e| SceneError::ReadCsv { path: path.display().to_string(), reason: e.to_string() })?;
                 grains = csv::read::<D>(&path.display().to_string(), &text, &domain)?.0;
+                // the resolved scene names the CSV by its absolute path: DIR/scene.toml re-runs
+                // from anywhere
+                let abs = std::fs::canonicalize(&path).unwrap_or(path);
+                if let Some(gs) = spec.grains.as_mut() {
+                    gs.csv = Some(abs.display().to_string());
+                }
             }
         }
         if let Some(v) = g.speed {
@@ -527,14 +619,43 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
         None => (2.0 * gravity * height).sqrt(),
     };
     let char_speed = fall.max(4.0 * speed0).max(vmax0).max(1e-3);
+    let cause = speed_cause(&spec, fr, width, fall, speed0, vmax0, char_speed);
     let d_min = 2.0 * grains.min_radius().min(1e300);
     let rec_dt = if grains.is_empty() { spec.run.output_every / 100.0 } else { recommended_dt(d_min, char_speed) };
     let want_dt = spec.collisions.dt.unwrap_or(rec_dt).min(spec.run.output_every);
-    // dt divides the output interval exactly
-    let steps_per_output = (spec.run.output_every / want_dt - 1e-9).ceil().max(1.0) as u64;
+    // dt divides the output interval exactly; the counts are bounded in f64 before any cast
+    let spo = (spec.run.output_every / want_dt - 1e-9).ceil().max(1.0);
+    let outputs_f = (spec.run.duration / spec.run.output_every - 1e-9).ceil().max(1.0);
+    let steps_f = spo * outputs_f;
+    if steps_f.is_nan() || steps_f > limits::MAX_STEPS {
+        let (key, value) = if user_dt || rec_dt >= 1e-9 {
+            ("run.duration".to_string(), spec.run.duration.to_string())
+        } else {
+            (cause.0.clone(), cause.1.clone())
+        };
+        return Err(SceneError::invalid(
+            &key,
+            value,
+            format!(
+                "the run would take {steps_f:.3e} steps of dt = {want_dt:.3e} (the characteristic speed {char_speed:.3e} \
+                 is set by {}); at most {:e} steps are allowed (2^53: step counts and times stay exact)",
+                cause.2,
+                limits::MAX_STEPS
+            ),
+        ));
+    }
+    let steps_per_output = spo as u64;
     let dt = spec.run.output_every / steps_per_output as f64;
-    let outputs = (spec.run.duration / spec.run.output_every - 1e-9).ceil().max(1.0) as u64;
+    let outputs = outputs_f as u64;
     spec.collisions.dt = Some(dt);
+    let warnings = warnings::collect(&spec, user_dt, dt, rec_dt, steps_f, steps_per_output, char_speed, &cause.2);
+    // a source without an end ends with the run *as resolved*: extending run.duration on a
+    // resume must not stretch it
+    if let Some(gs) = spec.gas.as_mut() {
+        for s in gs.injection.iter_mut().chain(gs.removal.iter_mut()) {
+            s.end.get_or_insert(spec.run.duration);
+        }
+    }
     let skin = spec.collisions.skin.unwrap_or(0.3) * 2.0 * grains.max_radius().max(1e-12);
 
     let collider = make_collider::<D>(&spec, skin, char_speed)?;
@@ -552,7 +673,16 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
 
     if let Some(g) = &spec.grains {
         if g.init == InitKind::Settled {
-            settle(&mut sim, g.settle_time.unwrap_or(2.0), d_min).map_err(|e| SceneError::Init {
+            let t = g.settle_time.unwrap_or(2.0);
+            let n = (t / settle_dt(&sim, d_min)).ceil();
+            if n.is_nan() || n > limits::MAX_STEPS {
+                return Err(SceneError::invalid(
+                    "grains.settle_time",
+                    t,
+                    format!("settling would take {n:.3e} steps, more than {:e}", limits::MAX_STEPS),
+                ));
+            }
+            settle(&mut sim, t, d_min).map_err(|e| SceneError::Init {
                 key: "grains.init".into(),
                 value: "\"settled\"".into(),
                 reason: format!("settling failed: {e}"),
@@ -571,6 +701,8 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
         gravity,
         characteristic_speed: char_speed,
         grain_fraction: fill_fraction,
+        memory,
+        warnings,
     };
     Ok(Built { spec, derived, sim })
 }
@@ -615,17 +747,21 @@ fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64, speed: f64) -> Res
         other => Err(SceneError::invalid(
             "collisions.backend",
             format!("\"{other}\""),
-            format!("compiled in: {:?}", compiled_collision_backends()),
+            format!("compiled in: {}", compiled_collision_backends().join(", ")),
         )),
     }
 }
 
+/// The time step of [`settle`]: grains fall at most a few diameters, speeds ~ √(2 g · 5 d).
+fn settle_dt<const D: usize>(sim: &Simulation<D>, d_min: f64) -> f64 {
+    let g = sim.gravity.max(1e-3);
+    recommended_dt(d_min, (2.0 * g * 5.0 * d_min * 4.0).sqrt()).min(sim.dt.max(1e-6) * 10.0)
+}
+
 /// Pour and settle: let the packed mixture fall under gravity for `time`, then stop every grain.
 fn settle<const D: usize>(sim: &mut Simulation<D>, time: f64, d_min: f64) -> Result<(), crate::sim::SimError> {
-    let g = sim.gravity.max(1e-3);
     let saved_dt = sim.dt;
-    // grains fall at most a few diameters: speeds ~ sqrt(2 g · 5 d)
-    let dt = recommended_dt(d_min, (2.0 * g * 5.0 * d_min * 4.0).sqrt()).min(saved_dt.max(1e-6) * 10.0);
+    let dt = settle_dt(sim, d_min);
     sim.dt = dt;
     let steps = (time / dt).ceil() as u64;
     sim.advance_steps(steps)?;

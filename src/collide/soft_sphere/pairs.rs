@@ -315,9 +315,76 @@ impl<const D: usize> PairList<D> {
         crate::persist_fields!(save e, self; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist, touch,
             blocks, walls, wall_start, ref_pos, saved, builds);
     }
+    /// Restore, checked against the scene's grain count (see [`crate::persist`]). The force
+    /// kernels run unchecked and in parallel over blocks on the strength of these invariants,
+    /// so all of them are checked: a CSR list of pairs `i < j < n`, one dashpot and touch flag
+    /// per pair, a block partition of `0..n` whose pairs end inside the next block, wall
+    /// candidates ascending and split by block, one reference position per grain. The cell
+    /// arrays and the saved history are rebuilt before every use and need no check.
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
-        crate::persist_fields!(load d, self; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist, touch,
+        let n = d.grains("the soft-sphere pair list")?;
+        let mut l = Self::new(self.skin);
+        crate::persist_fields!(load d, l; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist, touch,
             blocks, walls, wall_start, ref_pos, saved, builds);
+        if l.skin.to_bits() != self.skin.to_bits() {
+            return Err(crate::persist::DecodeError::Value {
+                what: "the soft-sphere skin",
+                reason: format!("the checkpoint has {:e}, the scene gives {:e}", l.skin, self.skin),
+            });
+        }
+        l.check_loaded(n)?;
+        *self = l;
+        Ok(())
+    }
+
+    fn check_loaded(&self, n: usize) -> Result<(), crate::persist::DecodeError> {
+        use crate::persist::{DecodeError, check_csr, check_finite, check_indices, check_len};
+        let value = |what, reason: &str| Err(DecodeError::Value { what, reason: reason.into() });
+        if self.start.is_empty() {
+            // never built: the next step builds it
+            if !(self.nbr.is_empty() && self.blocks.is_empty() && self.walls.is_empty() && self.wall_start.is_empty()) {
+                return value("the soft-sphere pair list", "pairs without an offset table");
+            }
+            return Ok(());
+        }
+        check_csr("the soft-sphere pair offsets", &self.start, n, self.nbr.len())?;
+        for i in 0..n {
+            for &j in &self.nbr[self.start[i] as usize..self.start[i + 1] as usize] {
+                if !(j as usize > i && (j as usize) < n) {
+                    return Err(DecodeError::Index { what: "the soft-sphere pairs", index: j as u64, bound: n as u64 });
+                }
+            }
+        }
+        check_len("the soft-sphere pair dashpots", self.damp.len(), self.nbr.len())?;
+        check_len("the soft-sphere pair contact flags", self.touch.len(), self.nbr.len())?;
+        if !self.hist.is_empty() {
+            check_len("the soft-sphere tangential history", self.hist.len(), self.nbr.len())?;
+        }
+        let b = &self.blocks;
+        if b.len() < 2 || b[0] != 0 || b[b.len() - 1] as usize != n || b.windows(2).any(|w| w[0] >= w[1]) {
+            return value("the soft-sphere blocks", "not a partition of the grains into ascending blocks");
+        }
+        let nb = b.len() - 1;
+        for k in 0..nb {
+            let end = b[(k + 2).min(nb)] as usize;
+            let last = self.start[b[k + 1] as usize] as usize;
+            if self.nbr[self.start[b[k] as usize] as usize..last].iter().any(|&j| j as usize >= end) {
+                return value("the soft-sphere blocks", "a pair reaches past the next block");
+            }
+        }
+        check_indices("the soft-sphere wall candidates", &self.walls, n)?;
+        if self.walls.windows(2).any(|w| w[0] >= w[1]) {
+            return value("the soft-sphere wall candidates", "not ascending");
+        }
+        check_len("the soft-sphere wall split", self.wall_start.len(), b.len())?;
+        for (k, &w) in self.wall_start.iter().enumerate() {
+            if w as usize != self.walls.partition_point(|&g| g < b[k]) {
+                return value("the soft-sphere wall split", "does not split the wall candidates by block");
+            }
+        }
+        check_len("the soft-sphere reference positions", self.ref_pos.len(), n)?;
+        check_finite("the soft-sphere reference positions", self.ref_pos.iter().flat_map(|x| x.iter()))?;
+        check_finite("the soft-sphere pair dashpots", self.damp.iter())?;
         Ok(())
     }
 }

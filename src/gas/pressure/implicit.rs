@@ -134,7 +134,9 @@ impl<const D: usize> Implicit<D> {
         crate::persist_fields!(save e, self; p_prev, dt_prev, has_prev);
     }
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
-        crate::persist_fields!(load d, self; p_prev, dt_prev, has_prev);
+        d.into_same_len("the implicit warm start", &mut self.p_prev)?;
+        crate::persist::check_finite("the implicit warm start", self.p_prev.iter())?;
+        crate::persist_fields!(load d, self; dt_prev, has_prev);
         self.assembled = None;
         Ok(())
     }

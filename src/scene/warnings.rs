@@ -1,0 +1,74 @@
+//! What is legal in a scene but likely a mistake: warned about (on stderr, by `grainflow run`
+//! and `grainflow check`), never refused.
+
+use super::spec::SceneSpec;
+
+/// A dt far above the recommended one: warned above this ratio.
+pub const DT_RATIO_WARN: f64 = 10.0;
+
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum SceneWarning {
+    #[error(
+        "collisions.dt = {dt:e} is {ratio:.0}× the recommended {recommended:e}: grains may overlap deeply or \
+         tunnel through each other (leave collisions.dt out to use the recommended one)"
+    )]
+    DtAboveRecommended { dt: f64, recommended: f64, ratio: f64 },
+    #[error("`{key}` = {start}: the source starts after the run ends (run.duration = {duration}) and never acts")]
+    SourceAfterEnd { key: String, start: f64, duration: f64 },
+    #[error(
+        "run.output_every = {output_every} is a single step (dt = {dt:e}): every step writes a row{frames}, \
+         which costs more than the step"
+    )]
+    OutputEveryStep { output_every: f64, dt: f64, frames: &'static str },
+    #[error(
+        "the run takes {steps:.3e} steps (dt = {dt:e} over run.duration = {duration}); dt follows from the \
+         characteristic speed {speed:.4e}, set by {cause}"
+    )]
+    ManySteps { steps: f64, dt: f64, duration: f64, speed: f64, cause: String },
+}
+
+/// The warnings of a scene resolved to `dt` (given in the scene if `user_dt`; recommended
+/// `recommended`), `steps` in all, `steps_per_output`, with characteristic speed `speed` set by
+/// `cause`.
+#[allow(clippy::too_many_arguments)]
+pub fn collect(
+    spec: &SceneSpec,
+    user_dt: bool,
+    dt: f64,
+    recommended: f64,
+    steps: f64,
+    steps_per_output: u64,
+    speed: f64,
+    cause: &str,
+) -> Vec<SceneWarning> {
+    let mut w = Vec::new();
+    if user_dt && dt > DT_RATIO_WARN * recommended {
+        w.push(SceneWarning::DtAboveRecommended { dt, recommended, ratio: dt / recommended });
+    }
+    if let Some(g) = &spec.gas {
+        for (what, list) in [("injection", &g.injection), ("removal", &g.removal)] {
+            for (i, s) in list.iter().enumerate() {
+                if s.start >= spec.run.duration {
+                    w.push(SceneWarning::SourceAfterEnd {
+                        key: format!("gas.{what}[{i}].start"),
+                        start: s.start,
+                        duration: spec.run.duration,
+                    });
+                }
+            }
+        }
+    }
+    if steps_per_output == 1 && steps > 1.0 {
+        let frames = match (spec.output.frames, spec.output.vtk) {
+            (true, true) => ", a frame and VTK files",
+            (true, false) => " and a frame",
+            (false, true) => " and VTK files",
+            (false, false) => "",
+        };
+        w.push(SceneWarning::OutputEveryStep { output_every: spec.run.output_every, dt, frames });
+    }
+    if steps > super::limits::MANY_STEPS {
+        w.push(SceneWarning::ManySteps { steps, dt, duration: spec.run.duration, speed, cause: cause.into() });
+    }
+    w
+}
