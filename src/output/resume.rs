@@ -139,9 +139,6 @@ pub fn resume<const D: usize>(
         .into());
     }
     let Restored { mut book, tracker } = restore(&mut built, loaded)?;
-    if h.step == built.derived.steps && summary_complete(out) {
-        return Ok((built, Resumed::AlreadyComplete { t_end: h.time, steps: h.step }));
-    }
     // the files must hold at least what the checkpoint saw
     let series_path = out.join("series.csv");
     check_output(&series_path, book.series_len)?;
@@ -154,6 +151,9 @@ pub fn resume<const D: usize>(
         if !p.is_file() {
             return Err(CheckpointError::OutputMissing { path: p.display().to_string() }.into());
         }
+    }
+    if h.step == built.derived.steps && summary_complete(out) {
+        return Ok((built, Resumed::AlreadyComplete { t_end: h.time, steps: h.step }));
     }
     let bubbles = match tracker {
         Some(state) => {

@@ -442,10 +442,26 @@ fn speed_cause(
         Some(g) => {
             let (settle, inj) = gas::characteristic_parts(g, width);
             if inj > settle {
+                // the source that injects the most
+                let per = |s: &SourceSpec| {
+                    s.rate.unwrap_or_else(|| {
+                        s.volume.unwrap_or(0.0) / (s.end.unwrap_or(f64::INFINITY) - s.start).max(1e-300)
+                    })
+                };
+                let (i, src) = g
+                    .injection
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| per(a.1).total_cmp(&per(b.1)))
+                    .expect("an injection speed > 0 has a source");
+                let (field, v) = match src.rate {
+                    Some(r) => ("rate", r),
+                    None => ("volume", src.volume.unwrap_or(0.0)),
+                };
                 (
-                    "gas.injection".into(),
-                    format!("{inj:e}"),
-                    format!("the injected gas's superficial speed {inj:.3e} (gas.injection)"),
+                    format!("gas.injection[{i}].{field}"),
+                    v.to_string(),
+                    format!("the injected gas's superficial speed {inj:.3e} (gas.injection[{i}].{field} = {v})"),
                 )
             } else {
                 (

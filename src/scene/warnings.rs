@@ -9,19 +9,19 @@ pub const DT_RATIO_WARN: f64 = 10.0;
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum SceneWarning {
     #[error(
-        "collisions.dt = {dt:e} is {ratio:.0}× the recommended {recommended:e}: grains may overlap deeply or \
+        "collisions.dt = {dt:.3e} is {ratio:.0}× the recommended {recommended:.3e}: grains may overlap deeply or \
          tunnel through each other (leave collisions.dt out to use the recommended one)"
     )]
     DtAboveRecommended { dt: f64, recommended: f64, ratio: f64 },
     #[error("`{key}` = {start}: the source starts after the run ends (run.duration = {duration}) and never acts")]
     SourceAfterEnd { key: String, start: f64, duration: f64 },
     #[error(
-        "run.output_every = {output_every} is a single step (dt = {dt:e}): every step writes a row{frames}, \
+        "run.output_every = {output_every} is a single step (dt = {dt:.3e}): every step writes a row{frames}, \
          which costs more than the step"
     )]
     OutputEveryStep { output_every: f64, dt: f64, frames: &'static str },
     #[error(
-        "the run takes {steps:.3e} steps (dt = {dt:e} over run.duration = {duration}); dt follows from the \
+        "the run takes {steps:.3e} steps (dt = {dt:.3e} over run.duration = {duration}); dt follows from the \
          characteristic speed {speed:.4e}, set by {cause}"
     )]
     ManySteps { steps: f64, dt: f64, duration: f64, speed: f64, cause: String },
