@@ -21,7 +21,7 @@ pub fn install() -> bool {
     *INSTALLED.get_or_init(|| {
         ctrlc::set_handler(|| {
             if !ARMED.load(Ordering::SeqCst) {
-                eprintln!("\ninterrupt: the run had not started; nothing written, exiting");
+                eprintln!("\ninterrupt: the run has not started, nothing is written yet; exiting");
                 std::process::exit(130);
             }
             if COUNT.fetch_add(1, Ordering::SeqCst) == 0 {

@@ -155,6 +155,8 @@ pub fn resume<const D: usize>(
     if h.step == built.derived.steps && summary_complete(out) {
         return Ok((built, Resumed::AlreadyComplete { t_end: h.time, steps: h.step }));
     }
+    // from here on the files change: a Ctrl-C stops the run cleanly instead of exiting
+    super::interrupt::arm();
     let bubbles = match tracker {
         Some(state) => {
             let s = &built.spec.output;
@@ -173,7 +175,6 @@ pub fn resume<const D: usize>(
     if let Some(t) = checkpoint_every {
         book.checkpoint_every_steps = checkpoint_steps(Some(t), built.sim.dt);
     }
-    super::interrupt::arm();
     let f =
         std::fs::OpenOptions::new().write(true).open(&series_path).map_err(|e| RunError::from_io(&series_path, e))?;
     f.set_len(book.series_len).map_err(|e| RunError::from_io(&series_path, e))?;
