@@ -209,7 +209,22 @@ fn ctrl_c_while_the_scene_is_built_exits_at_once() {
     )
     .unwrap();
     let out = dir.join("a");
-    let mut child = spawn_until(&["run", s(&sc), "--out", s(&out)], "building the scene");
+    let mut child = Command::new(BIN)
+        .args(["run", s(&sc), "--out", s(&out)])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // the output directory is claimed (after the handler is installed) before the build starts
+    let mut claimed = false;
+    for _ in 0..600 {
+        if out.is_dir() {
+            claimed = true;
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    assert!(claimed, "the output directory never appeared");
     sigint(&child);
     assert_eq!(wait(&mut child), Some(130), "the first Ctrl-C ends the build");
     for f in ["series.csv", "summary.json", "checkpoint.bin", "scene.toml"] {
