@@ -42,7 +42,7 @@ const VTK_BYTES_PER_NODE: f64 = 250.0;
 /// What a scene needs, estimated before building it.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct MemoryEstimate {
-    /// Grains (for a CSV: an upper bound from the file's size).
+    /// Grains (for a CSV, until it is read: estimated from the file's size).
     pub grains: f64,
     pub cells: f64,
     pub nodes: f64,
@@ -58,6 +58,19 @@ pub struct MemoryEstimate {
 }
 
 impl MemoryEstimate {
+    /// The estimate once the grain count is known (a CSV's, after reading it: the estimate
+    /// before was an upper bound from the file's size).
+    pub fn with_grains(mut self, spec: &SceneSpec, n: usize) -> Self {
+        let (d, soft, n) = (spec.dim, spec.collisions.backend == "soft_sphere", n as f64);
+        let cells = self.cells.min(n.max(1.0));
+        self.grain_bytes = n * bytes_per_grain(d, soft) + cells * BYTES_PER_CELL;
+        if spec.output.vtk {
+            self.vtk_bytes = n * VTK_BYTES_PER_GRAIN + self.nodes * VTK_BYTES_PER_NODE;
+        }
+        (self.grains, self.cells) = (n, cells);
+        self
+    }
+
     pub fn total(&self) -> f64 {
         self.grain_bytes + self.lattice_bytes + self.frame_bytes + self.vtk_bytes
     }
@@ -126,12 +139,14 @@ pub fn estimate_with(
     let soft = spec.collisions.backend == "soft_sphere";
     let horizontal: Vec<f64> = spec.domain.size[..d - 1].iter().map(|e| length(e).unwrap_or(1.0)).collect();
     let width: f64 = horizontal.iter().product();
-    let (mut grains, mut dmax, mut dmean_measure) = (0.0f64, 0.0f64, 0.0f64);
+    let (mut grains, mut dmax, mut dmean_measure, mut csv_text) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     if let Some(g) = &spec.grains {
         if g.init == InitKind::Csv {
-            // a grain takes at least a line like "1,1,1\n"
+            // a grain's line is some 20 bytes ("12.345,6.789,0.25\n"); the text is read whole
             let p = base_dir.join(g.csv.as_deref().unwrap_or_default());
-            grains = std::fs::metadata(&p).map(|m| m.len() as f64 / 6.0).unwrap_or(0.0);
+            let len = std::fs::metadata(&p).map(|m| m.len() as f64).unwrap_or(0.0);
+            grains = len / 20.0;
+            csv_text = len;
         } else {
             grains = g.count.unwrap_or(0) as f64;
             let [a, b] = g.diameter.unwrap_or([0.0, 0.0]);
@@ -202,7 +217,7 @@ pub fn estimate_with(
         cells,
         nodes,
         frame,
-        grain_bytes: grains * bytes_per_grain(d, soft) + cells * BYTES_PER_CELL,
+        grain_bytes: grains * bytes_per_grain(d, soft) + cells * BYTES_PER_CELL + csv_text,
         lattice_bytes: nodes
             * bytes_per_node(d)
             * if spec.gas.as_ref().is_some_and(|g| g.solver == "direct") { 8.0 } else { 1.0 },

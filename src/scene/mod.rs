@@ -135,7 +135,7 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
     validate(spec)?;
     assert_eq!(spec.dim, D, "build::<D> called with a scene of another dimension");
     // sizes bounded before anything is allocated
-    let memory = limits::estimate(spec, base_dir)?;
+    let mut memory = limits::estimate(spec, base_dir)?;
     let user_dt = spec.collisions.dt.is_some();
     let mut spec = spec.clone();
     let mut rng = Rng::new(spec.seed);
@@ -263,6 +263,7 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
                 let text = std::fs::read_to_string(&path)
                     .map_err(|e| SceneError::ReadCsv { path: path.display().to_string(), reason: e.to_string() })?;
                 grains = csv::read::<D>(&path.display().to_string(), &text, &domain)?.0;
+                memory = memory.with_grains(&spec, grains.len());
                 // the resolved scene names the CSV by its absolute path: DIR/scene.toml re-runs
                 // from anywhere
                 let abs = std::fs::canonicalize(&path).unwrap_or(path);
