@@ -274,3 +274,21 @@ fn too_soft_a_stiffness_is_named_as_such() {
     assert!(err.contains("collisions.stiffness = 1") && err.contains("at least"), "{err}");
     assert!(!err.contains("reduce collisions.dt"), "{err}");
 }
+
+#[test]
+fn a_scene_larger_than_the_available_memory_is_refused() {
+    // an in-between size: fine on a big machine, refused on one with 1 MB available
+    let spec = grainflow::scene::parse(
+        &with(&[("count = 100", "count = 5000"), ("size = [10.0, 10.0]", "size = [100.0, 100.0]")]),
+        &[],
+    )
+    .unwrap();
+    let dir = tempdir("hi_mem_small");
+    let e = grainflow::scene::limits::estimate_with(&spec, &dir, (64.0e9, "test")).expect("fits in 64 GB");
+    assert!(e.total() > 1.0e6, "{e:?}");
+    let err = grainflow::scene::limits::estimate_with(&spec, &dir, (1.0e6, "test")).unwrap_err().to_string();
+    assert!(
+        err.contains("grains.count") && err.contains("5000") && err.contains("memory") && err.contains("test"),
+        "{err}"
+    );
+}
