@@ -176,6 +176,21 @@ fn scene_messages_name_what_the_user_can_set() {
         &["grains.fraction", "more grains or a narrower box"],
         &["≤ 0.000"],
     );
+    refused(
+        "lattice_fit",
+        &with(&[("size = [10.0, 10.0]", "size = [10.5, 10.0]"), ("[run]", &format!("{GAS}[run]"))]),
+        &["domain.size[0]", "10.5", "gas.lattice"],
+        &["`gas` = (table)"],
+    );
+    refused(
+        "box_region",
+        &with(&[(
+            "[run]",
+            &format!("{GAS}[[gas.injection]]\nregion = \"box\"\nlo = [0, 0]\nhi = [40, 2]\nrate = 1.0\n[run]"),
+        )]),
+        &["gas.injection[0].hi", "[40, 2]", "[11, 11]"],
+        &["`gas` = (table)"],
+    );
     refused("debug_text", &with(&[("size = [10.0, 10.0]", "size = [12.0]")]), &["domain.size", "[12.0]"], &["Length("]);
     refused(
         "bubble_threshold",

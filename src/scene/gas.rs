@@ -125,6 +125,15 @@ fn source(spec: &SceneSpec, what: &str, i: usize, s: &SourceSpec) -> Result<Sour
                     format!("needs {} indices per corner with lo < hi", spec.dim),
                 ));
             }
+            if let Some(n) = node_counts(spec) {
+                if hi.iter().zip(&n).any(|(h, n)| h > n) {
+                    return Err(SceneError::invalid(
+                        &key("hi"),
+                        format!("{hi:?}"),
+                        format!("must be at most the node counts {n:?} (one past the highest node index per axis)"),
+                    ));
+                }
+            }
             NodeRegion::Box { lo, hi }
         }
         other => {
@@ -186,6 +195,46 @@ pub fn config(spec: &SceneSpec, g: &GasSpec) -> Result<GasConfig, SceneError> {
         wall_deposit: if g.wall_deposit == "plain" { WallDeposit::Plain } else { WallDeposit::Accessible },
         ..GasConfig::default()
     })
+}
+
+/// Nodes per axis of the scene's grid, if every box length is given.
+fn node_counts(spec: &SceneSpec) -> Option<Vec<usize>> {
+    let l = spec.gas.as_ref()?.lattice;
+    let periodic = |k: usize| spec.domain.periodic.get(k).copied().unwrap_or(false);
+    spec.domain
+        .size
+        .iter()
+        .enumerate()
+        .map(|(k, e)| match e {
+            super::spec::Extent::Length(v) => {
+                let n = (v / l).round() as usize;
+                Some(if periodic(k) { n } else { n + 1 })
+            }
+            super::spec::Extent::Auto(_) => None,
+        })
+        .collect()
+}
+
+/// A [`GasError`](crate::gas::GasError) from building the gas, as a refusal naming the scene key
+/// behind it.
+pub fn refusal(spec: &SceneSpec, g: &GasSpec, e: crate::gas::GasError) -> SceneError {
+    use crate::gas::GasError as E;
+    let reason = e.to_string();
+    match e {
+        E::LatticeMismatch { axis, length, .. } => SceneError::invalid(
+            &format!("domain.size[{axis}]"),
+            length,
+            format!("{reason}: with gas, every box length must be a whole number of gas.lattice = {}", g.lattice),
+        ),
+        E::PeriodicTooShort { .. } => SceneError::invalid("domain.periodic", "true", reason),
+        E::BadRegion(_) | E::BadSource { .. } => SceneError::invalid(
+            "gas.injection / gas.removal",
+            "(a box region)",
+            format!("{reason} (lo, hi are node indices)"),
+        ),
+        E::InvalidParameter { name, value, .. } => SceneError::invalid(&format!("gas.{name}"), value, reason),
+        _ => SceneError::invalid("gas", "(table)", format!("{reason} (dim {})", spec.dim)),
+    }
 }
 
 /// Largest speed the grains reach in the gas: the Darcy settling speed at the cutoff,

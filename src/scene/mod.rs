@@ -330,8 +330,7 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
     let gas = match &spec.gas {
         Some(gs) => {
             let cfg = gas::config(&spec, gs)?;
-            let g = crate::gas::Gas::<D>::try_new(&domain, &cfg)
-                .map_err(|e| SceneError::invalid("gas", "(table)", e.to_string()))?;
+            let g = crate::gas::Gas::<D>::try_new(&domain, &cfg).map_err(|e| gas::refusal(&spec, gs, e))?;
             Some(g)
         }
         None => None,
