@@ -27,11 +27,12 @@
 //!    with [`check_indices`] or [`check_csr`].
 //! 3. **Derived invariants**: a part whose unchecked code relies on a relation between its
 //!    arrays (a CSR offset table, a block partition, a permutation) checks that relation in its
-//!    `load_state` before returning, and restores into temporaries so that a refused load
-//!    leaves nothing half-written that a later step could trust.
+//!    `load_state` before keeping the state: it decodes into temporaries and assigns only what
+//!    passed, so a refused load never leaves a part whose invariants do not hold (and a later
+//!    good load restores everything).
 //!
-//! `tests/checkpoint_fuzz.rs` mutates a valid checkpoint 10 000 times, recomputes the checksum
-//! and demands a typed refusal or a state that steps without panicking.
+//! `tests/checkpoint_fuzz.rs` mutates the checkpoints of three scenes 10 000 times each,
+//! recomputes the checksum and demands a typed refusal or a state that steps without panicking.
 
 use crate::space::Vector;
 
