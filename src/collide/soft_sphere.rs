@@ -57,6 +57,7 @@
 pub mod law;
 pub mod pairs;
 pub mod spin;
+mod state;
 
 use super::{CollisionBackend, CollisionError, StepStats};
 use crate::domain::Domain;
@@ -662,11 +663,16 @@ impl<const D: usize> SoftSphere<D> {
             max_overlap = max_overlap.max(out.max_overlap);
             if max_overlap > self.cfg.overlap_limit {
                 self.ready = false;
-                return Err(CollisionError::OverlapTooLarge {
+                // the sub-step follows the contact time, so dt is not the remedy: the overlap of a
+                // contact at a given speed scales as k^(-1/2) (linear) or k^(-2/5) (Hertz)
+                let ratio = max_overlap / (0.5 * self.cfg.overlap_limit);
+                let power = if matches!(self.cfg.law, ContactLaw::Hertz { .. }) { 2.5 } else { 2.0 };
+                return Err(CollisionError::SoftOverlap {
                     step,
                     overlap: max_overlap,
                     limit: self.cfg.overlap_limit,
-                    safe_dt: self.recommended_substep(grains),
+                    stiffness: self.cfg.stiffness,
+                    safe_stiffness: self.cfg.stiffness * ratio.powf(power),
                 });
             }
             m = out;
@@ -1142,34 +1148,5 @@ impl<const D: usize> CollisionBackend<D> for SoftSphere<D> {
             dispatch!(forces(grains, domain, gravity, 0.0, None));
         }
         dispatch!(run(grains, domain, gravity, dt, step))
-    }
-}
-
-impl<const D: usize> SoftSphere<D> {
-    /// Checkpoint: the pair list (tangential history), the forces of the last sub-step (reused
-    /// by the first half-kick), spins, wall history, cached per-grain constants and counters.
-    /// and the per-block results (their count is the block count of the list). Not written:
-    /// `perm` and `scratch_*` (overwritten before every use).
-    pub fn save_state(&self, e: &mut crate::persist::Encoder) {
-        self.list.save_state(e);
-        crate::persist_fields!(save e, self; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, wall_touch, ids,
-            ready, min_mass, max_radius, wall_impulse, wall_time, reorders, band);
-    }
-    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
-        self.list.load_state(d)?;
-        crate::persist_fields!(load d, self; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, wall_touch, ids,
-            ready, min_mass, max_radius, wall_impulse, wall_time, reorders, band);
-        Ok(())
-    }
-}
-
-impl<const D: usize> crate::persist::Codec for BlockOut<D> {
-    fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; contacts, max_overlap, wall, far, speed2, vmax2);
-    }
-    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
-        let mut o = Self::default();
-        crate::persist_fields!(load d, o; contacts, max_overlap, wall, far, speed2, vmax2);
-        Ok(o)
     }
 }

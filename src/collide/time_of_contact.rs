@@ -541,10 +541,10 @@ impl<const D: usize> TimeOfContact<D> {
     pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
         self.verlet.load_state(d)?;
         if let Some(s) = self.sleep.as_mut() {
-            s.load_state(d)?;
+            s.load_state(d, self.verlet.pairs().len())?;
         }
         if let Some(r) = self.resting.as_mut() {
-            r.load_state(d)?;
+            r.load_state::<D>(d)?;
         }
         Ok(())
     }

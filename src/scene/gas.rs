@@ -39,8 +39,13 @@ pub fn peclet(spec: &SceneSpec, g: &GasSpec) -> Result<f64, SceneError> {
 
 pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
     peclet(spec, g)?;
-    if !(g.phi_min > 0.0 && g.phi_min < 1.0) {
-        return Err(SceneError::invalid("gas.phi_min", g.phi_min, "must lie in (0, 1) (the paper uses 0.25)"));
+    let cap = GasConfig::default().phi_s_max;
+    if !(g.phi_min > 0.0 && g.phi_min <= cap) {
+        return Err(SceneError::invalid(
+            "gas.phi_min",
+            g.phi_min,
+            format!("must lie in (0, {cap}]: the cut solid fraction is capped at {cap} (the paper uses 0.25)"),
+        ));
     }
     if !(g.lattice.is_finite() && g.lattice > 0.0) {
         return Err(SceneError::invalid("gas.lattice", g.lattice, "must be a finite number > 0"));
@@ -59,8 +64,8 @@ pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
             "gas.solver",
             format!("\"{}\"", g.solver),
             format!(
-                "this binary was built without the `{feature}` feature; compiled in: {:?}",
-                compiled_pressure_backends()
+                "this binary was built without the `{feature}` feature; compiled in: {}",
+                compiled_pressure_backends().join(", ")
             ),
         ));
     }
@@ -120,6 +125,15 @@ fn source(spec: &SceneSpec, what: &str, i: usize, s: &SourceSpec) -> Result<Sour
                     format!("needs {} indices per corner with lo < hi", spec.dim),
                 ));
             }
+            if let Some(n) = node_counts(spec) {
+                if hi.iter().zip(&n).any(|(h, n)| h > n) {
+                    return Err(SceneError::invalid(
+                        &key("hi"),
+                        format!("{hi:?}"),
+                        format!("must be at most the node counts {n:?} (one past the highest node index per axis)"),
+                    ));
+                }
+            }
             NodeRegion::Box { lo, hi }
         }
         other => {
@@ -131,7 +145,10 @@ fn source(spec: &SceneSpec, what: &str, i: usize, s: &SourceSpec) -> Result<Sour
         }
     };
     let end = s.end.unwrap_or(spec.run.duration);
-    if !(s.start >= 0.0 && end > s.start) {
+    if !(s.start.is_finite() && s.start >= 0.0) {
+        return Err(SceneError::invalid(&key("start"), s.start, "must be a finite time ≥ 0"));
+    }
+    if !(end.is_finite() && end > s.start) {
         return Err(SceneError::invalid(&key("end"), end, format!("must exceed start = {}", s.start)));
     }
     let rate = match (s.rate, s.volume) {
@@ -180,9 +197,56 @@ pub fn config(spec: &SceneSpec, g: &GasSpec) -> Result<GasConfig, SceneError> {
     })
 }
 
+/// Nodes per axis of the scene's grid, if every box length is given.
+fn node_counts(spec: &SceneSpec) -> Option<Vec<usize>> {
+    let l = spec.gas.as_ref()?.lattice;
+    let periodic = |k: usize| spec.domain.periodic.get(k).copied().unwrap_or(false);
+    spec.domain
+        .size
+        .iter()
+        .enumerate()
+        .map(|(k, e)| match e {
+            super::spec::Extent::Length(v) => {
+                let n = (v / l).round() as usize;
+                Some(if periodic(k) { n } else { n + 1 })
+            }
+            super::spec::Extent::Auto(_) => None,
+        })
+        .collect()
+}
+
+/// A [`GasError`](crate::gas::GasError) from building the gas, as a refusal naming the scene key
+/// behind it.
+pub fn refusal(spec: &SceneSpec, g: &GasSpec, e: crate::gas::GasError) -> SceneError {
+    use crate::gas::GasError as E;
+    let reason = e.to_string();
+    match e {
+        E::LatticeMismatch { axis, length, .. } => SceneError::invalid(
+            &format!("domain.size[{axis}]"),
+            length,
+            format!("{reason}: with gas, every box length must be a whole number of gas.lattice = {}", g.lattice),
+        ),
+        E::PeriodicTooShort { .. } => SceneError::invalid("domain.periodic", "true", reason),
+        E::BadRegion(_) | E::BadSource { .. } => SceneError::invalid(
+            "gas.injection / gas.removal",
+            "(a box region)",
+            format!("{reason} (lo, hi are node indices)"),
+        ),
+        E::InvalidParameter { name, value, .. } => SceneError::invalid(&format!("gas.{name}"), value, reason),
+        _ => SceneError::invalid("gas", "(table)", format!("{reason} (dim {})", spec.dim)),
+    }
+}
+
 /// Largest speed the grains reach in the gas: the Darcy settling speed at the cutoff,
 /// `(1 − φmin)³/φmin` (U0 units), plus the superficial speed of the injected gas.
 pub fn characteristic_speed(g: &GasSpec, cross_section: f64) -> f64 {
+    let (settle, inj) = characteristic_parts(g, cross_section);
+    settle + inj
+}
+
+/// The two parts of [`characteristic_speed`]: `(settling speed at the cutoff, injected gas's
+/// superficial speed)`.
+pub fn characteristic_parts(g: &GasSpec, cross_section: f64) -> (f64, f64) {
     let settle = (1.0 - g.phi_min).powi(3) / g.phi_min;
     let inj: f64 = g
         .injection
@@ -192,5 +256,5 @@ pub fn characteristic_speed(g: &GasSpec, cross_section: f64) -> f64 {
         })
         .sum::<f64>()
         / cross_section;
-    settle + inj
+    (settle, inj)
 }

@@ -9,11 +9,20 @@ pub mod csv;
 pub mod error;
 pub mod gas;
 pub mod init;
+pub mod limits;
 pub mod spec;
+mod speed;
 pub mod units;
+pub mod validate;
+pub mod warnings;
 
 pub use error::SceneError;
+pub use limits::MemoryEstimate;
 pub use spec::*;
+use speed::speed_cause;
+use validate::positive;
+pub use validate::{compiled_collision_backends, validate};
+pub use warnings::SceneWarning;
 
 use crate::collide::{Collider, CollisionBackend};
 use crate::domain::Domain;
@@ -72,27 +81,6 @@ fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), SceneError> 
     Ok(())
 }
 
-/// Names of the collision backends compiled into this binary.
-pub fn compiled_collision_backends() -> Vec<&'static str> {
-    let mut v = Vec::new();
-    if cfg!(feature = "time-of-contact") {
-        v.push("time_of_contact");
-    }
-    if cfg!(feature = "soft-sphere") {
-        v.push("soft_sphere");
-    }
-    v
-}
-
-const KNOWN_COLLISION: [(&str, &str); 2] = [("time_of_contact", "time-of-contact"), ("soft_sphere", "soft-sphere")];
-
-fn positive(key: &str, v: f64) -> Result<(), SceneError> {
-    if !(v.is_finite() && v > 0.0) {
-        return Err(SceneError::invalid(key, v, "must be a finite number > 0"));
-    }
-    Ok(())
-}
-
 /// Numbers derived from a scene, printed by `grainflow check`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Derived {
@@ -103,263 +91,11 @@ pub struct Derived {
     pub gravity: f64,
     pub characteristic_speed: f64,
     pub grain_fraction: Option<f64>,
-}
-
-/// Check every key of `spec` against what is allowed (everything that does not need the
-/// grains themselves).
-pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
-    if spec.dim != 2 && spec.dim != 3 {
-        return Err(SceneError::invalid("dim", spec.dim, "must be 2 or 3"));
-    }
-    let d = spec.dim;
-    if spec.domain.size.len() != d {
-        return Err(SceneError::invalid(
-            "domain.size",
-            format!("{:?}", spec.domain.size),
-            format!("needs {d} lengths for a {d}D scene"),
-        ));
-    }
-    for (k, e) in spec.domain.size.iter().enumerate() {
-        match e {
-            Extent::Length(v) => positive(&format!("domain.size[{k}]"), *v)?,
-            Extent::Auto(s) => {
-                if s != "auto" || k != d - 1 {
-                    return Err(SceneError::invalid(
-                        &format!("domain.size[{k}]"),
-                        format!("\"{s}\""),
-                        "must be a number; only the last (vertical) length may be \"auto\"",
-                    ));
-                }
-            }
-        }
-    }
-    if !spec.domain.periodic.is_empty() {
-        if spec.domain.periodic.len() != d {
-            return Err(SceneError::invalid(
-                "domain.periodic",
-                format!("{:?}", spec.domain.periodic),
-                format!("needs {d} booleans, or leave it out"),
-            ));
-        }
-        if spec.domain.periodic[d - 1] {
-            return Err(SceneError::invalid(
-                "domain.periodic",
-                format!("{:?}", spec.domain.periodic),
-                "the last (vertical) axis cannot be periodic: gravity points along it",
-            ));
-        }
-    }
-    let c = &spec.collisions;
-    match KNOWN_COLLISION.iter().find(|(n, _)| *n == c.backend) {
-        None => {
-            return Err(SceneError::invalid(
-                "collisions.backend",
-                format!("\"{}\"", c.backend),
-                "must be one of \"time_of_contact\", \"soft_sphere\"",
-            ));
-        }
-        Some((name, feature)) => {
-            if !compiled_collision_backends().contains(name) {
-                return Err(SceneError::invalid(
-                    "collisions.backend",
-                    format!("\"{name}\""),
-                    format!(
-                        "this binary was built without the `{feature}` feature; compiled in: {:?}",
-                        compiled_collision_backends()
-                    ),
-                ));
-            }
-        }
-    }
-    if !(0.0..=1.0).contains(&c.restitution) {
-        return Err(SceneError::invalid("collisions.restitution", c.restitution, "must lie in [0, 1]"));
-    }
-    if let Some(dt) = c.dt {
-        positive("collisions.dt", dt)?;
-    }
-    if let Some(s) = c.skin {
-        positive("collisions.skin", s)?;
-    }
-    if let Some(k) = c.stiffness {
-        positive("collisions.stiffness", k)?;
-    }
-    if let Some(v) = c.sleep_speed {
-        positive("collisions.sleep_speed", v)?;
-    }
-    if !["contact_dynamics", "collisions"].contains(&c.resting.as_str()) {
-        return Err(SceneError::invalid(
-            "collisions.resting",
-            format!("\"{}\"", c.resting),
-            "must be one of \"contact_dynamics\", \"collisions\"",
-        ));
-    }
-    if let Some(k) = c.resting_sweeps {
-        if k == 0 {
-            return Err(SceneError::invalid("collisions.resting_sweeps", k, "must be at least 1"));
-        }
-    }
-    if c.sleep && c.backend != "time_of_contact" {
-        return Err(SceneError::invalid(
-            "collisions.sleep",
-            "true",
-            format!("sleeping is implemented for backend = \"time_of_contact\" only (backend is \"{}\")", c.backend),
-        ));
-    }
-    if let Some(mu) = c.friction {
-        if !(mu.is_finite() && mu >= 0.0) {
-            return Err(SceneError::invalid("collisions.friction", mu, "must be a finite number ≥ 0"));
-        }
-    }
-    if let Some(law) = &c.law {
-        if law != "linear" && law != "hertz" {
-            return Err(SceneError::invalid("collisions.law", format!("\"{law}\""), "must be \"linear\" or \"hertz\""));
-        }
-    }
-    froude(spec)?;
-    if let Some(g) = &spec.gas {
-        gas::validate(spec, g)?;
-    } else if spec.units.is_some() {
-        return Err(SceneError::invalid("units", "(set)", "physical units need a [gas] table (they set Pe and Fr)"));
-    }
-    positive("run.duration", spec.run.duration)?;
-    positive("run.output_every", spec.run.output_every)?;
-    if spec.run.output_every > spec.run.duration {
-        return Err(SceneError::invalid(
-            "run.output_every",
-            spec.run.output_every,
-            format!("must not exceed run.duration = {}", spec.run.duration),
-        ));
-    }
-    positive("output.pixels_per_length", spec.output.pixels_per_length)?;
-    if let Some(t) = spec.output.vtk_every {
-        positive("output.vtk_every", t)?;
-    }
-    if let Some(g) = &spec.grains {
-        validate_grains(spec, g)?;
-    } else if matches!(spec.domain.size[d - 1], Extent::Auto(_)) {
-        return Err(SceneError::invalid("domain.size", "\"auto\"", "an auto height needs [grains] with a fraction"));
-    }
-    Ok(())
-}
-
-fn validate_grains(spec: &SceneSpec, g: &GrainsSpec) -> Result<(), SceneError> {
-    let d = spec.dim;
-    let lmax = max_random_fraction_dyn(d);
-    if matches!(spec.domain.size[d - 1], Extent::Auto(_)) && !matches!(g.init, InitKind::Random | InitKind::Settled) {
-        return Err(SceneError::invalid(
-            "domain.size",
-            "\"auto\"",
-            "an auto height is set by grains.fraction, which needs init = \"random\" or \"settled\"; give the height",
-        ));
-    }
-    if g.init != InitKind::Csv {
-        let n = g.count.ok_or_else(|| SceneError::missing("grains.count", "the number of grains (an integer > 0)"))?;
-        if n == 0 {
-            return Err(SceneError::invalid("grains.count", n, "must be > 0"));
-        }
-        let [a, b] =
-            g.diameter.ok_or_else(|| SceneError::missing("grains.diameter", "[min, max] diameters, 0 < min ≤ max"))?;
-        if !(a.is_finite() && b.is_finite() && a > 0.0 && a <= b) {
-            return Err(SceneError::invalid(
-                "grains.diameter",
-                format!("[{a}, {b}]"),
-                "must be [min, max] with 0 < min ≤ max",
-            ));
-        }
-        for (k, e) in spec.domain.size.iter().enumerate() {
-            if let Extent::Length(l) = e {
-                if b > *l {
-                    return Err(SceneError::invalid(
-                        &format!("domain.size[{k}]"),
-                        l,
-                        format!("the box must be larger than a grain (largest diameter {b})"),
-                    ));
-                }
-            }
-        }
-    }
-    if let Some(f) = g.fraction {
-        let allowed = if g.init == InitKind::Random || g.init == InitKind::Settled {
-            lmax
-        } else {
-            return Err(SceneError::invalid("grains.fraction", f, "only used with init = \"random\" or \"settled\""));
-        };
-        if !(f.is_finite() && f > 0.0 && f <= allowed) {
-            return Err(SceneError::invalid(
-                "grains.fraction",
-                f,
-                format!(
-                    "must lie in (0, {allowed}]: the densest uniform random mixture grainflow packs in {d}D ({} fraction)",
-                    if d == 2 { "area" } else { "volume" }
-                ),
-            ));
-        }
-    }
-    match g.init {
-        InitKind::Random => {
-            if g.fraction.is_none() && matches!(spec.domain.size[d - 1], Extent::Auto(_)) {
-                return Err(SceneError::missing("grains.fraction", "an \"auto\" box height is set by the fraction"));
-            }
-        }
-        InitKind::Lattice => {
-            let s = g
-                .spacing
-                .ok_or_else(|| SceneError::missing("grains.spacing", "the lattice spacing (> largest diameter)"))?;
-            positive("grains.spacing", s)?;
-            if let Some([_, b]) = g.diameter {
-                if s < b {
-                    return Err(SceneError::invalid(
-                        "grains.spacing",
-                        s,
-                        format!("must be ≥ the largest diameter {b} (grains may not overlap)"),
-                    ));
-                }
-            }
-        }
-        InitKind::Settled => {
-            if g.fraction.is_none() && matches!(spec.domain.size[d - 1], Extent::Auto(_)) {
-                return Err(SceneError::missing(
-                    "grains.fraction",
-                    format!("an \"auto\" box height is set by the fraction (at most {lmax})"),
-                ));
-            }
-            if let Some(t) = g.settle_time {
-                positive("grains.settle_time", t)?;
-            }
-        }
-        InitKind::Csv => {
-            if g.csv.is_none() {
-                return Err(SceneError::missing("grains.csv", "the path of the CSV file (relative to the scene file)"));
-            }
-            for (key, set) in [("grains.count", g.count.is_some()), ("grains.diameter", g.diameter.is_some())] {
-                if set {
-                    return Err(SceneError::invalid(
-                        key,
-                        "(set)",
-                        "not used with init = \"csv\": the CSV gives every grain",
-                    ));
-                }
-            }
-        }
-    }
-    if let Some(h) = g.fill_height {
-        positive("grains.fill_height", h)?;
-        if let Extent::Length(l) = spec.domain.size[d - 1] {
-            if h > l {
-                return Err(SceneError::invalid(
-                    "grains.fill_height",
-                    h,
-                    format!("must not exceed the box height {l}"),
-                ));
-            }
-        }
-    }
-    if let Some(v) = g.speed {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(SceneError::invalid("grains.speed", v, "must be a finite number ≥ 0"));
-        }
-    }
-    Ok(())
+    /// Memory the scene needs, estimated before building it.
+    pub memory: MemoryEstimate,
+    /// Legal but likely mistakes (printed, not refused).
+    #[serde(skip)]
+    pub warnings: Vec<SceneWarning>,
 }
 
 /// The Froude number: `physics.froude`, or derived from `[units]`, default 1.
@@ -377,10 +113,6 @@ pub fn froude(spec: &SceneSpec) -> Result<f64, SceneError> {
         }
         (None, None) => Ok(1.0),
     }
-}
-
-fn max_random_fraction_dyn(d: usize) -> f64 {
-    if d == 2 { max_random_fraction::<2>() } else { max_random_fraction::<3>() }
 }
 
 /// A scene ready to run: the resolved spec (what is written to `scene.toml`), the derived
@@ -402,6 +134,9 @@ pub fn recommended_dt(d_min: f64, speed: f64) -> f64 {
 pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Result<Built<D>, SceneError> {
     validate(spec)?;
     assert_eq!(spec.dim, D, "build::<D> called with a scene of another dimension");
+    // sizes bounded before anything is allocated
+    let mut memory = limits::estimate(spec, base_dir)?;
+    let user_dt = spec.collisions.dt.is_some();
     let mut spec = spec.clone();
     let mut rng = Rng::new(spec.seed);
     let periodic: [bool; D] = std::array::from_fn(|k| spec.domain.periodic.get(k).copied().unwrap_or(false));
@@ -446,7 +181,7 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
     if let Some(g) = spec.grains.clone() {
         let err_init = |e: init::InitError| SceneError::Init {
             key: "grains.fraction".into(),
-            value: format!("{:?}", g.fraction),
+            value: g.fraction.map_or_else(|| "(unset)".into(), |f| f.to_string()),
             reason: e.to_string(),
         };
         match g.init {
@@ -488,16 +223,22 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
                 // thinner than two of the largest diameters does not relax (stress suite).
                 let dmax = diam.iter().copied().fold(0.0, f64::max);
                 if fill < 2.0 * dmax {
+                    // rounded down, so that the printed value is safe
+                    let safe = (1000.0 * total / (width * 2.0 * dmax)).floor() / 1000.0;
+                    let remedy = if safe >= 0.001 {
+                        format!("use a fraction ≤ {safe:.3}, more grains or a narrower box")
+                    } else {
+                        "no fraction is small enough for so few grains in so wide a box: use more grains or a narrower box"
+                            .into()
+                    };
                     return Err(SceneError::invalid(
                         "grains.fraction",
                         f,
                         format!(
                             "{} grains at this fraction fill a layer of height {fill:.3}, thinner than two of the \
-                             largest diameters ({:.3}); use a fraction ≤ {:.3}, more grains or a narrower box",
+                             largest diameters ({:.3}); {remedy}",
                             diam.len(),
                             2.0 * dmax,
-                            // rounded down, so that the printed value is safe
-                            (1000.0 * total / (width * 2.0 * dmax)).floor() / 1000.0
                         ),
                     ));
                 }
@@ -520,8 +261,15 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
                 let rel = g.csv.clone().expect("validated");
                 let path = base_dir.join(&rel);
                 let text = std::fs::read_to_string(&path)
-                    .map_err(|e| SceneError::Read { path: path.display().to_string(), reason: e.to_string() })?;
+                    .map_err(|e| SceneError::ReadCsv { path: path.display().to_string(), reason: e.to_string() })?;
                 grains = csv::read::<D>(&path.display().to_string(), &text, &domain)?.0;
+                memory = memory.with_grains(&spec, grains.len());
+                // the resolved scene names the CSV by its absolute path: DIR/scene.toml re-runs
+                // from anywhere
+                let abs = std::fs::canonicalize(&path).unwrap_or(path);
+                if let Some(gs) = spec.grains.as_mut() {
+                    gs.csv = Some(abs.display().to_string());
+                }
             }
         }
         if let Some(v) = g.speed {
@@ -539,22 +287,50 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
         None => (2.0 * gravity * height).sqrt(),
     };
     let char_speed = fall.max(4.0 * speed0).max(vmax0).max(1e-3);
+    let cause = speed_cause(&spec, fr, width, fall, speed0, vmax0, char_speed);
     let d_min = 2.0 * grains.min_radius().min(1e300);
     let rec_dt = if grains.is_empty() { spec.run.output_every / 100.0 } else { recommended_dt(d_min, char_speed) };
     let want_dt = spec.collisions.dt.unwrap_or(rec_dt).min(spec.run.output_every);
-    // dt divides the output interval exactly
-    let steps_per_output = (spec.run.output_every / want_dt - 1e-9).ceil().max(1.0) as u64;
+    // dt divides the output interval exactly; the counts are bounded in f64 before any cast
+    let spo = (spec.run.output_every / want_dt - 1e-9).ceil().max(1.0);
+    let outputs_f = (spec.run.duration / spec.run.output_every - 1e-9).ceil().max(1.0);
+    let steps_f = spo * outputs_f;
+    if steps_f.is_nan() || steps_f > limits::MAX_STEPS {
+        let (key, value) = if user_dt || rec_dt >= 1e-9 {
+            ("run.duration".to_string(), spec.run.duration.to_string())
+        } else {
+            (cause.0.clone(), cause.1.clone())
+        };
+        return Err(SceneError::invalid(
+            &key,
+            value,
+            format!(
+                "the run would take {steps_f:.3e} steps of dt = {want_dt:.3e} (the characteristic speed {char_speed:.3e} \
+                 is set by {}); at most {:e} steps are allowed (2^53: step counts and times stay exact)",
+                cause.2,
+                limits::MAX_STEPS
+            ),
+        ));
+    }
+    let steps_per_output = spo as u64;
     let dt = spec.run.output_every / steps_per_output as f64;
-    let outputs = (spec.run.duration / spec.run.output_every - 1e-9).ceil().max(1.0) as u64;
+    let outputs = outputs_f as u64;
     spec.collisions.dt = Some(dt);
+    let warnings = warnings::collect(&spec, user_dt, dt, rec_dt, steps_f, steps_per_output, char_speed, &cause.2);
+    // a source without an end ends with the run *as resolved*: extending run.duration on a
+    // resume must not stretch it
+    if let Some(gs) = spec.gas.as_mut() {
+        for s in gs.injection.iter_mut().chain(gs.removal.iter_mut()) {
+            s.end.get_or_insert(spec.run.duration);
+        }
+    }
     let skin = spec.collisions.skin.unwrap_or(0.3) * 2.0 * grains.max_radius().max(1e-12);
 
     let collider = make_collider::<D>(&spec, skin, char_speed)?;
     let gas = match &spec.gas {
         Some(gs) => {
             let cfg = gas::config(&spec, gs)?;
-            let g = crate::gas::Gas::<D>::try_new(&domain, &cfg)
-                .map_err(|e| SceneError::invalid("gas", "(table)", e.to_string()))?;
+            let g = crate::gas::Gas::<D>::try_new(&domain, &cfg).map_err(|e| gas::refusal(&spec, gs, e))?;
             Some(g)
         }
         None => None,
@@ -564,10 +340,19 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
 
     if let Some(g) = &spec.grains {
         if g.init == InitKind::Settled {
+            let t = g.settle_time.unwrap_or(2.0);
+            let n = (t / settle_dt(&sim, d_min)).ceil();
+            if n.is_nan() || n > limits::MAX_STEPS {
+                return Err(SceneError::invalid(
+                    "grains.settle_time",
+                    t,
+                    format!("settling would take {n:.3e} steps, more than {:e}", limits::MAX_STEPS),
+                ));
+            }
             // relaxing to rest pays where resting contacts carry the bed; under the elastic rule
             // alone the bed boils at ~g Δt per layer and never meets the rest criterion
             let relax = spec.collisions.backend == "time_of_contact" && spec.collisions.resting == "contact_dynamics";
-            settle(&mut sim, g.settle_time.unwrap_or(2.0), d_min, relax).map_err(|e| SceneError::Init {
+            settle(&mut sim, t, d_min, relax).map_err(|e| SceneError::Init {
                 key: "grains.init".into(),
                 value: "\"settled\"".into(),
                 reason: format!("settling failed: {e}"),
@@ -586,6 +371,8 @@ pub fn build<const D: usize>(spec: &SceneSpec, base_dir: &std::path::Path) -> Re
         gravity,
         characteristic_speed: char_speed,
         grain_fraction: fill_fraction,
+        memory,
+        warnings,
     };
     Ok(Built { spec, derived, sim })
 }
@@ -637,9 +424,15 @@ fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64, speed: f64) -> Res
         other => Err(SceneError::invalid(
             "collisions.backend",
             format!("\"{other}\""),
-            format!("compiled in: {:?}", compiled_collision_backends()),
+            format!("compiled in: {}", compiled_collision_backends().join(", ")),
         )),
     }
+}
+
+/// The time step of [`settle`]: grains fall at most a few diameters, speeds ~ √(2 g · 5 d).
+fn settle_dt<const D: usize>(sim: &Simulation<D>, d_min: f64) -> f64 {
+    let g = sim.gravity.max(1e-3);
+    recommended_dt(d_min, (2.0 * g * 5.0 * d_min * 4.0).sqrt()).min(sim.dt.max(1e-6) * 10.0)
 }
 
 /// Pour and settle: let the packed mixture fall under gravity for `time`, then (if `relax`)
@@ -654,8 +447,7 @@ fn settle<const D: usize>(
 ) -> Result<(), crate::sim::SimError> {
     let g = sim.gravity.max(1e-3);
     let saved_dt = sim.dt;
-    // grains fall at most a few diameters: speeds ~ sqrt(2 g · 5 d)
-    let dt = recommended_dt(d_min, (2.0 * g * 5.0 * d_min * 4.0).sqrt()).min(saved_dt.max(1e-6) * 10.0);
+    let dt = settle_dt(sim, d_min);
     sim.dt = dt;
     let steps = (time / dt).ceil() as u64;
     sim.advance_steps(steps)?;

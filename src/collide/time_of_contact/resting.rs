@@ -89,6 +89,7 @@ struct Held {
 }
 
 impl crate::persist::Codec for Held {
+    const MIN_BYTES: usize = 20;
     fn encode(&self, e: &mut crate::persist::Encoder) {
         e.put(&self.i);
         e.put(&self.j);
@@ -471,9 +472,34 @@ impl Resting {
         e.put(&self.held);
         e.put(&self.floor_impulse);
     }
-    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
-        self.held = d.get()?;
-        self.floor_impulse = d.get()?;
+    /// Restore, checked against the scene: every held contact's grains below the grain count, a
+    /// wall code that names a wall, impulses finite and ≥ 0.
+    pub fn load_state<const D: usize>(
+        &mut self,
+        d: &mut crate::persist::Decoder<'_>,
+    ) -> Result<(), crate::persist::DecodeError> {
+        use crate::persist::DecodeError;
+        let n = d.grains("the resting contacts")?;
+        let held: Vec<Held> = d.get()?;
+        let floor_impulse: f64 = d.get()?;
+        for h in &held {
+            let wall = h.j >= WALL_BASE;
+            if h.i as usize >= n || (!wall && h.j as usize >= n) || (wall && h.j - WALL_BASE >= 2 * D as u32) {
+                return Err(DecodeError::Value {
+                    what: "the resting contacts",
+                    reason: format!("contact ({}, {}) names no grain or wall of the scene's {n} grains", h.i, h.j),
+                });
+            }
+            if !(h.lambda.is_finite() && h.lambda >= 0.0) {
+                return Err(DecodeError::Value {
+                    what: "the resting impulses",
+                    reason: format!("impulse {} is not a finite number ≥ 0", h.lambda),
+                });
+            }
+        }
+        crate::persist::check_finite("the floor impulse", [&floor_impulse])?;
+        self.held = held;
+        self.floor_impulse = floor_impulse;
         self.build = u64::MAX;
         Ok(())
     }

@@ -315,8 +315,22 @@ impl Sleep {
     pub fn save_state(&self, e: &mut crate::persist::Encoder) {
         crate::persist_fields!(save e, self; asleep, slow, since_support, awake, sleepers, active_pairs, pairs_build, woken, dirty);
     }
-    pub fn load_state(&mut self, d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
+    /// Restore, checked against the scene: per-grain arrays of the grain count, grain lists below
+    /// it, candidate pairs below the Verlet list's `pairs`.
+    pub fn load_state(
+        &mut self,
+        d: &mut crate::persist::Decoder<'_>,
+        pairs: usize,
+    ) -> Result<(), crate::persist::DecodeError> {
+        use crate::persist::{check_indices, check_len};
+        let n = d.grains("the sleep state")?;
         crate::persist_fields!(load d, self; asleep, slow, since_support, awake, sleepers, active_pairs, pairs_build, woken, dirty);
+        check_len("the sleep flags", self.asleep.len(), n)?;
+        check_len("the slow-step counters", self.slow.len(), n)?;
+        check_indices("the awake grains", &self.awake, n)?;
+        check_indices("the sleeping grains", &self.sleepers, n)?;
+        check_indices("the woken grains", &self.woken, n)?;
+        check_indices("the sleepers' candidate pairs", &self.active_pairs, pairs)?;
         self.csr_build = u64::MAX;
         self.supported.resize(self.asleep.len(), 0);
         self.hits.resize(self.asleep.len(), 0);
