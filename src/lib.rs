@@ -11,8 +11,10 @@
 //! - [`collide`] has the collision backends behind [`collide::CollisionBackend`];
 //! - [`scene`] reads, validates and builds scenes;
 //! - [`gas`] is the Darcy pressure field of the gas (eqs. 1, 8, 13–17) and its backends;
+//! - [`decomp`] cuts the box into blocks of lattice nodes and grains for the parallel stages;
 
 pub mod collide;
+pub mod decomp;
 pub mod diagnostics;
 pub mod domain;
 pub mod gas;

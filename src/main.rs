@@ -15,6 +15,9 @@ const DEFAULT_SCENE: &str = include_str!("../scenes/fluidized_bed_2d.toml");
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
+    /// Worker threads (default: one per core); results are bit-identical for any number.
+    #[arg(long, global = true, value_name = "N")]
+    threads: Option<usize>,
 }
 
 #[derive(Subcommand)]
@@ -68,6 +71,10 @@ enum Failure {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(m) = grainflow::decomp::exec::init_threads(cli.threads) {
+        eprintln!("error: {m}");
+        return ExitCode::from(2);
+    }
     let res = match cli.command {
         None => {
             let spec = scene::parse(DEFAULT_SCENE, &[]).expect("the built-in scene is valid");

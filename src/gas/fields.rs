@@ -33,6 +33,8 @@
 //!   pressure discretisation. Tangential components at walls are central.
 
 use super::grid::Grid;
+use crate::decomp::Slabs;
+use crate::decomp::exec;
 use crate::space::{Vector, fraction_map};
 
 /// Which solid fraction the storage term `φ ∂P/∂t` of eq. 8 uses.
@@ -136,79 +138,124 @@ impl<const D: usize> Fields<D> {
         }
     }
 
-    /// Fill every derived field from [`Self::deposit_volume`] and [`Self::deposit_momentum`].
-    pub fn update_from_deposit(&mut self, grid: &Grid<D>, cfg: &FieldConfig) {
-        let c = fraction_map::<D>();
-        for k in 0..grid.len() {
-            self.solid_fraction_raw[k] = c * self.deposit_volume[k] / grid.control_volume(k);
-        }
-        self.update_from_solid_fraction(grid, cfg);
+    /// Fill every derived field from [`Self::deposit_volume`] and [`Self::deposit_momentum`],
+    /// block by block.
+    pub fn update_from_deposit(&mut self, grid: &Grid<D>, cfg: &FieldConfig, slabs: &Slabs) {
+        self.node_pass(grid, cfg, slabs, true);
+        self.neighbour_pass(grid, slabs);
     }
 
     /// Fill the cut `φs`, `φ`, `κ`, `u` and `∇·u` from [`Self::solid_fraction_raw`] and
     /// [`Self::deposit_momentum`].
-    pub fn update_from_solid_fraction(&mut self, grid: &Grid<D>, cfg: &FieldConfig) {
+    pub fn update_from_solid_fraction(&mut self, grid: &Grid<D>, cfg: &FieldConfig, slabs: &Slabs) {
+        self.node_pass(grid, cfg, slabs, false);
+        self.neighbour_pass(grid, slabs);
+    }
+
+    /// The node-local fields (uncut `φs` from the deposit if `from_deposit`, cut `φs`, `φ`,
+    /// `κ` (eq. 1), `u` (eqs. 15–16)), block by block.
+    fn node_pass(&mut self, grid: &Grid<D>, cfg: &FieldConfig, slabs: &Slabs, from_deposit: bool) {
         let c = fraction_map::<D>();
-        self.capped_nodes = 0;
-        for k in 0..grid.len() {
-            let raw = self.solid_fraction_raw[k];
-            if raw > cfg.phi_s_max {
-                self.capped_nodes += 1;
-            }
-            let cut = raw.max(cfg.phi_min).min(cfg.phi_s_max);
-            self.solid_fraction[k] = cut;
-            self.porosity[k] = match cfg.storage {
-                StoragePorosity::Uncut => 1.0 - raw.min(cfg.phi_s_max),
-                StoragePorosity::Cut => 1.0 - cut,
-            };
-            self.permeability[k] = carman_kozeny(cut);
-            self.velocity[k] = self.deposit_momentum[k] * (c / (grid.control_volume(k) * cut));
-        }
-        self.update_divergence(grid);
-        self.update_gradient_over_solid();
-    }
-
-    /// `(∇P/φs)_k` from the current gradient and cut solid fraction.
-    fn update_gradient_over_solid(&mut self) {
-        for ((q, g), &phi) in self.gradient_over_solid.iter_mut().zip(&self.pressure_gradient).zip(&self.solid_fraction)
-        {
-            *q = g / phi;
-        }
-    }
-
-    /// `ΔV_k (∇·u)_k` in flux form (see the module docs).
-    pub fn update_divergence(&mut self, grid: &Grid<D>) {
-        self.divergence.fill(0.0);
-        for d in 0..D {
-            for k in 0..grid.len() {
-                if let Some(m) = grid.neighbour(k, d, true) {
-                    let flux = grid.face_area(k, d) * 0.5 * (self.velocity[k][d] + self.velocity[m][d]);
-                    self.divergence[k] += flux;
-                    self.divergence[m] -= flux;
+        let starts = slabs.node_starts();
+        let (volume, momentum) = (&self.deposit_volume, &self.deposit_momentum);
+        let data = (
+            &mut self.solid_fraction_raw[..],
+            &mut self.solid_fraction[..],
+            &mut self.porosity[..],
+            &mut self.permeability[..],
+            &mut self.velocity[..],
+        );
+        type Piece<'a, const D: usize> =
+            (&'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [Vector<D>]);
+        let pass = |b: usize, (raw, solid, porosity, kappa, velocity): Piece<'_, D>| {
+            let mut capped = 0;
+            for i in 0..raw.len() {
+                let k = starts[b] + i;
+                if from_deposit {
+                    raw[i] = c * volume[k] / grid.control_volume(k);
                 }
+                let r = raw[i];
+                if r > cfg.phi_s_max {
+                    capped += 1;
+                }
+                let cut = r.max(cfg.phi_min).min(cfg.phi_s_max);
+                solid[i] = cut;
+                porosity[i] = match cfg.storage {
+                    StoragePorosity::Uncut => 1.0 - r.min(cfg.phi_s_max),
+                    StoragePorosity::Cut => 1.0 - cut,
+                };
+                kappa[i] = carman_kozeny(cut);
+                velocity[i] = momentum[k] * (c / (grid.control_volume(k) * cut));
             }
-        }
+            capped
+        };
+        self.capped_nodes = exec::over(starts, data, &pass, &|a, b| a + b);
     }
 
-    /// `(∇P)_k` at every node (see the module docs for walls and the open top).
-    pub fn update_gradient(&mut self, grid: &Grid<D>, p: &[f64], dirichlet: &[bool], wall: WallGradient) {
-        let inv_l = 1.0 / grid.lattice();
-        for k in 0..grid.len() {
-            let mut g = Vector::<D>::zeros();
-            for d in 0..D {
-                let lo = grid.neighbour(k, d, false);
-                let hi = grid.neighbour(k, d, true);
-                // The open top is not a wall: its normal gradient is always one-sided.
-                let one_sided = wall == WallGradient::OneSided || (d == D - 1 && dirichlet[k]);
-                g[d] = match (lo, hi) {
-                    (Some(a), Some(b)) => 0.5 * (p[b] - p[a]) * inv_l,
-                    (Some(a), None) if one_sided => (p[k] - p[a]) * inv_l,
-                    (None, Some(b)) if one_sided => (p[b] - p[k]) * inv_l,
-                    _ => 0.0,
-                };
+    /// The fields that read the ghost layers: `ΔV (∇·u)` and `∇P/φs`.
+    fn neighbour_pass(&mut self, grid: &Grid<D>, slabs: &Slabs) {
+        let starts = slabs.node_starts();
+        let (velocity, gradient, solid) = (&self.velocity, &self.pressure_gradient, &self.solid_fraction);
+        let data = (&mut self.divergence[..], &mut self.gradient_over_solid[..]);
+        exec::for_each(starts, data, &|b, (div, over): (&mut [f64], &mut [Vector<D>])| {
+            for i in 0..div.len() {
+                let k = starts[b] + i;
+                div[i] = divergence_at(grid, velocity, k);
+                over[i] = gradient[k] / solid[k];
             }
-            self.pressure_gradient[k] = g;
-        }
-        self.update_gradient_over_solid();
+        });
     }
+
+    /// `(∇P)_k` at every node (see the module docs for walls and the open top), and `∇P/φs`,
+    /// block by block.
+    pub fn update_gradient(
+        &mut self,
+        grid: &Grid<D>,
+        p: &[f64],
+        dirichlet: &[bool],
+        wall: WallGradient,
+        slabs: &Slabs,
+    ) {
+        let inv_l = 1.0 / grid.lattice();
+        let starts = slabs.node_starts();
+        let solid = &self.solid_fraction;
+        let data = (&mut self.pressure_gradient[..], &mut self.gradient_over_solid[..]);
+        exec::for_each(starts, data, &|b, (grad, over): (&mut [Vector<D>], &mut [Vector<D>])| {
+            for i in 0..grad.len() {
+                let k = starts[b] + i;
+                let mut g = Vector::<D>::zeros();
+                for d in 0..D {
+                    let lo = grid.neighbour(k, d, false);
+                    let hi = grid.neighbour(k, d, true);
+                    // The open top is not a wall: its normal gradient is always one-sided.
+                    let one_sided = wall == WallGradient::OneSided || (d == D - 1 && dirichlet[k]);
+                    g[d] = match (lo, hi) {
+                        (Some(a), Some(b)) => 0.5 * (p[b] - p[a]) * inv_l,
+                        (Some(a), None) if one_sided => (p[k] - p[a]) * inv_l,
+                        (None, Some(b)) if one_sided => (p[b] - p[k]) * inv_l,
+                        _ => 0.0,
+                    };
+                }
+                grad[i] = g;
+                over[i] = g / solid[k];
+            }
+        });
+    }
+}
+
+/// `ΔV_k (∇·u)_k`: the net grain volume outflow of node `k` through its faces, each face's
+/// flux `A_f (u_{k,d} + u_{m,d}) / 2` computed from its lower node as the owner does (so the
+/// two nodes of a face see the same bits and the sum telescopes).
+#[inline]
+fn divergence_at<const D: usize>(grid: &Grid<D>, velocity: &[Vector<D>], k: usize) -> f64 {
+    let mut div = 0.0;
+    for d in 0..D {
+        if let Some(m) = grid.neighbour(k, d, false) {
+            div -= grid.face_area(m, d) * 0.5 * (velocity[m][d] + velocity[k][d]);
+        }
+        if let Some(m) = grid.neighbour(k, d, true) {
+            div += grid.face_area(k, d) * 0.5 * (velocity[k][d] + velocity[m][d]);
+        }
+    }
+    div
 }

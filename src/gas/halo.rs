@@ -28,6 +28,8 @@
 //! as written.
 
 use super::grid::Grid;
+use crate::decomp::exec;
+use crate::decomp::{GRAIN_CHUNK, GrainBins, Slabs, chunk_starts};
 use crate::space::{Vector, corners};
 
 /// The enclosing cell of a point: on each axis the node offsets (`index × stride`) of its lower
@@ -159,6 +161,34 @@ impl<const D: usize> Cell<D> {
         }
     }
 
+    /// The node of the lower corner (its last-axis layer decides the cell's block).
+    #[inline]
+    pub fn lower_node(&self) -> usize {
+        self.lower.iter().sum::<u32>() as usize
+    }
+
+    /// As [`Self::for_each`], restricted to the `2^(D-1)` lower (`upper = false`) or upper
+    /// corners along the last axis, in the same corner order.
+    #[inline]
+    pub fn for_each_half(&self, upper: bool, mut f: impl FnMut(usize, f64)) {
+        let z = D - 1;
+        let (kz, wz) = if upper { (self.upper[z], self.frac[z]) } else { (self.lower[z], 1.0 - self.frac[z]) };
+        for c in 0..corners::<D>() / 2 {
+            let mut k = 0u32;
+            let mut w = 1.0;
+            for d in 0..z {
+                if c >> d & 1 == 1 {
+                    k += self.upper[d];
+                    w *= self.frac[d];
+                } else {
+                    k += self.lower[d];
+                    w *= 1.0 - self.frac[d];
+                }
+            }
+            f((k + kz) as usize, w * wz);
+        }
+    }
+
     /// `Σ_k s(x - x_k) field_k` over the cell's corners (eq. 17).
     #[inline]
     pub fn interpolate<T>(&self, field: &[T]) -> T
@@ -177,13 +207,46 @@ pub fn for_each_weight<const D: usize>(grid: &Grid<D>, x: &Vector<D>, f: impl Fn
     Cell::locate(grid, x).for_each(f);
 }
 
-/// Deposit: `volume[k] += Σ_i s(x_i - x_k) V_i` and `momentum[k] += Σ_i s(x_i - x_k) V_i v_i`
-/// (the sums of eqs. 15–16 before division by `ΔV_k`), reading grain `i` at
-/// [`halo_point`]. The output arrays are zeroed first; `cells` receives each grain's cell (its
-/// capacity is kept between steps, so a step allocates nothing).
+/// The deposit's workspace: each grain's cell and block, the grains sorted into blocks.
+/// Capacities persist between steps, so a step allocates nothing.
+#[derive(Clone, Debug, Default)]
+pub struct DepositWork<const D: usize> {
+    /// Each grain's halo cell (read again by the pressure acceleration of the same step).
+    pub cells: Vec<Cell<D>>,
+    /// Per grain `2 b + top`: its block `b`, and whether its cell lies in the block's top
+    /// cell row (its upper corners are then in the ghost layer, owned by block `b + 1`).
+    key: Vec<u32>,
+    bins: GrainBins,
+    chunks: Vec<usize>,
+}
+
+impl<const D: usize> DepositWork<D> {
+    /// True if the cells are those of `n` grains.
+    #[inline]
+    pub fn holds(&self, n: usize) -> bool {
+        self.cells.len() == n
+    }
+
+    /// The grain chunks of the grain-parallel passes.
+    #[inline]
+    pub fn chunks(&self) -> &[usize] {
+        &self.chunks
+    }
+}
+
+/// Deposit: `volume[k] = Σ_i s(x_i - x_k) V_i` and `momentum[k] = Σ_i s(x_i - x_k) V_i v_i`
+/// (the sums of eqs. 15–16 before division by `ΔV_k`), reading grain `i` at [`halo_point`],
+/// block by block ([`crate::decomp`]).
+///
+/// Each grain belongs to the block of its cell. Block `b` writes only its own nodes: the sums
+/// over the corners in its layers of its grains below its top cell row, then of those in that
+/// row, then the upper corners of the grains in the top cell row of block `b - 1` (the ghost
+/// grains of the face between them), each group in grain order. The order of the terms of every node sum is thus
+/// fixed by the lattice and the blocks, whatever the number of threads.
 #[allow(clippy::too_many_arguments)]
 pub fn deposit<const D: usize>(
     grid: &Grid<D>,
+    slabs: &Slabs,
     wall: WallDeposit,
     pos: &[Vector<D>],
     vel: &[Vector<D>],
@@ -191,20 +254,54 @@ pub fn deposit<const D: usize>(
     measure: &[f64],
     volume: &mut [f64],
     momentum: &mut [Vector<D>],
-    cells: &mut Vec<Cell<D>>,
+    work: &mut DepositWork<D>,
 ) {
-    volume.fill(0.0);
-    momentum.fill(Vector::zeros());
-    cells.clear();
+    let n = pos.len();
     let locator = Locator::new(grid, wall);
-    for (((x, v), &r), &m) in pos.iter().zip(vel).zip(radius).zip(measure) {
-        let cell = locator.grain_cell(x, r);
-        cells.push(cell);
-        cell.for_each(|k, w| {
-            volume[k] += w * m;
-            momentum[k] += v * (w * m);
-        });
-    }
+    let blocks = slabs.len();
+    chunk_starts(n, GRAIN_CHUNK, &mut work.chunks);
+    work.cells.resize(n, Cell { lower: [0; D], upper: [0; D], frac: [0.0; D] });
+    work.key.resize(n, 0);
+    let chunks = &work.chunks;
+    let layer = slabs.layer();
+    exec::for_each(
+        chunks,
+        (&mut work.cells[..], &mut work.key[..]),
+        &|c, (cells, key): (&mut [Cell<D>], &mut [u32])| {
+            for (j, i) in (chunks[c]..chunks[c + 1]).enumerate() {
+                let cell = locator.grain_cell(&pos[i], radius[i]);
+                let j_layer = cell.lower_node() / layer;
+                let b = slabs.block_of_layer(j_layer);
+                let top = b + 1 < blocks && j_layer + 1 == slabs.layers(b).end;
+                cells[j] = cell;
+                key[j] = 2 * b as u32 + top as u32;
+            }
+        },
+    );
+    work.bins.sort(&work.key, 2 * blocks);
+    let (cells, bins) = (&work.cells, &work.bins);
+    let starts = slabs.node_starts();
+    exec::for_each(starts, (volume, momentum), &|b, (vol, mom): (&mut [f64], &mut [Vector<D>])| {
+        vol.fill(0.0);
+        mom.fill(Vector::zeros());
+        let k0 = starts[b];
+        let mut add = |i: u32, k: usize, w: f64| {
+            let m = measure[i as usize];
+            vol[k - k0] += w * m;
+            mom[k - k0] += vel[i as usize] * (w * m);
+        };
+        for &i in bins.block(2 * b) {
+            cells[i as usize].for_each(|k, w| add(i, k, w));
+        }
+        for &i in bins.block(2 * b + 1) {
+            cells[i as usize].for_each_half(false, |k, w| add(i, k, w));
+        }
+        if b > 0 {
+            for &i in bins.block(2 * b - 1) {
+                cells[i as usize].for_each_half(true, |k, w| add(i, k, w));
+            }
+        }
+    });
 }
 
 /// Interpolate a node field to a point: `Σ_k s(x - x_k) field_k` (eq. 17).

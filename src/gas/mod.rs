@@ -54,6 +54,8 @@ pub mod halo;
 pub mod pressure;
 pub mod system;
 
+use crate::decomp::Slabs;
+use crate::decomp::exec;
 use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::space::Vector;
@@ -126,6 +128,10 @@ pub struct GasConfig {
     pub wall_gradient: WallGradient,
     /// Halo at walls (default: accessible-region map).
     pub wall_deposit: WallDeposit,
+    /// Nodes per block of the lattice's decomposition (default [`crate::decomp::BLOCK_NODES`];
+    /// whole layers). Fixes the parallel work units, the order of every reduction and the
+    /// blocks of the block preconditioner, never the number of threads.
+    pub block_nodes: usize,
 }
 
 impl Default for GasConfig {
@@ -145,6 +151,7 @@ impl Default for GasConfig {
             storage: StoragePorosity::Uncut,
             wall_gradient: WallGradient::OneSided,
             wall_deposit: WallDeposit::Accessible,
+            block_nodes: crate::decomp::BLOCK_NODES,
         }
     }
 }
@@ -203,8 +210,10 @@ pub struct Gas<const D: usize> {
     removal: Vec<ResolvedSource>,
     balance: GasBalance,
     last: PressureStats,
-    /// Each grain's halo cell from the last [`Self::deposit`] (a workspace, not state).
-    cells: Vec<halo::Cell<D>>,
+    /// The lattice's blocks (a copy is in the system).
+    slabs: Slabs,
+    /// Each grain's halo cell and block from the last [`Self::deposit`] (a workspace, not state).
+    work: halo::DepositWork<D>,
 }
 
 impl<const D: usize> Gas<D> {
@@ -241,9 +250,10 @@ impl<const D: usize> Gas<D> {
             wall_gradient: cfg.wall_gradient,
         };
         let n = grid.len();
+        let slabs = Slabs::new(&grid.nodes(), grid.periodic()[D - 1], cfg.block_nodes);
         let mut fields = Fields::new(n);
-        fields.update_from_deposit(&grid, &fields_cfg);
-        let mut system = PressureSystem::new(&grid, dirichlet);
+        fields.update_from_deposit(&grid, &fields_cfg, &slabs);
+        let mut system = PressureSystem::new(&grid, dirichlet, slabs.clone());
         system.update_coefficients(&grid, &fields, cfg.peclet, cfg.face_mean);
         let backend = PressureBackend::try_new(&cfg.solver, &system)?;
         Ok(Self {
@@ -259,7 +269,8 @@ impl<const D: usize> Gas<D> {
             removal,
             balance: GasBalance::default(),
             last: PressureStats::default(),
-            cells: Vec::new(),
+            slabs,
+            work: halo::DepositWork::default(),
         })
     }
 
@@ -273,6 +284,7 @@ impl<const D: usize> Gas<D> {
     pub fn deposit(&mut self, grains: &Grains<D>) {
         halo::deposit(
             &self.grid,
+            &self.slabs,
             self.cfg.wall_deposit,
             &grains.pos,
             &grains.vel,
@@ -280,9 +292,9 @@ impl<const D: usize> Gas<D> {
             &grains.mass,
             &mut self.fields.deposit_volume,
             &mut self.fields.deposit_momentum,
-            &mut self.cells,
+            &mut self.work,
         );
-        self.fields.update_from_deposit(&self.grid, &self.fields_cfg);
+        self.fields.update_from_deposit(&self.grid, &self.fields_cfg, &self.slabs);
         self.refresh_coefficients();
     }
 
@@ -293,7 +305,7 @@ impl<const D: usize> Gas<D> {
             self.fields.solid_fraction_raw[k] = phi_s(&self.grid.position(k));
         }
         self.fields.deposit_momentum.fill(Vector::zeros());
-        self.fields.update_from_solid_fraction(&self.grid, &self.fields_cfg);
+        self.fields.update_from_solid_fraction(&self.grid, &self.fields_cfg, &self.slabs);
         self.refresh_coefficients();
     }
 
@@ -327,13 +339,18 @@ impl<const D: usize> Gas<D> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(GasError::BadTimeStep(dt));
         }
-        // S_k = -ΔV (∇·u)_k + sources (step means).
-        let mut displaced = 0.0;
-        for k in 0..self.grid.len() {
-            let s = if self.system.dirichlet[k] { 0.0 } else { -self.fields.divergence[k] };
-            self.system.source[k] = s;
-            displaced += s;
-        }
+        // S_k = -ΔV (∇·u)_k + sources (step means), block by block.
+        let starts = self.slabs.node_starts();
+        let (dirichlet, divergence) = (&self.system.dirichlet, &self.fields.divergence);
+        let displaced = exec::sum(starts, &mut self.system.source[..], &|b, source: &mut [f64]| {
+            let mut sum = 0.0;
+            for (i, s) in source.iter_mut().enumerate() {
+                let k = starts[b] + i;
+                *s = if dirichlet[k] { 0.0 } else { -divergence[k] };
+                sum += *s;
+            }
+            sum
+        });
         let mut injected = 0.0;
         for src in &self.injection {
             let amount = src.source.amount(t, dt);
@@ -361,15 +378,19 @@ impl<const D: usize> Gas<D> {
         }
         self.previous.copy_from_slice(&self.pressure);
         let stats = self.backend.try_advance(&self.system, &mut self.pressure, dt)?;
-        let mut stored = 0.0;
-        let mut turnover = stats.outflow.abs();
-        for k in 0..self.grid.len() {
-            if !self.system.dirichlet[k] {
-                let ds = self.system.storage[k] * (self.pressure[k] - self.previous[k]);
-                stored += ds;
-                turnover += ds.abs() + dt * self.system.source[k].abs();
+        let (system, pressure, previous) = (&self.system, &self.pressure, &self.previous);
+        let [stored, turnover] = exec::sums(starts, (), &|b, ()| {
+            let (mut stored, mut turnover) = (0.0, 0.0);
+            for k in starts[b]..starts[b + 1] {
+                if !system.dirichlet[k] {
+                    let ds = system.storage[k] * (pressure[k] - previous[k]);
+                    stored += ds;
+                    turnover += ds.abs() + dt * system.source[k].abs();
+                }
             }
-        }
+            [stored, turnover]
+        });
+        let turnover = turnover + stats.outflow.abs();
         let b = &mut self.balance;
         b.stored += stored;
         b.injected += injected;
@@ -384,7 +405,13 @@ impl<const D: usize> Gas<D> {
     }
 
     fn update_gradient(&mut self) {
-        self.fields.update_gradient(&self.grid, &self.pressure, &self.system.dirichlet, self.cfg.wall_gradient);
+        self.fields.update_gradient(
+            &self.grid,
+            &self.pressure,
+            &self.system.dirichlet,
+            self.cfg.wall_gradient,
+            &self.slabs,
+        );
     }
 
     /// `grains.accel[i] = -(Fr Pe)⁻¹ Σ_k s(x_i - x_k) (∇P/φs)_k` (eqs. 10, 17; cut `φs`), each
@@ -393,9 +420,14 @@ impl<const D: usize> Gas<D> {
         let scale = -1.0 / (froude * self.cfg.peclet);
         let drag = &self.fields.gradient_over_solid;
         let locator = halo::Locator::new(&self.grid, self.cfg.wall_deposit);
-        for ((a, x), &r) in grains.accel.iter_mut().zip(&grains.pos).zip(&grains.radius) {
-            *a = locator.grain_cell(x, r).interpolate(drag) * scale;
-        }
+        let (pos, radius) = (&grains.pos, &grains.radius);
+        let mut chunks = Vec::new();
+        crate::decomp::chunk_starts(pos.len(), crate::decomp::GRAIN_CHUNK, &mut chunks);
+        exec::for_each(&chunks, &mut grains.accel[..], &|c, accel: &mut [Vector<D>]| {
+            for (a, i) in accel.iter_mut().zip(chunks[c]..) {
+                *a = locator.grain_cell(&pos[i], radius[i]).interpolate(drag) * scale;
+            }
+        });
     }
 
     /// As [`Self::grain_acceleration`], reusing the halo cells of the last [`Self::deposit`]:
@@ -403,14 +435,17 @@ impl<const D: usize> Gas<D> {
     /// moved, nor been reordered, since the deposit. Falls back to locating the grains afresh
     /// if their number changed.
     pub fn grain_acceleration_deposited(&self, grains: &mut Grains<D>, froude: f64) {
-        if self.cells.len() != grains.len() {
+        if !self.work.holds(grains.len()) {
             return self.grain_acceleration(grains, froude);
         }
         let scale = -1.0 / (froude * self.cfg.peclet);
         let drag = &self.fields.gradient_over_solid;
-        for (a, cell) in grains.accel.iter_mut().zip(&self.cells) {
-            *a = cell.interpolate(drag) * scale;
-        }
+        let (chunks, cells) = (self.work.chunks(), &self.work.cells);
+        exec::for_each(chunks, &mut grains.accel[..], &|c, accel: &mut [Vector<D>]| {
+            for (a, cell) in accel.iter_mut().zip(&cells[chunks[c]..chunks[c + 1]]) {
+                *a = cell.interpolate(drag) * scale;
+            }
+        });
     }
 
     /// Node pressures `P_k` (deviation from `P0`, units of `P0`).

@@ -15,9 +15,18 @@
 //! Walls have no faces (zero normal flux). Dirichlet nodes (the open top) are not unknowns: they
 //! hold `P = 0`, and `Σ_{faces (k, m), m Dirichlet} T_f (P_k - P_m)` is the rate at which gas
 //! leaves the box ([`PressureSystem::outflow_rate`]).
+//!
+//! ## Blocks
+//! The system carries the lattice's decomposition ([`Slabs`]). Faces are numbered node-major
+//! (by lower node, then axis), so the faces a block owns (those whose lower node it owns) are
+//! one contiguous range, and [`PressureSystem::update_coefficients`] runs block by block: each block
+//! writes its own faces' `T_f` and its own nodes' `Σ T`, recomputing the `T_f` of the faces
+//! to the ghost layer below from the same two node permeabilities (same bits as the owner's).
 
 use super::fields::{FaceMean, Fields};
 use super::grid::Grid;
+use crate::decomp::Slabs;
+use crate::decomp::exec::{self, Rows};
 
 /// A face of the lattice: the two nodes it joins.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -26,10 +35,18 @@ pub struct Face {
     pub upper: u32,
 }
 
+/// No face (past a wall).
+const NO_FACE: u32 = u32::MAX;
+
 #[derive(Clone, Debug)]
 pub struct PressureSystem<const D: usize> {
     shape: [usize; D],
+    slabs: Slabs,
     faces: Vec<Face>,
+    /// Faces whose lower node is `k`: `face_start[k]..face_start[k + 1]` (ascending axis).
+    face_start: Vec<usize>,
+    /// Per node and axis the faces below and above it: entry `2 (k D + d) + up`, or `NO_FACE`.
+    node_faces: Vec<u32>,
     /// `A_f / l` per face (geometry only).
     face_geometry: Vec<f64>,
     /// `T_f = A_f κ_f / (Pe l)` per face.
@@ -50,19 +67,27 @@ pub struct PressureSystem<const D: usize> {
 }
 
 impl<const D: usize> PressureSystem<D> {
-    pub fn new(grid: &Grid<D>, dirichlet: Vec<bool>) -> Self {
+    /// The system on `grid`, decomposed into the blocks `slabs` (of the same lattice).
+    pub fn new(grid: &Grid<D>, dirichlet: Vec<bool>, slabs: Slabs) -> Self {
         let n = grid.len();
         assert!(n < u32::MAX as usize, "grid too large for 32-bit node indices");
+        assert_eq!(slabs.node_starts().last(), Some(&n), "the blocks must tile the lattice");
         let mut faces = Vec::with_capacity(D * n);
         let mut face_geometry = Vec::with_capacity(D * n);
-        for d in 0..D {
-            for k in 0..n {
+        let mut face_start = Vec::with_capacity(n + 1);
+        let mut node_faces = vec![NO_FACE; 2 * D * n];
+        for k in 0..n {
+            face_start.push(faces.len());
+            for d in 0..D {
                 if let Some(m) = grid.neighbour(k, d, true) {
+                    node_faces[2 * (k * D + d) + 1] = faces.len() as u32;
+                    node_faces[2 * (m * D + d)] = faces.len() as u32;
                     faces.push(Face { lower: k as u32, upper: m as u32 });
                     face_geometry.push(grid.face_area(k, d) / grid.lattice());
                 }
             }
         }
+        face_start.push(faces.len());
         let mut boundary_faces = Vec::new();
         for (f, face) in faces.iter().enumerate() {
             let (a, b) = (face.lower as usize, face.upper as usize);
@@ -75,7 +100,10 @@ impl<const D: usize> PressureSystem<D> {
         let nf = faces.len();
         Self {
             shape: grid.nodes(),
+            slabs,
             faces,
+            face_start,
+            node_faces,
             face_geometry,
             transmissibility: vec![0.0; nf],
             conductance_sum: vec![0.0; n],
@@ -104,6 +132,13 @@ impl<const D: usize> PressureSystem<D> {
         self.shape
     }
 
+    /// The blocks of the lattice.
+    #[inline]
+    pub fn slabs(&self) -> &Slabs {
+        &self.slabs
+    }
+
+    /// Faces, numbered node-major (by lower node, then axis).
     #[inline]
     pub fn faces(&self) -> &[Face] {
         &self.faces
@@ -115,23 +150,44 @@ impl<const D: usize> PressureSystem<D> {
         &self.boundary_faces
     }
 
-    /// Set `T_f` and `c_k` from the fields: `T_f = A_f mean(κ_k, κ_m) / (Pe l)`, `c_k = ΔV_k φ_k`.
+    /// Set `T_f` and `c_k` from the fields: `T_f = A_f mean(κ_k, κ_m) / (Pe l)`, `c_k = ΔV_k φ_k`
+    /// (block by block, see the module docs).
     pub fn update_coefficients(&mut self, grid: &Grid<D>, fields: &Fields<D>, peclet: f64, mean: FaceMean) {
         let inv_pe = 1.0 / peclet;
-        self.conductance_sum.fill(0.0);
-        for (f, face) in self.faces.iter().enumerate() {
-            let (a, b) = (face.lower as usize, face.upper as usize);
-            let t = self.face_geometry[f] * mean.apply(fields.permeability[a], fields.permeability[b]) * inv_pe;
-            self.transmissibility[f] = t;
-            self.conductance_sum[a] += t;
-            self.conductance_sum[b] += t;
-        }
-        for k in 0..self.len() {
-            self.storage[k] = grid.control_volume(k) * fields.porosity[k];
-        }
+        let (faces, geometry, face_start, node_faces) =
+            (&self.faces, &self.face_geometry, &self.face_start, &self.node_faces);
+        let kappa = &fields.permeability;
+        let t_of = |f: usize| {
+            let face = faces[f];
+            geometry[f] * mean.apply(kappa[face.lower as usize], kappa[face.upper as usize]) * inv_pe
+        };
+        let starts = self.slabs.node_starts();
+        let data = (
+            Rows { ptr: face_start, val: &mut self.transmissibility[..] },
+            &mut self.conductance_sum[..],
+            &mut self.storage[..],
+        );
+        exec::for_each(starts, data, &|b, (t, sum, storage): (Rows<'_, f64>, &mut [f64], &mut [f64])| {
+            let k0 = starts[b];
+            let base = t.ptr[0];
+            for f in base..base + t.val.len() {
+                t.val[f - base] = t_of(f);
+            }
+            for (i, (s, c)) in sum.iter_mut().zip(storage.iter_mut()).enumerate() {
+                let k = k0 + i;
+                let mut acc = 0.0;
+                for &f in &node_faces[2 * k * D..2 * (k + 1) * D] {
+                    if f != NO_FACE {
+                        let f = f as usize;
+                        acc += if f >= base { t.val[f - base] } else { t_of(f) };
+                    }
+                }
+                *s = acc;
+                *c = grid.control_volume(k) * fields.porosity[k];
+            }
+        });
         self.version += 1;
     }
-
     /// `out = A p`: `out_k = Σ_{f ∋ k} T_f (p_k - p_m)` at every node.
     pub fn apply(&self, p: &[f64], out: &mut [f64]) {
         out.fill(0.0);
@@ -160,9 +216,13 @@ impl<const D: usize> PressureSystem<D> {
     /// it the update `P_k ← P_k (1 - h ΣT/c) + h Σ T P_m / c` is a convex combination
     /// (discrete maximum principle), and it is the Gershgorin bound `2 / λ_max(C⁻¹A)` too.
     pub fn explicit_limit(&self) -> f64 {
-        (0..self.len())
-            .filter(|&k| !self.dirichlet[k])
-            .map(|k| self.storage[k] / self.conductance_sum[k])
-            .fold(f64::INFINITY, f64::min)
+        let starts = self.slabs.node_starts();
+        let block_min = |b: usize, (): ()| {
+            { starts[b]..starts[b + 1] }
+                .filter(|&k| !self.dirichlet[k])
+                .map(|k| self.storage[k] / self.conductance_sum[k])
+                .fold(f64::INFINITY, f64::min)
+        };
+        exec::over(starts, (), &block_min, &f64::min)
     }
 }

@@ -229,7 +229,7 @@ pub fn run_controlled<const D: usize>(
         std::fs::create_dir_all(out.join("vtk")).map_err(|e| io_err(out, e))?;
     }
     write_outputs(out, built, &mut book, 0)?;
-    drive(built, opts, ctl, w, book)
+    crate::decomp::exec::install(|| drive(built, opts, ctl, w, book))
 }
 
 /// Continue the run in `out` from its checkpoint (already read and checked by the caller with
@@ -296,7 +296,7 @@ pub fn resume<const D: usize>(
     std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map_err(|e| RunError::from_io(&series_path, e))?;
     let w = Writers { series_path, series: std::io::BufWriter::new(f), bubbles };
     let ctl = RunControl { checkpoint_every: None, base_dir: base };
-    let outcome = drive(&mut built, opts, &ctl, w, book)?;
+    let outcome = crate::decomp::exec::install(|| drive(&mut built, opts, &ctl, w, book))?;
     Ok((built, outcome))
 }
 
@@ -543,6 +543,7 @@ fn write_summary<const D: usize>(
         "wall_seconds": o.wall_seconds,
         "ns_per_grain_step": ns,
         "collision_backend": built.sim.collider.name(),
+        "threads": crate::decomp::exec::threads(),
         "status": o.status,
         "message": o.message,
     });

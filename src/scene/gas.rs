@@ -3,6 +3,7 @@
 
 use super::SceneError;
 use super::spec::{GasSpec, SceneSpec, SourceSpec};
+use crate::gas::pressure::Preconditioner;
 use crate::gas::{FaceMean, GasConfig, NodeRegion, SolverConfig, Source, TopBoundary, WallDeposit};
 
 /// Names of the pressure backends compiled into this binary.
@@ -36,6 +37,9 @@ pub fn peclet(spec: &SceneSpec, g: &GasSpec) -> Result<f64, SceneError> {
         )),
     }
 }
+
+/// The `gas.preconditioner` values.
+const PRECONDITIONERS: [&str; 4] = ["mic0", "block_mic0", "ic0", "jacobi"];
 
 pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
     peclet(spec, g)?;
@@ -73,6 +77,16 @@ pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
     }
     if !(g.tolerance > 0.0 && g.tolerance < 1.0) {
         return Err(SceneError::invalid("gas.tolerance", g.tolerance, "must lie in (0, 1)"));
+    }
+    if !PRECONDITIONERS.contains(&g.preconditioner.as_str()) {
+        return Err(SceneError::invalid(
+            "gas.preconditioner",
+            format!("\"{}\"", g.preconditioner),
+            "must be one of \"mic0\", \"block_mic0\", \"ic0\", \"jacobi\"",
+        ));
+    }
+    if g.block_nodes == 0 {
+        return Err(SceneError::invalid("gas.block_nodes", 0, "must be ≥ 1"));
     }
     if g.max_iterations == Some(0) {
         return Err(SceneError::invalid("gas.max_iterations", 0, "must be ≥ 1"));
@@ -157,8 +171,16 @@ pub fn config(spec: &SceneSpec, g: &GasSpec) -> Result<GasConfig, SceneError> {
         "direct" => SolverConfig::Direct { theta: g.theta },
         _ => {
             let mut s = SolverConfig::implicit(g.theta, g.tolerance);
-            if let (SolverConfig::Implicit { max_iterations, .. }, Some(m)) = (&mut s, g.max_iterations) {
-                *max_iterations = m;
+            if let SolverConfig::Implicit { max_iterations, preconditioner, .. } = &mut s {
+                if let Some(m) = g.max_iterations {
+                    *max_iterations = m;
+                }
+                *preconditioner = match g.preconditioner.as_str() {
+                    "block_mic0" => Preconditioner::BlockMic0,
+                    "ic0" => Preconditioner::Ic0,
+                    "jacobi" => Preconditioner::Jacobi,
+                    _ => Preconditioner::Mic0,
+                };
             }
             s
         }
@@ -176,6 +198,7 @@ pub fn config(spec: &SceneSpec, g: &GasSpec) -> Result<GasConfig, SceneError> {
         removal: collect("removal", &g.removal)?,
         face_mean: if g.face_mean == "arithmetic" { FaceMean::Arithmetic } else { FaceMean::Harmonic },
         wall_deposit: if g.wall_deposit == "plain" { WallDeposit::Plain } else { WallDeposit::Accessible },
+        block_nodes: g.block_nodes,
         ..GasConfig::default()
     })
 }

@@ -276,6 +276,16 @@ pub struct GasSpec {
     /// Cap on CG iterations (implicit) or sub-steps (explicit).
     #[serde(default)]
     pub max_iterations: Option<usize>,
+    /// PCG preconditioner (implicit): `mic0` (modified incomplete Cholesky in natural order,
+    /// sequential triangular solves), `block_mic0` (MIC(0) per block of the lattice's
+    /// decomposition, parallel), `ic0` or `jacobi`.
+    #[serde(default = "default_preconditioner")]
+    pub preconditioner: String,
+    /// Nodes per block of the lattice's decomposition (rounded to whole node layers): the
+    /// parallel work units, the order of every sum, and the blocks of `block_mic0`. Results
+    /// depend on it, never on the number of threads.
+    #[serde(default = "default_block_nodes")]
+    pub block_nodes: usize,
     /// Top boundary: `open` (P = 0) or `closed`.
     #[serde(default = "default_top")]
     pub top: String,
@@ -328,6 +338,12 @@ fn default_solver() -> String {
 /// iterations of 1e-8 (`examples/pressure_tolerance.rs`, `tests/coupling.rs`).
 fn default_tolerance() -> f64 {
     1e-6
+}
+fn default_preconditioner() -> String {
+    "mic0".into()
+}
+fn default_block_nodes() -> usize {
+    crate::decomp::BLOCK_NODES
 }
 fn default_face_mean() -> String {
     "harmonic".into()

@@ -15,6 +15,7 @@ use std::marker::PhantomData;
 use super::matrix::SystemMatrix;
 use super::pcg::{Pcg, Preconditioner};
 use super::{PressureSolver, PressureStats, conserve};
+use crate::decomp::exec;
 use crate::gas::GasError;
 use crate::gas::system::PressureSystem;
 
@@ -91,9 +92,12 @@ impl<const D: usize> PressureSolver<D> for Implicit<D> {
         if self.has_prev {
             // Warm start: linear extrapolation P^n + (Δt/Δt_prev)(P^n - P^{n-1}).
             let ratio = dt / self.dt_prev;
-            for (pk, qk) in p.iter_mut().zip(&self.p_prev) {
-                *pk += ratio * (*pk - qk);
-            }
+            let (starts, p_prev) = (&self.matrix.starts, &self.p_prev);
+            exec::for_each(starts, &mut p[..], &|b, p: &mut [f64]| {
+                for (pk, qk) in p.iter_mut().zip(&p_prev[starts[b]..]) {
+                    *pk += ratio * (*pk - qk);
+                }
+            });
         }
         let out = self.pcg.solve(&self.matrix, &self.b, p, self.tolerance, self.max_iterations);
         if !out.converged {

@@ -8,7 +8,13 @@
 //!
 //! The right-hand side is `b = C P^n / Δt - (1-θ) A P^n + S` on unknowns and `0` on Dirichlet
 //! rows.
+//!
+//! Rows are numbered like the nodes, so the rows of a block of the lattice's decomposition
+//! ([`crate::decomp::Slabs`]) are one contiguous range: assembly, the right-hand side and the
+//! product run block by block, each block writing its own rows (and reading the ghost layers
+//! of `x` in the product).
 
+use crate::decomp::exec::{self, Rows};
 use crate::gas::system::PressureSystem;
 
 const DIAGONAL: u32 = u32::MAX;
@@ -25,6 +31,8 @@ pub struct SystemMatrix {
     entry_face: Vec<u32>,
     /// `A P^n` workspace for the right-hand side.
     work: Vec<f64>,
+    /// Row boundaries of the blocks (the node boundaries of the system's slabs).
+    pub starts: Vec<usize>,
 }
 
 impl SystemMatrix {
@@ -55,51 +63,64 @@ impl SystemMatrix {
             row_ptr.push(col.len());
         }
         let nnz = col.len();
-        Self { n, row_ptr, col, val: vec![0.0; nnz], diag, entry_face, work: vec![0.0; n] }
+        let starts = system.slabs().node_starts().to_vec();
+        Self { n, row_ptr, col, val: vec![0.0; nnz], diag, entry_face, work: vec![0.0; n], starts }
     }
 
     /// Write `M = C/Δt + θ A` into the fixed sparsity.
     pub fn assemble<const D: usize>(&mut self, system: &PressureSystem<D>, dt: f64, theta: f64) {
-        for k in 0..self.n {
-            for e in self.row_ptr[k]..self.row_ptr[k + 1] {
-                let f = self.entry_face[e];
-                self.val[e] = if f != DIAGONAL {
-                    -theta * system.transmissibility[f as usize]
-                } else if system.dirichlet[k] {
-                    1.0
-                } else {
-                    system.storage[k] / dt + theta * system.conductance_sum[k]
-                };
+        let (starts, entry_face) = (&self.starts, &self.entry_face);
+        let rows = Rows { ptr: &self.row_ptr, val: &mut self.val[..] };
+        exec::for_each(starts, rows, &|b, rows: Rows<'_, f64>| {
+            let base = rows.ptr[0];
+            for (i, k) in (starts[b]..starts[b + 1]).enumerate() {
+                for e in rows.ptr[i]..rows.ptr[i + 1] {
+                    let f = entry_face[e];
+                    rows.val[e - base] = if f != DIAGONAL {
+                        -theta * system.transmissibility[f as usize]
+                    } else if system.dirichlet[k] {
+                        1.0
+                    } else {
+                        system.storage[k] / dt + theta * system.conductance_sum[k]
+                    };
+                }
             }
-        }
+        });
     }
 
     /// `b = C P^n / Δt - (1-θ) A P^n + S` (0 on Dirichlet rows).
     pub fn rhs<const D: usize>(&mut self, system: &PressureSystem<D>, p: &[f64], dt: f64, theta: f64, b: &mut [f64]) {
-        if theta < 1.0 {
+        // backward Euler (θ = 1) has no explicit part: `A P^n` is not needed
+        let explicit = theta < 1.0;
+        if explicit {
             system.apply(p, &mut self.work);
-        } else {
-            self.work.fill(0.0);
         }
-        for k in 0..self.n {
-            b[k] = if system.dirichlet[k] {
-                0.0
-            } else {
-                system.storage[k] * p[k] / dt - (1.0 - theta) * self.work[k] + system.source[k]
-            };
+        let (starts, work) = (&self.starts, &self.work);
+        exec::for_each(starts, b, &|blk, b: &mut [f64]| {
+            for (bk, k) in b.iter_mut().zip(starts[blk]..) {
+                let old = system.storage[k] * p[k] / dt;
+                let old = if explicit { old - (1.0 - theta) * work[k] } else { old };
+                *bk = if system.dirichlet[k] { 0.0 } else { old + system.source[k] };
+            }
+        });
+    }
+
+    /// Row `i` of `M x`.
+    #[inline]
+    pub fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
+        let (a, b) = (self.row_ptr[i], self.row_ptr[i + 1]);
+        let mut s = 0.0;
+        for (v, &c) in self.val[a..b].iter().zip(&self.col[a..b]) {
+            s += v * x[c];
         }
+        s
     }
 
     /// `y = M x`.
     #[inline]
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
         for (i, yi) in y.iter_mut().enumerate() {
-            let (a, b) = (self.row_ptr[i], self.row_ptr[i + 1]);
-            let mut s = 0.0;
-            for (v, &c) in self.val[a..b].iter().zip(&self.col[a..b]) {
-                s += v * x[c];
-            }
-            *yi = s;
+            *yi = self.row_dot(i, x);
         }
     }
 }

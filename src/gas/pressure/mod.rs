@@ -47,6 +47,8 @@ pub enum Preconditioner {
     Ic0,
     #[default]
     Mic0,
+    Mic0Relaxed(f64),
+    BlockMic0,
 }
 
 /// What a backend did during one step.
@@ -195,25 +197,29 @@ pub(crate) fn conserve<const D: usize>(
     dt: f64,
     theta: f64,
 ) -> (f64, f64) {
-    let mut stored = 0.0;
-    let mut storage = 0.0;
-    let mut source = 0.0;
-    for k in 0..system.len() {
-        if !system.dirichlet[k] {
-            stored += system.storage[k] * (p[k] - p_old[k]);
-            storage += system.storage[k];
-            source += system.source[k];
+    let starts = system.slabs().node_starts();
+    let [stored, storage, source] = crate::decomp::exec::sums(starts, (), &|b, ()| {
+        let (mut stored, mut storage, mut source) = (0.0, 0.0, 0.0);
+        for k in starts[b]..starts[b + 1] {
+            if !system.dirichlet[k] {
+                stored += system.storage[k] * (p[k] - p_old[k]);
+                storage += system.storage[k];
+                source += system.source[k];
+            }
         }
-    }
+        [stored, storage, source]
+    });
     let out_old = system.outflow_rate(p_old);
     let out_new = system.outflow_rate(p);
     let discrepancy = dt * source - stored - dt * (theta * out_new + (1.0 - theta) * out_old);
     let shift = discrepancy / (storage + dt * theta * system.boundary_conductance());
-    for k in 0..system.len() {
-        if !system.dirichlet[k] {
-            p[k] += shift;
+    crate::decomp::exec::for_each(starts, &mut p[..], &|b, p: &mut [f64]| {
+        for (pk, k) in p.iter_mut().zip(starts[b]..) {
+            if !system.dirichlet[k] {
+                *pk += shift;
+            }
         }
-    }
+    });
     let out_new = system.outflow_rate(p);
     (shift, dt * (theta * out_new + (1.0 - theta) * out_old))
 }
