@@ -1,6 +1,7 @@
 //! The three pressure backends agree on the same problem.
 //!
-//! 1. One θ-step (θ = 1 and ½) from the same non-trivial state: PCG (MIC(0), IC(0), Jacobi) against
+//! 1. One θ-step (θ = 1 and ½) from the same non-trivial state: PCG (MIC(0), block MIC(0) over
+//!    slabs of 100 nodes, IC(0), Jacobi) against
 //!    the sparse Cholesky reference. The PCG stops at `‖r‖ ≤ tol ‖b‖`; the error is then bounded
 //!    by `cond(M) tol ‖x‖` in the worst case, and `M = C/Δt + θA` here has a condition number
 //!    ~10³, so the assertion is `‖P_pcg - P_direct‖ / ‖P_direct‖ ≤ 1e3 · tol` for tol = 1e-6 and
@@ -22,7 +23,9 @@ fn bed<const D: usize>(x: &Vector<D>, rng: &mut Rng, height: f64) -> f64 {
 }
 
 fn config(solver: SolverConfig, peclet: f64) -> GasConfig {
-    GasConfig { peclet, solver, injection: vec![Source::constant(NodeRegion::BottomRow, 5.0)], ..Default::default() }
+    // small blocks: several slabs even on these lattices, so the block preconditioner is tested
+    let injection = vec![Source::constant(NodeRegion::BottomRow, 5.0)];
+    GasConfig { peclet, solver, injection, block_nodes: 100, ..Default::default() }
 }
 
 fn gas_with<const D: usize>(domain: &Domain<D>, solver: SolverConfig, peclet: f64) -> Gas<D> {
@@ -45,7 +48,7 @@ fn one_step<const D: usize>(size: Vector<D>) {
         let mut direct = gas_with(&domain, SolverConfig::Direct { theta }, 2e-4);
         direct.try_step(0.0, 1e-3).unwrap();
         for tol in [1e-6, 1e-10] {
-            for pre in [Preconditioner::Mic0, Preconditioner::Ic0, Preconditioner::Jacobi] {
+            for pre in [Preconditioner::Mic0, Preconditioner::BlockMic0, Preconditioner::Ic0, Preconditioner::Jacobi] {
                 let solver =
                     SolverConfig::Implicit { theta, tolerance: tol, max_iterations: 5000, preconditioner: pre };
                 let mut pcg = gas_with(&domain, solver, 2e-4);

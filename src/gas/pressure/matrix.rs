@@ -33,6 +33,8 @@ pub struct SystemMatrix {
     work: Vec<f64>,
     /// Row boundaries of the blocks (the node boundaries of the system's slabs).
     pub starts: Vec<usize>,
+    /// Dirichlet rows (identity rows: no unknown row refers to them).
+    pub dirichlet: Vec<bool>,
 }
 
 impl SystemMatrix {
@@ -64,7 +66,8 @@ impl SystemMatrix {
         }
         let nnz = col.len();
         let starts = system.slabs().node_starts().to_vec();
-        Self { n, row_ptr, col, val: vec![0.0; nnz], diag, entry_face, work: vec![0.0; n], starts }
+        let dirichlet = system.dirichlet.clone();
+        Self { n, row_ptr, col, val: vec![0.0; nnz], diag, entry_face, work: vec![0.0; n], starts, dirichlet }
     }
 
     /// Write `M = C/Δt + θ A` into the fixed sparsity.

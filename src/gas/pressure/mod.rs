@@ -17,6 +17,8 @@
 //! discrete gas ledger (`stored + left = injected - removed + displaced`) closes to round-off
 //! whatever the solver tolerance; `δ` is of the order of the solver residual and is reported.
 
+#[cfg(feature = "implicit-cg")]
+pub mod coarse;
 #[cfg(feature = "direct")]
 pub mod direct;
 pub mod explicit;

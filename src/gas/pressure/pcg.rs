@@ -12,10 +12,13 @@
 //!   diagonal so that `P` keeps the row sums of `M` (`ω = 1`; [`Preconditioner::Mic0Relaxed`]
 //!   takes another `ω`);
 //! - [`Preconditioner::BlockMic0`]: block Jacobi over the blocks of the lattice's
-//!   decomposition ([`crate::decomp::Slabs`]), MIC(0) inside each block, the couplings cut at
-//!   the block faces lumped onto the diagonal (`m̃_ii = m_ii + Σ_{j ∉ block} m_ij`) so that `P`
-//!   still keeps the row sums of `M`. Factor and solves run block by block in parallel; its
-//!   iterations depend on the block size (fixed by the geometry), never on the threads.
+//!   decomposition ([`crate::decomp::Slabs`]), MIC(0) of each diagonal block (the couplings
+//!   cut at the block faces dropped; lumping them onto the diagonal to keep the row sums of `M`
+//!   measured worse, 14.5 against 10.0 iterations per step on the fluidized bed), plus the
+//!   coarse level of [`super::coarse`] (one unknown
+//!   per block) that carries the smooth error across the blocks. Factor and solves run block
+//!   by block in parallel; its iterations depend on the block size (fixed by the geometry),
+//!   never on the threads.
 //!
 //! The natural-order factorisations (IC(0), MIC(0)) are one block: their triangular solves are
 //! sequential. Everything else — the product, the dot products, the vector updates — runs over
@@ -24,8 +27,9 @@
 //!
 //! Stopping rule: `‖b - M x‖₂ ≤ tol ‖b‖₂` on the recursively updated residual.
 
+use super::coarse::Coarse;
 use super::matrix::SystemMatrix;
-use crate::decomp::exec::{self, Rows};
+use crate::decomp::exec::{self, PerBlock, Rows};
 
 /// PCG preconditioner.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -39,7 +43,7 @@ pub enum Preconditioner {
     Mic0,
     /// Modified incomplete Cholesky with a chosen relaxation `ω ∈ [0, 1]`.
     Mic0Relaxed(f64),
-    /// MIC(0) per block of the decomposition (block Jacobi), cut couplings lumped.
+    /// MIC(0) per block of the decomposition (block Jacobi) with a coarse level.
     BlockMic0,
 }
 
@@ -85,6 +89,8 @@ pub struct Pcg {
     /// Strict upper part inside the blocks scaled by the row pivot, `D⁻¹ U` (descending
     /// columns: `i + 1` last).
     upper: Triangle,
+    /// The coarse level (block MIC(0) only), over the matrix's blocks.
+    coarse: Option<Coarse>,
     r: Vec<f64>,
     z: Vec<f64>,
     d: Vec<f64>,
@@ -103,6 +109,7 @@ impl Pcg {
             fill_ptr,
             lower: Triangle::new(matrix, &blocks, false),
             upper: Triangle::new(matrix, &blocks, true),
+            coarse: (preconditioner == Preconditioner::BlockMic0).then(|| Coarse::new(blocks.len() - 1)),
             blocks,
             r: vec![0.0; n],
             z: vec![0.0; n],
@@ -118,14 +125,37 @@ impl Pcg {
         let blocks = &self.blocks;
         let (fill, fill_ptr) = (&self.fill, &self.fill_ptr);
         let (lower_src, upper_src) = (&self.lower.src, &self.upper.src);
+        let coarse_on = self.coarse.is_some();
+        let mut no_coarse = [0.0; 2];
+        let entries = match &mut self.coarse {
+            Some(c) => &mut c.entries[..],
+            None => &mut no_coarse[..],
+        };
         let data = (
             &mut self.inv_d[..],
             Rows { ptr: &self.lower.ptr, val: &mut self.lower.val[..] },
             Rows { ptr: &self.upper.ptr, val: &mut self.upper.val[..] },
+            PerBlock(entries, if coarse_on { 2 } else { 0 }),
         );
-        type Piece<'a> = (&'a mut [f64], Rows<'a, f64>, Rows<'a, f64>);
-        exec::for_each(blocks, data, &|blk, (inv_d, lower, upper): Piece<'_>| {
+        type Piece<'a> = (&'a mut [f64], Rows<'a, f64>, Rows<'a, f64>, PerBlock<'a, f64>);
+        exec::for_each(blocks, data, &|blk, (inv_d, lower, upper, entries): Piece<'_>| {
             let lo = blocks[blk];
+            if coarse_on {
+                // E_bb and E_{b,b+1} over the unknown rows (no unknown row refers to a Dirichlet one)
+                let hi = lo + inv_d.len();
+                let (mut within, mut up) = (0.0, 0.0);
+                for i in (lo..hi).filter(|&i| !m.dirichlet[i]) {
+                    for e in m.row_ptr[i]..m.row_ptr[i + 1] {
+                        match m.col[e] {
+                            j if j >= hi => up += m.val[e],
+                            j if j >= lo => within += m.val[e],
+                            _ => {}
+                        }
+                    }
+                }
+                entries.0[0] = within;
+                entries.0[1] = up;
+            }
             let Some(omega) = omega else {
                 for (v, i) in inv_d.iter_mut().zip(lo..) {
                     *v = 1.0 / m.val[m.diag[i]];
@@ -134,12 +164,9 @@ impl Pcg {
             };
             for (li, i) in (lo..lo + inv_d.len()).enumerate() {
                 let mut plain = m.val[m.diag[i]];
-                let mut cut = 0.0;
-                for e in m.row_ptr[i]..m.row_ptr[i + 1] {
+                for e in m.row_ptr[i]..m.diag[i] {
                     let j = m.col[e];
-                    if j < lo || j >= lo + inv_d.len() {
-                        cut += m.val[e];
-                    } else if j < i {
+                    if j >= lo {
                         plain -= m.val[e] * m.val[e] * inv_d[j - lo];
                     }
                 }
@@ -148,7 +175,7 @@ impl Pcg {
                     let j = m.col[eij as usize];
                     dropped += m.val[eij as usize] * m.val[ejl as usize] * inv_d[j - lo];
                 }
-                let modified = plain + omega * (cut - dropped);
+                let modified = plain - omega * dropped;
                 let di = if modified > 0.0 { modified } else { plain };
                 inv_d[li] = 1.0 / di;
             }
@@ -161,6 +188,9 @@ impl Pcg {
                 }
             }
         });
+        if let Some(c) = &mut self.coarse {
+            c.factor();
+        }
     }
 
     /// `z = P⁻¹ r` on the preconditioner block starting at row `lo` (`r`, `z`: its rows);
@@ -218,10 +248,21 @@ impl Pcg {
         r.iter().zip(z.iter()).map(|(a, b)| a * b).sum()
     }
 
-    /// `z = P⁻¹ r` over all blocks; returns `r · z` (summed in the blocks' tree).
-    fn precondition(&self, r: &[f64], z: &mut [f64]) -> f64 {
+    /// `z = P⁻¹ r` over all blocks, without the coarse level; returns `r · z` (summed in the
+    /// blocks' tree) and, with `coarse`, writes the coarse residual `R r`.
+    fn precondition(&self, m: &SystemMatrix, r: &[f64], z: &mut [f64], coarse: Option<&mut Coarse>) -> f64 {
         let blocks = &self.blocks;
-        exec::sum(blocks, z, &|b, z: &mut [f64]| self.precondition_block(blocks[b], &r[blocks[b]..blocks[b + 1]], z))
+        let (rc, stride) = match coarse {
+            Some(c) => (&mut c.residual[..], 1),
+            None => (&mut [][..], 0),
+        };
+        exec::sum(blocks, (z, PerBlock(rc, stride)), &|b, (z, rc): (&mut [f64], PerBlock<'_, f64>)| {
+            let (lo, hi) = (blocks[b], blocks[b + 1]);
+            if stride == 1 {
+                rc.0[0] = unknown_sum(m, lo, &r[lo..hi]);
+            }
+            self.precondition_block(lo, &r[lo..hi], z)
+        })
     }
 
     /// Solve `M x = b` from the initial guess in `x`.
@@ -231,6 +272,7 @@ impl Pcg {
         let mut z = std::mem::take(&mut self.z);
         let mut d = std::mem::take(&mut self.d);
         let mut q = std::mem::take(&mut self.q);
+        let mut coarse = self.coarse.take();
         // r = b - M x; ‖b‖², ‖r‖²
         let [bb, mut rr] = exec::sums(starts, &mut r[..], &|blk, r: &mut [f64]| {
             let (mut bb, mut rr) = (0.0, 0.0);
@@ -252,8 +294,11 @@ impl Pcg {
             // the block preconditioners fuse into the residual update (one pass per iteration)
             let fused = self.preconditioner.blocked();
             if rr > target {
-                let mut rz = self.precondition(&r, &mut z);
-                d.copy_from_slice(&z);
+                let mut rz = self.precondition(m, &r, &mut z, coarse.as_mut());
+                if let Some(c) = &mut coarse {
+                    rz += c.solve();
+                }
+                direction(m, &mut d, &z, None, coarse.as_ref());
                 while iterations < max_iterations {
                     iterations += 1;
                     // q = M d, d·q
@@ -266,32 +311,40 @@ impl Pcg {
                         s
                     });
                     let alpha = rz / dq;
-                    // x += α d, r -= α q, ‖r‖² (and, fused, z = P⁻¹ r, r·z)
-                    let data = (&mut x[..], &mut r[..], &mut z[..]);
-                    let [rr_new, rz_new] =
-                        exec::sums(starts, data, &|blk, (x, r, z): (&mut [f64], &mut [f64], &mut [f64])| {
-                            let lo = starts[blk];
-                            let mut rr = 0.0;
-                            for (li, i) in (lo..lo + x.len()).enumerate() {
-                                x[li] += alpha * d[i];
-                                r[li] -= alpha * q[i];
-                                rr += r[li] * r[li];
-                            }
-                            let rz = if fused { self.precondition_block(lo, r, z) } else { 0.0 };
-                            [rr, rz]
-                        });
+                    // x += α d, r -= α q, ‖r‖² (and, fused, z = P_bj⁻¹ r, r·z, R r)
+                    let (rc, stride) = match &mut coarse {
+                        Some(c) => (&mut c.residual[..], 1),
+                        None => (&mut [][..], 0),
+                    };
+                    let data = (&mut x[..], &mut r[..], &mut z[..], PerBlock(rc, stride));
+                    type Piece<'a> = (&'a mut [f64], &'a mut [f64], &'a mut [f64], PerBlock<'a, f64>);
+                    let [rr_new, rz_new] = exec::sums(starts, data, &|blk, (x, r, z, rc): Piece<'_>| {
+                        let lo = starts[blk];
+                        let mut rr = 0.0;
+                        for (li, i) in (lo..lo + x.len()).enumerate() {
+                            x[li] += alpha * d[i];
+                            r[li] -= alpha * q[i];
+                            rr += r[li] * r[li];
+                        }
+                        if !fused {
+                            return [rr, 0.0];
+                        }
+                        if stride == 1 {
+                            rc.0[0] = unknown_sum(m, lo, r);
+                        }
+                        [rr, self.precondition_block(lo, r, z)]
+                    });
                     rr = rr_new;
                     if rr <= target {
                         break;
                     }
-                    let rz_new = if fused { rz_new } else { self.precondition(&r, &mut z) };
+                    let mut rz_new = if fused { rz_new } else { self.precondition(m, &r, &mut z, None) };
+                    if let Some(c) = &mut coarse {
+                        rz_new += c.solve();
+                    }
                     let beta = rz_new / rz;
                     rz = rz_new;
-                    exec::for_each(starts, &mut d[..], &|blk, d: &mut [f64]| {
-                        for (di, zi) in d.iter_mut().zip(&z[starts[blk]..]) {
-                            *di = zi + beta * *di;
-                        }
-                    });
+                    direction(m, &mut d, &z, Some(beta), coarse.as_ref());
                 }
             }
             let relative = rr.sqrt() / bnorm;
@@ -301,8 +354,42 @@ impl Pcg {
         self.z = z;
         self.d = d;
         self.q = q;
+        self.coarse = coarse;
         out
     }
+}
+
+/// `Σ r_i` over the unknown rows of the block starting at row `lo` (`r`: its rows): the
+/// block's entry of the coarse residual `R r`.
+#[inline]
+fn unknown_sum(m: &SystemMatrix, lo: usize, r: &[f64]) -> f64 {
+    r.iter().zip(&m.dirichlet[lo..]).filter(|(_, dir)| !**dir).map(|(ri, _)| ri).sum()
+}
+
+/// The search direction `d = z + Rᵀ e + β d` (`e` the coarse correction, if any; `β = None`:
+/// the first direction, `d = z + Rᵀ e`).
+fn direction(m: &SystemMatrix, d: &mut [f64], z: &[f64], beta: Option<f64>, coarse: Option<&Coarse>) {
+    let starts = &m.starts;
+    exec::for_each(starts, d, &|blk, d: &mut [f64]| {
+        let lo = starts[blk];
+        let z = &z[lo..lo + d.len()];
+        match (coarse, beta) {
+            (None, None) => d.copy_from_slice(z),
+            (None, Some(beta)) => {
+                for (di, zi) in d.iter_mut().zip(z) {
+                    *di = zi + beta * *di;
+                }
+            }
+            (Some(c), beta) => {
+                let e = c.correction[blk];
+                let beta = beta.unwrap_or(0.0);
+                for ((di, zi), &dir) in d.iter_mut().zip(z).zip(&m.dirichlet[lo..]) {
+                    let zi = if dir { *zi } else { zi + e };
+                    *di = if beta == 0.0 { zi } else { zi + beta * *di };
+                }
+            }
+        }
+    });
 }
 
 /// One strict triangle of the matrix restricted to the preconditioner's blocks, scaled row

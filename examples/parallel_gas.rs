@@ -1,0 +1,105 @@
+//! Threads and preconditioners on the paper's scenes (`paper/parallel.md`).
+//!
+//! For each scene and PCG preconditioner: build, run 1 τ, keep the state; then, alternating
+//! 1 and 2 threads (`rounds` times), restore the state and run `steps` whole coupled steps on
+//! a pool of that many threads, timing each stage inside the steps (deposit = halo + fields +
+//! coefficients, pressure = the implicit step, acceleration = eq. 17, collisions). The state
+//! after the steps is compared byte for byte across all runs of a preconditioner: the run
+//! stops if the threads changed a bit.
+//!
+//! `cargo run --release --example parallel_gas [steps] [rounds] [scene ...]`
+//! (default: 500 steps, 2 rounds, fluidized_bed_2d sedimentation_2d fluidized_bed_3d).
+use grainflow::collide::CollisionBackend;
+use grainflow::persist::{Decoder, Encoder};
+use grainflow::scene;
+use std::time::{Duration, Instant};
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let steps: u64 = args.first().and_then(|s| s.parse().ok()).unwrap_or(500);
+    let rounds: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(2);
+    let mut scenes: Vec<&str> = args.iter().skip(2).map(|s| s.as_str()).collect();
+    if scenes.is_empty() {
+        scenes = vec!["fluidized_bed_2d", "sedimentation_2d", "fluidized_bed_3d"];
+    }
+    println!(
+        "scene,preconditioner,threads,round,ms_per_step,deposit_ms,pressure_ms,acceleration_ms,collisions_ms,\
+         iterations_per_step,ns_per_grain_step"
+    );
+    for name in scenes {
+        let text = std::fs::read_to_string(format!("{}/scenes/{name}.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
+        let dim = scene::parse(&text, &[]).unwrap().dim;
+        for pre in ["mic0", "block_mic0"] {
+            match dim {
+                2 => study::<2>(name, &text, pre, steps, rounds),
+                _ => study::<3>(name, &text, pre, steps, rounds),
+            }
+        }
+    }
+}
+
+fn study<const D: usize>(name: &str, text: &str, pre: &str, steps: u64, rounds: usize) {
+    let mut overrides = vec![format!("gas.preconditioner=\"{pre}\"")];
+    overrides.extend(std::env::var("SET").ok().map(|s| s.to_string()));
+    let spec = scene::parse(text, &overrides).unwrap();
+    let mut b = scene::build::<D>(&spec, std::path::Path::new(".")).unwrap();
+    let warm = (1.0 / b.sim.dt).round() as u64;
+    pool(2).install(|| b.sim.advance_steps(warm).unwrap());
+    let mut start = Encoder::new();
+    b.sim.save_state(&mut start);
+    let mut reference: Option<Vec<u8>> = None;
+    for round in 0..rounds {
+        for threads in [1, 2] {
+            b.sim.load_state(&mut Decoder::new(&start.buf)).unwrap();
+            let (t, iterations) = pool(threads).install(|| timed(&mut b.sim, steps));
+            let mut end = Encoder::new();
+            b.sim.save_state(&mut end);
+            match &reference {
+                None => reference = Some(end.buf),
+                Some(r) => assert!(r == &end.buf, "{name} {pre}: {threads} threads changed the state"),
+            }
+            let ms = |d: Duration| d.as_secs_f64() * 1e3 / steps as f64;
+            let total: Duration = t.iter().sum();
+            println!(
+                "{name},{pre},{threads},{round},{:.3},{:.3},{:.3},{:.3},{:.3},{:.2},{:.1}",
+                ms(total),
+                ms(t[0]),
+                ms(t[1]),
+                ms(t[2]),
+                ms(t[3]),
+                iterations as f64 / steps as f64,
+                total.as_secs_f64() * 1e9 / (steps as f64 * b.sim.grains.len() as f64)
+            );
+        }
+    }
+}
+
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap()
+}
+
+/// `steps` steps of `Simulation::advance`, stage by stage: the time of each stage and the PCG
+/// iterations.
+fn timed<const D: usize>(sim: &mut grainflow::sim::Simulation<D>, steps: u64) -> ([Duration; 4], usize) {
+    let mut t = [Duration::ZERO; 4];
+    let mut iterations = 0;
+    for _ in 0..steps {
+        let (time, dt, gravity, froude, step) = (sim.time(), sim.dt, sim.gravity, sim.froude, sim.step);
+        let gas = sim.gas.as_mut().unwrap();
+        let s = Instant::now();
+        gas.deposit(&sim.grains);
+        let s1 = Instant::now();
+        iterations += gas.try_step(time, dt).unwrap().iterations;
+        let s2 = Instant::now();
+        gas.grain_acceleration_deposited(&mut sim.grains, froude);
+        let s3 = Instant::now();
+        let stats = sim.collider.step(&mut sim.grains, &sim.domain, gravity, dt, step).unwrap();
+        let s4 = Instant::now();
+        sim.step += 1;
+        sim.tally.collisions += stats.collisions;
+        for (k, (a, b)) in [(s, s1), (s1, s2), (s2, s3), (s3, s4)].into_iter().enumerate() {
+            t[k] += b - a;
+        }
+    }
+    (t, iterations)
+}
