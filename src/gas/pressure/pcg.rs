@@ -90,7 +90,7 @@ pub struct Pcg {
     /// columns: `i + 1` last).
     upper: Triangle,
     /// The coarse level (block MIC(0) only), over the matrix's blocks.
-    coarse: Option<Coarse>,
+    coarse: Option<Box<Coarse>>,
     r: Vec<f64>,
     z: Vec<f64>,
     d: Vec<f64>,
@@ -109,7 +109,7 @@ impl Pcg {
             fill_ptr,
             lower: Triangle::new(matrix, &blocks, false),
             upper: Triangle::new(matrix, &blocks, true),
-            coarse: (preconditioner == Preconditioner::BlockMic0).then(|| Coarse::new(blocks.len() - 1)),
+            coarse: (preconditioner == Preconditioner::BlockMic0).then(|| Box::new(Coarse::new(blocks.len() - 1))),
             blocks,
             r: vec![0.0; n],
             z: vec![0.0; n],
@@ -294,11 +294,11 @@ impl Pcg {
             // the block preconditioners fuse into the residual update (one pass per iteration)
             let fused = self.preconditioner.blocked();
             if rr > target {
-                let mut rz = self.precondition(m, &r, &mut z, coarse.as_mut());
+                let mut rz = self.precondition(m, &r, &mut z, coarse.as_deref_mut());
                 if let Some(c) = &mut coarse {
                     rz += c.solve();
                 }
-                direction(m, &mut d, &z, None, coarse.as_ref());
+                direction(m, &mut d, &z, None, coarse.as_deref());
                 while iterations < max_iterations {
                     iterations += 1;
                     // q = M d, d·q
@@ -344,7 +344,7 @@ impl Pcg {
                     }
                     let beta = rz_new / rz;
                     rz = rz_new;
-                    direction(m, &mut d, &z, Some(beta), coarse.as_ref());
+                    direction(m, &mut d, &z, Some(beta), coarse.as_deref());
                 }
             }
             let relative = rr.sqrt() / bnorm;
