@@ -2,7 +2,8 @@
 //! (wall times and the thread count aside) of small gas scenes run with `--threads 1`, `2`
 //! and `3`, in 2D and 3D, with both PCG preconditioners and both collision backends. The
 //! lattice is cut into blocks of a few dozen nodes so that every parallel stage has several
-//! blocks to share out.
+//! blocks to share out, and the layers are wide enough for the pipelined MIC(0) sweeps to
+//! run in two strips.
 mod common;
 use common::{grainflow, tempdir};
 
@@ -52,8 +53,8 @@ fn same_for_any_threads(scene: &str, tag: &str, extra: &[&str]) {
 const BED_2D: [&str; 6] = [
     "grains.count=900",
     "grains.init=\"random\"",
-    "grains.fill_height=12.0",
-    "domain.size=[20.0, 24.0]",
+    "grains.fill_height=8.0",
+    "domain.size=[50.0, 16.0]",
     "run.duration=0.3",
     "run.output_every=0.1",
 ];

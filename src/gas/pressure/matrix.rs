@@ -35,6 +35,8 @@ pub struct SystemMatrix {
     pub starts: Vec<usize>,
     /// Dirichlet rows (identity rows: no unknown row refers to them).
     pub dirichlet: Vec<bool>,
+    /// Rows per node layer (the stride of the vertical axis).
+    pub layer: usize,
 }
 
 impl SystemMatrix {
@@ -67,7 +69,8 @@ impl SystemMatrix {
         let nnz = col.len();
         let starts = system.slabs().node_starts().to_vec();
         let dirichlet = system.dirichlet.clone();
-        Self { n, row_ptr, col, val: vec![0.0; nnz], diag, entry_face, work: vec![0.0; n], starts, dirichlet }
+        let layer = system.slabs().layer();
+        Self { n, row_ptr, col, val: vec![0.0; nnz], diag, entry_face, work: vec![0.0; n], starts, dirichlet, layer }
     }
 
     /// Write `M = C/Δt + θ A` into the fixed sparsity.

@@ -28,6 +28,8 @@ pub mod implicit;
 pub mod matrix;
 #[cfg(feature = "implicit-cg")]
 pub mod pcg;
+#[cfg(feature = "implicit-cg")]
+pub mod wavefront;
 
 use super::GasError;
 use super::system::PressureSystem;

@@ -29,6 +29,7 @@
 
 use super::coarse::Coarse;
 use super::matrix::SystemMatrix;
+use super::wavefront::{SharedVec, Wavefront};
 use crate::decomp::exec::{self, PerBlock, Rows};
 
 /// PCG preconditioner.
@@ -89,6 +90,8 @@ pub struct Pcg {
     /// Strict upper part inside the blocks scaled by the row pivot, `D⁻¹ U` (descending
     /// columns: `i + 1` last).
     upper: Triangle,
+    /// The pipelined sweeps of the natural-order factorisations (IC(0), MIC(0)).
+    wave: Option<Box<Wavefront>>,
     /// The coarse level (block MIC(0) only), over the matrix's blocks.
     coarse: Option<Box<Coarse>>,
     r: Vec<f64>,
@@ -109,6 +112,7 @@ impl Pcg {
             fill_ptr,
             lower: Triangle::new(matrix, &blocks, false),
             upper: Triangle::new(matrix, &blocks, true),
+            wave: (!preconditioner.blocked()).then(|| Box::new(Wavefront::new(n, matrix.layer))),
             coarse: (preconditioner == Preconditioner::BlockMic0).then(|| Box::new(Coarse::new(blocks.len() - 1))),
             blocks,
             r: vec![0.0; n],
@@ -118,72 +122,71 @@ impl Pcg {
         }
     }
 
-    /// Build the preconditioner for the current values of `matrix`, block by block. Falls
-    /// back to the unmodified pivot when a modified one is not positive.
+    /// Build the preconditioner for the current values of `matrix`, block by block (the
+    /// natural-order factorisations: in a pipelined sweep). Falls back to the unmodified
+    /// pivot when a modified one is not positive.
     pub fn factor(&mut self, m: &SystemMatrix) {
         let omega = self.preconditioner.omega();
         let blocks = &self.blocks;
         let (fill, fill_ptr) = (&self.fill, &self.fill_ptr);
-        let (lower_src, upper_src) = (&self.lower.src, &self.upper.src);
-        let coarse_on = self.coarse.is_some();
-        let mut no_coarse = [0.0; 2];
-        let entries = match &mut self.coarse {
-            Some(c) => &mut c.entries[..],
-            None => &mut no_coarse[..],
-        };
-        let data = (
-            &mut self.inv_d[..],
-            Rows { ptr: &self.lower.ptr, val: &mut self.lower.val[..] },
-            Rows { ptr: &self.upper.ptr, val: &mut self.upper.val[..] },
-            PerBlock(entries, if coarse_on { 2 } else { 0 }),
-        );
-        type Piece<'a> = (&'a mut [f64], Rows<'a, f64>, Rows<'a, f64>, PerBlock<'a, f64>);
-        exec::for_each(blocks, data, &|blk, (inv_d, lower, upper, entries): Piece<'_>| {
-            let lo = blocks[blk];
-            if coarse_on {
-                // E_bb and E_{b,b+1} over the unknown rows (no unknown row refers to a Dirichlet one)
-                let hi = lo + inv_d.len();
-                let (mut within, mut up) = (0.0, 0.0);
-                for i in (lo..hi).filter(|&i| !m.dirichlet[i]) {
-                    for e in m.row_ptr[i]..m.row_ptr[i + 1] {
-                        match m.col[e] {
-                            j if j >= hi => up += m.val[e],
-                            j if j >= lo => within += m.val[e],
-                            _ => {}
+        if let (Some(wave), Some(omega)) = (&self.wave, omega) {
+            let inv_d = SharedVec::new(&mut self.inv_d);
+            wave.forward(&|lo, hi| {
+                for i in lo..hi {
+                    // SAFETY: row i is this segment's; the pivots it reads are those of its lower
+                    // neighbours, written earlier in the segment or published by the sweep.
+                    unsafe {
+                        inv_d.set(i, pivot(m, &fill[fill_ptr[i]..fill_ptr[i + 1]], omega, i, 0, |j| inv_d.get(j)))
+                    };
+                }
+                0.0
+            });
+        } else {
+            let coarse_on = self.coarse.is_some();
+            let mut no_coarse = [0.0; 2];
+            let entries = match &mut self.coarse {
+                Some(c) => &mut c.entries[..],
+                None => &mut no_coarse[..],
+            };
+            let data = (&mut self.inv_d[..], PerBlock(entries, if coarse_on { 2 } else { 0 }));
+            exec::for_each(blocks, data, &|blk, (inv_d, entries): (&mut [f64], PerBlock<'_, f64>)| {
+                let (lo, hi) = (blocks[blk], blocks[blk + 1]);
+                if coarse_on {
+                    // E_bb and E_{b,b+1} over the unknown rows (none refers to a Dirichlet one)
+                    let (mut within, mut up) = (0.0, 0.0);
+                    for i in (lo..hi).filter(|&i| !m.dirichlet[i]) {
+                        for e in m.row_ptr[i]..m.row_ptr[i + 1] {
+                            match m.col[e] {
+                                j if j >= hi => up += m.val[e],
+                                j if j >= lo => within += m.val[e],
+                                _ => {}
+                            }
                         }
                     }
+                    entries.0[0] = within;
+                    entries.0[1] = up;
                 }
-                entries.0[0] = within;
-                entries.0[1] = up;
-            }
-            let Some(omega) = omega else {
-                for (v, i) in inv_d.iter_mut().zip(lo..) {
-                    *v = 1.0 / m.val[m.diag[i]];
+                for (li, i) in (lo..hi).enumerate() {
+                    inv_d[li] = match omega {
+                        None => 1.0 / m.val[m.diag[i]],
+                        Some(omega) => pivot(m, &fill[fill_ptr[i]..fill_ptr[i + 1]], omega, i, lo, |j| inv_d[j - lo]),
+                    };
                 }
-                return;
-            };
-            for (li, i) in (lo..lo + inv_d.len()).enumerate() {
-                let mut plain = m.val[m.diag[i]];
-                for e in m.row_ptr[i]..m.diag[i] {
-                    let j = m.col[e];
-                    if j >= lo {
-                        plain -= m.val[e] * m.val[e] * inv_d[j - lo];
-                    }
-                }
-                let mut dropped = 0.0;
-                for &(eij, ejl) in &fill[fill_ptr[i]..fill_ptr[i + 1]] {
-                    let j = m.col[eij as usize];
-                    dropped += m.val[eij as usize] * m.val[ejl as usize] * inv_d[j - lo];
-                }
-                let modified = plain - omega * dropped;
-                let di = if modified > 0.0 { modified } else { plain };
-                inv_d[li] = 1.0 / di;
-            }
+            });
+        }
+        // D⁻¹ L and D⁻¹ U, row by row
+        let (lower_src, upper_src, inv_d) = (&self.lower.src, &self.upper.src, &self.inv_d);
+        let starts = &m.starts;
+        let data = (
+            Rows { ptr: &self.lower.ptr, val: &mut self.lower.val[..] },
+            Rows { ptr: &self.upper.ptr, val: &mut self.upper.val[..] },
+        );
+        exec::for_each(starts, data, &|blk, (lower, upper): (Rows<'_, f64>, Rows<'_, f64>)| {
             for (src, rows) in [(lower_src, lower), (upper_src, upper)] {
                 let base = rows.ptr[0];
-                for li in 0..inv_d.len() {
+                for (li, i) in (starts[blk]..starts[blk + 1]).enumerate() {
                     for e in rows.ptr[li]..rows.ptr[li + 1] {
-                        rows.val[e - base] = m.val[src[e] as usize] * inv_d[li];
+                        rows.val[e - base] = m.val[src[e] as usize] * inv_d[i];
                     }
                 }
             }
@@ -248,9 +251,61 @@ impl Pcg {
         r.iter().zip(z.iter()).map(|(a, b)| a * b).sum()
     }
 
+    /// `z = P⁻¹ r` of a natural-order factorisation in the pipelined sweeps of `wave`, the
+    /// same arithmetic row by row as [`Self::precondition_block`] (the same bits); returns
+    /// `r · z` summed segment by segment.
+    fn precondition_pipelined(&self, wave: &Wavefront, r: &[f64], z: &mut [f64]) -> f64 {
+        let (tl, tu, inv_d) = (&self.lower, &self.upper, &self.inv_d);
+        let z = SharedVec::new(z);
+        // SAFETY (both sweeps): each segment writes its own rows; the rows it reads are its
+        // lower (upper) neighbours, written earlier in the segment or published by the sweep.
+        wave.forward(&|lo, hi| unsafe {
+            let mut prev = 0.0;
+            for i in lo..hi {
+                let (a, b) = (tl.ptr[i], tl.ptr[i + 1]);
+                let chained = b > a && tl.col[b - 1] as usize + 1 == i;
+                let end = if chained { b - 1 } else { b };
+                let mut s = r[i] * inv_d[i];
+                for (v, &c) in tl.val[a..end].iter().zip(&tl.col[a..end]) {
+                    s -= v * z.get(c as usize);
+                }
+                if chained {
+                    // the segment's first row reads its left neighbour from the strip before
+                    s -= tl.val[b - 1] * if i == lo { z.get(i - 1) } else { prev };
+                }
+                z.set(i, s);
+                prev = s;
+            }
+            0.0
+        });
+        wave.backward(&|lo, hi| unsafe {
+            let mut prev = 0.0;
+            let mut rz = 0.0;
+            for i in (lo..hi).rev() {
+                let (a, b) = (tu.ptr[i], tu.ptr[i + 1]);
+                let chained = b > a && tu.col[b - 1] as usize == i + 1;
+                let end = if chained { b - 1 } else { b };
+                let mut s = z.get(i);
+                for (v, &c) in tu.val[a..end].iter().zip(&tu.col[a..end]) {
+                    s -= v * z.get(c as usize);
+                }
+                if chained {
+                    s -= tu.val[b - 1] * if i + 1 == hi { z.get(i + 1) } else { prev };
+                }
+                z.set(i, s);
+                prev = s;
+                rz += r[i] * s;
+            }
+            rz
+        })
+    }
+
     /// `z = P⁻¹ r` over all blocks, without the coarse level; returns `r · z` (summed in the
     /// blocks' tree) and, with `coarse`, writes the coarse residual `R r`.
     fn precondition(&self, m: &SystemMatrix, r: &[f64], z: &mut [f64], coarse: Option<&mut Coarse>) -> f64 {
+        if let Some(wave) = &self.wave {
+            return self.precondition_pipelined(wave, r, z);
+        }
         let blocks = &self.blocks;
         let (rc, stride) = match coarse {
             Some(c) => (&mut c.residual[..], 1),
@@ -357,6 +412,27 @@ impl Pcg {
         self.coarse = coarse;
         out
     }
+}
+
+/// The (M)IC(0) pivot inverse of row `i` (its block starting at row `lo`):
+/// `d_i = m_ii - Σ_{j<i} m_ij² / d_j - ω Σ_{dropped} (m_ij / d_j) m_jl`, the unmodified pivot if
+/// that is not positive; `inv_d(j)` reads `1/d_j` of a lower neighbour.
+#[inline]
+fn pivot(m: &SystemMatrix, fill: &[(u32, u32)], omega: f64, i: usize, lo: usize, inv_d: impl Fn(usize) -> f64) -> f64 {
+    let mut plain = m.val[m.diag[i]];
+    for e in m.row_ptr[i]..m.diag[i] {
+        let j = m.col[e];
+        if j >= lo {
+            plain -= m.val[e] * m.val[e] * inv_d(j);
+        }
+    }
+    let mut dropped = 0.0;
+    for &(eij, ejl) in fill {
+        let j = m.col[eij as usize];
+        dropped += m.val[eij as usize] * m.val[ejl as usize] * inv_d(j);
+    }
+    let modified = plain - omega * dropped;
+    1.0 / if modified > 0.0 { modified } else { plain }
 }
 
 /// `Σ r_i` over the unknown rows of the block starting at row `lo` (`r`: its rows): the
