@@ -6,8 +6,9 @@
 //! the tree: `combine(result(lo..mid), result(mid..hi))` with `mid = (lo + hi) / 2`. The
 //! pieces, the calls and the combination order are the same whatever the number of threads, so
 //! a sum over blocks is bit-identical on 1, 2 or 64 threads; only which thread runs a subtree
-//! changes. With the `parallel` feature and more than one thread in the current rayon pool the
-//! two halves of each subtree run under `rayon::join`; otherwise the same tree runs in order.
+//! changes. With the `parallel` feature, on a worker of a rayon pool of more than one thread
+//! ([`install`], [`in_pool`]), the two halves of each subtree run under `rayon::join`;
+//! otherwise the same tree runs in order.
 //! Nothing is allocated: the recursion lives on the stack.
 
 /// Where a piece of data is cut: after `blocks` blocks, which hold `items` items (nodes,
@@ -98,6 +99,21 @@ pub fn threads() -> usize {
     }
 }
 
+/// True on a worker of a rayon pool of several threads: only there do the blocks fork. A
+/// call from outside a pool runs the same tree in order (each fork would otherwise wake the
+/// pool from outside, ~10 µs): wrap a run in [`install`] to use the threads.
+#[inline]
+pub fn in_pool() -> bool {
+    #[cfg(feature = "parallel")]
+    {
+        rayon::current_thread_index().is_some() && rayon::current_num_threads() > 1
+    }
+    #[cfg(not(feature = "parallel"))]
+    {
+        false
+    }
+}
+
 /// Build the global pool once with `threads` workers (`None`: one per core). Without the
 /// `parallel` feature every run has one thread and this only checks the number.
 pub fn init_threads(threads: Option<usize>) -> Result<(), String> {
@@ -143,7 +159,7 @@ where
     C: Fn(R, R) -> R + Sync,
 {
     let blocks = start.len() - 1;
-    let parallel = blocks > 1 && threads() > 1;
+    let parallel = blocks > 1 && in_pool();
     tree(start, 0, blocks, data, f, combine, parallel)
 }
 

@@ -112,7 +112,7 @@ impl SystemMatrix {
     }
 
     /// Row `i` of `M x`.
-    #[inline]
+    #[inline(always)]
     pub fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
         let (a, b) = (self.row_ptr[i], self.row_ptr[i + 1]);
         let mut s = 0.0;

@@ -358,12 +358,12 @@ impl Pcg {
                     iterations += 1;
                     // q = M d, d·q
                     let dq = exec::sum(starts, &mut q[..], &|blk, q: &mut [f64]| {
-                        let mut s = 0.0;
-                        for (qi, i) in q.iter_mut().zip(starts[blk]..) {
-                            *qi = m.row_dot(i, &d);
-                            s += d[i] * *qi;
-                        }
-                        s
+                        let lo = starts[blk];
+                        lanes(q.len(), |li| {
+                            let i = lo + li;
+                            q[li] = m.row_dot(i, &d);
+                            d[i] * q[li]
+                        })
                     });
                     let alpha = rz / dq;
                     // x += α d, r -= α q, ‖r‖² (and, fused, z = P_bj⁻¹ r, r·z, R r)
@@ -375,12 +375,11 @@ impl Pcg {
                     type Piece<'a> = (&'a mut [f64], &'a mut [f64], &'a mut [f64], PerBlock<'a, f64>);
                     let [rr_new, rz_new] = exec::sums(starts, data, &|blk, (x, r, z, rc): Piece<'_>| {
                         let lo = starts[blk];
-                        let mut rr = 0.0;
-                        for (li, i) in (lo..lo + x.len()).enumerate() {
-                            x[li] += alpha * d[i];
-                            r[li] -= alpha * q[i];
-                            rr += r[li] * r[li];
-                        }
+                        let rr = lanes(x.len(), |li| {
+                            x[li] += alpha * d[lo + li];
+                            r[li] -= alpha * q[lo + li];
+                            r[li] * r[li]
+                        });
                         if !fused {
                             return [rr, 0.0];
                         }
@@ -412,6 +411,29 @@ impl Pcg {
         self.coarse = coarse;
         out
     }
+}
+
+/// Lanes of the block sums: independent partial sums break the floating-point add chain.
+const LANES: usize = 4;
+
+/// `Σ_{i < n} term(i)`, calling `term` in ascending `i`, summed in `LANES` interleaved partial
+/// sums (lane `i mod LANES`) then lane by lane: an order fixed by `n` alone.
+#[inline(always)]
+fn lanes(n: usize, mut term: impl FnMut(usize) -> f64) -> f64 {
+    let mut acc = [0.0; LANES];
+    let whole = n / LANES * LANES;
+    let mut i = 0;
+    while i < whole {
+        for (l, a) in acc.iter_mut().enumerate() {
+            *a += term(i + l);
+        }
+        i += LANES;
+    }
+    let mut tail = 0.0;
+    for i in whole..n {
+        tail += term(i);
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// The (M)IC(0) pivot inverse of row `i` (its block starting at row `lo`):
