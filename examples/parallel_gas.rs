@@ -8,7 +8,8 @@
 //! stops if the threads changed a bit.
 //!
 //! `cargo run --release --example parallel_gas [steps] [rounds] [scene ...]`
-//! (default: 500 steps, 2 rounds, fluidized_bed_2d sedimentation_2d fluidized_bed_3d).
+//! (default: 500 steps, 2 rounds, fluidized_bed_2d sedimentation_2d fluidized_bed_3d);
+//! `SET=key=value` adds one scene override (e.g. `SET=gas.block_nodes=1300`).
 use grainflow::collide::CollisionBackend;
 use grainflow::persist::{Decoder, Encoder};
 use grainflow::scene;

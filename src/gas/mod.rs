@@ -22,6 +22,10 @@
 //! - [`Gas`] — the façade the coupled time loop calls: [`Gas::deposit`], [`Gas::try_step`],
 //!   [`Gas::grain_acceleration`], [`Gas::balance`].
 //!
+//! Every stage runs block by block over the lattice's decomposition ([`crate::decomp::Slabs`],
+//! `GasConfig::block_nodes`), on as many threads as the pool has, with the same bits for any
+//! number of them (`paper/parallel.md`).
+//!
 //! ## Decisions (see each module for the argument)
 //! - Storage `φ` uses the uncut solid fraction; `κ`, `u` and the drag use the cut one.
 //! - Face permeability: harmonic mean of the node values.
