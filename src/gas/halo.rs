@@ -104,6 +104,13 @@ impl<const D: usize> Locator<D> {
     /// The cell that holds point `x` (a walled axis clamps into `[0, L]`, a periodic one wraps).
     #[inline]
     pub fn cell(&self, x: &Vector<D>) -> Cell<D> {
+        self.cell_and_layer(x).0
+    }
+
+    /// [`Self::cell`] and the node layer of its lower corner along the last axis.
+    #[inline]
+    pub fn cell_and_layer(&self, x: &Vector<D>) -> (Cell<D>, usize) {
+        let mut layer = 0;
         let mut lower = [0u32; D];
         let mut upper = [0u32; D];
         let mut frac = [0.0; D];
@@ -121,17 +128,24 @@ impl<const D: usize> Locator<D> {
                 let i = (u as u32).min(n - 1);
                 (i, i + 1, u - i as f64)
             };
+            layer = i as usize;
             lower[d] = i * self.stride[d];
             upper[d] = j * self.stride[d];
             frac[d] = f;
         }
-        Cell { lower, upper, frac }
+        (Cell { lower, upper, frac }, layer)
     }
 
     /// The cell of a grain of radius `radius` at `x`, read at its halo point.
     #[inline]
     pub fn grain_cell(&self, x: &Vector<D>, radius: f64) -> Cell<D> {
         self.cell(&self.halo_point(x, radius))
+    }
+
+    /// [`Self::grain_cell`] and the node layer of the cell's lower corner.
+    #[inline]
+    pub fn grain_cell_and_layer(&self, x: &Vector<D>, radius: f64) -> (Cell<D>, usize) {
+        self.cell_and_layer(&self.halo_point(x, radius))
     }
 }
 
@@ -159,12 +173,6 @@ impl<const D: usize> Cell<D> {
             }
             f(k as usize, w);
         }
-    }
-
-    /// The node of the lower corner (its last-axis layer decides the cell's block).
-    #[inline]
-    pub fn lower_node(&self) -> usize {
-        self.lower.iter().sum::<u32>() as usize
     }
 
     /// As [`Self::for_each`], restricted to the `2^(D-1)` lower (`upper = false`) or upper
@@ -263,14 +271,12 @@ pub fn deposit<const D: usize>(
     work.cells.resize(n, Cell { lower: [0; D], upper: [0; D], frac: [0.0; D] });
     work.key.resize(n, 0);
     let chunks = &work.chunks;
-    let layer = slabs.layer();
     exec::for_each(
         chunks,
         (&mut work.cells[..], &mut work.key[..]),
         &|c, (cells, key): (&mut [Cell<D>], &mut [u32])| {
             for (j, i) in (chunks[c]..chunks[c + 1]).enumerate() {
-                let cell = locator.grain_cell(&pos[i], radius[i]);
-                let j_layer = cell.lower_node() / layer;
+                let (cell, j_layer) = locator.grain_cell_and_layer(&pos[i], radius[i]);
                 let b = slabs.block_of_layer(j_layer);
                 let top = b + 1 < blocks && j_layer + 1 == slabs.layers(b).end;
                 cells[j] = cell;

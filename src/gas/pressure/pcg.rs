@@ -139,7 +139,6 @@ impl Pcg {
                         inv_d.set(i, pivot(m, &fill[fill_ptr[i]..fill_ptr[i + 1]], omega, i, 0, |j| inv_d.get(j)))
                     };
                 }
-                0.0
             });
         } else {
             let coarse_on = self.coarse.is_some();
@@ -253,10 +252,10 @@ impl Pcg {
 
     /// `z = P⁻¹ r` of a natural-order factorisation in the pipelined sweeps of `wave`, the
     /// same arithmetic row by row as [`Self::precondition_block`] (the same bits); returns
-    /// `r · z` summed segment by segment.
-    fn precondition_pipelined(&self, wave: &Wavefront, r: &[f64], z: &mut [f64]) -> f64 {
+    /// `r · z` summed over the matrix's blocks.
+    fn precondition_pipelined(&self, wave: &Wavefront, starts: &[usize], r: &[f64], z: &mut [f64]) -> f64 {
         let (tl, tu, inv_d) = (&self.lower, &self.upper, &self.inv_d);
-        let z = SharedVec::new(z);
+        let zs = SharedVec::new(z);
         // SAFETY (both sweeps): each segment writes its own rows; the rows it reads are its
         // lower (upper) neighbours, written earlier in the segment or published by the sweep.
         wave.forward(&|lo, hi| unsafe {
@@ -267,36 +266,38 @@ impl Pcg {
                 let end = if chained { b - 1 } else { b };
                 let mut s = r[i] * inv_d[i];
                 for (v, &c) in tl.val[a..end].iter().zip(&tl.col[a..end]) {
-                    s -= v * z.get(c as usize);
+                    s -= v * zs.get(c as usize);
                 }
                 if chained {
                     // the segment's first row reads its left neighbour from the strip before
-                    s -= tl.val[b - 1] * if i == lo { z.get(i - 1) } else { prev };
+                    s -= tl.val[b - 1] * if i == lo { zs.get(i - 1) } else { prev };
                 }
-                z.set(i, s);
+                zs.set(i, s);
                 prev = s;
             }
-            0.0
         });
         wave.backward(&|lo, hi| unsafe {
             let mut prev = 0.0;
-            let mut rz = 0.0;
             for i in (lo..hi).rev() {
                 let (a, b) = (tu.ptr[i], tu.ptr[i + 1]);
                 let chained = b > a && tu.col[b - 1] as usize == i + 1;
                 let end = if chained { b - 1 } else { b };
-                let mut s = z.get(i);
+                let mut s = zs.get(i);
                 for (v, &c) in tu.val[a..end].iter().zip(&tu.col[a..end]) {
-                    s -= v * z.get(c as usize);
+                    s -= v * zs.get(c as usize);
                 }
                 if chained {
-                    s -= tu.val[b - 1] * if i + 1 == hi { z.get(i + 1) } else { prev };
+                    s -= tu.val[b - 1] * if i + 1 == hi { zs.get(i + 1) } else { prev };
                 }
-                z.set(i, s);
+                zs.set(i, s);
                 prev = s;
-                rz += r[i] * s;
             }
-            rz
+        });
+        // r · z over the matrix's blocks (not the sweep's segments, which depend on threads)
+        let z = &*z;
+        exec::sum(starts, (), &|b, ()| {
+            let lo = starts[b];
+            lanes(starts[b + 1] - lo, |li| r[lo + li] * z[lo + li])
         })
     }
 
@@ -304,7 +305,7 @@ impl Pcg {
     /// blocks' tree) and, with `coarse`, writes the coarse residual `R r`.
     fn precondition(&self, m: &SystemMatrix, r: &[f64], z: &mut [f64], coarse: Option<&mut Coarse>) -> f64 {
         if let Some(wave) = &self.wave {
-            return self.precondition_pipelined(wave, r, z);
+            return self.precondition_pipelined(wave, &m.starts, r, z);
         }
         let blocks = &self.blocks;
         let (rc, stride) = match coarse {

@@ -13,7 +13,7 @@
 //! bits whatever the strips and threads; the strips only set how much runs at once (the
 //! pipeline fills in `S - 1` layers).
 //!
-//! The tasks run in the fixed tree of [`crate::decomp::exec`], the strip every other waits
+//! With one thread (or off a pool) the sweep is the serial one, a single segment. The tasks run in the fixed tree of [`crate::decomp::exec`], the strip every other waits
 //! for first: with one thread they run strip after strip, with more a task waits only on a
 //! strip that is already running (rayon runs the left half of a join itself and only lends
 //! the right), so the waits cannot deadlock. A waiting task spins briefly, then yields.
@@ -77,39 +77,42 @@ impl Wavefront {
 
     /// Call `segment(lo, hi)` for the runs of rows `lo..hi` (one strip of one layer) in an
     /// order that respects the lower triangle's dependencies (see the module docs);
-    /// `segment` must process its rows in ascending order. Returns the sum of the segments'
-    /// results, strip by strip upwards, the strips combined in the fixed tree.
-    pub fn forward(&self, segment: &(impl Fn(usize, usize) -> f64 + Sync)) -> f64 {
+    /// `segment` must process its rows in ascending order. Off a pool (one thread) the sweep
+    /// is one segment of all rows.
+    pub fn forward(&self, segment: &(impl Fn(usize, usize) + Sync)) {
         self.sweep(false, segment)
     }
 
     /// As [`Self::forward`] for the upper triangle: `segment` must process its rows in
     /// descending order; strips from the last, layers downwards.
-    pub fn backward(&self, segment: &(impl Fn(usize, usize) -> f64 + Sync)) -> f64 {
+    pub fn backward(&self, segment: &(impl Fn(usize, usize) + Sync)) {
         self.sweep(true, segment)
     }
 
-    fn sweep(&self, down: bool, segment: &(impl Fn(usize, usize) -> f64 + Sync)) -> f64 {
+    fn sweep(&self, down: bool, segment: &(impl Fn(usize, usize) + Sync)) {
         let ns = self.strips.len() - 1;
+        if ns == 1 || !exec::in_pool() {
+            // one thread: the serial sweep, one segment (the same arithmetic row by row)
+            segment(0, self.layer * self.layers);
+            return;
+        }
         for p in &self.progress {
             p.0.store(0, Ordering::Relaxed);
         }
         let task = |t: usize, (): ()| {
             let s = if down { ns - 1 - t } else { t };
             let waits_on = if down { (s + 1 < ns).then_some(s + 1) } else { s.checked_sub(1) };
-            let mut sum = 0.0;
             for step in 0..self.layers {
                 let j = if down { self.layers - 1 - step } else { step };
                 if let Some(w) = waits_on {
                     self.wait(w, step + 1);
                 }
                 let base = j * self.layer;
-                sum += segment(base + self.strips[s], base + self.strips[s + 1]);
+                segment(base + self.strips[s], base + self.strips[s + 1]);
                 self.progress[s].0.store(step + 1, Ordering::Release);
             }
-            sum
         };
-        exec::over(&self.tree, (), &task, &|a, b| a + b)
+        exec::for_each(&self.tree, (), &task);
     }
 }
 
@@ -156,7 +159,7 @@ mod tests {
         assert!(w.strips.len() > 2);
         let mut z = vec![0.0; layer * layers];
         let shared = SharedVec::new(&mut z);
-        let total = w.forward(&|lo, hi| {
+        w.forward(&|lo, hi| {
             for i in lo..hi {
                 // SAFETY: the rows read are earlier rows of this segment or published ones.
                 unsafe {
@@ -165,9 +168,7 @@ mod tests {
                     shared.set(i, 1.0 + left + below);
                 }
             }
-            (hi - lo) as f64
         });
-        assert_eq!(total, (layer * layers) as f64);
         let mut serial = vec![0.0; layer * layers];
         for i in 0..serial.len() {
             let left = if i % layer > 0 { serial[i - 1] } else { 0.0 };
