@@ -295,10 +295,7 @@ impl Pcg {
         });
         // r · z over the matrix's blocks (not the sweep's segments, which depend on threads)
         let z = &*z;
-        exec::sum(starts, (), &|b, ()| {
-            let lo = starts[b];
-            lanes(starts[b + 1] - lo, |li| r[lo + li] * z[lo + li])
-        })
+        exec::sum(starts, (), &|b, ()| dot(&r[starts[b]..starts[b + 1]], &z[starts[b]..starts[b + 1]]))
     }
 
     /// `z = P⁻¹ r` over all blocks, without the coarse level; returns `r · z` (summed in the
@@ -360,11 +357,10 @@ impl Pcg {
                     // q = M d, d·q
                     let dq = exec::sum(starts, &mut q[..], &|blk, q: &mut [f64]| {
                         let lo = starts[blk];
-                        lanes(q.len(), |li| {
-                            let i = lo + li;
-                            q[li] = m.row_dot(i, &d);
-                            d[i] * q[li]
-                        })
+                        for (qi, i) in q.iter_mut().zip(lo..) {
+                            *qi = m.row_dot(i, &d);
+                        }
+                        dot(&d[lo..lo + q.len()], q)
                     });
                     let alpha = rz / dq;
                     // x += α d, r -= α q, ‖r‖² (and, fused, z = P_bj⁻¹ r, r·z, R r)
@@ -376,11 +372,8 @@ impl Pcg {
                     type Piece<'a> = (&'a mut [f64], &'a mut [f64], &'a mut [f64], PerBlock<'a, f64>);
                     let [rr_new, rz_new] = exec::sums(starts, data, &|blk, (x, r, z, rc): Piece<'_>| {
                         let lo = starts[blk];
-                        let rr = lanes(x.len(), |li| {
-                            x[li] += alpha * d[lo + li];
-                            r[li] -= alpha * q[lo + li];
-                            r[li] * r[li]
-                        });
+                        let hi = lo + x.len();
+                        let rr = update(alpha, &d[lo..hi], &q[lo..hi], x, r);
                         if !fused {
                             return [rr, 0.0];
                         }
@@ -414,27 +407,48 @@ impl Pcg {
     }
 }
 
-/// Lanes of the block sums: independent partial sums break the floating-point add chain.
-const LANES: usize = 4;
+/// Lanes of the block sums: independent partial sums break the floating-point add chain and
+/// let the compiler vectorise (the order is fixed by the block's length alone).
+const LANES: usize = 8;
 
-/// `Σ_{i < n} term(i)`, calling `term` in ascending `i`, summed in `LANES` interleaved partial
-/// sums (lane `i mod LANES`) then lane by lane: an order fixed by `n` alone.
-#[inline(always)]
-fn lanes(n: usize, mut term: impl FnMut(usize) -> f64) -> f64 {
+/// `a · b` with `LANES` partial sums.
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut acc = [0.0; LANES];
-    let whole = n / LANES * LANES;
-    let mut i = 0;
-    while i < whole {
-        for (l, a) in acc.iter_mut().enumerate() {
-            *a += term(i + l);
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
+    for (xa, xb) in ca.zip(cb) {
+        for l in 0..LANES {
+            acc[l] += xa[l] * xb[l];
         }
-        i += LANES;
+    }
+    acc.iter().sum::<f64>() + tail
+}
+
+/// `x += α d`, `r -= α q`, returning `r · r` (`LANES` partial sums).
+#[inline]
+fn update(alpha: f64, d: &[f64], q: &[f64], x: &mut [f64], r: &mut [f64]) -> f64 {
+    let mut acc = [0.0; LANES];
+    let n = r.len() / LANES * LANES;
+    for (((xc, rc), dc), qc) in x[..n]
+        .chunks_exact_mut(LANES)
+        .zip(r[..n].chunks_exact_mut(LANES))
+        .zip(d[..n].chunks_exact(LANES))
+        .zip(q[..n].chunks_exact(LANES))
+    {
+        for l in 0..LANES {
+            xc[l] += alpha * dc[l];
+            rc[l] -= alpha * qc[l];
+            acc[l] += rc[l] * rc[l];
+        }
     }
     let mut tail = 0.0;
-    for i in whole..n {
-        tail += term(i);
+    for i in n..r.len() {
+        x[i] += alpha * d[i];
+        r[i] -= alpha * q[i];
+        tail += r[i] * r[i];
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    acc.iter().sum::<f64>() + tail
 }
 
 /// The (M)IC(0) pivot inverse of row `i` (its block starting at row `lo`):
