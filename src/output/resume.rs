@@ -182,7 +182,7 @@ pub fn resume<const D: usize>(
     std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map_err(|e| RunError::from_io(&series_path, e))?;
     let w = Writers { series_path, series: std::io::BufWriter::new(f), bubbles };
     let ctl = RunControl { checkpoint_every: None, base_dir: base };
-    let outcome = drive(&mut built, opts, &ctl, w, book)?;
+    let outcome = crate::decomp::exec::install(|| drive(&mut built, opts, &ctl, w, book))?;
     Ok((built, Resumed::Ran(outcome)))
 }
 

@@ -219,7 +219,7 @@ pub fn run_controlled<const D: usize>(
         std::fs::create_dir_all(out.join("vtk")).map_err(|e| io_err(out, e))?;
     }
     write_outputs(out, built, &mut book, 0)?;
-    drive(built, opts, ctl, w, book)
+    crate::decomp::exec::install(|| drive(built, opts, ctl, w, book))
 }
 
 impl Writers {
@@ -451,6 +451,7 @@ fn write_summary<const D: usize>(
         "wall_seconds": o.wall_seconds,
         "ns_per_grain_step": ns,
         "collision_backend": built.sim.collider.name(),
+        "threads": crate::decomp::exec::threads(),
         "status": o.status,
         "message": o.message,
     });

@@ -1,5 +1,5 @@
 //! Preconditioned conjugate gradients on a CSR matrix, one right-hand side, no allocation per
-//! solve.
+//! solve, block by block over the lattice's decomposition.
 //!
 //! Preconditioners (all symmetric positive definite for the M-matrices of eq. 8):
 //! - [`Preconditioner::Jacobi`] — `diag(M)⁻¹`;
@@ -7,14 +7,30 @@
 //!   `P = (D + L) D⁻¹ (D + Lᵀ)` with `L` the strict lower part of `M` and
 //!   `d_i = m_ii - Σ_{j<i} m_ij² / d_j` — for the 5/7-point stencil in natural ordering this is
 //!   exactly IC(0), stored as one vector `D⁻¹`;
-//! - [`Preconditioner::Mic0`] (default): modified IC(0) (Gustafsson), the same with a fraction
-//!   `ω` of the dropped fill-in `Σ_{j<i} (m_ij / d_j) Σ_{l > j, l ≠ i, l ∉ row i} m_jl` moved to the
-//!   diagonal so that `P` keeps the row sums of `M`; `ω = 0.95` (ω = 1 is exact MIC, slightly
-//!   less robust; measured best in `paper/pressure.md`).
+//! - [`Preconditioner::Mic0`]: modified IC(0) (Gustafsson), the same with a fraction `ω` of the
+//!   dropped fill-in `Σ_{j<i} (m_ij / d_j) Σ_{l > j, l ≠ i, l ∉ row i} m_jl` moved to the
+//!   diagonal so that `P` keeps the row sums of `M` (`ω = 1`; [`Preconditioner::Mic0Relaxed`]
+//!   takes another `ω`);
+//! - [`Preconditioner::BlockMic0`]: block Jacobi over the blocks of the lattice's
+//!   decomposition ([`crate::decomp::Slabs`]), MIC(0) of each diagonal block (the couplings
+//!   cut at the block faces dropped; lumping them onto the diagonal to keep the row sums of `M`
+//!   measured worse, 14.5 against 10.0 iterations per step on the fluidized bed), plus the
+//!   coarse level of [`super::coarse`] (one unknown
+//!   per block) that carries the smooth error across the blocks. Factor and solves run block
+//!   by block in parallel; its iterations depend on the block size (fixed by the geometry),
+//!   never on the threads.
+//!
+//! The natural-order factorisations (IC(0), MIC(0)) are one block: their triangular solves are
+//! sequential. Everything else — the product, the dot products, the vector updates — runs over
+//! the blocks of [`SystemMatrix::starts`], every reduction summed block by block in the fixed
+//! tree of [`crate::decomp::exec`], so the iterates are bit-identical for any thread count.
 //!
 //! Stopping rule: `‖b - M x‖₂ ≤ tol ‖b‖₂` on the recursively updated residual.
 
+use super::coarse::Coarse;
 use super::matrix::SystemMatrix;
+use super::wavefront::{SharedVec, Wavefront};
+use crate::decomp::exec::{self, PerBlock, Rows};
 
 /// PCG preconditioner.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -28,6 +44,8 @@ pub enum Preconditioner {
     Mic0,
     /// Modified incomplete Cholesky with a chosen relaxation `ω ∈ [0, 1]`.
     Mic0Relaxed(f64),
+    /// MIC(0) per block of the decomposition (block Jacobi) with a coarse level.
+    BlockMic0,
 }
 
 impl Preconditioner {
@@ -35,9 +53,14 @@ impl Preconditioner {
         match self {
             Preconditioner::Jacobi => None,
             Preconditioner::Ic0 => Some(0.0),
-            Preconditioner::Mic0 => Some(1.0),
+            Preconditioner::Mic0 | Preconditioner::BlockMic0 => Some(1.0),
             Preconditioner::Mic0Relaxed(w) => Some(w),
         }
+    }
+
+    /// True if the preconditioner acts block by block (Jacobi and block MIC(0)).
+    fn blocked(self) -> bool {
+        matches!(self, Preconditioner::Jacobi | Preconditioner::BlockMic0)
     }
 }
 
@@ -53,17 +76,24 @@ pub struct PcgOutcome {
 #[derive(Clone, Debug)]
 pub struct Pcg {
     preconditioner: Preconditioner,
+    /// Row boundaries of the preconditioner's blocks: the matrix's blocks, or `[0, n]`.
+    blocks: Vec<usize>,
     /// `D⁻¹` of the (M)IC(0) factor, or `diag(M)⁻¹` for Jacobi.
     inv_d: Vec<f64>,
-    /// Dropped fill pairs `(entry i→j, entry j→l)` with `j < i`, `l > j`, `l ≠ i`, `l ∉ row i`:
-    /// flattened, indexed by `fill_ptr[i]..fill_ptr[i+1]`.
+    /// Dropped fill pairs `(entry i→j, entry j→l)` with `j < i`, `l > j`, `l ≠ i`, `l ∉ row i`,
+    /// `j` and `l` in the block of `i`: flattened, indexed by `fill_ptr[i]..fill_ptr[i+1]`.
     fill: Vec<(u32, u32)>,
     fill_ptr: Vec<usize>,
-    /// Strict lower part scaled by the row pivot, `D⁻¹ L` (compact CSR, ascending columns so
-    /// that the latency-critical neighbour `i - 1` comes last).
+    /// Strict lower part inside the blocks scaled by the row pivot, `D⁻¹ L` (compact CSR,
+    /// ascending columns so that the latency-critical neighbour `i - 1` comes last).
     lower: Triangle,
-    /// Strict upper part scaled by the row pivot, `D⁻¹ U` (descending columns: `i + 1` last).
+    /// Strict upper part inside the blocks scaled by the row pivot, `D⁻¹ U` (descending
+    /// columns: `i + 1` last).
     upper: Triangle,
+    /// The pipelined sweeps of the natural-order factorisations (IC(0), MIC(0)).
+    wave: Option<Box<Wavefront>>,
+    /// The coarse level (block MIC(0) only), over the matrix's blocks.
+    coarse: Option<Box<Coarse>>,
     r: Vec<f64>,
     z: Vec<f64>,
     d: Vec<f64>,
@@ -73,14 +103,18 @@ pub struct Pcg {
 impl Pcg {
     pub fn new(matrix: &SystemMatrix, preconditioner: Preconditioner) -> Self {
         let n = matrix.n;
-        let (fill, fill_ptr) = dropped_fill(matrix);
+        let blocks = if preconditioner.blocked() { matrix.starts.clone() } else { vec![0, n] };
+        let (fill, fill_ptr) = dropped_fill(matrix, &blocks);
         Self {
             preconditioner,
             inv_d: vec![0.0; n],
             fill,
             fill_ptr,
-            lower: Triangle::new(matrix, false),
-            upper: Triangle::new(matrix, true),
+            lower: Triangle::new(matrix, &blocks, false),
+            upper: Triangle::new(matrix, &blocks, true),
+            wave: (!preconditioner.blocked()).then(|| Box::new(Wavefront::new(n, matrix.layer))),
+            coarse: (preconditioner == Preconditioner::BlockMic0).then(|| Box::new(Coarse::new(blocks.len() - 1))),
+            blocks,
             r: vec![0.0; n],
             z: vec![0.0; n],
             d: vec![0.0; n],
@@ -88,133 +122,293 @@ impl Pcg {
         }
     }
 
-    /// Build the preconditioner for the current values of `matrix`. Falls back to the
-    /// unmodified pivot when a modified one is not positive.
+    /// Build the preconditioner for the current values of `matrix`, block by block (the
+    /// natural-order factorisations: in a pipelined sweep). Falls back to the unmodified
+    /// pivot when a modified one is not positive.
     pub fn factor(&mut self, m: &SystemMatrix) {
-        let Some(omega) = self.preconditioner.omega() else {
-            for i in 0..m.n {
-                self.inv_d[i] = 1.0 / m.val[m.diag[i]];
-            }
-            return;
-        };
-        for i in 0..m.n {
-            let mut plain = m.val[m.diag[i]];
-            for e in m.row_ptr[i]..m.diag[i] {
-                let j = m.col[e];
-                plain -= m.val[e] * m.val[e] * self.inv_d[j];
-            }
-            let mut dropped = 0.0;
-            for &(eij, ejl) in &self.fill[self.fill_ptr[i]..self.fill_ptr[i + 1]] {
-                let j = m.col[eij as usize];
-                dropped += m.val[eij as usize] * m.val[ejl as usize] * self.inv_d[j];
-            }
-            let modified = plain - omega * dropped;
-            let di = if modified > 0.0 { modified } else { plain };
-            self.inv_d[i] = 1.0 / di;
+        let omega = self.preconditioner.omega();
+        let blocks = &self.blocks;
+        let (fill, fill_ptr) = (&self.fill, &self.fill_ptr);
+        if let (Some(wave), Some(omega)) = (&self.wave, omega) {
+            let inv_d = SharedVec::new(&mut self.inv_d);
+            wave.forward(&|lo, hi| {
+                for i in lo..hi {
+                    // SAFETY: row i is this segment's; the pivots it reads are those of its lower
+                    // neighbours, written earlier in the segment or published by the sweep.
+                    unsafe {
+                        inv_d.set(i, pivot(m, &fill[fill_ptr[i]..fill_ptr[i + 1]], omega, i, 0, |j| inv_d.get(j)))
+                    };
+                }
+            });
+        } else {
+            let coarse_on = self.coarse.is_some();
+            let mut no_coarse = [0.0; 2];
+            let entries = match &mut self.coarse {
+                Some(c) => &mut c.entries[..],
+                None => &mut no_coarse[..],
+            };
+            let data = (&mut self.inv_d[..], PerBlock(entries, if coarse_on { 2 } else { 0 }));
+            exec::for_each(blocks, data, &|blk, (inv_d, entries): (&mut [f64], PerBlock<'_, f64>)| {
+                let (lo, hi) = (blocks[blk], blocks[blk + 1]);
+                if coarse_on {
+                    // E_bb and E_{b,b+1} over the unknown rows (none refers to a Dirichlet one)
+                    let (mut within, mut up) = (0.0, 0.0);
+                    for i in (lo..hi).filter(|&i| !m.dirichlet[i]) {
+                        for e in m.row_ptr[i]..m.row_ptr[i + 1] {
+                            match m.col[e] {
+                                j if j >= hi => up += m.val[e],
+                                j if j >= lo => within += m.val[e],
+                                _ => {}
+                            }
+                        }
+                    }
+                    entries.0[0] = within;
+                    entries.0[1] = up;
+                }
+                for (li, i) in (lo..hi).enumerate() {
+                    inv_d[li] = match omega {
+                        None => 1.0 / m.val[m.diag[i]],
+                        Some(omega) => pivot(m, &fill[fill_ptr[i]..fill_ptr[i + 1]], omega, i, lo, |j| inv_d[j - lo]),
+                    };
+                }
+            });
         }
-        self.lower.scale(m, &self.inv_d);
-        self.upper.scale(m, &self.inv_d);
+        // D⁻¹ L and D⁻¹ U, row by row
+        let (lower_src, upper_src, inv_d) = (&self.lower.src, &self.upper.src, &self.inv_d);
+        let starts = &m.starts;
+        let data = (
+            Rows { ptr: &self.lower.ptr, val: &mut self.lower.val[..] },
+            Rows { ptr: &self.upper.ptr, val: &mut self.upper.val[..] },
+        );
+        exec::for_each(starts, data, &|blk, (lower, upper): (Rows<'_, f64>, Rows<'_, f64>)| {
+            for (src, rows) in [(lower_src, lower), (upper_src, upper)] {
+                let base = rows.ptr[0];
+                for (li, i) in (starts[blk]..starts[blk + 1]).enumerate() {
+                    for e in rows.ptr[li]..rows.ptr[li + 1] {
+                        rows.val[e - base] = m.val[src[e] as usize] * inv_d[i];
+                    }
+                }
+            }
+        });
+        if let Some(c) = &mut self.coarse {
+            c.factor();
+        }
     }
 
-    /// `z = P⁻¹ r`.
+    /// `z = P⁻¹ r` on the preconditioner block starting at row `lo` (`r`, `z`: its rows);
+    /// returns `r · z` over the block.
     #[inline]
-    fn precondition(&self, m: &SystemMatrix, r: &[f64], z: &mut [f64]) {
+    fn precondition_block(&self, lo: usize, r: &[f64], z: &mut [f64]) -> f64 {
+        let inv_d = &self.inv_d[lo..lo + r.len()];
         if self.preconditioner.omega().is_none() {
-            for ((zi, ri), di) in z.iter_mut().zip(r).zip(&self.inv_d) {
+            let mut rz = 0.0;
+            for ((zi, ri), di) in z.iter_mut().zip(r).zip(inv_d) {
                 *zi = ri * di;
+                rz += ri * *zi;
             }
-            return;
+            return rz;
         }
         // (D + L) w = r  ⇔  w_i = d_i⁻¹ r_i - Σ_{j<i} (d_i⁻¹ m_ij) w_j. The neighbour `i - 1`,
         // when present, is the last entry of the row: its value is carried in a register so
         // that the loop-carried dependency is one multiply-add, not a store-load round trip.
-        let lo = &self.lower;
+        let tl = &self.lower;
         let mut prev = 0.0;
-        for i in 0..m.n {
-            let (a, b) = (lo.ptr[i] as usize, lo.ptr[i + 1] as usize);
-            let chained = b > a && lo.col[b - 1] as usize + 1 == i;
+        for li in 0..r.len() {
+            let i = lo + li;
+            let (a, b) = (tl.ptr[i], tl.ptr[i + 1]);
+            let chained = b > a && tl.col[b - 1] as usize + 1 == i;
             let end = if chained { b - 1 } else { b };
-            let mut s = r[i] * self.inv_d[i];
-            for (v, &c) in lo.val[a..end].iter().zip(&lo.col[a..end]) {
-                s -= v * z[c as usize];
+            let mut s = r[li] * inv_d[li];
+            for (v, &c) in tl.val[a..end].iter().zip(&tl.col[a..end]) {
+                s -= v * z[c as usize - lo];
             }
             if chained {
-                s -= lo.val[b - 1] * prev;
+                s -= tl.val[b - 1] * prev;
             }
-            z[i] = s;
+            z[li] = s;
             prev = s;
         }
         // (D + U) z = D w  ⇔  z_i = w_i - Σ_{j>i} (d_i⁻¹ m_ij) z_j (descending columns: `i + 1`
         // last, carried in a register likewise).
-        let up = &self.upper;
+        let tu = &self.upper;
         let mut prev = 0.0;
-        for i in (0..m.n).rev() {
-            let (a, b) = (up.ptr[i] as usize, up.ptr[i + 1] as usize);
-            let chained = b > a && up.col[b - 1] as usize == i + 1;
+        for li in (0..r.len()).rev() {
+            let i = lo + li;
+            let (a, b) = (tu.ptr[i], tu.ptr[i + 1]);
+            let chained = b > a && tu.col[b - 1] as usize == i + 1;
             let end = if chained { b - 1 } else { b };
-            let mut s = z[i];
-            for (v, &c) in up.val[a..end].iter().zip(&up.col[a..end]) {
-                s -= v * z[c as usize];
+            let mut s = z[li];
+            for (v, &c) in tu.val[a..end].iter().zip(&tu.col[a..end]) {
+                s -= v * z[c as usize - lo];
             }
             if chained {
-                s -= up.val[b - 1] * prev;
+                s -= tu.val[b - 1] * prev;
             }
-            z[i] = s;
+            z[li] = s;
             prev = s;
         }
+        r.iter().zip(z.iter()).map(|(a, b)| a * b).sum()
+    }
+
+    /// `z = P⁻¹ r` of a natural-order factorisation in the pipelined sweeps of `wave`, the
+    /// same arithmetic row by row as [`Self::precondition_block`] (the same bits); returns
+    /// `r · z` summed over the matrix's blocks.
+    fn precondition_pipelined(&self, wave: &Wavefront, starts: &[usize], r: &[f64], z: &mut [f64]) -> f64 {
+        let (tl, tu, inv_d) = (&self.lower, &self.upper, &self.inv_d);
+        let zs = SharedVec::new(z);
+        // SAFETY (both sweeps): each segment writes its own rows; the rows it reads are its
+        // lower (upper) neighbours, written earlier in the segment or published by the sweep.
+        wave.forward(&|lo, hi| unsafe {
+            let mut prev = 0.0;
+            for i in lo..hi {
+                let (a, b) = (tl.ptr[i], tl.ptr[i + 1]);
+                let chained = b > a && tl.col[b - 1] as usize + 1 == i;
+                let end = if chained { b - 1 } else { b };
+                let mut s = r[i] * inv_d[i];
+                for (v, &c) in tl.val[a..end].iter().zip(&tl.col[a..end]) {
+                    s -= v * zs.get(c as usize);
+                }
+                if chained {
+                    // the segment's first row reads its left neighbour from the strip before
+                    s -= tl.val[b - 1] * if i == lo { zs.get(i - 1) } else { prev };
+                }
+                zs.set(i, s);
+                prev = s;
+            }
+        });
+        wave.backward(&|lo, hi| unsafe {
+            let mut prev = 0.0;
+            for i in (lo..hi).rev() {
+                let (a, b) = (tu.ptr[i], tu.ptr[i + 1]);
+                let chained = b > a && tu.col[b - 1] as usize == i + 1;
+                let end = if chained { b - 1 } else { b };
+                let mut s = zs.get(i);
+                for (v, &c) in tu.val[a..end].iter().zip(&tu.col[a..end]) {
+                    s -= v * zs.get(c as usize);
+                }
+                if chained {
+                    s -= tu.val[b - 1] * if i + 1 == hi { zs.get(i + 1) } else { prev };
+                }
+                zs.set(i, s);
+                prev = s;
+            }
+        });
+        // r · z over the matrix's blocks (not the sweep's segments, which depend on threads)
+        let z = &*z;
+        exec::sum(starts, (), &|b, ()| dot(&r[starts[b]..starts[b + 1]], &z[starts[b]..starts[b + 1]]))
+    }
+
+    /// `z = P⁻¹ r` over all blocks, without the coarse level; returns `r · z` (summed in the
+    /// blocks' tree) and, with `coarse`, writes the coarse residual `R r`.
+    fn precondition(&self, m: &SystemMatrix, r: &[f64], z: &mut [f64], coarse: Option<&mut Coarse>) -> f64 {
+        if let Some(wave) = &self.wave {
+            return self.precondition_pipelined(wave, &m.starts, r, z);
+        }
+        let blocks = &self.blocks;
+        let (rc, stride) = match coarse {
+            Some(c) => (&mut c.residual[..], 1),
+            None => (&mut [][..], 0),
+        };
+        exec::sum(blocks, (z, PerBlock(rc, stride)), &|b, (z, rc): (&mut [f64], PerBlock<'_, f64>)| {
+            let (lo, hi) = (blocks[b], blocks[b + 1]);
+            if stride == 1 {
+                rc.0[0] = unknown_sum(m, lo, &r[lo..hi]);
+            }
+            self.precondition_block(lo, &r[lo..hi], z)
+        })
     }
 
     /// Solve `M x = b` from the initial guess in `x`.
     pub fn solve(&mut self, m: &SystemMatrix, b: &[f64], x: &mut [f64], tol: f64, max_iterations: usize) -> PcgOutcome {
-        let bnorm = dot(b, b).sqrt();
-        if bnorm == 0.0 {
-            x.fill(0.0);
-            return PcgOutcome { iterations: 0, initial_residual: 0.0, relative_residual: 0.0, converged: true };
-        }
+        let starts = &m.starts;
         let mut r = std::mem::take(&mut self.r);
         let mut z = std::mem::take(&mut self.z);
         let mut d = std::mem::take(&mut self.d);
         let mut q = std::mem::take(&mut self.q);
-        m.mul(x, &mut q);
-        for ((ri, bi), qi) in r.iter_mut().zip(b).zip(&q) {
-            *ri = bi - qi;
-        }
-        let mut rr = dot(&r, &r);
-        let initial = rr.sqrt() / bnorm;
-        let target = (tol * bnorm).powi(2);
-        let mut iterations = 0;
-        if rr > target {
-            self.precondition(m, &r, &mut z);
-            d.copy_from_slice(&z);
-            let mut rz = dot(&r, &z);
-            while iterations < max_iterations {
-                iterations += 1;
-                m.mul(&d, &mut q);
-                let alpha = rz / dot(&d, &q);
-                rr = update(alpha, &d, &q, x, &mut r);
-                if rr <= target {
-                    break;
+        let mut coarse = self.coarse.take();
+        // r = b - M x; ‖b‖², ‖r‖²
+        let [bb, mut rr] = exec::sums(starts, &mut r[..], &|blk, r: &mut [f64]| {
+            let (mut bb, mut rr) = (0.0, 0.0);
+            for (ri, i) in r.iter_mut().zip(starts[blk]..) {
+                *ri = b[i] - m.row_dot(i, x);
+                bb += b[i] * b[i];
+                rr += *ri * *ri;
+            }
+            [bb, rr]
+        });
+        let bnorm = bb.sqrt();
+        let out = if bnorm == 0.0 {
+            x.fill(0.0);
+            PcgOutcome { iterations: 0, initial_residual: 0.0, relative_residual: 0.0, converged: true }
+        } else {
+            let initial = rr.sqrt() / bnorm;
+            let target = (tol * bnorm).powi(2);
+            let mut iterations = 0;
+            // the block preconditioners fuse into the residual update (one pass per iteration)
+            let fused = self.preconditioner.blocked();
+            if rr > target {
+                let mut rz = self.precondition(m, &r, &mut z, coarse.as_deref_mut());
+                if let Some(c) = &mut coarse {
+                    rz += c.solve();
                 }
-                self.precondition(m, &r, &mut z);
-                let rz_new = dot(&r, &z);
-                let beta = rz_new / rz;
-                rz = rz_new;
-                for (di, zi) in d.iter_mut().zip(&z) {
-                    *di = zi + beta * *di;
+                direction(m, &mut d, &z, None, coarse.as_deref());
+                while iterations < max_iterations {
+                    iterations += 1;
+                    // q = M d, d·q
+                    let dq = exec::sum(starts, &mut q[..], &|blk, q: &mut [f64]| {
+                        let lo = starts[blk];
+                        for (qi, i) in q.iter_mut().zip(lo..) {
+                            *qi = m.row_dot(i, &d);
+                        }
+                        dot(&d[lo..lo + q.len()], q)
+                    });
+                    let alpha = rz / dq;
+                    // x += α d, r -= α q, ‖r‖² (and, fused, z = P_bj⁻¹ r, r·z, R r)
+                    let (rc, stride) = match &mut coarse {
+                        Some(c) => (&mut c.residual[..], 1),
+                        None => (&mut [][..], 0),
+                    };
+                    let data = (&mut x[..], &mut r[..], &mut z[..], PerBlock(rc, stride));
+                    type Piece<'a> = (&'a mut [f64], &'a mut [f64], &'a mut [f64], PerBlock<'a, f64>);
+                    let [rr_new, rz_new] = exec::sums(starts, data, &|blk, (x, r, z, rc): Piece<'_>| {
+                        let lo = starts[blk];
+                        let hi = lo + x.len();
+                        let rr = update(alpha, &d[lo..hi], &q[lo..hi], x, r);
+                        if !fused {
+                            return [rr, 0.0];
+                        }
+                        if stride == 1 {
+                            rc.0[0] = unknown_sum(m, lo, r);
+                        }
+                        [rr, self.precondition_block(lo, r, z)]
+                    });
+                    rr = rr_new;
+                    if rr <= target {
+                        break;
+                    }
+                    let mut rz_new = if fused { rz_new } else { self.precondition(m, &r, &mut z, None) };
+                    if let Some(c) = &mut coarse {
+                        rz_new += c.solve();
+                    }
+                    let beta = rz_new / rz;
+                    rz = rz_new;
+                    direction(m, &mut d, &z, Some(beta), coarse.as_deref());
                 }
             }
-        }
+            let relative = rr.sqrt() / bnorm;
+            PcgOutcome { iterations, initial_residual: initial, relative_residual: relative, converged: rr <= target }
+        };
         self.r = r;
         self.z = z;
         self.d = d;
         self.q = q;
-        let relative = rr.sqrt() / bnorm;
-        PcgOutcome { iterations, initial_residual: initial, relative_residual: relative, converged: rr <= target }
+        self.coarse = coarse;
+        out
     }
 }
 
-/// Lanes of the reductions: independent partial sums break the floating-point add chain and
-/// let the compiler vectorise.
+/// Lanes of the block sums: independent partial sums break the floating-point add chain and
+/// let the compiler vectorise (the order is fixed by the block's length alone).
 const LANES: usize = 8;
 
 /// `a · b` with `LANES` partial sums.
@@ -231,7 +425,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     acc.iter().sum::<f64>() + tail
 }
 
-/// `x += α d`, `r -= α q`, returning `r · r`.
+/// `x += α d`, `r -= α q`, returning `r · r` (`LANES` partial sums).
 #[inline]
 fn update(alpha: f64, d: &[f64], q: &[f64], x: &mut [f64], r: &mut [f64]) -> f64 {
     let mut acc = [0.0; LANES];
@@ -257,10 +451,65 @@ fn update(alpha: f64, d: &[f64], q: &[f64], x: &mut [f64], r: &mut [f64]) -> f64
     acc.iter().sum::<f64>() + tail
 }
 
-/// One strict triangle of the matrix, scaled row by row by the pivot inverse.
+/// The (M)IC(0) pivot inverse of row `i` (its block starting at row `lo`):
+/// `d_i = m_ii - Σ_{j<i} m_ij² / d_j - ω Σ_{dropped} (m_ij / d_j) m_jl`, the unmodified pivot if
+/// that is not positive; `inv_d(j)` reads `1/d_j` of a lower neighbour.
+#[inline]
+fn pivot(m: &SystemMatrix, fill: &[(u32, u32)], omega: f64, i: usize, lo: usize, inv_d: impl Fn(usize) -> f64) -> f64 {
+    let mut plain = m.val[m.diag[i]];
+    for e in m.row_ptr[i]..m.diag[i] {
+        let j = m.col[e];
+        if j >= lo {
+            plain -= m.val[e] * m.val[e] * inv_d(j);
+        }
+    }
+    let mut dropped = 0.0;
+    for &(eij, ejl) in fill {
+        let j = m.col[eij as usize];
+        dropped += m.val[eij as usize] * m.val[ejl as usize] * inv_d(j);
+    }
+    let modified = plain - omega * dropped;
+    1.0 / if modified > 0.0 { modified } else { plain }
+}
+
+/// `Σ r_i` over the unknown rows of the block starting at row `lo` (`r`: its rows): the
+/// block's entry of the coarse residual `R r`.
+#[inline]
+fn unknown_sum(m: &SystemMatrix, lo: usize, r: &[f64]) -> f64 {
+    r.iter().zip(&m.dirichlet[lo..]).filter(|(_, dir)| !**dir).map(|(ri, _)| ri).sum()
+}
+
+/// The search direction `d = z + Rᵀ e + β d` (`e` the coarse correction, if any; `β = None`:
+/// the first direction, `d = z + Rᵀ e`).
+fn direction(m: &SystemMatrix, d: &mut [f64], z: &[f64], beta: Option<f64>, coarse: Option<&Coarse>) {
+    let starts = &m.starts;
+    exec::for_each(starts, d, &|blk, d: &mut [f64]| {
+        let lo = starts[blk];
+        let z = &z[lo..lo + d.len()];
+        match (coarse, beta) {
+            (None, None) => d.copy_from_slice(z),
+            (None, Some(beta)) => {
+                for (di, zi) in d.iter_mut().zip(z) {
+                    *di = zi + beta * *di;
+                }
+            }
+            (Some(c), beta) => {
+                let e = c.correction[blk];
+                let beta = beta.unwrap_or(0.0);
+                for ((di, zi), &dir) in d.iter_mut().zip(z).zip(&m.dirichlet[lo..]) {
+                    let zi = if dir { *zi } else { zi + e };
+                    *di = if beta == 0.0 { zi } else { zi + beta * *di };
+                }
+            }
+        }
+    });
+}
+
+/// One strict triangle of the matrix restricted to the preconditioner's blocks, scaled row
+/// by row by the pivot inverse.
 #[derive(Clone, Debug)]
 struct Triangle {
-    ptr: Vec<u32>,
+    ptr: Vec<usize>,
     col: Vec<u32>,
     val: Vec<f64>,
     /// Position in the matrix of each entry.
@@ -268,52 +517,51 @@ struct Triangle {
 }
 
 impl Triangle {
-    fn new(m: &SystemMatrix, upper: bool) -> Self {
-        let (mut ptr, mut col, mut src) = (vec![0u32], Vec::new(), Vec::new());
-        for i in 0..m.n {
-            if upper {
-                for e in (m.diag[i] + 1..m.row_ptr[i + 1]).rev() {
+    fn new(m: &SystemMatrix, blocks: &[usize], upper: bool) -> Self {
+        let (mut ptr, mut col, mut src) = (vec![0usize], Vec::new(), Vec::new());
+        for blk in 0..blocks.len() - 1 {
+            let (lo, hi) = (blocks[blk], blocks[blk + 1]);
+            for i in lo..hi {
+                let entries: Vec<usize> = if upper {
+                    (m.diag[i] + 1..m.row_ptr[i + 1]).rev().collect()
+                } else {
+                    (m.row_ptr[i]..m.diag[i]).collect()
+                };
+                for e in entries.into_iter().filter(|&e| (lo..hi).contains(&m.col[e])) {
                     col.push(m.col[e] as u32);
                     src.push(e as u32);
                 }
-            } else {
-                for e in m.row_ptr[i]..m.diag[i] {
-                    col.push(m.col[e] as u32);
-                    src.push(e as u32);
-                }
+                ptr.push(col.len());
             }
-            ptr.push(col.len() as u32);
         }
         let val = vec![0.0; col.len()];
         Self { ptr, col, val, src }
     }
-
-    fn scale(&mut self, m: &SystemMatrix, inv_d: &[f64]) {
-        for i in 0..m.n {
-            for e in self.ptr[i] as usize..self.ptr[i + 1] as usize {
-                self.val[e] = m.val[self.src[e] as usize] * inv_d[i];
-            }
-        }
-    }
 }
 
-/// The fill-in pairs that IC(0) drops, row by row (see [`Pcg::fill`]).
-fn dropped_fill(m: &SystemMatrix) -> (Vec<(u32, u32)>, Vec<usize>) {
+/// The fill-in pairs that IC(0) drops inside the blocks, row by row (see [`Pcg::fill`]).
+fn dropped_fill(m: &SystemMatrix, blocks: &[usize]) -> (Vec<(u32, u32)>, Vec<usize>) {
     let mut fill = Vec::new();
     let mut ptr = Vec::with_capacity(m.n + 1);
     ptr.push(0);
-    for i in 0..m.n {
-        let row_i = &m.col[m.row_ptr[i]..m.row_ptr[i + 1]];
-        for eij in m.row_ptr[i]..m.diag[i] {
-            let j = m.col[eij];
-            for ejl in m.diag[j] + 1..m.row_ptr[j + 1] {
-                let l = m.col[ejl];
-                if l != i && row_i.binary_search(&l).is_err() {
-                    fill.push((eij as u32, ejl as u32));
+    for blk in 0..blocks.len() - 1 {
+        let inside = blocks[blk]..blocks[blk + 1];
+        for i in inside.clone() {
+            let row_i = &m.col[m.row_ptr[i]..m.row_ptr[i + 1]];
+            for eij in m.row_ptr[i]..m.diag[i] {
+                let j = m.col[eij];
+                if !inside.contains(&j) {
+                    continue;
+                }
+                for ejl in m.diag[j] + 1..m.row_ptr[j + 1] {
+                    let l = m.col[ejl];
+                    if l != i && inside.contains(&l) && row_i.binary_search(&l).is_err() {
+                        fill.push((eij as u32, ejl as u32));
+                    }
                 }
             }
+            ptr.push(fill.len());
         }
-        ptr.push(fill.len());
     }
     (fill, ptr)
 }
