@@ -3,7 +3,7 @@
 //! to rest without the sweep loop hanging (the time-of-contact rule prevents collapse).
 mod common;
 
-fn fall_scene(dim: usize, r: f64) -> String {
+fn fall_scene(dim: usize, r: f64, resting: &str) -> String {
     let (size, n) = if dim == 2 { ("[15.0, 25.0]", 1500) } else { ("[6.0, 6.0, 12.0]", 2000) };
     format!(
         r#"
@@ -18,6 +18,7 @@ diameter = [0.35, 0.5]
 speed = 0.5
 [collisions]
 restitution = {r}
+resting = "{resting}"
 [run]
 duration = 4.0
 output_every = 1.0
@@ -26,7 +27,7 @@ output_every = 1.0
 }
 
 fn no_escape_small_overlap<const D: usize>() {
-    let mut b = common::build::<D>(&fall_scene(D, 0.8));
+    let mut b = common::build::<D>(&fall_scene(D, 0.8, "contact_dynamics"));
     let steps = b.derived.steps;
     let sim = &mut b.sim;
     let mut worst = 0.0f64;
@@ -54,7 +55,9 @@ fn grains_stay_in_box_overlap_bounded_3d() {
 }
 
 fn comes_to_rest<const D: usize>() {
-    let mut b = common::build::<D>(&fall_scene(D, 0.5));
+    // the paper's elastic rule alone (under contact dynamics the frictionless bed's surface is
+    // still flattening at 12 τ: kinetic energy 1.03e-4 of the peak, paper/dense_bed.md)
+    let mut b = common::build::<D>(&fall_scene(D, 0.5, "collisions"));
     let sim = &mut b.sim;
     let n = sim.grains.len() as f64;
     let m = sim.grains.total_measure() / n;
