@@ -140,9 +140,10 @@ pub struct CollisionSpec {
     /// Speed below which a grain counts as at rest for sleeping (default 0.1).
     #[serde(default)]
     pub sleep_speed: Option<f64>,
-    /// Time-of-contact: how resting contacts carry load — `contact_dynamics` (the default:
-    /// accumulated, warm-started contact impulses; `paper/dense_bed.md`) or `collisions` (the
-    /// elastic rule alone, the paper's scheme).
+    /// Time-of-contact: how resting contacts carry load — `collisions` (the default: the
+    /// elastic rule alone, the paper's scheme) or `contact_dynamics` (accumulated, warm-started
+    /// contact impulses, `paper/dense_bed.md`; set by the shipped sedimentation and dry-settle
+    /// scenes, whose packed beds it makes cheap).
     #[serde(default = "default_resting")]
     pub resting: String,
     /// Time-of-contact with `resting = "contact_dynamics"`: at most this many sweeps of the
@@ -174,7 +175,7 @@ fn default_backend() -> String {
     "time_of_contact".into()
 }
 fn default_resting() -> String {
-    "contact_dynamics".into()
+    "collisions".into()
 }
 fn default_restitution() -> f64 {
     0.8
