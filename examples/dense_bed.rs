@@ -47,11 +47,13 @@ fn main() {
         }
         i += 2;
     }
+    // the scene sets contact dynamics; the warm-up and the first two variants use the elastic rule
+    let elastic = vec!["collisions.resting=collisions".to_string()];
     let text = std::fs::read_to_string(format!("{}/scenes/sedimentation_2d.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let state = match std::fs::read(&state_path) {
         Ok(s) => s,
         Err(_) => {
-            let mut b = build(&text, &[]);
+            let mut b = build(&text, &elastic);
             let t0 = Instant::now();
             b.sim.advance_steps((warm / b.sim.dt).round() as u64).unwrap();
             eprintln!("warm-up to {warm} τ: {:.1} s", t0.elapsed().as_secs_f64());
@@ -62,12 +64,12 @@ fn main() {
         }
     };
     let variants: Vec<(&str, Vec<String>)> = vec![
-        ("awake", vec![]),
-        ("sleep", vec!["collisions.sleep=true".into()]),
+        ("awake", elastic.clone()),
+        ("sleep", vec!["collisions.resting=collisions".into(), "collisions.sleep=true".into()]),
         ("contact_dynamics", vec!["collisions.resting=contact_dynamics".into()]),
     ];
     for (name, sets) in variants {
-        let mut b = build(&text, &[]);
+        let mut b = build(&text, &elastic);
         b.sim.load_state(&mut Decoder::new(&state)).unwrap();
         if !sets.is_empty() {
             b.sim.collider = build(&text, &sets).sim.collider;
