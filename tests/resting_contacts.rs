@@ -1,69 +1,12 @@
 //! Resting contacts by contact impulses (`collisions.resting = "contact_dynamics"`,
-//! `paper/dense_bed.md`): dilute collisions keep the paper's time-of-contact rules exactly; a
+//! `paper/dense_bed.md`; dilute binary collisions with it on: `tests/toc_binary.rs`): a
 //! bed made by grainflow's own settler carries its weight on the floor, stays at rest without
 //! heating and within the overlap bound, at a cost per grain and step that does not grow with
 //! the bed's depth; checkpoints resume bit-identically.
 mod common;
 
-use grainflow::collide::{Collider, CollisionBackend, RestingConfig, TimeOfContact};
-use grainflow::domain::Domain;
-use grainflow::grains::Grains;
+use grainflow::collide::Collider;
 use grainflow::sim::Simulation;
-use grainflow::space::Vector;
-
-/// Two grains meeting head-on (obliquely) with the resting solver on: the normal relative
-/// velocity reverses with factor r (an impact, far above the resting threshold) and momentum
-/// is conserved, as without it.
-fn binary<const D: usize>(r: f64, r1: f64, r2: f64) -> (f64, f64, Vector<D>, Vector<D>) {
-    let domain = Domain::new(Vector::<D>::from_element(20.0), [false; D]);
-    let mut g = Grains::<D>::with_capacity(2);
-    let mut x1 = Vector::<D>::from_element(10.0);
-    let mut x2 = x1;
-    x1[0] = 10.0 - r1 - 0.05;
-    x2[0] = 10.0 + r2 + 0.05;
-    x2[1] += 0.1 * r2;
-    let mut v1 = Vector::<D>::zeros();
-    v1[0] = 1.0;
-    v1[1] = 0.3;
-    let mut v2 = Vector::<D>::zeros();
-    v2[0] = -0.5;
-    g.push(x1, v1, r1, 0);
-    g.push(x2, v2, r2, 0);
-    let p0 = g.momentum();
-    let mut toc = TimeOfContact::<D>::new(r, 0.1).with_resting(RestingConfig::default());
-    let mut first = None;
-    for step in 0..400 {
-        let dv = g.vel[1] - g.vel[0];
-        toc.step(&mut g, &domain, 0.0, 1e-3, step).unwrap();
-        let n = domain.delta(&g.pos[0], &g.pos[1]).normalize();
-        if g.collisions[0] > 0 && first.is_none() {
-            first = Some((dv.dot(&n), (g.vel[1] - g.vel[0]).dot(&n)));
-        }
-    }
-    let (vn, vn_after) = first.expect("the grains collided");
-    (vn, vn_after, p0, g.momentum())
-}
-
-fn dilute_unchanged<const D: usize>() {
-    for r in [0.0, 0.5, 0.8, 1.0] {
-        for (r1, r2) in [(0.25, 0.25), (0.2, 0.5)] {
-            let (vn, vn_after, p0, p1) = binary::<D>(r, r1, r2);
-            assert!(vn < 0.0);
-            assert!((vn_after + r * vn).abs() < 1e-12, "{D}D r = {r}: v_n' = {vn_after}, expected {}", -r * vn);
-            assert!((p1 - p0).norm() < 1e-12 * p0.norm(), "{D}D: momentum {p0} → {p1}");
-        }
-    }
-}
-
-#[test]
-fn dilute_binary_collision_unchanged_2d() {
-    dilute_unchanged::<2>();
-}
-
-#[test]
-fn dilute_binary_collision_unchanged_3d() {
-    dilute_unchanged::<3>();
-}
 
 /// A bed poured and settled by grainflow's settler, `width` wide with `count` grains.
 fn bed(dim: usize, count: usize, height: f64, resting: &str) -> String {

@@ -1,11 +1,12 @@
 //! Two grains colliding head-on: the normal relative velocity reverses with factor r, and
-//! momentum is conserved for unequal masses.
-use grainflow::collide::{CollisionBackend, TimeOfContact};
+//! momentum is conserved for unequal masses — under the elastic rule alone and with the
+//! resting-contact solver on (an impact far above its resting threshold keeps the paper's rules).
+use grainflow::collide::{CollisionBackend, RestingConfig, TimeOfContact};
 use grainflow::domain::Domain;
 use grainflow::grains::Grains;
 use grainflow::space::Vector;
 
-fn binary<const D: usize>(r: f64, r1: f64, r2: f64) -> (f64, f64, Vector<D>, Vector<D>) {
+fn binary<const D: usize>(r: f64, r1: f64, r2: f64, resting: bool) -> (f64, f64, Vector<D>, Vector<D>) {
     let size = Vector::<D>::from_element(20.0);
     let domain = Domain::new(size, [false; D]);
     let mut g = Grains::<D>::with_capacity(2);
@@ -24,6 +25,9 @@ fn binary<const D: usize>(r: f64, r1: f64, r2: f64) -> (f64, f64, Vector<D>, Vec
     g.push(x2, v2, r2, 0);
     let p0 = g.momentum();
     let mut toc = TimeOfContact::<D>::new(r, 0.1);
+    if resting {
+        toc = toc.with_resting(RestingConfig::default());
+    }
     let mut normal_before = None;
     for step in 0..400 {
         let dv = g.vel[1] - g.vel[0];
@@ -41,14 +45,14 @@ fn binary<const D: usize>(r: f64, r1: f64, r2: f64) -> (f64, f64, Vector<D>, Vec
     (vn, vn_after, p0, g.momentum())
 }
 
-fn check<const D: usize>() {
+fn check<const D: usize>(resting: bool) {
     for r in [0.0, 0.1, 0.5, 0.8, 1.0] {
-        let (vn, vn_after, p0, p1) = binary::<D>(r, 0.25, 0.25);
+        let (vn, vn_after, p0, p1) = binary::<D>(r, 0.25, 0.25, resting);
         assert!(vn < 0.0);
         assert!((vn_after + r * vn).abs() < 1e-14, "r = {r}: v_n' = {vn_after}, expected {}", -r * vn);
         assert!((p1 - p0).norm() < 1e-14);
         // unequal masses
-        let (vn, vn_after, p0, p1) = binary::<D>(r, 0.2, 0.5);
+        let (vn, vn_after, p0, p1) = binary::<D>(r, 0.2, 0.5, resting);
         assert!((vn_after + r * vn).abs() < 1e-14);
         assert!((p1 - p0).norm() < 1e-13 * p0.norm(), "momentum {p0} → {p1}");
     }
@@ -56,10 +60,21 @@ fn check<const D: usize>() {
 
 #[test]
 fn binary_collision_restitution_and_momentum_2d() {
-    check::<2>();
+    check::<2>(false);
 }
 
 #[test]
 fn binary_collision_restitution_and_momentum_3d() {
-    check::<3>();
+    check::<3>(false);
+}
+
+/// Dilute collisions are unchanged with `collisions.resting = "contact_dynamics"`.
+#[test]
+fn binary_collision_unchanged_with_resting_contacts_2d() {
+    check::<2>(true);
+}
+
+#[test]
+fn binary_collision_unchanged_with_resting_contacts_3d() {
+    check::<3>(true);
 }

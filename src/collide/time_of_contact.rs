@@ -30,6 +30,18 @@ const REORDER_EVERY_BUILDS: u64 = 16;
 /// Wall contacts are encoded in the partner slot as `WALL_BASE + 2·axis + side`.
 const WALL_BASE: u32 = u32::MAX - 16;
 
+/// The partner code of the wall at `side` (0: at 0, 1: at `L`) of `axis`.
+#[inline(always)]
+const fn wall(axis: usize, side: usize) -> u32 {
+    WALL_BASE + (2 * axis + side) as u32
+}
+
+/// The partner code of the floor.
+#[inline(always)]
+const fn floor<const D: usize>() -> u32 {
+    wall(D - 1, 0)
+}
+
 /// A pair approaches only if `v_rel·n̂ < -APPROACH_EPS (|v_i| + |v_j|)` (squared form below).
 /// A collision at `r = 0` leaves `v_rel·n̂` at round-off, of either sign; without this floor the
 /// sweeps keep colliding round-off approach speeds (elastically, by the recency rule), each
@@ -215,13 +227,7 @@ impl<const D: usize> TimeOfContact<D> {
                     max_ov = max_ov.max((r - x[k]) / (2.0 * r));
                     let mut n = Vector::<D>::zeros();
                     n[k] = -1.0;
-                    self.contacts.push(Contact {
-                        i: i as u32,
-                        j: WALL_BASE + 2 * k as u32,
-                        n,
-                        p: 0,
-                        overlap: r - x[k],
-                    });
+                    self.contacts.push(Contact { i: i as u32, j: wall(k, 0), n, p: 0, overlap: r - x[k] });
                 }
                 if x[k] > domain.size[k] - r || (x[k] > domain.size[k] - r * margin && near(1)) {
                     max_ov = max_ov.max((x[k] + r - domain.size[k]) / (2.0 * r));
@@ -229,7 +235,7 @@ impl<const D: usize> TimeOfContact<D> {
                     n[k] = 1.0;
                     self.contacts.push(Contact {
                         i: i as u32,
-                        j: WALL_BASE + 2 * k as u32 + 1,
+                        j: wall(k, 1),
                         n,
                         p: 0,
                         overlap: x[k] + r - domain.size[k],
@@ -389,7 +395,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
         // 2. impacts by the paper's rules; with the resting solver only those faster than
         // its impact speed and not load-bearing
         let impact_speed = self.resting.as_ref().map(|rest| &rest.impact_speed[..]);
-        let floor = WALL_BASE + 2 * (D as u32 - 1);
+        let floor = floor::<D>();
         let mut floor_impulse = 0.0;
         self.work.clear();
         self.work.extend(0..self.contacts.len() as u32);

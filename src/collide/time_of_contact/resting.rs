@@ -44,7 +44,7 @@
 //! grain and wall; between list builds a contact finds its impulse by its pair index, across a
 //! build (and the grain reordering that may follow it) by its two grains.
 
-use super::{Contact, WALL_BASE};
+use super::{Contact, WALL_BASE, floor};
 use crate::grains::Grains;
 use crate::neighbors::VerletList;
 use crate::space::Vector;
@@ -421,7 +421,7 @@ impl Resting {
         let pos = &mut grains.pos;
         let rad = &grains.radius;
         let mut corrected = 0u64;
-        let mut floor = 0.0;
+        let mut floor_total = 0.0;
         for h in &self.held {
             if h.j >= WALL_BASE {
                 self.lambda_wall[h.slot as usize] = ABSENT;
@@ -430,14 +430,13 @@ impl Resting {
             }
         }
         self.held.clear();
-        let floor_code = WALL_BASE + 2 * (D as u32 - 1);
         for (c, k) in contacts.iter().enumerate() {
             let lam = self.lam[c];
             let i = k.i as usize;
             if k.j >= WALL_BASE {
                 self.lambda_wall[self.slot[c] as usize] = lam;
-                if k.j == floor_code {
-                    floor += lam;
+                if k.j == floor::<D>() {
+                    floor_total += lam;
                 }
             } else {
                 self.lambda_pair[self.slot[c] as usize] = lam;
@@ -463,7 +462,7 @@ impl Resting {
             }
         }
         self.stats.corrected = corrected;
-        self.floor_impulse = floor;
+        self.floor_impulse = floor_total;
     }
 
     /// Checkpoint: the load-bearing contacts with their impulses (the dense arrays are rebuilt
