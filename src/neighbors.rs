@@ -214,6 +214,20 @@ impl<const D: usize> VerletList<D> {
         true
     }
 
+    /// As [`update`](Self::update), checking only the grains `movers` for displacement: the
+    /// caller guarantees that no other grain moved since the last build (sleepers).
+    pub fn update_movers(&mut self, domain: &Domain<D>, pos: &[Vector<D>], radius: &[f64], movers: &[u32]) -> bool {
+        if self.ref_pos.len() == pos.len() {
+            let lim = 0.25 * self.skin * self.skin;
+            let far = |&i: &u32| domain.delta(&self.ref_pos[i as usize], &pos[i as usize]).norm_squared() > lim;
+            if !movers.iter().any(far) {
+                return false;
+            }
+        }
+        self.build(domain, pos, radius, radius.iter().copied().fold(0.0, f64::max));
+        true
+    }
+
     fn moved_too_far(&self, domain: &Domain<D>, pos: &[Vector<D>]) -> bool {
         let lim = 0.25 * self.skin * self.skin;
         pos.iter().zip(&self.ref_pos).any(|(x, x0)| domain.delta(x0, x).norm_squared() > lim)

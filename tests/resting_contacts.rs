@@ -10,6 +10,11 @@ use grainflow::sim::Simulation;
 
 /// A bed poured and settled by grainflow's settler, `width` wide with `count` grains.
 fn bed(dim: usize, count: usize, height: f64, resting: &str) -> String {
+    bed_sleeping(dim, count, height, resting, false)
+}
+
+/// The same, with sleeping grains on or off.
+fn bed_sleeping(dim: usize, count: usize, height: f64, resting: &str, sleep: bool) -> String {
     let size = if dim == 2 { format!("[12.0, {height}]") } else { format!("[4.0, 4.0, {height}]") };
     format!(
         r#"
@@ -25,6 +30,7 @@ settle_time = 3.0
 [collisions]
 restitution = 0.8
 resting = "{resting}"
+sleep = {sleep}
 [run]
 duration = 2.0
 output_every = 1.0
@@ -61,8 +67,8 @@ fn one_tau<const D: usize>(sim: &mut Simulation<D>) -> Tau {
     let (e0, p0) = (energy(sim), sim.grains.momentum()[D - 1]);
     let (mut ke, mut updates) = (0.0f64, 0u64);
     for _ in 0..steps {
-        sim.advance().unwrap();
-        updates += resting_stats(sim).updates;
+        let s = sim.advance().unwrap();
+        updates += resting_stats(sim).updates + s.collisions;
         ke = ke.max(sim.grains.kinetic_energy() / sim.grains.potential_energy(sim.gravity));
     }
     let t = sim.take_tally();
@@ -140,11 +146,79 @@ fn work_independent_of_depth_2d() {
     assert!(old_deep > 5.0 * old_shallow, "the elastic rule alone: deep {old_deep:.3} vs shallow {old_shallow:.3}");
 }
 
+fn sleepers<const D: usize>(sim: &Simulation<D>) -> usize {
+    match &sim.collider {
+        Collider::TimeOfContact(t) => t.sleeping(),
+        #[allow(unreachable_patterns)]
+        _ => unreachable!(),
+    }
+}
+
+/// Sleeping on top of contact dynamics (rest speed 10 g Δt): the settled bed falls asleep and
+/// stops moving, and what it carries still reaches the floor — the sleepers' weight and the
+/// impulses awake grains hand them go to the floor at once. Over the sixth τ: more than 90 % of
+/// the grains sleep, the floor load is the weight within 0.1 % and the momentum balance closes
+/// exactly, the kinetic energy is below 1e-6 of the potential energy, no overlap exceeds 1 % of
+/// a diameter, and the work (contact updates and collisions) per grain-step is below a tenth of
+/// the awake bed's. The sleeping bed stands where it was settled: its mean height lies between
+/// the settler's bed and the awake bed, which keeps compacting slowly (3D: −0.5 % over 6 τ,
+/// `paper/dense_bed.md`), within 0.1 %.
+fn settled_bed_sleeps<const D: usize>() {
+    let (count, height) = if D == 2 { (900, 16.0) } else { (1000, 12.0) };
+    let mut asleep = common::build::<D>(&bed_sleeping(D, count, height, "contact_dynamics", true));
+    let mut awake = common::build::<D>(&bed(D, count, height, "contact_dynamics"));
+    let height = |s: &Simulation<D>| s.grains.pos.iter().map(|x| x[D - 1]).sum::<f64>() / count as f64;
+    let h_settled = height(&awake.sim);
+    for _ in 0..5 {
+        let _ = one_tau(&mut asleep.sim);
+        let _ = one_tau(&mut awake.sim);
+    }
+    let (t, t_awake) = (one_tau(&mut asleep.sim), one_tau(&mut awake.sim));
+    let frac = sleepers(&asleep.sim) as f64 / count as f64;
+    let ke = asleep.sim.grains.kinetic_energy() / asleep.sim.grains.potential_energy(asleep.sim.gravity);
+    let (h, h_awake) = (height(&asleep.sim), height(&awake.sim));
+    eprintln!(
+        "{D}D sleeping: {frac:.3} asleep, floor load {:.6} W (balance {:.12}), overlap {:.2e} d, KE/PE {ke:.2e}, \
+         mean height {h:.5} vs awake {h_awake:.5} ({:+.3} %, settled {h_settled:.5}), updates per grain-step {:.3} vs awake {:.3}",
+        t.load,
+        t.balance,
+        t.overlap,
+        100.0 * (h / h_awake - 1.0),
+        t.updates,
+        t_awake.updates
+    );
+    assert!(frac > 0.9, "{D}D: only {frac:.3} of the bed sleeps");
+    assert!((t.load - 1.0).abs() < 1e-3, "{D}D: floor load {} of the weight", t.load);
+    assert!((t.balance - 1.0).abs() < 1e-9, "{D}D: floor impulse − Δp = {} W T", t.balance);
+    assert!(t.overlap <= 0.01, "{D}D: overlap {} of a diameter", t.overlap);
+    assert!(ke < 1e-6, "{D}D: kinetic energy {ke} of the potential energy");
+    assert!(
+        h > h_awake * (1.0 - 1e-3) && h < h_settled * (1.0 + 1e-3),
+        "{D}D: mean height {h} asleep, not between the awake bed's {h_awake} and the settler's {h_settled}"
+    );
+    assert!(
+        t.updates < 0.1 * t_awake.updates,
+        "{D}D: {} vs awake {} updates per grain-step",
+        t.updates,
+        t_awake.updates
+    );
+}
+
+#[test]
+fn settled_bed_sleeps_2d() {
+    settled_bed_sleeps::<2>();
+}
+
+#[test]
+fn settled_bed_sleeps_3d() {
+    settled_bed_sleeps::<3>();
+}
+
 /// A run with the resting solver saved mid-way and restored into a freshly built simulation
 /// continues bit-identically (the contacts and their impulses are in the state).
-fn resumes_bit_identically<const D: usize>() {
+fn resumes_bit_identically<const D: usize>(sleep: bool) {
     use grainflow::persist::{Decoder, Encoder};
-    let text = bed(D, if D == 2 { 600 } else { 700 }, 12.0, "contact_dynamics");
+    let text = bed_sleeping(D, if D == 2 { 600 } else { 700 }, 12.0, "contact_dynamics", sleep);
     let mut a = common::build::<D>(&text);
     a.sim.advance_steps(137).unwrap();
     let mut e = Encoder::new();
@@ -165,12 +239,14 @@ fn resumes_bit_identically<const D: usize>() {
 
 #[test]
 fn resting_run_resumes_bit_identically_2d() {
-    resumes_bit_identically::<2>();
+    resumes_bit_identically::<2>(false);
+    resumes_bit_identically::<2>(true);
 }
 
 #[test]
 fn resting_run_resumes_bit_identically_3d() {
-    resumes_bit_identically::<3>();
+    resumes_bit_identically::<3>(false);
+    resumes_bit_identically::<3>(true);
 }
 
 /// An unknown `collisions.resting` is refused with exit status 2 and a message naming the key,

@@ -342,11 +342,13 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             s.refresh(&self.verlet);
         }
         Self::free_flight(grains, domain, gravity, dt, self.sleep.as_ref());
-        let rmax = grains.max_radius();
         let mut permuted = false;
-        if self.verlet.update(domain, &grains.pos, &grains.radius, rmax)
-            && self.verlet.builds() % REORDER_EVERY_BUILDS == 1
-        {
+        // sleepers do not move: only the awake grains can have left the skin
+        let rebuilt = match self.sleep.as_ref() {
+            Some(s) => self.verlet.update_movers(domain, &grains.pos, &grains.radius, s.awake()),
+            None => self.verlet.update(domain, &grains.pos, &grains.radius, grains.max_radius()),
+        };
+        if rebuilt && self.verlet.builds() % REORDER_EVERY_BUILDS == 1 {
             // cell-sorted storage: grains close in space sit close in memory
             self.perm.clear();
             self.perm.extend_from_slice(self.verlet.cells().order());
@@ -355,7 +357,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
                 s.permute(&self.perm);
             }
             self.verlet.invalidate();
-            self.verlet.update(domain, &grains.pos, &grains.radius, rmax);
+            self.verlet.update(domain, &grains.pos, &grains.radius, grains.max_radius());
             permuted = true;
         }
         if let Some(rest) = self.resting.as_mut() {
@@ -375,10 +377,12 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             if let Some(rest) = self.resting.as_mut() {
                 rest.finish(&self.contacts, grains, domain);
             }
+            let mut floor_impulse = self.resting.as_ref().map_or(0.0, |r| r.floor_impulse);
             if let Some(s) = self.sleep.as_mut() {
-                s.update(grains, domain, &self.verlet, gravity);
+                floor_impulse += s.carried_weight(grains, gravity, dt);
+                floor_impulse += s.update(grains, domain, &self.verlet, gravity, dt);
             }
-            return Ok(StepStats { collisions: 0, max_overlap, iterations: 0, floor_impulse: 0.0 });
+            return Ok(StepStats { collisions: 0, max_overlap, iterations: 0, floor_impulse });
         }
         self.build_adjacency(n);
         if let Some(rest) = self.resting.as_mut() {
@@ -409,7 +413,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
                 let before = if c.j == floor { vel[c.i as usize][D - 1] } else { 0.0 };
                 let hit = match self.sleep.as_mut() {
                     Some(s) if c.j < WALL_BASE && (s.is_asleep(c.i as usize) || s.is_asleep(c.j as usize)) => {
-                        collide_sleeper(c, s, vel, mass, last, count, r, step, min_approach)
+                        collide_sleeper(c, s, vel, mass, last, count, r, step, min_approach, &mut floor_impulse)
                     }
                     _ => collide(c, vel, mass, last, count, r, step, min_approach),
                 };
@@ -466,7 +470,8 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             floor_impulse += rest.floor_impulse;
         }
         if let Some(s) = self.sleep.as_mut() {
-            s.update(grains, domain, &self.verlet, gravity);
+            floor_impulse += s.carried_weight(grains, gravity, dt);
+            floor_impulse += s.update(grains, domain, &self.verlet, gravity, dt);
         }
         Ok(StepStats { collisions, max_overlap, iterations: sweeps, floor_impulse })
     }
@@ -498,8 +503,10 @@ fn reflect<const D: usize>(
 }
 
 /// A contact with a sleeper (see [`sleep`]): struck faster than `wake_speed` it wakes and the
-/// pair collides normally; otherwise the awake grain is reflected as at a wall. Returns true if
-/// it collided.
+/// pair collides normally; otherwise the awake grain is reflected as at a wall, and the bed —
+/// rigid while it sleeps — hands the momentum it took to the floor (`floor_impulse`, the
+/// vertical momentum the awake grain received). Returns true if it collided.
+#[allow(clippy::too_many_arguments)]
 #[inline]
 fn collide_sleeper<const D: usize>(
     c: &Contact<D>,
@@ -511,6 +518,7 @@ fn collide_sleeper<const D: usize>(
     restitution: f64,
     step: u64,
     min_approach: f64,
+    floor_impulse: &mut f64,
 ) -> bool {
     let (iu, ju) = (c.i as usize, c.j as usize);
     // the contact search lists no pair of sleepers, and grains only wake during the sweeps
@@ -525,9 +533,11 @@ fn collide_sleeper<const D: usize>(
     }
     // the awake grain meets an immovable obstacle with normal `n` (pointing into it)
     let (a, n) = if sleep.is_asleep(ju) { (iu, c.n) } else { (ju, -c.n) };
+    let before = vel[a][D - 1];
     let hit = reflect(a, &n, vel, last, count, restitution, step, min_approach);
     if hit {
         sleep.hits[a] += 1;
+        *floor_impulse += mass[a] * (vel[a][D - 1] - before);
     }
     hit
 }

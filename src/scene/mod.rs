@@ -385,9 +385,18 @@ fn make_collider<const D: usize>(spec: &SceneSpec, skin: f64, speed: f64) -> Res
         "time_of_contact" => {
             let mut toc = crate::collide::TimeOfContact::new(c.restitution, skin);
             if c.sleep {
-                let mut cfg = crate::collide::SleepConfig::default();
+                // contact dynamics holds a bed at ½ g Δt: the rest speed follows dt; the elastic
+                // rule's bed boils at ~g Δt per layer: an absolute rest speed
+                let mut cfg = if c.resting == "contact_dynamics" {
+                    crate::collide::SleepConfig::default()
+                } else {
+                    crate::collide::SleepConfig::elastic_rule()
+                };
+                if let Some(w) = c.sleep_window {
+                    cfg.window = w;
+                }
                 if let Some(v) = c.sleep_speed {
-                    cfg.speed = v;
+                    cfg.speed = Some(v);
                     cfg.wake_speed = 5.0 * v;
                 }
                 toc = toc.with_sleep(cfg);

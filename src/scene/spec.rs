@@ -137,9 +137,15 @@ pub struct CollisionSpec {
     /// Time-of-contact: let grains at rest in a supported bed sleep (default false).
     #[serde(default)]
     pub sleep: bool,
-    /// Speed below which a grain counts as at rest for sleeping (default 0.1).
+    /// Absolute speed below which a grain counts as at rest for sleeping (default: 10 g Δt with
+    /// `resting = "contact_dynamics"`, 0.1 under the elastic rule,
+    /// [`crate::collide::SleepConfig`]); it also sets the wake speed to 5× it.
     #[serde(default)]
     pub sleep_speed: Option<f64>,
+    /// Time (τ) a grain must stay slower than the rest speed before it may sleep (default 0.1
+    /// with `resting = "contact_dynamics"`, none under the elastic rule).
+    #[serde(default)]
+    pub sleep_window: Option<f64>,
     /// Time-of-contact: how resting contacts carry load — `collisions` (the default: the
     /// elastic rule alone, the paper's scheme) or `contact_dynamics` (accumulated, warm-started
     /// contact impulses, `paper/dense_bed.md`; set by the shipped sedimentation and dry-settle
@@ -165,6 +171,7 @@ impl Default for CollisionSpec {
             substeps_per_contact: None,
             sleep: false,
             sleep_speed: None,
+            sleep_window: None,
             resting: default_resting(),
             resting_sweeps: None,
         }

@@ -26,6 +26,13 @@ pub(super) fn positive(key: &str, v: f64) -> Result<(), SceneError> {
     Ok(())
 }
 
+fn non_negative(key: &str, v: f64) -> Result<(), SceneError> {
+    if !(v.is_finite() && v >= 0.0) {
+        return Err(SceneError::invalid(key, v, "must be a finite number ≥ 0"));
+    }
+    Ok(())
+}
+
 /// Check every key of `spec` against what is allowed (everything that does not need the
 /// grains themselves).
 pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
@@ -103,6 +110,9 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
     }
     if let Some(k) = c.stiffness {
         positive("collisions.stiffness", k)?;
+    }
+    if let Some(v) = c.sleep_window {
+        non_negative("collisions.sleep_window", v)?;
     }
     if let Some(v) = c.sleep_speed {
         positive("collisions.sleep_speed", v)?;

@@ -440,6 +440,13 @@ impl Resting {
                 }
             } else {
                 self.lambda_pair[self.slot[c] as usize] = lam;
+                // a sleeping partner (immovable: inverse mass 0) hands the impulse it took to
+                // the floor; i receives −n̂ λ, j receives +n̂ λ
+                if self.inv_i[c] == 0.0 {
+                    floor_total += k.n[D - 1] * lam;
+                } else if self.inv_j[c] == 0.0 {
+                    floor_total -= k.n[D - 1] * lam;
+                }
             }
             self.held.push(Held { i: k.i, j: k.j, slot: self.slot[c], lambda: lam });
             if lam <= 0.0 {

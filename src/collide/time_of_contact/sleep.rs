@@ -9,7 +9,7 @@
 //! A grain **falls asleep** when (i) its speed stayed below `speed` for `steps` consecutive
 //! steps, (ii) the pressure acceleration on it is below `wake_accel · g`, and (iii) it is
 //! *supported*: it touches the floor, or a sleeping grain whose centre lies below its own
-//! (`(x_j − x_i)·ẑ < −½ (r_i + r_j)`). An asleep grain does not move: free flight skips it, its
+//! (`(x_j − x_i)·ẑ < 0`). An asleep grain does not move: free flight skips it, its
 //! velocity is zero, and a pair of sleepers is no contact. An awake grain meets a sleeper as
 //! an immovable obstacle (reflected like at a wall, with the same restitution rule) unless it
 //! approaches faster than `wake_speed`, or has already been reflected off sleepers
@@ -41,6 +41,13 @@ use crate::neighbors::VerletList;
 /// Touching, for the support test: centre distance below `(1 + TOUCH) (r_i + r_j)`.
 const TOUCH: f64 = 1e-3;
 
+/// A touching sleeper supports a grain if its centre lies below the grain's by more than this
+/// fraction of `r_i + r_j` (0: anywhere below its centre). The rest-speed test has already
+/// established that the grain is at rest; the support only makes sleep spread from the floor
+/// up (a grain momentarily slow at the apex of a flight touches nothing), and a stricter cone
+/// (½, 60° from the vertical) left grains in wide gaps — and every grain above them — awake.
+const SUPPORT_BELOW: f64 = 0.0;
+
 /// Reflections off sleepers one awake grain may take in one step before the sleeper it meets
 /// is woken: a grain wedged between two immovable sleepers would otherwise be reflected back and
 /// forth for ever (elastic by the recency rule), where two movable grains share the momentum.
@@ -54,10 +61,15 @@ pub const SUPPORT_EVERY: u32 = 8;
 /// When grains sleep and wake (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SleepConfig {
-    /// Speed below which a grain counts as at rest.
-    pub speed: f64,
-    /// Consecutive slow steps before it may fall asleep.
+    /// Speed below which a grain counts as at rest: `rest_speed · g Δt` (the speed a resting
+    /// grain gains in one step, so the test means the same at any dt), unless `speed` is set.
+    pub rest_speed: f64,
+    /// An absolute rest speed instead (`collisions.sleep_speed`).
+    pub speed: Option<f64>,
+    /// Consecutive slow steps before it may fall asleep (at least `window / Δt` of them).
     pub steps: u32,
+    /// Time a grain must have stayed slow before it may fall asleep.
+    pub window: f64,
     /// Approach speed above which a struck sleeper wakes.
     pub wake_speed: f64,
     /// Pressure acceleration, in units of g, above which a sleeper wakes (and no grain sleeps).
@@ -66,7 +78,35 @@ pub struct SleepConfig {
 
 impl Default for SleepConfig {
     fn default() -> Self {
-        Self { speed: 0.1, steps: 20, wake_speed: 0.5, wake_accel: 0.5 }
+        Self { rest_speed: REST_SPEED, speed: None, steps: 20, window: WINDOW, wake_speed: 0.5, wake_accel: 0.5 }
+    }
+}
+
+/// Default rest speed, in units of `g Δt`. A grain held by resting contacts moves at `½ g Δt`
+/// after the solve, plus the solver's tolerance (3 `g Δt`, [`super::RestingConfig`]); ten
+/// times `g Δt` is above that noise and far below any flow.
+pub const REST_SPEED: f64 = 10.0;
+
+/// Default slow window (in τ): a bed under contact dynamics still compacts — slowly and
+/// intermittently — after it has come down; a grain slow for 20 steps only would freeze it
+/// looser than it settles.
+pub const WINDOW: f64 = 0.1;
+
+impl SleepConfig {
+    /// For a bed under the elastic rule alone (no resting-contact solver): such a bed "boils"
+    /// at speeds of order `g Δt` per layer, so the rest speed is absolute, 0.1 (`paper/skip.md`).
+    pub fn elastic_rule() -> Self {
+        Self { speed: Some(0.1), window: 0.0, ..Self::default() }
+    }
+
+    /// Slow steps required at step length `dt`.
+    pub fn slow_steps(&self, dt: f64) -> u32 {
+        self.steps.max((self.window / dt).ceil().min(u32::MAX as f64) as u32)
+    }
+
+    /// The rest speed at step length `dt` under gravity `gravity`.
+    pub fn rest_speed_at(&self, gravity: f64, dt: f64) -> f64 {
+        self.speed.unwrap_or(self.rest_speed * gravity * dt)
     }
 }
 
@@ -220,6 +260,21 @@ impl Sleep {
         &self.active_pairs
     }
 
+    /// The impulse the floor gives the sleepers in a step of length `dt`: the bed is rigid
+    /// while it sleeps, so each sleeper's weight less its pressure force,
+    /// `Σ_sleepers m_i (g − a_i·ẑ) Δt`, goes to the floor at once (with the impulses awake grains
+    /// hand to sleepers, counted where they are given), and the floor load stays the weight of
+    /// a bed at rest.
+    ///
+    /// Called after the contact sweeps: the grains that sat out this step's free flight are the
+    /// sleepers now and those woken during the sweeps (`woken`, emptied at each refresh).
+    pub fn carried_weight<const D: usize>(&self, grains: &Grains<D>, gravity: f64, dt: f64) -> f64 {
+        let weight = |i: usize| grains.mass[i] * (gravity - grains.accel[i][D - 1]);
+        let asleep = self.sleepers.iter().map(|&i| i as usize).filter(|&i| self.asleep[i] != 0);
+        let woken = self.woken.iter().map(|&i| i as usize);
+        asleep.chain(woken).map(weight).sum::<f64>() * dt
+    }
+
     /// Follow the grains' permutation.
     pub fn permute(&mut self, perm: &[u32]) {
         permute_into(&mut self.asleep, perm, &mut self.scratch8);
@@ -228,21 +283,26 @@ impl Sleep {
     }
 
     /// End of a step: wake sleepers that lost their support or feel the gas, put slow
-    /// supported grains to sleep (velocity set to zero).
+    /// supported grains to sleep (velocity set to zero). Returns the vertical impulse that
+    /// stopped them, which the floor gives (the support they rest on is the bed's).
     pub fn update<const D: usize>(
         &mut self,
         grains: &mut Grains<D>,
         domain: &Domain<D>,
         verlet: &VerletList<D>,
         gravity: f64,
-    ) {
+        dt: f64,
+    ) -> f64 {
         let up = D - 1;
+        let rest = self.cfg.rest_speed_at(gravity, dt);
+        let slow_steps = self.cfg.slow_steps(dt);
+        let mut stopped = 0.0;
         let floor = !domain.periodic[up];
         self.hits.fill(0);
         self.since_support += 1;
         if self.since_support < SUPPORT_EVERY {
             // between support passes: count slow steps, wake sleepers the gas lifts
-            let (speed2, wake_a2) = (self.cfg.speed * self.cfg.speed, (self.cfg.wake_accel * gravity).powi(2));
+            let (speed2, wake_a2) = (rest * rest, (self.cfg.wake_accel * gravity).powi(2));
             for &i in &self.awake {
                 let i = i as usize;
                 if grains.vel[i].norm_squared() < speed2 {
@@ -257,7 +317,7 @@ impl Sleep {
                     self.wake(i);
                 }
             }
-            return;
+            return stopped;
         }
         self.since_support = 0;
         // support: the floor, or a touching sleeper below
@@ -278,14 +338,14 @@ impl Sleep {
                 continue;
             }
             // d points from i to j
-            if aj && d[up] < -0.5 * s {
+            if aj && d[up] < -SUPPORT_BELOW * s {
                 self.supported[i] = 1;
             }
-            if ai && d[up] > 0.5 * s {
+            if ai && d[up] > SUPPORT_BELOW * s {
                 self.supported[j] = 1;
             }
         }
-        let (speed2, wake_a2) = (self.cfg.speed * self.cfg.speed, (self.cfg.wake_accel * gravity).powi(2));
+        let (speed2, wake_a2) = (rest * rest, (self.cfg.wake_accel * gravity).powi(2));
         for i in 0..grains.len() {
             let lifted = grains.accel[i].norm_squared() > wake_a2;
             if self.asleep[i] != 0 {
@@ -299,12 +359,15 @@ impl Sleep {
             } else {
                 self.slow[i] = 0;
             }
-            if self.slow[i] >= self.cfg.steps && self.supported[i] != 0 && !lifted {
+            if self.slow[i] >= slow_steps && self.supported[i] != 0 && !lifted {
                 self.asleep[i] = 1;
                 self.dirty = true;
+                // stopped by its support, hence by the floor: the momentum goes there
+                stopped -= grains.mass[i] * grains.vel[i][up];
                 grains.vel[i].fill(0.0);
             }
         }
+        stopped
     }
 }
 
