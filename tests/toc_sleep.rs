@@ -182,3 +182,57 @@ fn sleeping_run_resumes_bit_identically_2d() {
 fn sleeping_run_resumes_bit_identically_3d() {
     sleeping_run_resumes_bit_identically::<3>();
 }
+
+/// A gas bed under contact dynamics at the scene's recommended dt (the fluidized-bed scene's
+/// settings, 2000 grains, 20 l wide): with the gas at rest the bed, still consolidating after
+/// the settler, falls asleep within 8 τ (rest speed relative to g Δt, so sleeping holds at the
+/// gas scenes' dt); once gas is injected across the floor above the bed's minimum
+/// fluidization (0.5 U0 from 8 τ), the pressure force on the grains approaches their weight
+/// and wakes the bed.
+#[test]
+fn gas_bed_sleeps_at_rest_and_wakes_when_fluidized() {
+    let text = r#"
+dim = 2
+seed = 4
+[domain]
+size = [20.0, 28.0]
+[grains]
+init = "settled"
+count = 2000
+diameter = [0.35, 0.5]
+[collisions]
+restitution = 0.8
+resting = "contact_dynamics"
+sleep = true
+[gas]
+peclet = 2e-4
+phi_min = 0.25
+solver = "implicit"
+tolerance = 1e-6
+top = "open"
+[[gas.injection]]
+region = "bottom"
+volume = 20.0
+start = 8.0
+end = 10.0
+[run]
+duration = 10.0
+output_every = 1.0
+"#;
+    let mut b = common::build::<2>(text);
+    let sim = &mut b.sim;
+    let n = sim.grains.len() as f64;
+    let dt = sim.dt;
+    sim.advance_steps((7.9 / dt).round() as u64).unwrap();
+    let at_rest = sleeping(sim) as f64 / n;
+    let ke = sim.grains.kinetic_energy() / sim.grains.potential_energy(sim.gravity);
+    sim.advance_steps((1.0 / dt).round() as u64).unwrap();
+    let fluidized = sleeping(sim) as f64 / n;
+    eprintln!(
+        "dt {dt:.3e}: asleep {at_rest:.3} with the gas at rest (KE/PE {ke:.2e}), {fluidized:.3} after 0.9 τ of 0.5 U0"
+    );
+    assert!(dt >= 5e-4, "the gas scene's recommended dt {dt}");
+    assert!(at_rest > 0.9, "only {at_rest:.3} of the bed sleeps with the gas at rest");
+    assert!(ke < 1e-6, "kinetic energy {ke} of the potential energy");
+    assert!(fluidized < 0.1, "{fluidized:.3} of the bed still sleeps with the gas flowing");
+}
