@@ -7,8 +7,8 @@
 //! the table there and no figures (for comparisons that must not replace the report's).
 //!
 //! Runs `scenes/sedimentation_2d.toml` at 8 initial densities (φs 0.22–0.48 after the 2/3 map,
-//! the scene's 50 τ, or `--duration T`) and `scenes/sedimentation_3d.toml` at 2 (40 000 spheres,
-//! twice the scene's column height; 20 τ each), two runs at a time, measures each run's settling
+//! the scene's 50 τ, or `--duration T`) and `scenes/sedimentation_3d.toml` at 2 (70 000 spheres,
+//! 3.5× the scene's column height; 50 τ), two runs at a time, measures each run's settling
 //! point by the paper's procedure (five records → one point), and writes `paper/fig4.csv`,
 //! `paper/fig4.png` (against eq. 20 and the model-consistent (1−φs)³/φs) and `paper/fig3.png`
 //! (the 2D run at φs ≈ 0.31, t = 30 τ). Run directories go to `out/fig4/`.
@@ -43,18 +43,16 @@ fn run_job<const D: usize>(job: &Job, duration: Option<f64>, extra: &[String]) -
     let fraction = job.phi_target / grainflow::space::fraction_map::<D>();
     let mut set = vec![format!("grains.fraction={fraction}"), format!("output.frames={}", job.fig3)];
     set.extend(extra.iter().cloned());
-    // 3D: 20 τ with records every 4 τ (five records, as in 2D), in a column of 40 000 spheres
-    // (the scene's 20 000 fill 8 l × 8 l only 32–43 l high: the front met the bed at ~17 τ
-    // (φs 0.40) and ~21 τ (0.30), and the 16–20 τ records measured the consolidating bed —
-    // φs 0.47–0.55 at v −0.39…−0.11 U0, or φs 0.22 at −0.46 U0 — dragging the combined point to
-    // −17.6 % / +22.9 %; see `examples/settling_study.rs`). Twice the height keeps a suspension
-    // beyond 30 τ, so 2D and 3D are measured over the same ages. 50 τ would take hours: the
-    // dense 3D bed forming below costs the time-of-contact sweeps O(layers) collisions per
-    // grain-step.
+    // 3D: the scene's 50 τ with records every 10 τ, as in 2D, in a column of 70 000 spheres.
+    // The scene's 20 000 fill 8 l × 8 l only 32–43 l high: the front met the bed at ~17 τ
+    // (φs 0.40) and ~21 τ (0.30), and later records measured the consolidating bed (φs
+    // 0.47–0.55 at v −0.39…−0.11 U0, dragging the combined point by −17.6 % / +22.9 %; see
+    // `examples/settling_study.rs`). 3.5× the height keeps a suspension beyond 50 τ. (Under the
+    // elastic rule alone this took hours: the dense bed forming below cost the sweeps O(layers)
+    // collisions per grain-step; contact dynamics with sleeping carries it at O(1).)
     if D == 3 {
-        set.push("grains.count=40000".into());
+        set.push("grains.count=70000".into());
     }
-    let duration = duration.or(if D == 3 { Some(20.0) } else { None });
     if let Some(t) = duration {
         set.push(format!("run.duration={t}"));
         set.push(format!("run.output_every={}", t / 5.0));
