@@ -1,8 +1,9 @@
 //! Where a long sedimentation run spends its work: the 2D sedimentation scene is run to
 //! `--warm` τ once with the elastic rule alone (state cached in `--state FILE`), then continued
 //! for `--steps` steps with each collision variant — the elastic rule alone (`awake`), with
-//! sleeping (`sleep`), and resting contacts by contact dynamics (`contact_dynamics`; its impulses
-//! start cold at the cached state, so the first steps rebuild the bed's load). Reported per
+//! sleeping (`sleep`), resting contacts by contact dynamics (`contact_dynamics`; its impulses
+//! start cold at the cached state, so the first steps rebuild the bed's load), and contact
+//! dynamics with sleeping (`contact_dynamics_sleep`, the scene's setting). Reported per
 //! variant and per height band: collisions and resting-solve contact updates per grain-step,
 //! median speed, the asleep fraction, and the wall time per grain-step.
 //!
@@ -47,8 +48,9 @@ fn main() {
         }
         i += 2;
     }
-    // the scene sets contact dynamics; the warm-up and the first two variants use the elastic rule
-    let elastic = vec!["collisions.resting=collisions".to_string()];
+    // the scene sets contact dynamics and sleeping; the warm-up and the first two variants use
+    // the elastic rule
+    let elastic = vec!["collisions.resting=collisions".to_string(), "collisions.sleep=false".to_string()];
     let text = std::fs::read_to_string(format!("{}/scenes/sedimentation_2d.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let state = match std::fs::read(&state_path) {
         Ok(s) => s,
@@ -66,7 +68,8 @@ fn main() {
     let variants: Vec<(&str, Vec<String>)> = vec![
         ("awake", elastic.clone()),
         ("sleep", vec!["collisions.resting=collisions".into(), "collisions.sleep=true".into()]),
-        ("contact_dynamics", vec!["collisions.resting=contact_dynamics".into()]),
+        ("contact_dynamics", vec!["collisions.resting=contact_dynamics".into(), "collisions.sleep=false".into()]),
+        ("contact_dynamics_sleep", vec!["collisions.resting=contact_dynamics".into(), "collisions.sleep=true".into()]),
     ];
     for (name, sets) in variants {
         let mut b = build(&text, &elastic);

@@ -6,8 +6,8 @@
 //! and down the column: O(n²) collisions per column and step, O(n) per grain. A 50 τ
 //! sedimentation run, whose bed grows to ~40 layers, spends over 90 % of its time there.
 //!
-//! A grain **falls asleep** when (i) its speed stayed below `speed` for `steps` consecutive
-//! steps, (ii) the pressure acceleration on it is below `wake_accel · g`, and (iii) it is
+//! A grain **falls asleep** when (i) its speed stayed below the rest speed for
+//! [`SleepConfig::slow_steps`] consecutive steps, (ii) the pressure acceleration on it is below `wake_accel · g`, and (iii) it is
 //! *supported*: it touches the floor, or a sleeping grain whose centre lies below its own
 //! (`(x_j − x_i)·ẑ < 0`). An asleep grain does not move: free flight skips it, its
 //! velocity is zero, and a pair of sleepers is no contact. An awake grain meets a sleeper as
@@ -25,14 +25,25 @@
 //! are appended); what remains per step is one flag test per grain for the slow counters and
 //! the gas wake test, and the support pass every [`SUPPORT_EVERY`] steps.
 //!
-//! When it takes hold: a bed falls asleep from the floor up only if its grains stay slower than
-//! `speed` for `steps` steps, and under the elastic rule a resting bed "boils" at speeds of order
-//! `g Δt` per layer. At the dry scenes' recommended dt (≈ 2.3e-4) a 35-layer 2D bed is 65–75 %
-//! asleep within 1–3 τ; at dt = 1e-3 under 3 % (`paper/time_vs_error.md`).
+//! When it takes hold depends on what holds the bed up:
+//! - **under contact dynamics** ([`super::resting`]) a grain at rest moves at `½ g Δt` after
+//!   the solve (its flight velocity is zero), whatever the depth: the rest speed is relative,
+//!   `10 g Δt` ([`REST_SPEED`]), held for [`WINDOW`] = 0.1 τ, and sleeping holds at any dt —
+//!   settled 2D/3D beds are > 99 % asleep within 6 τ of the settler, a gas bed at dt = 8e-4
+//!   entirely (`tests/resting_contacts.rs`, `tests/toc_sleep.rs`; `paper/dense_bed.md`);
+//! - **under the elastic rule alone** a resting bed "boils" at speeds of order `g Δt` per
+//!   layer, so the rest speed is absolute, 0.1 over 20 steps ([`SleepConfig::elastic_rule`]).
+//!   At the dry scenes' recommended dt (≈ 2.3e-4) a 35-layer 2D bed is 65–75 % asleep within
+//!   1–3 τ; at dt = 1e-3 under 3 % (`paper/time_vs_error.md`).
 //!
-//! What it costs in accuracy: momentum given to a sleeper goes to the floor at once (the bed is
-//! rigid), and grains slower than `speed` are stopped. Sleeping is off by default
-//! (`collisions.sleep`); `paper/skip.md` measures speed and error.
+//! The floor load stays the weight: the bed is rigid while it sleeps, so a sleeper's weight,
+//! the impulses awake grains hand it and the impulse that stops a grain falling asleep go to
+//! the floor at once ([`Sleep::carried_weight`], [`Sleep::update`]); the momentum balance
+//! closes to round-off. What it costs in accuracy: the bed freezes where it stands (a
+//! frictionless bed would go on compacting slowly, 3D: −0.5 % in height over 6 τ), and grains
+//! slower than the rest speed are stopped. Sleeping is off by default (`collisions.sleep`; the
+//! shipped contact-dynamics scenes set it); `paper/skip.md` and `paper/dense_bed.md` measure
+//! speed and error.
 
 use crate::domain::Domain;
 use crate::grains::{Grains, permute_into};
