@@ -264,6 +264,21 @@ impl<const D: usize> TimeOfContact<D> {
     }
 }
 
+/// Whether contact `ci` can collide in the impact sweeps: always without the resting solver;
+/// with it, unless it is load-bearing (impact speed ∞: `collide` would never hit it) — but a
+/// contact with a sleeper stays a candidate (struck faster than the wake speed, the sleeper
+/// wakes whatever the contact).
+#[inline(always)]
+fn impact_candidate<const D: usize>(
+    c: &Contact<D>,
+    ci: u32,
+    impact_speed: Option<&[f64]>,
+    sleep: Option<&Sleep>,
+) -> bool {
+    impact_speed.is_none_or(|v| v[ci as usize] < f64::INFINITY)
+        || sleep.is_some_and(|s| c.j < WALL_BASE && (s.is_asleep(c.i as usize) || s.is_asleep(c.j as usize)))
+}
+
 /// The elastic rule: a grain that collided in the current or the preceding step collides
 /// elastically (`r = 1`), which prevents inelastic collapse.
 #[inline(always)]
@@ -401,8 +416,13 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
         let impact_speed = self.resting.as_ref().map(|rest| &rest.impact_speed[..]);
         let floor = floor::<D>();
         let mut floor_impulse = 0.0;
+        // a load-bearing contact (impact speed ∞) never collides: the sweeps skip it
         self.work.clear();
-        self.work.extend(0..self.contacts.len() as u32);
+        for ci in 0..self.contacts.len() as u32 {
+            if impact_candidate(&self.contacts[ci as usize], ci, impact_speed, self.sleep.as_ref()) {
+                self.work.push(ci);
+            }
+        }
         while !self.work.is_empty() {
             sweeps += 1;
             let stamp = sweeps as u32;
@@ -445,7 +465,9 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
                 for &ci in &self.adj[self.adj_start[g] as usize..self.adj_start[g + 1] as usize] {
                     if self.contact_mark[ci as usize] != stamp {
                         self.contact_mark[ci as usize] = stamp;
-                        self.next.push(ci);
+                        if impact_candidate(&self.contacts[ci as usize], ci, impact_speed, self.sleep.as_ref()) {
+                            self.next.push(ci);
+                        }
                     }
                 }
             }
