@@ -226,6 +226,8 @@ pub struct DepositWork<const D: usize> {
     key: Vec<u32>,
     bins: GrainBins,
     chunks: Vec<usize>,
+    /// The grains in a top cell row, in grain order (the serial path's second pass).
+    top: Vec<u32>,
 }
 
 impl<const D: usize> DepositWork<D> {
@@ -269,6 +271,9 @@ pub fn deposit<const D: usize>(
     let blocks = slabs.len();
     chunk_starts(n, GRAIN_CHUNK, &mut work.chunks);
     work.cells.resize(n, Cell { lower: [0; D], upper: [0; D], frac: [0.0; D] });
+    if !exec::in_pool() {
+        return deposit_serial(&locator, slabs, pos, vel, radius, measure, volume, momentum, work);
+    }
     work.key.resize(n, 0);
     let chunks = &work.chunks;
     exec::for_each(
@@ -308,6 +313,52 @@ pub fn deposit<const D: usize>(
             }
         }
     });
+}
+
+/// [`deposit`] on one thread, with the same bits and no binning. A node of block `b` receives
+/// first from the grains of block `b` outside its top cell row (all in grain order), then the
+/// lower corners of block `b`'s top-row grains, then the upper corners of block `b - 1`'s
+/// (a node receives from both only when its block is one layer thick). So one pass in grain
+/// order over the grains outside every top cell row (locating each grain, keeping its cell),
+/// then the lower and then the upper corners of those inside, adds every node's terms in the
+/// blocked deposit's order.
+#[allow(clippy::too_many_arguments)]
+fn deposit_serial<const D: usize>(
+    locator: &Locator<D>,
+    slabs: &Slabs,
+    pos: &[Vector<D>],
+    vel: &[Vector<D>],
+    radius: &[f64],
+    measure: &[f64],
+    volume: &mut [f64],
+    momentum: &mut [Vector<D>],
+    work: &mut DepositWork<D>,
+) {
+    let blocks = slabs.len();
+    volume.fill(0.0);
+    momentum.fill(Vector::zeros());
+    let mut add = |i: usize, k: usize, w: f64| {
+        let m = measure[i];
+        volume[k] += w * m;
+        momentum[k] += vel[i] * (w * m);
+    };
+    work.top.clear();
+    for (i, cell) in work.cells.iter_mut().enumerate() {
+        let (c, j_layer) = locator.grain_cell_and_layer(&pos[i], radius[i]);
+        *cell = c;
+        let b = slabs.block_of_layer(j_layer);
+        if b + 1 < blocks && j_layer + 1 == slabs.layers(b).end {
+            work.top.push(i as u32);
+        } else {
+            c.for_each(|k, w| add(i, k, w));
+        }
+    }
+    // a block of one layer has both neighbours' top rows on its nodes: lower corners first
+    for upper in [false, true] {
+        for &i in &work.top {
+            work.cells[i as usize].for_each_half(upper, |k, w| add(i as usize, k, w));
+        }
+    }
 }
 
 /// Interpolate a node field to a point: `Σ_k s(x - x_k) field_k` (eq. 17).

@@ -129,7 +129,9 @@ impl Pcg {
         let omega = self.preconditioner.omega();
         let blocks = &self.blocks;
         let (fill, fill_ptr) = (&self.fill, &self.fill_ptr);
-        if let (Some(wave), Some(omega)) = (&self.wave, omega) {
+        if let (Some(wave), Some(omega)) = (&self.wave, omega)
+            && wave.pipelines()
+        {
             let inv_d = SharedVec::new(&mut self.inv_d);
             wave.forward(&|lo, hi| {
                 for i in lo..hi {
@@ -208,6 +210,15 @@ impl Pcg {
             }
             return rz;
         }
+        self.triangular_solves(lo, r, z);
+        r.iter().zip(z.iter()).map(|(a, b)| a * b).sum()
+    }
+
+    /// `z = (D + U)⁻¹ D (D + L)⁻¹ r` on the block starting at row `lo` (`r`, `z`: its rows),
+    /// serially on plain slices: the sweeps of [`Self::precondition_pipelined`] on one thread.
+    #[inline]
+    fn triangular_solves(&self, lo: usize, r: &[f64], z: &mut [f64]) {
+        let inv_d = &self.inv_d[lo..lo + r.len()];
         // (D + L) w = r  ⇔  w_i = d_i⁻¹ r_i - Σ_{j<i} (d_i⁻¹ m_ij) w_j. The neighbour `i - 1`,
         // when present, is the last entry of the row: its value is carried in a register so
         // that the loop-carried dependency is one multiply-add, not a store-load round trip.
@@ -247,13 +258,17 @@ impl Pcg {
             z[li] = s;
             prev = s;
         }
-        r.iter().zip(z.iter()).map(|(a, b)| a * b).sum()
     }
 
     /// `z = P⁻¹ r` of a natural-order factorisation in the pipelined sweeps of `wave`, the
     /// same arithmetic row by row as [`Self::precondition_block`] (the same bits); returns
     /// `r · z` summed over the matrix's blocks.
     fn precondition_pipelined(&self, wave: &Wavefront, starts: &[usize], r: &[f64], z: &mut [f64]) -> f64 {
+        if !wave.pipelines() {
+            self.triangular_solves(0, r, z);
+            let z = &*z;
+            return exec::sum(starts, (), &|b, ()| dot(&r[starts[b]..starts[b + 1]], &z[starts[b]..starts[b + 1]]));
+        }
         let (tl, tu, inv_d) = (&self.lower, &self.upper, &self.inv_d);
         let zs = SharedVec::new(z);
         // SAFETY (both sweeps): each segment writes its own rows; the rows it reads are its

@@ -89,9 +89,18 @@ impl Wavefront {
         self.sweep(true, segment)
     }
 
+    /// True if the sweeps run pipelined (several strips, on a pool worker of several
+    /// threads); otherwise they are one serial segment, and a caller can run the serial code
+    /// on plain slices instead (the same arithmetic, without the shared-vector reads that
+    /// the compiler must assume alias everything).
+    #[inline]
+    pub fn pipelines(&self) -> bool {
+        self.strips.len() > 2 && exec::in_pool()
+    }
+
     fn sweep(&self, down: bool, segment: &(impl Fn(usize, usize) + Sync)) {
         let ns = self.strips.len() - 1;
-        if ns == 1 || !exec::in_pool() {
+        if !self.pipelines() {
             // one thread: the serial sweep, one segment (the same arithmetic row by row)
             segment(0, self.layer * self.layers);
             return;
