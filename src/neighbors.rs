@@ -214,9 +214,21 @@ impl<const D: usize> VerletList<D> {
         true
     }
 
+    /// True if a grain moved more than half the skin since the build: over the fixed grain
+    /// chunks (an exact `or`, the same answer on any number of threads).
     fn moved_too_far(&self, domain: &Domain<D>, pos: &[Vector<D>]) -> bool {
         let lim = 0.25 * self.skin * self.skin;
-        pos.iter().zip(&self.ref_pos).any(|(x, x0)| domain.delta(x0, x).norm_squared() > lim)
+        let chunk = crate::decomp::GRAIN_CHUNK;
+        crate::decomp::exec::over_chunks(
+            pos.len(),
+            chunk,
+            (),
+            &|c, ()| {
+                let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(pos.len()));
+                pos[lo..hi].iter().zip(&self.ref_pos[lo..hi]).any(|(x, x0)| domain.delta(x0, x).norm_squared() > lim)
+            },
+            &|a, b| a || b,
+        )
     }
 
     fn build(&mut self, domain: &Domain<D>, pos: &[Vector<D>], radius: &[f64], max_radius: f64) {

@@ -14,15 +14,20 @@
 //! O(contacts + collisions) rather than O(sweeps × contacts).
 
 pub mod resting;
+pub mod search;
 pub mod sleep;
 pub use resting::{Resting, RestingConfig, RestingStats};
 pub use sleep::{Sleep, SleepConfig};
 
 use super::{CollisionBackend, CollisionError, StepStats};
+use crate::decomp::{GRAIN_CHUNK, exec};
 use crate::domain::Domain;
 use crate::grains::{Grains, NEVER, PermuteWork};
 use crate::neighbors::VerletList;
 use crate::space::Vector;
+
+/// The free flight's piece of a grain chunk: positions and velocities.
+type Flight<'a, const D: usize> = (&'a mut [Vector<D>], &'a mut [Vector<D>]);
 
 /// Grains are re-sorted by cell every this many Verlet-list builds (and at the first).
 const REORDER_EVERY_BUILDS: u64 = 16;
@@ -84,6 +89,8 @@ pub struct TimeOfContact<const D: usize> {
     sleep: Option<Sleep>,
     /// Resting contacts by contact dynamics (off unless [`Self::with_resting`]).
     resting: Option<Resting>,
+    /// The contact search's per-chunk lists ([`search`]).
+    search: search::ChunkLists<Contact<D>>,
 }
 
 impl<const D: usize> TimeOfContact<D> {
@@ -105,6 +112,7 @@ impl<const D: usize> TimeOfContact<D> {
             overlap_limit: 0.25,
             sleep: None,
             resting: None,
+            search: search::ChunkLists::default(),
         }
     }
 
@@ -163,10 +171,15 @@ impl<const D: usize> TimeOfContact<D> {
                     fly(&mut grains.pos[i], &mut grains.vel[i], &grains.accel[i]);
                 }
             }
+            // every grain, over the fixed grain chunks (each grain's flight is its own)
             None => {
-                for ((x, v), a) in grains.pos.iter_mut().zip(grains.vel.iter_mut()).zip(&grains.accel) {
-                    fly(x, v, a);
-                }
+                let accel = &grains.accel;
+                let data = (&mut grains.pos[..], &mut grains.vel[..]);
+                exec::for_each_chunk(accel.len(), GRAIN_CHUNK, data, &|c, (pos, vel): Flight<'_, D>| {
+                    for ((x, v), a) in pos.iter_mut().zip(vel.iter_mut()).zip(&accel[c * GRAIN_CHUNK..]) {
+                        fly(x, v, a);
+                    }
+                });
             }
         }
     }
@@ -174,7 +187,6 @@ impl<const D: usize> TimeOfContact<D> {
     /// Fill `self.contacts`; returns the largest overlap (fraction of the smaller diameter).
     fn find_contacts(&mut self, grains: &Grains<D>, domain: &Domain<D>) -> f64 {
         self.contacts.clear();
-        let mut max_ov = 0.0f64;
         let pos = &grains.pos;
         let rad = &grains.radius;
         // with sleeping, only the pairs with an awake grain and the awake grains' walls
@@ -191,58 +203,74 @@ impl<const D: usize> TimeOfContact<D> {
             Some(s) => (Some(s.active_pairs()), Some(s.awake())),
             None => (None, None),
         };
-        for idx in 0..active.map_or(all.len(), <[u32]>::len) {
-            let p = active.map_or(idx as u32, |a| a[idx]);
-            let [i, j] = all[p as usize];
-            let (iu, ju) = (i as usize, j as usize);
-            if let Some(s) = sleep
-                && s.is_asleep(iu)
-                && s.is_asleep(ju)
-            {
-                continue;
-            }
-            let d = domain.delta(&pos[iu], &pos[ju]);
-            let s = rad[iu] + rad[ju];
-            let d2 = d.norm_squared();
-            let reach = s * margin;
-            if d2 < reach * reach && (d2 < s * s || rest.is_some_and(|r| r.held_pair(p))) {
-                let dist = d2.sqrt();
-                let ov = (s - dist) / (2.0 * rad[iu].min(rad[ju]));
-                max_ov = max_ov.max(ov);
-                let n =
-                    if dist > 0.0 { d / dist } else { Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 }) };
-                self.contacts.push(Contact { i, j, n, p, overlap: s - dist });
-            }
-        }
-        let n = pos.len();
-        for idx in 0..awake.map_or(n, <[u32]>::len) {
-            let i = awake.map_or(idx, |a| a[idx] as usize);
-            let (x, r) = (&pos[i], rad[i]);
-            for k in 0..D {
-                if domain.periodic[k] {
+        // the pairs, then the walls, each over fixed chunks joined in order ([`search`])
+        let pair_scan = |lo: usize, hi: usize, contacts: &mut Vec<Contact<D>>| {
+            let mut max_ov = 0.0f64;
+            for idx in lo..hi {
+                let p = active.map_or(idx as u32, |a| a[idx]);
+                let [i, j] = all[p as usize];
+                let (iu, ju) = (i as usize, j as usize);
+                if let Some(s) = sleep
+                    && s.is_asleep(iu)
+                    && s.is_asleep(ju)
+                {
                     continue;
                 }
-                let near = |side: usize| rest.is_some_and(|rs| rs.held_wall::<D>(i, 2 * k + side));
-                if x[k] < r || (x[k] < r * margin && near(0)) {
-                    max_ov = max_ov.max((r - x[k]) / (2.0 * r));
-                    let mut n = Vector::<D>::zeros();
-                    n[k] = -1.0;
-                    self.contacts.push(Contact { i: i as u32, j: wall(k, 0), n, p: 0, overlap: r - x[k] });
-                }
-                if x[k] > domain.size[k] - r || (x[k] > domain.size[k] - r * margin && near(1)) {
-                    max_ov = max_ov.max((x[k] + r - domain.size[k]) / (2.0 * r));
-                    let mut n = Vector::<D>::zeros();
-                    n[k] = 1.0;
-                    self.contacts.push(Contact {
-                        i: i as u32,
-                        j: wall(k, 1),
-                        n,
-                        p: 0,
-                        overlap: x[k] + r - domain.size[k],
-                    });
+                let d = domain.delta(&pos[iu], &pos[ju]);
+                let s = rad[iu] + rad[ju];
+                let d2 = d.norm_squared();
+                let reach = s * margin;
+                if d2 < reach * reach && (d2 < s * s || rest.is_some_and(|r| r.held_pair(p))) {
+                    let dist = d2.sqrt();
+                    let ov = (s - dist) / (2.0 * rad[iu].min(rad[ju]));
+                    max_ov = max_ov.max(ov);
+                    let n = if dist > 0.0 {
+                        d / dist
+                    } else {
+                        Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 })
+                    };
+                    contacts.push(Contact { i, j, n, p, overlap: s - dist });
                 }
             }
-        }
+            max_ov
+        };
+        let pairs = active.map_or(all.len(), <[u32]>::len);
+        let mut max_ov = self.search.gather(pairs, search::PAIR_CHUNK, &mut self.contacts, &pair_scan);
+        let n = pos.len();
+        let wall_scan = |lo: usize, hi: usize, contacts: &mut Vec<Contact<D>>| {
+            let mut max_ov = 0.0f64;
+            for idx in lo..hi {
+                let i = awake.map_or(idx, |a| a[idx] as usize);
+                let (x, r) = (&pos[i], rad[i]);
+                for k in 0..D {
+                    if domain.periodic[k] {
+                        continue;
+                    }
+                    let near = |side: usize| rest.is_some_and(|rs| rs.held_wall::<D>(i, 2 * k + side));
+                    if x[k] < r || (x[k] < r * margin && near(0)) {
+                        max_ov = max_ov.max((r - x[k]) / (2.0 * r));
+                        let mut n = Vector::<D>::zeros();
+                        n[k] = -1.0;
+                        contacts.push(Contact { i: i as u32, j: wall(k, 0), n, p: 0, overlap: r - x[k] });
+                    }
+                    if x[k] > domain.size[k] - r || (x[k] > domain.size[k] - r * margin && near(1)) {
+                        max_ov = max_ov.max((x[k] + r - domain.size[k]) / (2.0 * r));
+                        let mut n = Vector::<D>::zeros();
+                        n[k] = 1.0;
+                        contacts.push(Contact {
+                            i: i as u32,
+                            j: wall(k, 1),
+                            n,
+                            p: 0,
+                            overlap: x[k] + r - domain.size[k],
+                        });
+                    }
+                }
+            }
+            max_ov
+        };
+        let grains_scanned = awake.map_or(n, <[u32]>::len);
+        max_ov = max_ov.max(self.search.gather(grains_scanned, GRAIN_CHUNK, &mut self.contacts, &wall_scan));
         max_ov
     }
 

@@ -160,11 +160,35 @@ where
 {
     let blocks = start.len() - 1;
     let parallel = blocks > 1 && in_pool();
-    tree(start, 0, blocks, data, f, combine, parallel)
+    tree(&|b| start[b], 0, blocks, data, f, combine, parallel)
 }
 
-fn tree<S, R, F, C>(start: &[usize], lo: usize, hi: usize, data: S, f: &F, combine: &C, parallel: bool) -> R
+/// [`over`] for the fixed chunks of `chunk` items of a range of `n` items (chunk `c` covers
+/// `c·chunk .. min((c + 1)·chunk, n)`; one empty chunk if `n = 0`), without a start array:
+/// the grain- and pair-parallel passes. `f(c, piece)` gets the chunk's index; its items start
+/// at `c·chunk`.
+#[inline]
+pub fn over_chunks<S, R, F, C>(n: usize, chunk: usize, data: S, f: &F, combine: &C) -> R
 where
+    S: Split,
+    R: Send,
+    F: Fn(usize, S) -> R + Sync,
+    C: Fn(R, R) -> R + Sync,
+{
+    let blocks = n.div_ceil(chunk).max(1);
+    let parallel = blocks > 1 && in_pool();
+    tree(&|c| (c * chunk).min(n), 0, blocks, data, f, combine, parallel)
+}
+
+/// Number of chunks [`over_chunks`] cuts `n` items into.
+#[inline]
+pub fn chunks(n: usize, chunk: usize) -> usize {
+    n.div_ceil(chunk).max(1)
+}
+
+fn tree<P, S, R, F, C>(start: &P, lo: usize, hi: usize, data: S, f: &F, combine: &C, parallel: bool) -> R
+where
+    P: Fn(usize) -> usize + Sync,
     S: Split,
     R: Send,
     F: Fn(usize, S) -> R + Sync,
@@ -174,7 +198,7 @@ where
         return f(lo, data);
     }
     let mid = (lo + hi) / 2;
-    let (a, b) = data.split_at(Cut { blocks: mid - lo, items: start[mid] - start[lo] });
+    let (a, b) = data.split_at(Cut { blocks: mid - lo, items: start(mid) - start(lo) });
     let (ra, rb) = if parallel {
         join(|| tree(start, lo, mid, a, f, combine, parallel), || tree(start, mid, hi, b, f, combine, parallel))
     } else {
@@ -199,6 +223,12 @@ fn join<A: Send, B: Send>(a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + 
 #[inline]
 pub fn for_each<S: Split>(start: &[usize], data: S, f: &(impl Fn(usize, S) + Sync)) {
     over(start, data, f, &|(), ()| ());
+}
+
+/// [`over_chunks`] without a result.
+#[inline]
+pub fn for_each_chunk<S: Split>(n: usize, chunk: usize, data: S, f: &(impl Fn(usize, S) + Sync)) {
+    over_chunks(n, chunk, data, f, &|(), ()| ());
 }
 
 /// `over` summing one `f64` per block in the tree's fixed order.
@@ -230,6 +260,15 @@ mod tests {
         // ((0 + 1) + (2 + 3)) whatever the threads
         let s = sum(&start, (), &|b, ()| [1e16, 1.0, -1e16, 1.0][b]);
         assert_eq!(s.to_bits(), ((1e16 + 1.0) + (-1e16 + 1.0f64)).to_bits());
+    }
+
+    #[test]
+    fn chunks_cover_the_items() {
+        let mut v = vec![0usize; 10];
+        for_each_chunk(10, 4, v.as_mut_slice(), &|c, piece: &mut [usize]| piece.fill(c));
+        assert_eq!(v, [0, 0, 0, 0, 1, 1, 1, 1, 2, 2]);
+        assert_eq!(chunks(10, 4), 3);
+        assert_eq!(over_chunks(0, 4, (), &|c, ()| c + 1, &|a, b| a + b), 1);
     }
 
     #[test]
