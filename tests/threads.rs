@@ -1,13 +1,24 @@
-//! Same seed ⇒ the same bits for any number of threads: `series.csv` and `summary.json`
-//! (wall times and the thread count aside) of small gas scenes run with `--threads 1`, `2`
-//! and `3`, in 2D and 3D, with both PCG preconditioners and both collision backends. The
-//! lattice is cut into blocks of a few dozen nodes so that every parallel stage has several
-//! blocks to share out, and the layers are wide enough for the pipelined MIC(0) sweeps to
-//! run in two strips.
+//! Same seed ⇒ the same bits for any number of threads: `series.csv`, `summary.json` (wall
+//! times and the thread count aside) and the final checkpoint (but for the 8 bytes of the
+//! run's wall time) of small scenes run with `--threads 1`, `2` and `3` — 2D and 3D, both
+//! collision backends (time of contact with the paper's elastic rule and with contact
+//! dynamics), dry and with gas, both PCG preconditioners. The lattice is cut into blocks of a
+//! few dozen nodes so that every parallel gas stage has several blocks to share out, the
+//! layers are wide enough for the pipelined MIC(0) sweeps to run in two strips, and the
+//! `*_chunks` scenes hold enough grains (and Verlet pairs) for the grain- and pair-parallel
+//! passes to cut several chunks.
 mod common;
 use common::{grainflow, tempdir};
+use grainflow::output::checkpoint;
 
-fn run(scene: &str, threads: usize, tag: &str, extra: &[&str]) -> (Vec<u8>, serde_json::Value) {
+struct Run {
+    series: Vec<u8>,
+    summary: serde_json::Value,
+    header: checkpoint::Header,
+    body: Vec<u8>,
+}
+
+fn run(scene: &str, threads: usize, tag: &str, extra: &[&str]) -> Run {
     let dir = tempdir(&format!("threads_{tag}_{threads}"));
     let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(scene);
     let out = dir.join("out");
@@ -20,11 +31,14 @@ fn run(scene: &str, threads: usize, tag: &str, extra: &[&str]) -> (Vec<u8>, serd
         "--quiet",
         "--threads",
         &threads,
+        "--checkpoint-every",
+        "100",
         "--set",
         "output.frames=false",
-        "--set",
-        "gas.block_nodes=40",
     ];
+    if !scene.to_str().unwrap().contains("dry_") {
+        args.extend(["--set", "gas.block_nodes=40"]);
+    }
     for e in extra {
         args.extend(["--set", e]);
     }
@@ -37,16 +51,28 @@ fn run(scene: &str, threads: usize, tag: &str, extra: &[&str]) -> (Vec<u8>, serd
     for volatile in ["wall_seconds", "ns_per_grain_step", "threads"] {
         summary[volatile] = serde_json::Value::Null;
     }
-    (series, summary)
+    let loaded = checkpoint::read(&out).unwrap();
+    assert_eq!(loaded.header.reason, "final");
+    Run { series, summary, header: loaded.header, body: loaded.body }
 }
 
 fn same_for_any_threads(scene: &str, tag: &str, extra: &[&str]) {
     let one = run(scene, 1, tag, extra);
-    assert!(one.0.len() > 200, "{tag}: a short series");
+    assert!(one.series.len() > 200, "{tag}: a short series");
     for threads in [2, 3] {
         let other = run(scene, threads, tag, extra);
-        assert!(one.0 == other.0, "{tag}: series.csv differs between 1 and {threads} threads");
-        assert_eq!(one.1, other.1, "{tag}: summary.json differs between 1 and {threads} threads");
+        assert!(one.series == other.series, "{tag}: series.csv differs between 1 and {threads} threads");
+        assert_eq!(one.summary, other.summary, "{tag}: summary.json differs between 1 and {threads} threads");
+        assert_eq!(one.header, other.header, "{tag}: the checkpoint header differs");
+        assert_eq!(one.body.len(), other.body.len(), "{tag}: checkpoints of different lengths");
+        // the run driver's wall time is the only field that may differ: one f64
+        let differ: Vec<usize> = (0..one.body.len()).filter(|&k| one.body[k] != other.body[k]).collect();
+        if let (Some(&first), Some(&last)) = (differ.first(), differ.last()) {
+            assert!(
+                last - first < 8,
+                "{tag}: checkpoint bytes {first}..={last} differ between 1 and {threads} threads"
+            );
+        }
     }
 }
 
@@ -58,6 +84,19 @@ const BED_2D: [&str; 6] = [
     "run.duration=0.3",
     "run.output_every=0.1",
 ];
+
+/// Enough grains for several grain chunks and Verlet-pair chunks.
+const CHUNKS_2D: [&str; 6] = [
+    "grains.count=6000",
+    "grains.init=\"random\"",
+    "grains.fill_height=30.0",
+    "domain.size=[50.0, 40.0]",
+    "run.duration=0.04",
+    "run.output_every=0.01",
+];
+
+const DRY_3D: [&str; 4] =
+    ["grains.count=5000", "domain.size=[10.0, 10.0, 14.0]", "run.duration=0.04", "run.output_every=0.01"];
 
 #[test]
 fn fluidized_bed_2d_mic0() {
@@ -79,6 +118,11 @@ fn fluidized_bed_2d_soft_sphere() {
 }
 
 #[test]
+fn fluidized_bed_2d_chunks() {
+    same_for_any_threads("scenes/fluidized_bed_2d.toml", "fb2_chunks", &CHUNKS_2D);
+}
+
+#[test]
 fn fluidized_bed_3d() {
     let extra = [
         "grains.count=1200",
@@ -93,7 +137,54 @@ fn fluidized_bed_3d() {
 }
 
 #[test]
+fn fluidized_bed_3d_soft_sphere() {
+    let extra = [
+        "grains.count=1200",
+        "grains.init=\"random\"",
+        "grains.fill_height=5.0",
+        "domain.size=[6.0, 5.0, 10.0]",
+        "run.duration=0.03",
+        "run.output_every=0.01",
+        "collisions.backend=\"soft_sphere\"",
+    ];
+    same_for_any_threads("scenes/fluidized_bed_3d.toml", "fb3_soft", &extra);
+}
+
+#[test]
 fn sedimentation_3d() {
     let extra = ["grains.count=1500", "domain.size=[6.0, 5.0, 10.0]", "run.duration=0.2", "run.output_every=0.05"];
     same_for_any_threads("scenes/sedimentation_3d.toml", "sed3", &extra);
+}
+
+#[test]
+fn dry_2d_time_of_contact_elastic_rule() {
+    let mut extra = CHUNKS_2D.to_vec();
+    extra.push("collisions.resting=\"collisions\"");
+    same_for_any_threads("scenes/dry_settle_2d.toml", "dry2_toc", &extra);
+}
+
+#[test]
+fn dry_2d_time_of_contact_contact_dynamics() {
+    same_for_any_threads("scenes/dry_settle_2d.toml", "dry2_cd", &CHUNKS_2D);
+}
+
+#[test]
+fn dry_2d_soft_sphere() {
+    let mut extra = CHUNKS_2D.to_vec();
+    extra.extend(["collisions.backend=\"soft_sphere\"", "run.duration=0.01", "run.output_every=0.0025"]);
+    same_for_any_threads("scenes/dry_settle_2d.toml", "dry2_soft", &extra);
+}
+
+#[test]
+fn dry_3d_time_of_contact() {
+    let mut extra = DRY_3D.to_vec();
+    extra.push("collisions.resting=\"collisions\"");
+    same_for_any_threads("scenes/dry_settle_3d.toml", "dry3_toc", &extra);
+}
+
+#[test]
+fn dry_3d_soft_sphere() {
+    let mut extra = DRY_3D.to_vec();
+    extra.extend(["collisions.backend=\"soft_sphere\"", "run.duration=0.01", "run.output_every=0.0025"]);
+    same_for_any_threads("scenes/dry_settle_3d.toml", "dry3_soft", &extra);
 }
