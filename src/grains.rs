@@ -69,8 +69,18 @@ impl<const D: usize> Grains<D> {
         self.collisions.push(0);
     }
 
+    /// The largest radius (a max, exact in any order: over the fixed grain chunks, on as many
+    /// threads as the pool has; the time-of-contact step asks every step).
     pub fn max_radius(&self) -> f64 {
-        self.radius.iter().copied().fold(0.0, f64::max)
+        let chunk = crate::decomp::GRAIN_CHUNK;
+        let r = &self.radius;
+        crate::decomp::exec::over_chunks(
+            r.len(),
+            chunk,
+            (),
+            &|c, ()| r[c * chunk..((c + 1) * chunk).min(r.len())].iter().copied().fold(0.0, f64::max),
+            &f64::max,
+        )
     }
 
     pub fn min_radius(&self) -> f64 {
