@@ -3,8 +3,8 @@
 //! run's wall time) of small scenes run with `--threads 1`, `2` and `3` — 2D and 3D, both
 //! collision backends (time of contact with the paper's elastic rule and with contact
 //! dynamics), dry and with gas, both PCG preconditioners. The lattice is cut into blocks of a
-//! few dozen nodes so that every parallel gas stage has several blocks to share out, the
-//! layers are wide enough for the pipelined MIC(0) sweeps to run in two strips, and the
+//! few dozen nodes so that every parallel gas stage has several blocks to share out, one
+//! lattice has layers wide enough for the pipelined MIC(0) sweeps to run in two strips, and the
 //! `*_chunks` scenes hold enough grains (and Verlet pairs) for the grain- and pair-parallel
 //! passes to cut several chunks.
 mod common;
@@ -101,6 +101,20 @@ const DRY_3D: [&str; 4] =
 #[test]
 fn fluidized_bed_2d_mic0() {
     same_for_any_threads("scenes/fluidized_bed_2d.toml", "fb2_mic0", &BED_2D);
+}
+
+/// Layers of 141 nodes: the pipelined MIC(0) sweeps run in two strips.
+#[test]
+fn fluidized_bed_2d_mic0_pipelined() {
+    let extra = [
+        "grains.count=1500",
+        "grains.init=\"random\"",
+        "grains.fill_height=5.0",
+        "domain.size=[140.0, 10.0]",
+        "run.duration=0.2",
+        "run.output_every=0.05",
+    ];
+    same_for_any_threads("scenes/fluidized_bed_2d.toml", "fb2_pipe", &extra);
 }
 
 #[test]

@@ -22,8 +22,11 @@ use crate::decomp::exec;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Nodes per strip the cut aims at (each strip's share of a layer is one segment of work
-/// between two waits).
-const STRIP_NODES: usize = 24;
+/// between two waits). 24 made the 61-node layers of the 2D bed two strips of ~30 nodes,
+/// ~0.1 µs of work per wait: on 2 threads the pressure stage then cost more than on one
+/// (0.80 → 1.02 ms per step on the shared machine; with 64, so one strip and the serial
+/// sweeps there, 0.93 → 0.78 ms: `paper/scaling.md`). The 3D bed's 231-node layers get 3.
+const STRIP_NODES: usize = 64;
 /// At most this many strips.
 const MAX_STRIPS: usize = 16;
 
@@ -161,9 +164,9 @@ mod tests {
 
     #[test]
     fn forward_sees_its_lower_neighbours() {
-        // z_i = 1 + z_{i-1} + z_{i-layer} on an 8-node-wide lattice: each row needs its
+        // z_i = 1 + z_{i-1} + z_{i-layer} on a 200-node-wide lattice: each row needs its
         // left and lower neighbour, like the lower triangle
-        let (layer, layers) = (100, 7);
+        let (layer, layers) = (200, 7);
         let w = Wavefront::new(layer * layers, layer);
         assert!(w.strips.len() > 2);
         let mut z = vec![0.0; layer * layers];
