@@ -1,6 +1,8 @@
 //! Reproduce the paper's Figs. 3 and 4: sedimentation speed against solid fraction, 2D and 3D.
 //!
 //! `cargo run --release --example fig4_sedimentation [-- --duration T] [--dims 2] [--set KEY=VALUE]… [--csv PATH]`
+//! `cargo run --release --example fig4_sedimentation -- --plot-only` (redraw `paper/fig4.png` from
+//! `paper/fig4.csv`, no physics)
 //!
 //! `--dims 2` (or 3) runs one dimension only; `--set` is applied to every run (e.g.
 //! `--set collisions.resting=collisions` for the paper's elastic rule alone); `--csv PATH` writes
@@ -13,7 +15,7 @@
 //! `paper/fig4.png` (against eq. 20 and the model-consistent (1−φs)³/φs) and `paper/fig3.png`
 //! (the 2D run at φs ≈ 0.31, t = 30 τ). Run directories go to `out/fig4/`.
 use grainflow::diagnostics::sedimentation::{model_consistent, paper_eq20};
-use grainflow::output::{self, RunOptions, plot::Plot};
+use grainflow::output::{self, RunOptions, plot::Plot, table::Table};
 use grainflow::scene;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -107,6 +109,13 @@ fn main() {
     let extra: Vec<String> =
         args.iter().enumerate().filter(|(_, a)| *a == "--set").filter_map(|(i, _)| args.get(i + 1).cloned()).collect();
     std::fs::create_dir_all("paper").unwrap();
+    if args.iter().any(|a| a == "--plot-only") {
+        let t = Table::read(Path::new("paper/fig4.csv")).expect("paper/fig4.csv");
+        let (dim, phi, u) = (t.column("dim").unwrap(), t.column("phi_s").unwrap(), t.column("u_over_U0").unwrap());
+        let pts = (0..dim.len()).map(|i| (dim[i] as usize, phi[i], u[i])).collect::<Vec<_>>();
+        plot(&pts);
+        return;
+    }
     let mut jobs: Vec<Job> = [0.22, 0.26, 0.30, 0.3133, 0.34, 0.38, 0.42, 0.48]
         .iter()
         .map(|&p| Job { dim: 2, phi_target: p, fig3: (p - 0.3133f64).abs() < 1e-9 })
@@ -171,16 +180,21 @@ fn main() {
         return;
     }
     std::fs::write("paper/fig4.csv", csv).unwrap();
-    let mut p = Plot::new("SEDIMENTATION SPEED (FIG. 4)", "PHI_S", "-U/U0");
+    plot(&rows.iter().map(|r| (r.dim, r.phi_s, r.u)).collect::<Vec<_>>());
+    eprintln!("fig4 sweep: {} runs in {total:.1} s wall on {workers} threads", rows.len());
+}
+
+/// `paper/fig4.png` from the settling points `(dim, φs, u/U₀)`.
+fn plot(points: &[(usize, f64, f64)]) {
+    let mut p = Plot::new("Sedimentation speed (Fig. 4)", "φs", "−u/U₀");
     p.xrange = Some((0.15, 0.55));
     p.yrange = Some((0.0, 2.5));
     let curve = |f: fn(f64) -> f64| (0..=80).map(|i| 0.15 + 0.4 * i as f64 / 80.0).map(|x| (x, -f(x))).collect();
-    p.add("MODEL (1-PHI)^3/PHI", curve(model_consistent), true, false);
-    p.add("PAPER EQ. 20", curve(paper_eq20), true, false);
+    p.add("model (1 − φs)³/φs", curve(model_consistent), true, false);
+    p.add("paper, eq. 20", curve(paper_eq20), true, false);
     for d in [2, 3] {
-        let pts = rows.iter().filter(|r| r.dim == d).map(|r| (r.phi_s, -r.u)).collect();
-        p.add(&format!("GRAINFLOW {d}D"), pts, false, true);
+        let pts = points.iter().filter(|r| r.0 == d).map(|r| (r.1, -r.2)).collect();
+        p.add(&format!("grainflow {d}D"), pts, false, true);
     }
     p.write(Path::new("paper/fig4.png"), 720, 480).unwrap();
-    eprintln!("fig4 sweep: {} runs in {total:.1} s wall on {workers} threads", rows.len());
 }

@@ -1,7 +1,8 @@
 //! Minimum fluidization: pressure drop across a settled bed against the superficial gas
 //! velocity, 2D and 3D (issue 5, point 4).
 //!
-//! `cargo run --release --example min_fluidization`
+//! `cargo run --release --example min_fluidization` (`-- --plot-only`: redraw the figure from
+//! `paper/min_fluidization.csv`, no physics)
 //!
 //! For each superficial speed U (volume at P0 per unit area and time, injected uniformly
 //! across the bottom row of nodes, open top) the settled bed runs until the gas is steady;
@@ -13,6 +14,7 @@
 //! `paper/min_fluidization.csv` and `paper/min_fluidization.png`.
 use grainflow::diagnostics::sedimentation::{model_consistent, profile};
 use grainflow::output::plot::Plot;
+use grainflow::output::table::Table;
 use grainflow::scene;
 use grainflow::space::fraction_map;
 use std::path::Path;
@@ -96,6 +98,10 @@ fn sweep<const D: usize>(speeds: &[f64]) -> Vec<Point> {
 
 fn main() {
     std::fs::create_dir_all("paper").unwrap();
+    if std::env::args().any(|a| a == "--plot-only") {
+        figure(&Table::read(Path::new("paper/min_fluidization.csv")).expect("paper/min_fluidization.csv"));
+        return;
+    }
     let speeds = [0.02, 0.05, 0.08, 0.11, 0.14, 0.17, 0.2, 0.25, 0.3, 0.4];
     let (a, b) = std::thread::scope(|s| {
         let h2 = s.spawn(|| sweep::<2>(&speeds));
@@ -117,17 +123,28 @@ fn main() {
             p.bed_top
         ));
     }
-    std::fs::write("paper/min_fluidization.csv", csv).unwrap();
-    let mut plot = Plot::new("MINIMUM FLUIDIZATION", "U/U0", "DP/W");
+    std::fs::write("paper/min_fluidization.csv", &csv).unwrap();
+    figure(&Table::parse(&csv));
+}
+
+/// `paper/min_fluidization.png` from the table: ΔP/W against U per dimension, with the
+/// fixed-bed Darcy line at the bed's φs (from the lowest speed).
+fn figure(t: &Table) {
+    let (dim, u, dpw, phi) = (
+        t.column("dim").unwrap(),
+        t.column("U").unwrap(),
+        t.column("dP_over_weight").unwrap(),
+        t.column("phi_s_bed").unwrap(),
+    );
+    let mut plot = Plot::new("Minimum fluidization", "U/U₀", "ΔP/W");
     plot.yrange = Some((0.0, 1.4));
-    for d in [2, 3] {
-        let pts: Vec<(f64, f64)> = all.iter().filter(|p| p.dim == d).map(|p| (p.u, p.dp / p.weight)).collect();
-        plot.add(&format!("GRAINFLOW {d}D"), pts, true, true);
-        // the fixed-bed Darcy line at the bed's φs (from the lowest speed)
-        if let Some(p0) = all.iter().find(|p| p.dim == d) {
-            let umf = -model_consistent(p0.phi_bed);
+    for d in [2.0, 3.0] {
+        let rows: Vec<usize> = (0..dim.len()).filter(|&i| dim[i] == d).collect();
+        plot.add(&format!("grainflow {}D", d as usize), rows.iter().map(|&i| (u[i], dpw[i])).collect(), true, true);
+        if let Some(&i0) = rows.first() {
+            let umf = -model_consistent(phi[i0]);
             plot.add(
-                &format!("CARMAN-KOZENY {d}D, UMF = {umf:.3}"),
+                &format!("Carman–Kozeny {}D, U_mf = {umf:.3}", d as usize),
                 vec![(0.0, 0.0), (umf, 1.0), (0.4, 1.0)],
                 true,
                 false,

@@ -1,7 +1,8 @@
 //! Run time against error for the whole coupled model (issue 8, part 2).
 //!
 //! `cargo run --release --example time_vs_error` writes `paper/time_vs_error.csv`,
-//! `paper/time_vs_error.png` and `paper/time_vs_error.md`.
+//! `paper/time_vs_error.png` and `paper/time_vs_error.md`; with `-- --plot-only` it redraws
+//! `paper/time_vs_error.png` from `paper/time_vs_error.csv` (no physics).
 //!
 //! Two reduced scenes with the paper's physics (Pe = 2e-4, Fr = 1, r = 0.8, d ∈ [0.35, 0.5] l):
 //! - **sedimentation**: 2000 discs released from a uniform random mixture (area fraction 0.47,
@@ -30,8 +31,8 @@
 use grainflow::collide::CollisionBackend;
 use grainflow::diagnostics::bubbles;
 use grainflow::grains::{Grains, NEVER};
-use grainflow::output::frames::Image;
-use grainflow::output::plot::Plot;
+use grainflow::output::plot::{self, Plot};
+use grainflow::output::table::Table;
 use grainflow::scene;
 use grainflow::space::Vector;
 use std::fmt::Write as _;
@@ -257,6 +258,10 @@ const TOLS: [f64; 3] = [1e-4, 1e-6, 1e-10];
 const DT_REF: f64 = 1.25e-4;
 
 fn main() {
+    if std::env::args().any(|a| a == "--plot-only") {
+        figure(&Table::read(Path::new("paper/time_vs_error.csv")).expect("paper/time_vs_error.csv"));
+        return;
+    }
     let t0 = std::time::Instant::now();
     let load0 = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     eprintln!("settling the fluidized bed once…");
@@ -411,83 +416,7 @@ fn main() {
     std::fs::create_dir_all("paper").unwrap();
     std::fs::write("paper/time_vs_error.csv", &csv).unwrap();
 
-    // ---------------------------------------------------------------- figure: 2 × 2 panels
-    let short = |c: &str| if c == "time_of_contact" { "TOC" } else { "SOFT" };
-    let panel = |scene: Scene, which: usize, title: &str| {
-        let mut p = Plot::new(title, "WALL TIME (S)", if which < 2 { "PRESSURE ERROR" } else { "OBSERVABLE ERROR" });
-        p.xlog = true;
-        p.ylog = true;
-        let mut k = 0;
-        for collision in ["time_of_contact", "soft_sphere"] {
-            for (pressure, ladder) in
-                [("explicit", "dt"), ("implicit", "dt"), ("direct", "dt"), ("implicit", "tolerance")]
-            {
-                let mut pts: Vec<(f64, f64)> = rows
-                    .iter()
-                    .filter(|r| {
-                        r.scene == scene
-                            && r.cfg.collision == collision
-                            && r.cfg.pressure == pressure
-                            && (r.ladder == ladder || (ladder == "tolerance" && r.cfg.dt == 1e-3 && r.cfg.tol == 1e-8))
-                    })
-                    .filter_map(|r| r.result.as_ref().ok().map(|(o, e)| (o.wall, e[which])))
-                    .collect();
-                pts.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
-                let label = if ladder == "tolerance" {
-                    format!("{}+IMPL TOL", short(collision))
-                } else {
-                    format!("{}+{}", short(collision), pressure.to_uppercase())
-                };
-                p.add(&label, pts, true, true);
-                // own colours for the 7th and 8th series (the palette has 6)
-                const EXTRA: [[u8; 3]; 2] = [[140, 86, 75], [23, 190, 207]];
-                if k >= 6 {
-                    p.series.last_mut().unwrap().color = EXTRA[k - 6];
-                }
-                k += 1;
-            }
-        }
-        p.render(560, 460)
-    };
-    let panels = [
-        panel(Scene::Sedimentation, 0, "SEDIMENTATION: P AT T = 0.2, 0.4"),
-        panel(Scene::Sedimentation, 1, "SEDIMENTATION: P AT T = 1, 2, 3"),
-        panel(Scene::Sedimentation, 2, "SEDIMENTATION: SETTLING SPEED"),
-        panel(Scene::FluidizedBed, 0, "FLUIDIZED BED: P AT T = 0.2, 0.4"),
-        panel(Scene::FluidizedBed, 1, "FLUIDIZED BED: P AT T = 1 .. 4"),
-        panel(Scene::FluidizedBed, 2, "FLUIDIZED BED: BED EXPANSION"),
-    ];
-    let sleep_panel = {
-        let mut p = Plot::new("SETTLED BED (DRY, TOC): MEAN HEIGHT", "WALL TIME (S)", "OBSERVABLE ERROR");
-        p.xlog = true;
-        p.ylog = true;
-        // each series in its ladder's order (dt falling, or sleep speed rising)
-        type BedRow = (&'static str, f64, Option<f64>, BedRun);
-        let keep = |k: usize, r: &BedRow| match k {
-            0 => r.0 == "dt",
-            1 => r.0 == "sleep",
-            2 => r.0 == "sleep dt" || (r.0 == "sleep" && r.2 == Some(0.1)),
-            _ => r.0 == "contact dynamics dt",
-        };
-        let series = [
-            "ELASTIC RULE, DT LADDER",
-            "SLEEP V = 0.025 .. 0.2, DT 2.5E-4",
-            "SLEEP V = 0.1, DT LADDER",
-            "CONTACT DYNAMICS, DT LADDER",
-        ];
-        for (k, label) in series.iter().enumerate() {
-            let mut rows: Vec<_> = bed_rows.iter().filter(|r| keep(k, r)).collect();
-            rows.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.2.unwrap_or(0.0).total_cmp(&b.2.unwrap_or(0.0))));
-            let pts = rows.iter().map(|r| (r.3.wall, bed_err(&r.3).max(1e-9))).collect();
-            p.add(label, pts, true, true);
-        }
-        p.render(560, 460)
-    };
-    let mut img = Image::new(3 * 570, 3 * 470, [255, 255, 255]);
-    for (i, p) in panels.iter().chain(std::iter::once(&sleep_panel)).enumerate() {
-        img.blit(p, (i % 3) * 570, (i / 3) * 470);
-    }
-    img.write_png(Path::new("paper/time_vs_error.png")).unwrap();
+    figure(&Table::parse(&csv));
 
     // ---------------------------------------------------------------- summary markdown
     let mut md = String::new();
@@ -706,4 +635,73 @@ Awake runs take a dt ladder down to the dry scene's recommended dt (2.3e-4); sle
     }
     std::fs::write("paper/time_vs_error.md", md).unwrap();
     eprintln!("wrote paper/time_vs_error.{{csv,png,md}} in {:.0} s", t0.elapsed().as_secs_f64());
+}
+
+/// `paper/time_vs_error.png` from the table `paper/time_vs_error.csv` holds: 3 × 3 panels,
+/// wall time against error, log-log.
+fn figure(t: &Table) {
+    let col = |name: &str| t.column(name).unwrap();
+    let txt = |name: &str| t.text(name).unwrap();
+    let (scene, collision, pressure, ladder, status) =
+        (txt("scene"), txt("collision"), txt("pressure"), txt("ladder"), txt("status"));
+    let (dt, tol, wall) = (col("dt"), col("tolerance"), col("wall_seconds"));
+    let errors = [col("rel_error_pressure_early"), col("rel_error_pressure"), col("rel_error_observable")];
+    let rows = 0..t.rows.len();
+    let short = |c: &str| if c == "time_of_contact" { "TC" } else { "soft" };
+    let panel = |name: &str, which: usize, title: &str| {
+        let mut p = Plot::new(title, "wall time (s)", if which < 2 { "pressure error" } else { "observable error" });
+        p.xlog = true;
+        p.ylog = true;
+        for c in ["time_of_contact", "soft_sphere"] {
+            for (pr, lad) in [("explicit", "dt"), ("implicit", "dt"), ("direct", "dt"), ("implicit", "tolerance")] {
+                let mut pts: Vec<(f64, f64)> = rows
+                    .clone()
+                    .filter(|&i| {
+                        scene[i] == name
+                            && collision[i] == c
+                            && pressure[i] == pr
+                            && status[i] == "ok"
+                            && (ladder[i] == lad || (lad == "tolerance" && dt[i] == 1e-3 && tol[i] == 1e-8))
+                    })
+                    .map(|i| (wall[i], errors[which][i]))
+                    .collect();
+                pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let label = if lad == "tolerance" {
+                    format!("{} + implicit, tol", short(c))
+                } else {
+                    format!("{} + {pr}", short(c))
+                };
+                p.add(&label, pts, true, true);
+            }
+        }
+        p.render(560, 460).unwrap()
+    };
+    let mut panels = vec![
+        panel("sedimentation", 0, "Sedimentation: P at t = 0.2, 0.4 τ"),
+        panel("sedimentation", 1, "Sedimentation: P at t = 1, 2, 3 τ"),
+        panel("sedimentation", 2, "Sedimentation: settling speed"),
+        panel("fluidized_bed", 0, "Fluidized bed: P at t = 0.2, 0.4 τ"),
+        panel("fluidized_bed", 1, "Fluidized bed: P at t = 1 … 4 τ"),
+        panel("fluidized_bed", 2, "Fluidized bed: bed expansion"),
+    ];
+    // the dry settled bed: each series in its ladder's order (dt falling, or sleep speed rising)
+    let mut p = Plot::new("Settled bed (dry, TC): mean height", "wall time (s)", "observable error");
+    p.xlog = true;
+    p.ylog = true;
+    type Keep = fn(&str) -> bool;
+    let series: [(&str, Keep); 4] = [
+        ("elastic rule, dt ladder", |l| l == "dt"),
+        ("sleep v = 0.025 … 0.2, dt = 2.5·10⁻⁴", |l| l.starts_with("sleep ") && !l.starts_with("sleep dt")),
+        ("sleep v = 0.1, dt ladder", |l| l.starts_with("sleep dt") || l == "sleep 0.1"),
+        ("contact dynamics, dt ladder", |l| l.starts_with("contact dynamics dt")),
+    ];
+    for (label, keep) in series {
+        let mut rs: Vec<usize> =
+            rows.clone().filter(|&i| scene[i] == "settled_bed_dry" && status[i] == "ok" && keep(ladder[i])).collect();
+        let speed = |i: usize| ladder[i].rsplit(' ').next().and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+        rs.sort_by(|&a, &b| dt[b].total_cmp(&dt[a]).then(speed(a).total_cmp(&speed(b))));
+        p.add(label, rs.iter().map(|&i| (wall[i], errors[2][i].max(1e-9))).collect(), true, true);
+    }
+    panels.push(p.render(560, 460).unwrap());
+    plot::grid(&panels, 3, 10).write_png(Path::new("paper/time_vs_error.png")).unwrap();
 }

@@ -61,7 +61,7 @@ fn pad<const D: usize>(v: &grainflow::space::Vector<D>) -> [f64; 3] {
     p
 }
 
-fn scene(dim: usize) -> String {
+fn scene(dim: usize, format: &str) -> String {
     let size = if dim == 2 { "[8.0, 12.0]" } else { "[4.0, 3.0, 6.0]" };
     let count = if dim == 2 { 120 } else { 150 };
     format!(
@@ -88,16 +88,19 @@ output_every = 0.05
 frames = false
 vtk = true
 vtk_every = 0.1
+{format}
 "#
     )
 }
 
-fn check<const D: usize>() {
+/// Run the scene with the VTK `format` lines (`output.vtk_format`, `output.vtk_compress`) and
+/// compare what VTK's readers get with the run's state, bit for bit.
+fn check<const D: usize>(format: &str, tag: &str) {
     if !consumer_available() {
         return;
     }
-    let mut built = common::build::<D>(&scene(D));
-    let dir = common::tempdir(&format!("vtk_{D}d"));
+    let mut built = common::build::<D>(&scene(D, format));
+    let dir = common::tempdir(&format!("vtk_{D}d_{tag}"));
     let out = dir.join("out");
     let o = output::run(&mut built, &RunOptions { out: out.clone(), force: true, progress: None }).expect("run");
     assert_eq!(o.status, "completed");
@@ -165,10 +168,45 @@ fn check<const D: usize>() {
 
 #[test]
 fn vtk_read_back_by_vtk_2d() {
-    check::<2>();
+    check::<2>("", "ascii");
 }
 
 #[test]
 fn vtk_read_back_by_vtk_3d() {
-    check::<3>();
+    check::<3>("", "ascii");
+}
+
+#[test]
+fn vtk_binary_read_back_by_vtk_2d() {
+    check::<2>("vtk_format = \"base64\"", "base64");
+    check::<2>("vtk_format = \"base64\"\nvtk_compress = true", "base64_zlib");
+    check::<2>("vtk_format = \"appended\"", "appended");
+    check::<2>("vtk_format = \"appended\"\nvtk_compress = true", "appended_zlib");
+}
+
+#[test]
+fn vtk_binary_read_back_by_vtk_3d() {
+    check::<3>("vtk_format = \"appended\"\nvtk_compress = true", "appended_zlib");
+    check::<3>("vtk_format = \"base64\"\nvtk_compress = true", "base64_zlib");
+}
+
+/// Binary files are smaller than ASCII: 120 bytes per grain appended raw, against ~190 in ASCII
+/// for these young grains (many short zeros; ~280 at 18 k grains in motion), and zlib smaller
+/// still.
+#[test]
+fn vtk_binary_is_smaller() {
+    let size = |format: &str, tag: &str| {
+        let mut built = common::build::<2>(&scene(2, format));
+        let out = common::tempdir(&format!("vtk_size_{tag}")).join("out");
+        output::run(&mut built, &RunOptions { out: out.clone(), force: true, progress: None }).expect("run");
+        std::fs::metadata(out.join("vtk/grains_0004.vtp")).unwrap().len() as f64
+    };
+    let (ascii, raw, zlib) = (
+        size("", "a"),
+        size("vtk_format = \"appended\"", "r"),
+        size("vtk_format = \"appended\"\nvtk_compress = true", "z"),
+    );
+    eprintln!("grains file: ascii {ascii} B, appended {raw} B, appended+zlib {zlib} B");
+    assert!(raw < 0.8 * ascii, "appended {raw} B vs ascii {ascii} B");
+    assert!(zlib < raw, "zlib {zlib} B vs raw {raw} B");
 }

@@ -1,8 +1,33 @@
-//! A small PNG plotter for the reports in `paper/`: linear or logarithmic axes, lines and
-//! markers, tick labels and a title in a built-in 5×7 bitmap font. Enough to read a figure
-//! without a Python stack.
+//! Figures for the reports in `paper/`, drawn with [`plotters`] into an RGB [`Image`]:
+//! linear or logarithmic axes, lines and markers, a legend with a sample of each series' line
+//! and marker, placed in the corner of the plot that holds the fewest data points, a title above
+//! the plot and the axis labels beside it (never over each other).
+//!
+//! Text is set in DejaVu Sans, compiled into the binary ([`FONT`]), so φs, τ, U₀ and the like
+//! render on any machine, with or without system fonts.
 
 use super::frames::Image;
+use plotters::coord::Shift;
+use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::Once;
+
+/// The font of every figure and frame: DejaVu Sans 2.37 (`assets/fonts/LICENSE`).
+pub const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+/// The family name [`FONT`] is registered under.
+pub const FAMILY: &str = "sans-serif";
+
+/// Register [`FONT`] with plotters (once per process; every drawing function here calls it).
+pub fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        if plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_err() {
+            panic!("the embedded font is a valid TrueType file");
+        }
+    });
+}
 
 /// One data series.
 #[derive(Clone, Debug)]
@@ -14,6 +39,8 @@ pub struct Series {
     pub marker: bool,
 }
 
+/// A figure: axes, series, title and labels. Build with [`Plot::new`] and [`Plot::add`],
+/// draw with [`Plot::render`] or [`Plot::write`].
 #[derive(Clone, Debug)]
 pub struct Plot {
     pub title: String,
@@ -26,8 +53,30 @@ pub struct Plot {
     pub series: Vec<Series>,
 }
 
-pub const COLORS: [[u8; 3]; 6] =
-    [[31, 119, 180], [214, 39, 40], [44, 160, 44], [255, 127, 14], [148, 103, 189], [0, 0, 0]];
+/// The series colours, in order (matplotlib's "tab10").
+pub const COLORS: [[u8; 3]; 10] = [
+    [31, 119, 180],
+    [214, 39, 40],
+    [44, 160, 44],
+    [255, 127, 14],
+    [148, 103, 189],
+    [0, 0, 0],
+    [140, 86, 75],
+    [23, 190, 207],
+    [227, 119, 194],
+    [127, 127, 127],
+];
+
+/// A figure that could not be drawn (an empty size, a backend failure).
+#[derive(Debug, thiserror::Error)]
+#[error("cannot draw the figure: {0}")]
+pub struct PlotError(pub String);
+
+impl From<PlotError> for std::io::Error {
+    fn from(e: PlotError) -> Self {
+        std::io::Error::other(e.0)
+    }
+}
 
 impl Plot {
     pub fn new(title: &str, xlabel: &str, ylabel: &str) -> Self {
@@ -43,141 +92,191 @@ impl Plot {
         }
     }
 
+    /// Add a series in the next colour of [`COLORS`], drawn as a line and/or markers.
     pub fn add(&mut self, label: &str, points: Vec<(f64, f64)>, line: bool, marker: bool) -> &mut Self {
         let color = COLORS[self.series.len() % COLORS.len()];
         self.series.push(Series { label: label.into(), points, color, line, marker });
         self
     }
 
+    /// The points a series draws: finite, positive on a logarithmic axis, and within a fixed
+    /// range (plotters would pin points outside it to the border).
+    fn drawable<'a>(&'a self, s: &'a Series) -> impl Iterator<Item = (f64, f64)> + 'a {
+        let within = |v: f64, r: Option<(f64, f64)>| {
+            r.is_none_or(|(lo, hi)| v >= lo - 1e-9 * (hi - lo) && v <= hi + 1e-9 * (hi - lo))
+        };
+        s.points.iter().copied().filter(move |p| {
+            p.0.is_finite()
+                && p.1.is_finite()
+                && (!self.xlog || p.0 > 0.0)
+                && (!self.ylog || p.1 > 0.0)
+                && within(p.0, self.xrange)
+                && within(p.1, self.yrange)
+        })
+    }
+
+    /// The axis range: fixed, or the data's with a margin (whole decades on a log axis).
     fn range(&self, y: bool) -> (f64, f64) {
         let log = if y { self.ylog } else { self.xlog };
-        let fixed = if y { self.yrange } else { self.xrange };
-        if let Some(r) = fixed {
+        if let Some(r) = if y { self.yrange } else { self.xrange } {
             return r;
         }
-        let vals = self.series.iter().flat_map(|s| s.points.iter().map(move |p| if y { p.1 } else { p.0 }));
-        let vals: Vec<f64> = vals.filter(|v| v.is_finite() && (!log || *v > 0.0)).collect();
-        let (mut lo, mut hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        let vals: Vec<f64> =
+            self.series.iter().flat_map(|s| self.drawable(s)).map(|p| if y { p.1 } else { p.0 }).collect();
+        let (lo, hi) = vals.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
         if !lo.is_finite() {
-            return (0.0, 1.0);
+            return if log { (1.0, 10.0) } else { (0.0, 1.0) };
         }
         if log {
-            lo = 10f64.powf(lo.log10().floor());
-            hi = 10f64.powf(hi.log10().ceil());
-            if hi <= lo {
-                hi = lo * 10.0;
-            }
+            let (a, b) = (10f64.powf(lo.log10().floor()), 10f64.powf(hi.log10().ceil()));
+            (a, if b <= a { a * 10.0 } else { b })
         } else {
-            let pad = 0.05 * (hi - lo).max(1e-12);
-            lo -= pad;
-            hi += pad;
+            let pad = 0.05 * (hi - lo).max(1e-12 * hi.abs().max(1.0));
+            (lo - pad, hi + pad)
         }
-        (lo, hi)
     }
 
-    pub fn render(&self, width: usize, height: usize) -> Image {
-        let mut img = Image::new(width, height, [255, 255, 255]);
-        let (l, r, t, b) = (70usize, 20usize, 30usize, 50usize);
-        let (pw, ph) = (width - l - r, height - t - b);
+    /// The legend's corner: the one of the four whose third of the plot (in each direction)
+    /// holds the fewest data points, upper right on a tie.
+    fn legend_corner(&self) -> SeriesLabelPosition {
         let (x0, x1) = self.range(false);
         let (y0, y1) = self.range(true);
-        let tx = |v: f64| -> f64 {
-            let f = if self.xlog { (v.log10() - x0.log10()) / (x1.log10() - x0.log10()) } else { (v - x0) / (x1 - x0) };
-            l as f64 + f * pw as f64
+        let frac = |v: f64, lo: f64, hi: f64, log: bool| {
+            if log { (v.ln() - lo.ln()) / (hi.ln() - lo.ln()) } else { (v - lo) / (hi - lo) }
         };
-        let ty = |v: f64| -> f64 {
-            let f = if self.ylog { (v.log10() - y0.log10()) / (y1.log10() - y0.log10()) } else { (v - y0) / (y1 - y0) };
-            (t + ph) as f64 - f * ph as f64
-        };
-        let grey = [200, 200, 200];
-        let black = [0, 0, 0];
-        // ticks and grid
-        for (log, lo, hi, is_y) in [(self.xlog, x0, x1, false), (self.ylog, y0, y1, true)] {
-            for v in ticks(lo, hi, log) {
-                let label = fmt_tick(v);
-                if is_y {
-                    let y = ty(v);
-                    line(&mut img, l as f64, y, (l + pw) as f64, y, grey);
-                    text(&mut img, l.saturating_sub(6 * label.len() + 6), y as usize - 3, &label, black);
-                } else {
-                    let x = tx(v);
-                    line(&mut img, x, t as f64, x, (t + ph) as f64, grey);
-                    text(&mut img, (x as usize).saturating_sub(3 * label.len()), t + ph + 6, &label, black);
-                }
-            }
-        }
-        // frame
-        line(&mut img, l as f64, t as f64, (l + pw) as f64, t as f64, black);
-        line(&mut img, l as f64, (t + ph) as f64, (l + pw) as f64, (t + ph) as f64, black);
-        line(&mut img, l as f64, t as f64, l as f64, (t + ph) as f64, black);
-        line(&mut img, (l + pw) as f64, t as f64, (l + pw) as f64, (t + ph) as f64, black);
-        let inside = |x: f64, y: f64| x >= l as f64 && x <= (l + pw) as f64 && y >= t as f64 && y <= (t + ph) as f64;
+        let mut count = [0usize; 4]; // upper right, upper left, lower right, lower left
         for s in &self.series {
-            let pts: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .filter(|p| {
-                    p.0.is_finite() && p.1.is_finite() && (!self.xlog || p.0 > 0.0) && (!self.ylog || p.1 > 0.0)
-                })
-                .map(|p| (tx(p.0), ty(p.1)))
-                .collect();
+            let mut pts: Vec<(f64, f64)> =
+                self.drawable(s).map(|p| (frac(p.0, x0, x1, self.xlog), frac(p.1, y0, y1, self.ylog))).collect();
+            // a line crosses the corners between its points: count points along it too
             if s.line {
-                for w in pts.windows(2) {
-                    if inside(w[0].0, w[0].1) && inside(w[1].0, w[1].1) {
-                        line(&mut img, w[0].0, w[0].1, w[1].0, w[1].1, s.color);
-                    }
-                }
+                let mid: Vec<(f64, f64)> = pts
+                    .windows(2)
+                    .flat_map(|w| (1..8).map(move |i| i as f64 / 8.0).map(move |f| lerp(w[0], w[1], f)))
+                    .collect();
+                pts.extend(mid);
             }
-            if s.marker {
-                for &(x, y) in &pts {
-                    if inside(x, y) {
-                        for dy in -3i32..=3 {
-                            for dx in -3i32..=3 {
-                                if dx * dx + dy * dy <= 9 {
-                                    img.put((x as i32 + dx) as usize, (y as i32 + dy) as usize, s.color);
-                                }
-                            }
-                        }
-                    }
+            for (fx, fy) in pts {
+                let (right, left, top, bottom) = (fx > 0.55, fx < 0.45, fy > 0.6, fy < 0.4);
+                for (k, hit) in [right && top, left && top, right && bottom, left && bottom].into_iter().enumerate() {
+                    count[k] += hit as usize;
                 }
             }
         }
-        // legend
-        for (i, s) in self.series.iter().enumerate() {
-            let y = t + 8 + 12 * i;
-            line(&mut img, (l + 10) as f64, y as f64 + 3.0, (l + 30) as f64, y as f64 + 3.0, s.color);
-            text(&mut img, l + 36, y, &s.label, s.color);
+        let best = (0..4).min_by_key(|&k| count[k]).unwrap_or(0);
+        [
+            SeriesLabelPosition::UpperRight,
+            SeriesLabelPosition::UpperLeft,
+            SeriesLabelPosition::LowerRight,
+            SeriesLabelPosition::LowerLeft,
+        ][best]
+            .clone()
+    }
+
+    /// Draw into a `width` × `height` image.
+    pub fn render(&self, width: usize, height: usize) -> Result<Image, PlotError> {
+        if width < 100 || height < 80 {
+            return Err(PlotError(format!("{width} × {height} pixels is too small for a figure (≥ 100 × 80)")));
         }
-        text(&mut img, l, 10, &self.title, black);
-        text(&mut img, l + pw / 2 - 3 * self.xlabel.len(), height - 20, &self.xlabel, black);
-        text(&mut img, 4, t.saturating_sub(16), &self.ylabel, black);
-        img
+        register_font();
+        let mut img = Image::new(width, height, [255, 255, 255]);
+        {
+            let root = BitMapBackend::with_buffer(&mut img.rgb, (width as u32, height as u32)).into_drawing_area();
+            let (x, y) = (self.range(false), self.range(true));
+            let r = match (self.xlog, self.ylog) {
+                (false, false) => self.draw(&root, x.0..x.1, y.0..y.1),
+                (true, false) => self.draw(&root, (x.0..x.1).log_scale(), y.0..y.1),
+                (false, true) => self.draw(&root, x.0..x.1, (y.0..y.1).log_scale()),
+                (true, true) => self.draw(&root, (x.0..x.1).log_scale(), (y.0..y.1).log_scale()),
+            };
+            r.map_err(|e| PlotError(e.to_string()))?;
+            root.present().map_err(|e| PlotError(e.to_string()))?;
+        }
+        Ok(img)
     }
 
-    pub fn write(&self, path: &std::path::Path, width: usize, height: usize) -> std::io::Result<()> {
-        self.render(width, height).write_png(path)
+    fn draw<X, Y>(
+        &self,
+        root: &DrawingArea<BitMapBackend<'_>, Shift>,
+        xs: X,
+        ys: Y,
+    ) -> Result<(), Box<dyn std::error::Error + '_>>
+    where
+        X: AsRangedCoord<Value = f64>,
+        Y: AsRangedCoord<Value = f64>,
+        X::CoordDescType: ValueFormatter<f64>,
+        Y::CoordDescType: ValueFormatter<f64>,
+    {
+        let (w, h) = root.dim_in_pixel();
+        let base = (h.min(w) as f64 / 30.0).clamp(11.0, 18.0);
+        let mut chart = ChartBuilder::on(root)
+            .caption(&self.title, (FAMILY, base * 1.2))
+            .margin(10)
+            .x_label_area_size(base * 3.0)
+            .y_label_area_size(base * 4.6)
+            .build_cartesian_2d(xs, ys)?;
+        chart
+            .configure_mesh()
+            .x_desc(&self.xlabel)
+            .y_desc(&self.ylabel)
+            .axis_desc_style((FAMILY, base))
+            .label_style((FAMILY, base * 0.85))
+            .x_label_formatter(&|v| fmt_tick(*v))
+            .y_label_formatter(&|v| fmt_tick(*v))
+            .light_line_style(RGBColor(244, 244, 244))
+            .bold_line_style(RGBColor(205, 205, 205))
+            .draw()?;
+        let size = (base * 0.3).round() as i32;
+        let mut labelled = false;
+        for s in &self.series {
+            let c = RGBColor(s.color[0], s.color[1], s.color[2]);
+            let pts: Vec<(f64, f64)> = self.drawable(s).collect();
+            let (line, marker) = (s.line, s.marker);
+            let dot = |p: (f64, f64)| Circle::new(p, size, c.filled());
+            let anno = if line {
+                chart.draw_series(LineSeries::new(pts.iter().copied(), c.stroke_width(2)))?
+            } else {
+                chart.draw_series(pts.iter().map(|&p| dot(p)))?
+            };
+            if !s.label.is_empty() {
+                // the legend's sample: the series' line and/or marker
+                let stroke = if line { c.stroke_width(2) } else { c.mix(0.0).stroke_width(0) };
+                let r = if marker || !line { size } else { 0 };
+                anno.label(&s.label).legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (22, 0)], stroke)
+                        + Circle::new((11, 0), r, c.filled())
+                });
+                labelled = true;
+            }
+            if line && marker {
+                chart.draw_series(pts.iter().map(|&p| dot(p)))?;
+            }
+        }
+        if labelled {
+            chart
+                .configure_series_labels()
+                .position(self.legend_corner())
+                .label_font((FAMILY, base * 0.85))
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(160, 160, 160))
+                .draw()?;
+        }
+        Ok(())
+    }
+
+    /// Render and write a PNG.
+    pub fn write(&self, path: &Path, width: usize, height: usize) -> std::io::Result<()> {
+        self.render(width, height)?.write_png(path)
     }
 }
 
-fn ticks(lo: f64, hi: f64, log: bool) -> Vec<f64> {
-    if log {
-        let (a, b) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
-        return (a..=b).map(|e| 10f64.powi(e)).filter(|v| *v >= lo * 0.999 && *v <= hi * 1.001).collect();
-    }
-    let span = hi - lo;
-    let raw = span / 6.0;
-    let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| span / s <= 7.0).unwrap_or(10.0 * mag);
-    let mut v = (lo / step).ceil() * step;
-    let mut out = Vec::new();
-    while v <= hi + 1e-9 * step {
-        out.push(if v.abs() < 1e-12 * step { 0.0 } else { v });
-        v += step;
-    }
-    out
+fn lerp(a: (f64, f64), b: (f64, f64), f: f64) -> (f64, f64) {
+    (a.0 + f * (b.0 - a.0), a.1 + f * (b.1 - a.1))
 }
 
-fn fmt_tick(v: f64) -> String {
+/// A tick label: plain for 10⁻³ ≤ |v| < 10⁴, with a superscript power of ten otherwise.
+pub fn fmt_tick(v: f64) -> String {
     if v == 0.0 {
         return "0".into();
     }
@@ -185,93 +284,61 @@ fn fmt_tick(v: f64) -> String {
     if !(1e-3..1e4).contains(&a) {
         let e = a.log10().floor() as i32;
         let m = v / 10f64.powi(e);
-        if (m.abs() - 1.0).abs() < 1e-9 { format!("1E{e}") } else { format!("{m:.1}E{e}") }
+        let sup = superscript(e);
+        if (m.abs() - 1.0).abs() < 1e-9 {
+            format!("{}10{sup}", if m < 0.0 { "−" } else { "" })
+        } else {
+            format!("{m:.1}·10{sup}").replace('-', "−")
+        }
     } else {
         let s = format!("{v:.3}");
-        let s = s.trim_end_matches('0').trim_end_matches('.');
-        s.to_string()
+        s.trim_end_matches('0').trim_end_matches('.').replace('-', "−")
     }
 }
 
-/// Bresenham-like line with sub-pixel steps.
-pub fn line(img: &mut Image, x0: f64, y0: f64, x1: f64, y1: f64, c: [u8; 3]) {
-    let n = ((x1 - x0).abs().max((y1 - y0).abs()).ceil() as usize).max(1);
-    for i in 0..=n {
-        let f = i as f64 / n as f64;
-        let (x, y) = (x0 + f * (x1 - x0), y0 + f * (y1 - y0));
-        if x >= 0.0 && y >= 0.0 {
-            img.put(x as usize, y as usize, c);
-        }
+/// `e` in superscript digits (`-3` → `⁻³`).
+pub fn superscript(e: i32) -> String {
+    const D: [char; 10] = ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹'];
+    let mut s = String::new();
+    if e < 0 {
+        s.push('⁻');
     }
+    for c in e.unsigned_abs().to_string().chars() {
+        s.push(D[c as usize - '0' as usize]);
+    }
+    s
 }
 
-/// Draw `s` (upper-cased) with the 5×7 font, top-left at `(x, y)`.
-pub fn text(img: &mut Image, x: usize, y: usize, s: &str, c: [u8; 3]) {
-    for (i, ch) in s.chars().enumerate() {
-        let g = glyph(ch.to_ascii_uppercase());
-        for (row, bits) in g.iter().enumerate() {
-            for col in 0..5 {
-                if bits & (0b10000 >> col) != 0 {
-                    img.put(x + 6 * i + col, y + row, c);
-                }
-            }
-        }
+/// Lay `panels` out on a grid of `columns` with `gap` pixels between them.
+pub fn grid(panels: &[Image], columns: usize, gap: usize) -> Image {
+    let columns = columns.max(1);
+    let (w, h) = panels.iter().fold((1, 1), |(w, h), p| (p.width.max(w), p.height.max(h)));
+    let rows = panels.len().div_ceil(columns).max(1);
+    let mut img = Image::new(columns * (w + gap) - gap, rows * (h + gap) - gap, [255, 255, 255]);
+    for (i, p) in panels.iter().enumerate() {
+        img.blit(p, (i % columns) * (w + gap), (i / columns) * (h + gap));
     }
+    img
 }
 
-fn glyph(c: char) -> [u8; 7] {
-    match c {
-        '0' => [14, 17, 19, 21, 25, 17, 14],
-        '1' => [4, 12, 4, 4, 4, 4, 14],
-        '2' => [14, 17, 1, 2, 4, 8, 31],
-        '3' => [31, 2, 4, 2, 1, 17, 14],
-        '4' => [2, 6, 10, 18, 31, 2, 2],
-        '5' => [31, 16, 30, 1, 1, 17, 14],
-        '6' => [6, 8, 16, 30, 17, 17, 14],
-        '7' => [31, 1, 2, 4, 8, 8, 8],
-        '8' => [14, 17, 17, 14, 17, 17, 14],
-        '9' => [14, 17, 17, 15, 1, 2, 12],
-        'A' => [14, 17, 17, 31, 17, 17, 17],
-        'B' => [30, 17, 17, 30, 17, 17, 30],
-        'C' => [14, 17, 16, 16, 16, 17, 14],
-        'D' => [28, 18, 17, 17, 17, 18, 28],
-        'E' => [31, 16, 16, 30, 16, 16, 31],
-        'F' => [31, 16, 16, 30, 16, 16, 16],
-        'G' => [14, 17, 16, 23, 17, 17, 15],
-        'H' => [17, 17, 17, 31, 17, 17, 17],
-        'I' => [14, 4, 4, 4, 4, 4, 14],
-        'J' => [7, 2, 2, 2, 2, 18, 12],
-        'K' => [17, 18, 20, 24, 20, 18, 17],
-        'L' => [16, 16, 16, 16, 16, 16, 31],
-        'M' => [17, 27, 21, 21, 17, 17, 17],
-        'N' => [17, 17, 25, 21, 19, 17, 17],
-        'O' => [14, 17, 17, 17, 17, 17, 14],
-        'P' => [30, 17, 17, 30, 16, 16, 16],
-        'Q' => [14, 17, 17, 17, 21, 18, 13],
-        'R' => [30, 17, 17, 30, 20, 18, 17],
-        'S' => [15, 16, 16, 14, 1, 1, 30],
-        'T' => [31, 4, 4, 4, 4, 4, 4],
-        'U' => [17, 17, 17, 17, 17, 17, 14],
-        'V' => [17, 17, 17, 17, 17, 10, 4],
-        'W' => [17, 17, 17, 21, 21, 21, 10],
-        'X' => [17, 17, 10, 4, 10, 17, 17],
-        'Y' => [17, 17, 17, 10, 4, 4, 4],
-        'Z' => [31, 1, 2, 4, 8, 16, 31],
-        '.' => [0, 0, 0, 0, 0, 12, 12],
-        ',' => [0, 0, 0, 0, 12, 4, 8],
-        '-' => [0, 0, 0, 31, 0, 0, 0],
-        '+' => [0, 4, 4, 31, 4, 4, 0],
-        '/' => [1, 1, 2, 4, 8, 16, 16],
-        '(' => [2, 4, 8, 8, 8, 4, 2],
-        ')' => [8, 4, 2, 2, 2, 4, 8],
-        '=' => [0, 0, 31, 0, 31, 0, 0],
-        ':' => [0, 12, 12, 0, 12, 12, 0],
-        '_' => [0, 0, 0, 0, 0, 0, 31],
-        '^' => [4, 10, 17, 0, 0, 0, 0],
-        '*' => [0, 4, 21, 14, 21, 4, 0],
-        '<' => [2, 4, 8, 16, 8, 4, 2],
-        '>' => [8, 4, 2, 1, 2, 4, 8],
-        '%' => [24, 25, 2, 4, 8, 19, 3],
-        _ => [0; 7],
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels() {
+        assert_eq!(fmt_tick(0.25), "0.25");
+        assert_eq!(fmt_tick(1e-5), "10⁻⁵");
+        assert_eq!(fmt_tick(-2.5e6), "−2.5·10⁶");
+        assert_eq!(fmt_tick(-3.0), "−3");
+    }
+
+    #[test]
+    fn legend_avoids_the_data() {
+        let mut p = Plot::new("t", "x", "y");
+        // a rising line fills the lower-left and upper-right corners
+        p.add("a", (0..20).map(|i| (i as f64, i as f64)).collect(), true, false);
+        let c = p.legend_corner();
+        assert!(matches!(c, SeriesLabelPosition::UpperLeft | SeriesLabelPosition::LowerRight), "{c:?}");
     }
 }

@@ -239,9 +239,12 @@ fn write_outputs<const D: usize>(out: &Path, built: &Built<D>, book: &mut Book, 
     let (sim, spec) = (&built.sim, &built.spec);
     if spec.output.frames {
         let p = out.join("frames").join(format!("frame_{k:04}.png"));
-        frames::render(&sim.grains, &sim.domain, spec.output.pixels_per_length)
-            .write_png(&p)
-            .map_err(|e| io_err(&p, e))?;
+        let style = frames::FrameStyle {
+            pixels_per_length: spec.output.pixels_per_length,
+            time: Some(sim.time()),
+            overlay: frames::Overlay::parse(&spec.output.frame_overlay).unwrap_or(frames::Overlay::None),
+        };
+        frames::frame(&sim.grains, &sim.domain, sim.gas.as_ref(), &style).write_png(&p).map_err(|e| io_err(&p, e))?;
     }
     if spec.output.vtk {
         let every = spec.output.vtk_every.map(|t| ((t / spec.run.output_every).round() as u64).max(1)).unwrap_or(1);
@@ -249,14 +252,14 @@ fn write_outputs<const D: usize>(out: &Path, built: &Built<D>, book: &mut Book, 
             let t = sim.time();
             let name = format!("vtk/grains_{k:04}.vtp");
             let p = out.join(&name);
-            vtk::write_grains(&p, &sim.grains, t).map_err(|e| io_err(&p, e))?;
+            vtk::write_grains(&p, &sim.grains, t, vtk::Format::of(spec)).map_err(|e| io_err(&p, e))?;
             book.grains_pvd.entries.push((t, name));
             let pvd = out.join("grains.pvd");
             book.grains_pvd.write(&pvd).map_err(|e| io_err(&pvd, e))?;
             if let Some(gas) = &sim.gas {
                 let name = format!("vtk/grid_{k:04}.vti");
                 let p = out.join(&name);
-                vtk::write_grid(&p, gas, t).map_err(|e| io_err(&p, e))?;
+                vtk::write_grid(&p, gas, t, vtk::Format::of(spec)).map_err(|e| io_err(&p, e))?;
                 book.grid_pvd.entries.push((t, name));
                 let pvd = out.join("grid.pvd");
                 book.grid_pvd.write(&pvd).map_err(|e| io_err(&pvd, e))?;

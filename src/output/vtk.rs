@@ -13,6 +13,15 @@
 //! vertical axis on the screen's y) and the grid is an image one node thick. Vectors are
 //! written with 3 components (zero-padded in 2D). Output happens between output intervals
 //! only, never in the step loop.
+//!
+//! Binary data ([`Encoding::Base64`], [`Encoding::Appended`], optionally zlib-compressed) is
+//! the same bits in VTK's binary layout (`header_type="UInt64"`): 8 + 8 bytes per `f64`
+//! value, a fraction of the ASCII size.
+//!
+//! Names, ready for a run cut into pieces: every file holds one `<Piece>` whose extent (`.vti`)
+//! or point count (`.vtp`) is its own, so pieces `grains_K_pP.vtp` of several processes
+//! would be gathered by a `grains_K.pvtp` (and `grid_K.pvti`) beside them, and the `.pvd`
+//! entries carry `part="0"` for the piece number.
 
 use crate::gas::Gas;
 use crate::grains::Grains;
@@ -60,29 +69,175 @@ fn xyz<const D: usize>(v: &crate::space::Vector<D>) -> [f64; 3] {
     p
 }
 
-fn array_f64(s: &mut String, name: &str, comps: usize, values: impl Iterator<Item = f64>) {
-    let _ = write!(
-        s,
-        "        <DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"ascii\">"
-    );
-    for (i, v) in values.enumerate() {
-        if i % (6 * comps.max(1)) == 0 {
-            s.push_str("\n          ");
-        } else {
-            s.push(' ');
-        }
-        let _ = write!(s, "{v:?}");
-    }
-    s.push_str("\n        </DataArray>\n");
+/// How the data arrays of a `.vtp`/`.vti` are stored (`output.vtk_format`, `output.vtk_compress`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Encoding {
+    /// Text, every `f64` in its shortest round-trip form (the default).
+    Ascii,
+    /// Inline binary, base64-encoded, in each `DataArray` element.
+    Base64,
+    /// Raw binary after the XML, in one `AppendedData` section (smallest, fastest).
+    Appended,
 }
 
-fn array_int<T: std::fmt::Display>(s: &mut String, ty: &str, name: &str, values: impl Iterator<Item = T>) {
-    let _ = write!(s, "        <DataArray type=\"{ty}\" Name=\"{name}\" format=\"ascii\">");
-    for (i, v) in values.enumerate() {
-        s.push_str(if i % 16 == 0 { "\n          " } else { " " });
-        let _ = write!(s, "{v}");
+impl Encoding {
+    /// The scene's name for it.
+    pub fn parse(s: &str) -> Option<Encoding> {
+        match s {
+            "ascii" => Some(Encoding::Ascii),
+            "base64" => Some(Encoding::Base64),
+            "appended" => Some(Encoding::Appended),
+            _ => None,
+        }
     }
-    s.push_str("\n        </DataArray>\n");
+}
+
+/// The layout of the VTK files of a run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Format {
+    pub encoding: Encoding,
+    /// zlib-compress binary data (VTK's `vtkZLibDataCompressor`, blocks of [`BLOCK`] bytes).
+    pub compress: bool,
+}
+
+impl Default for Format {
+    fn default() -> Self {
+        Self { encoding: Encoding::Ascii, compress: false }
+    }
+}
+
+impl Format {
+    /// From the scene's `output.vtk_format` and `output.vtk_compress` (validated).
+    pub fn of(spec: &crate::scene::SceneSpec) -> Format {
+        Format {
+            encoding: Encoding::parse(&spec.output.vtk_format).unwrap_or(Encoding::Ascii),
+            compress: spec.output.vtk_compress,
+        }
+    }
+}
+
+/// Uncompressed bytes per zlib block (VTK's default).
+pub const BLOCK: usize = 1 << 15;
+
+/// The document being written: the XML text and, for [`Encoding::Appended`], the bytes of
+/// the appended section.
+struct Doc {
+    xml: String,
+    appended: Vec<u8>,
+    format: Format,
+}
+
+impl Doc {
+    fn new(format: Format, kind: &str) -> Doc {
+        let mut xml = format!(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"{kind}\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\""
+        );
+        if format.compress && format.encoding != Encoding::Ascii {
+            xml.push_str(" compressor=\"vtkZLibDataCompressor\"");
+        }
+        xml.push_str(">\n");
+        Doc { xml, appended: Vec::new(), format }
+    }
+
+    /// The header and data of one binary array: `[nbytes] data` or, compressed,
+    /// `[nblocks, block, last block, compressed sizes…] blocks`; as one byte string for
+    /// appended data and as two base64 strings (header, then data) inline, as VTK writes them.
+    fn binary(&self, raw: &[u8]) -> (Vec<u8>, Vec<u8>) {
+        if !self.format.compress {
+            return ((raw.len() as u64).to_le_bytes().to_vec(), raw.to_vec());
+        }
+        let blocks: Vec<&[u8]> = raw.chunks(BLOCK).collect();
+        let mut header = Vec::with_capacity(8 * (3 + blocks.len()));
+        let last = blocks.last().map(|b| b.len()).unwrap_or(0);
+        for v in [blocks.len(), BLOCK, if last == BLOCK { 0 } else { last }] {
+            header.extend_from_slice(&(v as u64).to_le_bytes());
+        }
+        let mut data = Vec::new();
+        for b in &blocks {
+            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+            let _ = z.write_all(b);
+            let c = z.finish().unwrap_or_default();
+            header.extend_from_slice(&(c.len() as u64).to_le_bytes());
+            data.extend_from_slice(&c);
+        }
+        (header, data)
+    }
+
+    /// One `DataArray`: `ty` its VTK type, `raw` its little-endian bytes, `text` its ASCII form.
+    fn array(&mut self, ty: &str, name: &str, comps: usize, raw: Vec<u8>, text: impl FnOnce() -> String) {
+        let _ = write!(self.xml, "        <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\"");
+        match self.format.encoding {
+            Encoding::Ascii => {
+                let _ = write!(self.xml, " format=\"ascii\">{}\n        </DataArray>\n", text());
+            }
+            Encoding::Base64 => {
+                let (h, d) = self.binary(&raw);
+                let body = if self.format.compress { base64(&h) + &base64(&d) } else { base64(&[h, d].concat()) };
+                let _ = writeln!(self.xml, " format=\"binary\">\n          {body}\n        </DataArray>");
+            }
+            Encoding::Appended => {
+                let (h, d) = self.binary(&raw);
+                let _ = writeln!(self.xml, " format=\"appended\" offset=\"{}\"/>", self.appended.len());
+                self.appended.extend_from_slice(&h);
+                self.appended.extend_from_slice(&d);
+            }
+        }
+    }
+
+    fn f64s(&mut self, name: &str, comps: usize, values: impl Iterator<Item = f64> + Clone) {
+        let raw = values.clone().flat_map(f64::to_le_bytes).collect();
+        self.array("Float64", name, comps, raw, || {
+            let mut s = String::new();
+            for (i, v) in values.enumerate() {
+                s.push_str(if i % (6 * comps.max(1)) == 0 { "\n          " } else { " " });
+                let _ = write!(s, "{v:?}");
+            }
+            s
+        });
+    }
+
+    fn i64s(&mut self, name: &str, values: impl Iterator<Item = i64> + Clone) {
+        let raw = values.clone().flat_map(i64::to_le_bytes).collect();
+        self.array("Int64", name, 1, raw, || {
+            let mut s = String::new();
+            for (i, v) in values.enumerate() {
+                s.push_str(if i % 16 == 0 { "\n          " } else { " " });
+                let _ = write!(s, "{v}");
+            }
+            s
+        });
+    }
+
+    /// Close the document (`tail`: the closing tags of the data set) and write it.
+    fn finish(mut self, path: &Path, tail: &str) -> std::io::Result<()> {
+        self.xml.push_str(tail);
+        let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
+        f.write_all(self.xml.as_bytes())?;
+        if self.format.encoding == Encoding::Appended {
+            f.write_all(b"  <AppendedData encoding=\"raw\">\n   _")?;
+            f.write_all(&self.appended)?;
+            f.write_all(b"\n  </AppendedData>\n")?;
+        }
+        f.write_all(b"</VTKFile>\n")?;
+        f.flush()
+    }
+}
+
+/// Standard base64 with padding (RFC 4648), as VTK's readers expect it.
+pub fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut s = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for c in bytes.chunks(3) {
+        let n = (c[0] as u32) << 16 | (*c.get(1).unwrap_or(&0) as u32) << 8 | *c.get(2).unwrap_or(&0) as u32;
+        for k in 0..4 {
+            if k <= c.len() {
+                s.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
+            } else {
+                s.push('=');
+            }
+        }
+    }
+    s
 }
 
 fn time_field(s: &mut String, t: f64) {
@@ -92,43 +247,36 @@ fn time_field(s: &mut String, t: f64) {
     );
 }
 
-fn write_file(path: &Path, s: &str) -> std::io::Result<()> {
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path)?);
-    f.write_all(s.as_bytes())?;
-    f.flush()
-}
-
 /// Grains as VTK PolyData: one vertex per grain with `radius`, `velocity`, `tag`, `id`,
 /// `collisions` and `pressure_acceleration` (the gas acceleration of eq. 17) as point data.
-pub fn write_grains<const D: usize>(path: &Path, grains: &Grains<D>, t: f64) -> std::io::Result<()> {
+pub fn write_grains<const D: usize>(path: &Path, grains: &Grains<D>, t: f64, format: Format) -> std::io::Result<()> {
     let n = grains.len();
-    let mut s = String::with_capacity(n * 200 + 1024);
-    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n  <PolyData>\n");
-    time_field(&mut s, t);
+    let mut doc = Doc::new(format, "PolyData");
+    doc.xml.push_str("  <PolyData>\n");
+    time_field(&mut doc.xml, t);
     let _ = writeln!(
-        s,
+        doc.xml,
         "    <Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"{n}\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">"
     );
-    s.push_str("      <PointData Scalars=\"radius\" Vectors=\"velocity\">\n");
-    array_f64(&mut s, "radius", 1, grains.radius.iter().copied());
-    array_f64(&mut s, "velocity", 3, grains.vel.iter().flat_map(xyz));
-    array_int(&mut s, "Int64", "tag", grains.tag.iter());
-    array_int(&mut s, "Int64", "id", grains.id.iter());
-    array_int(&mut s, "Int64", "collisions", grains.collisions.iter());
-    array_f64(&mut s, "pressure_acceleration", 3, grains.accel.iter().flat_map(xyz));
-    s.push_str("      </PointData>\n      <Points>\n");
-    array_f64(&mut s, "position", 3, grains.pos.iter().flat_map(xyz));
-    s.push_str("      </Points>\n      <Verts>\n");
-    array_int(&mut s, "Int64", "connectivity", 0..n);
-    array_int(&mut s, "Int64", "offsets", 1..=n);
-    s.push_str("      </Verts>\n    </Piece>\n  </PolyData>\n</VTKFile>\n");
-    write_file(path, &s)
+    doc.xml.push_str("      <PointData Scalars=\"radius\" Vectors=\"velocity\">\n");
+    doc.f64s("radius", 1, grains.radius.iter().copied());
+    doc.f64s("velocity", 3, grains.vel.iter().flat_map(xyz));
+    doc.i64s("tag", grains.tag.iter().map(|&v| v as i64));
+    doc.i64s("id", grains.id.iter().map(|&v| v as i64));
+    doc.i64s("collisions", grains.collisions.iter().map(|&v| v as i64));
+    doc.f64s("pressure_acceleration", 3, grains.accel.iter().flat_map(xyz));
+    doc.xml.push_str("      </PointData>\n      <Points>\n");
+    doc.f64s("position", 3, grains.pos.iter().flat_map(xyz));
+    doc.xml.push_str("      </Points>\n      <Verts>\n");
+    doc.i64s("connectivity", 0..n as i64);
+    doc.i64s("offsets", 1..=n as i64);
+    doc.finish(path, "      </Verts>\n    </Piece>\n  </PolyData>\n")
 }
 
 /// The pressure grid as VTK ImageData (node `k` at `k·l`): `solid_fraction` (uncut φs),
 /// `solid_fraction_cut`, `pressure` P, `permeability` κ/κ0, `grain_velocity` u and
 /// `pressure_gradient` ∇P, all from the last step.
-pub fn write_grid<const D: usize>(path: &Path, gas: &Gas<D>, t: f64) -> std::io::Result<()> {
+pub fn write_grid<const D: usize>(path: &Path, gas: &Gas<D>, t: f64, format: Format) -> std::io::Result<()> {
     let grid = gas.grid();
     let nodes = grid.nodes();
     let l = grid.lattice();
@@ -138,18 +286,16 @@ pub fn write_grid<const D: usize>(path: &Path, gas: &Gas<D>, t: f64) -> std::io:
     }
     let extent = format!("0 {} 0 {} 0 {}", ext[0], ext[1], ext[2]);
     let f = gas.fields();
-    let mut s = String::with_capacity(grid.len() * 120 + 1024);
-    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n");
-    let _ = writeln!(s, "  <ImageData WholeExtent=\"{extent}\" Origin=\"0 0 0\" Spacing=\"{l:?} {l:?} {l:?}\">");
-    time_field(&mut s, t);
-    let _ = writeln!(s, "    <Piece Extent=\"{extent}\">");
-    s.push_str("      <PointData Scalars=\"pressure\" Vectors=\"pressure_gradient\">\n");
-    array_f64(&mut s, "solid_fraction", 1, f.solid_fraction_raw.iter().copied());
-    array_f64(&mut s, "solid_fraction_cut", 1, f.solid_fraction.iter().copied());
-    array_f64(&mut s, "pressure", 1, gas.pressure().iter().copied());
-    array_f64(&mut s, "permeability", 1, f.permeability.iter().copied());
-    array_f64(&mut s, "grain_velocity", 3, f.velocity.iter().flat_map(xyz));
-    array_f64(&mut s, "pressure_gradient", 3, f.pressure_gradient.iter().flat_map(xyz));
-    s.push_str("      </PointData>\n    </Piece>\n  </ImageData>\n</VTKFile>\n");
-    write_file(path, &s)
+    let mut doc = Doc::new(format, "ImageData");
+    let _ = writeln!(doc.xml, "  <ImageData WholeExtent=\"{extent}\" Origin=\"0 0 0\" Spacing=\"{l:?} {l:?} {l:?}\">");
+    time_field(&mut doc.xml, t);
+    let _ = writeln!(doc.xml, "    <Piece Extent=\"{extent}\">");
+    doc.xml.push_str("      <PointData Scalars=\"pressure\" Vectors=\"pressure_gradient\">\n");
+    doc.f64s("solid_fraction", 1, f.solid_fraction_raw.iter().copied());
+    doc.f64s("solid_fraction_cut", 1, f.solid_fraction.iter().copied());
+    doc.f64s("pressure", 1, gas.pressure().iter().copied());
+    doc.f64s("permeability", 1, f.permeability.iter().copied());
+    doc.f64s("grain_velocity", 3, f.velocity.iter().flat_map(xyz));
+    doc.f64s("pressure_gradient", 3, f.pressure_gradient.iter().flat_map(xyz));
+    doc.finish(path, "      </PointData>\n    </Piece>\n  </ImageData>\n")
 }

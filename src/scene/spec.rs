@@ -240,6 +240,30 @@ pub struct OutputSpec {
     /// VTK cadence in τ (rounded to a whole number of outputs); default: every output.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vtk_every: Option<f64>,
+    /// VTK data encoding: `ascii` (full precision text), `base64` (inline binary) or
+    /// `appended` (raw binary appended to the file).
+    #[serde(default = "default_vtk_format")]
+    pub vtk_format: String,
+    /// zlib-compress the binary VTK data (`base64`, `appended`).
+    #[serde(default)]
+    pub vtk_compress: bool,
+    /// What frames draw behind the grains: `none`, `solid_fraction` or `pressure` (gas scenes).
+    #[serde(default = "default_overlay")]
+    pub frame_overlay: String,
+    /// Write `grains/grains_K.csv` at every output, in the columns `init = "csv"` reads.
+    #[serde(default)]
+    pub grains_csv: bool,
+    /// Write `checkpoint.bin` every this much simulated time (τ, whole steps); the
+    /// `--checkpoint-every` flag overrides it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<f64>,
+}
+
+fn default_vtk_format() -> String {
+    "ascii".into()
+}
+fn default_overlay() -> String {
+    "none".into()
 }
 
 fn default_bubble_threshold() -> f64 {
@@ -259,6 +283,11 @@ impl Default for OutputSpec {
             bubble_min_nodes: default_bubble_nodes(),
             vtk: false,
             vtk_every: None,
+            vtk_format: default_vtk_format(),
+            vtk_compress: false,
+            frame_overlay: default_overlay(),
+            grains_csv: false,
+            checkpoint_every: None,
         }
     }
 }

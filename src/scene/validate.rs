@@ -173,6 +173,40 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
     if let Some(t) = spec.output.vtk_every {
         positive("output.vtk_every", t)?;
     }
+    if let Some(t) = spec.output.checkpoint_every {
+        positive("output.checkpoint_every", t)?;
+    }
+    if crate::output::vtk::Encoding::parse(&o.vtk_format).is_none() {
+        return Err(SceneError::invalid(
+            "output.vtk_format",
+            format!("{:?}", o.vtk_format),
+            "must be \"ascii\" (default), \"base64\" or \"appended\"",
+        ));
+    }
+    if o.vtk_compress && o.vtk_format == "ascii" {
+        return Err(SceneError::invalid(
+            "output.vtk_compress",
+            "true",
+            "compression applies to binary data: set output.vtk_format = \"base64\" or \"appended\"",
+        ));
+    }
+    match crate::output::frames::Overlay::parse(&o.frame_overlay) {
+        None => {
+            return Err(SceneError::invalid(
+                "output.frame_overlay",
+                format!("{:?}", o.frame_overlay),
+                "must be \"none\" (default), \"solid_fraction\" or \"pressure\"",
+            ));
+        }
+        Some(ov) if ov != crate::output::frames::Overlay::None && spec.gas.is_none() => {
+            return Err(SceneError::invalid(
+                "output.frame_overlay",
+                format!("{:?}", o.frame_overlay),
+                "the overlay draws a gas field: it needs a [gas] table (or \"none\")",
+            ));
+        }
+        _ => {}
+    }
     if let Some(g) = &spec.grains {
         validate_grains(spec, g)?;
     } else if matches!(spec.domain.size[d - 1], Extent::Auto(_)) {
