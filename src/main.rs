@@ -7,8 +7,18 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// The built-in scenes (all of `scenes/`), listed and written out by `grainflow scenes`.
+const SCENES: [(&str, &str); 6] = [
+    ("dry_settle_2d", include_str!("../scenes/dry_settle_2d.toml")),
+    ("dry_settle_3d", include_str!("../scenes/dry_settle_3d.toml")),
+    ("fluidized_bed_2d", include_str!("../scenes/fluidized_bed_2d.toml")),
+    ("fluidized_bed_3d", include_str!("../scenes/fluidized_bed_3d.toml")),
+    ("sedimentation_2d", include_str!("../scenes/sedimentation_2d.toml")),
+    ("sedimentation_3d", include_str!("../scenes/sedimentation_3d.toml")),
+];
+
 /// The built-in default scene, run by `grainflow` with no arguments.
-const DEFAULT_SCENE: &str = include_str!("../scenes/fluidized_bed_2d.toml");
+const DEFAULT_SCENE: &str = SCENES[2].1;
 
 #[derive(Parser)]
 #[command(name = "grainflow", version, about = "Grains and gas flow (McNamara, Flekkøy & Måløy, PRE 61, 4054, 2000)")]
@@ -25,9 +35,9 @@ enum Command {
     /// Run a scene, writing its outputs into DIR.
     Run {
         scene: PathBuf,
-        /// Output directory.
+        /// Output directory (default: out/<the scene's name>).
         #[arg(long)]
-        out: PathBuf,
+        out: Option<PathBuf>,
         /// Override a scene key, e.g. --set collisions.restitution=0.5 (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -54,6 +64,14 @@ enum Command {
     },
     /// Print what a run directory holds: scene, progress, status, checkpoint, outputs.
     Info { dir: PathBuf },
+    /// List the built-in scenes; with --write DIR, write them out as DIR/<name>.toml.
+    Scenes {
+        #[arg(long, value_name = "DIR")]
+        write: Option<PathBuf>,
+        /// Overwrite scene files already in DIR.
+        #[arg(long)]
+        force: bool,
+    },
     /// Validate a scene and print it resolved, with derived numbers.
     Check {
         scene: PathBuf,
@@ -78,10 +96,16 @@ fn main() -> ExitCode {
     let res = match cli.command {
         None => {
             let spec = scene::parse(DEFAULT_SCENE, &[]).expect("the built-in scene is valid");
-            let out = PathBuf::from("out").join(&spec.name);
-            eprintln!("grainflow: running the built-in scene `{}` into {}", spec.name, out.display());
+            let out = free_dir(&PathBuf::from("out").join(&spec.name));
+            eprintln!(
+                "grainflow: running the built-in scene `{}` (the paper's Fig. 5 fluidized bed, {} τ; \
+                 `grainflow scenes` lists the others, `grainflow --help` the commands) into {}",
+                spec.name,
+                spec.run.duration,
+                out.display()
+            );
             output::interrupt::install();
-            let opts = RunOptions { out, force: true, progress: Some(std::io::stderr().is_terminal()) };
+            let opts = RunOptions { out, force: false, progress: Some(std::io::stderr().is_terminal()) };
             run(spec, Path::new("."), opts, None)
         }
         Some(Command::Run { scene: path, out, set, force, quiet, checkpoint_every }) => {
@@ -89,9 +113,11 @@ fn main() -> ExitCode {
                 positive_time(checkpoint_every)?;
                 output::interrupt::install();
                 let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
+                let out = out.unwrap_or_else(|| PathBuf::from("out").join(&spec.name));
                 run(spec, base_dir(&path), RunOptions { out, force, progress }, checkpoint_every)
             })
         }
+        Some(Command::Scenes { write, force }) => scenes(write.as_deref(), force),
         Some(Command::Resume { dir, quiet, checkpoint_every }) => positive_time(checkpoint_every).and_then(|()| {
             output::interrupt::install();
             let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
@@ -101,7 +127,12 @@ fn main() -> ExitCode {
             Ok(text) => stdout(&text),
             Err(e) => Err(Failure::Input(e.to_string())),
         },
-        Some(Command::Check { scene: path, set }) => load(&path, &set).and_then(|spec| check(spec, base_dir(&path))),
+        Some(Command::Check { scene: path, set }) => load(&path, &set).and_then(|spec| {
+            let given = std::fs::read_to_string(&path).ok().and_then(|t| t.parse::<toml::Table>().ok());
+            let mut keys = given.map(|t| flat_keys(&toml::Value::Table(t), "")).unwrap_or_default();
+            keys.extend(set.iter().filter_map(|a| a.split_once('=').map(|(k, _)| k.trim().to_string())));
+            check(spec, base_dir(&path), &keys)
+        }),
     };
     match res {
         Ok(()) => ExitCode::SUCCESS,
@@ -122,6 +153,58 @@ fn main() -> ExitCode {
             ExitCode::from(130)
         }
     }
+}
+
+/// `dir`, or the first of `dir-2`, `dir-3`, … that holds no run: the bare `grainflow` never
+/// overwrites an earlier run (it says where it writes).
+fn free_dir(dir: &Path) -> PathBuf {
+    let taken = |d: &Path| output::guard::RUN_FILES.iter().any(|f| d.join(f).symlink_metadata().is_ok());
+    if !taken(dir) {
+        return dir.to_path_buf();
+    }
+    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let d = (2..).map(|k| dir.with_file_name(format!("{name}-{k}"))).find(|d| !taken(d)).expect("some free name");
+    eprintln!("grainflow: {} holds an earlier run; it is left alone", dir.display());
+    d
+}
+
+/// `grainflow scenes`: list the built-in scenes, or write them into `dir`.
+fn scenes(dir: Option<&Path>, force: bool) -> Result<(), Failure> {
+    let Some(dir) = dir else {
+        let mut o = String::from("built-in scenes (grainflow scenes --write DIR writes them out):\n");
+        for (name, text) in SCENES {
+            let about: Vec<&str> =
+                text.lines().take_while(|l| l.starts_with('#')).map(|l| l.trim_start_matches('#').trim()).collect();
+            let about = about.join(" ");
+            let short = about.split([':', '(']).next().unwrap_or("").trim().replace("The 3D counterpart of ", "as ");
+            let spec = scene::parse(text, &[]).expect("the built-in scenes are valid");
+            let count = spec.grains.as_ref().and_then(|g| g.count).unwrap_or(0);
+            let gas = if spec.gas.is_some() { "gas" } else { "dry" };
+            let what = format!("{}D, {count} grains, {gas}, {} τ", spec.dim, spec.run.duration);
+            let short: String = short.chars().take(80 - 21 - what.chars().count() - 3).collect();
+            o.push_str(&format!("  {name:<18} {what} — {short}\n"));
+        }
+        return stdout(&o);
+    };
+    let existing: Vec<String> = SCENES
+        .iter()
+        .map(|(n, _)| dir.join(format!("{n}.toml")))
+        .filter(|p| p.exists())
+        .map(|p| p.display().to_string())
+        .collect();
+    if !existing.is_empty() && !force {
+        return Err(Failure::Input(format!(
+            "{} already exist; pass --force to overwrite them (nothing was written)",
+            existing.join(", ")
+        )));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Failure::Io(format!("cannot create {}: {e}", dir.display())))?;
+    for (name, text) in SCENES {
+        let p = dir.join(format!("{name}.toml"));
+        std::fs::write(&p, text).map_err(|e| Failure::Io(format!("cannot write {}: {e}", p.display())))?;
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
 }
 
 /// Print to stdout; a reader that went away (`grainflow check … | head`) is no error.
@@ -250,21 +333,59 @@ fn run_dim<const D: usize>(
     report(&opts, &built.sim, &outcome)
 }
 
-fn check(spec: SceneSpec, base: &Path) -> Result<(), Failure> {
+/// Every `dotted.key = value` under `v` (array entries by index).
+fn flat(v: &toml::Value, prefix: &str, out: &mut Vec<(String, String)>) {
+    let key = |k: &str| if prefix.is_empty() { k.to_string() } else { format!("{prefix}.{k}") };
+    match v {
+        toml::Value::Table(t) => t.iter().for_each(|(k, v)| flat(v, &key(k), out)),
+        toml::Value::Array(a) if a.iter().all(|e| e.is_table()) && !a.is_empty() => {
+            a.iter().enumerate().for_each(|(i, v)| flat(v, &key(&i.to_string()), out))
+        }
+        v => out.push((prefix.to_string(), v.to_string())),
+    }
+}
+
+fn flat_keys(v: &toml::Value, prefix: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    flat(v, prefix, &mut out);
+    out.into_iter().map(|(k, _)| k).collect()
+}
+
+/// A number rounded to 4 significant digits for reading (`dt = 1.290e-4`); the resolved scene
+/// above keeps every digit (it re-runs bit for bit).
+fn round4(v: &str) -> String {
+    match v.parse::<f64>() {
+        Ok(x) if v.contains('.') || v.contains('e') => {
+            let short = format!("{x:.4e}");
+            if short.parse::<f64>() == Ok(x) || v.len() <= 8 { v.to_string() } else { format!("{short} (rounded)") }
+        }
+        _ => v.to_string(),
+    }
+}
+
+fn check(spec: SceneSpec, base: &Path, given: &[String]) -> Result<(), Failure> {
     match spec.dim {
-        2 => check_dim::<2>(spec, base),
-        3 => check_dim::<3>(spec, base),
+        2 => check_dim::<2>(spec, base, given),
+        3 => check_dim::<3>(spec, base, given),
         d => Err(Failure::Input(SceneError::invalid("dim", d, "must be 2 or 3").to_string())),
     }
 }
 
-fn check_dim<const D: usize>(spec: SceneSpec, base: &Path) -> Result<(), Failure> {
+fn check_dim<const D: usize>(spec: SceneSpec, base: &Path, given: &[String]) -> Result<(), Failure> {
     use std::fmt::Write as _;
     let built = scene::build::<D>(&spec, base).map_err(input)?;
     warn(&built.derived.warnings);
     let mut o = String::new();
     let toml = toml::to_string_pretty(&built.spec).map_err(|e| Failure::Io(e.to_string()))?;
     let _ = writeln!(o, "# resolved scene\n{toml}");
+    let resolved: toml::Value = toml::Value::try_from(&built.spec).map_err(|e| Failure::Io(e.to_string()))?;
+    let mut all = Vec::new();
+    flat(&resolved, "", &mut all);
+    let _ = writeln!(o, "# defaults and derived values applied (keys the scene file does not set)");
+    for (k, v) in all.iter().filter(|(k, _)| !given.iter().any(|g| g == k || k.starts_with(&format!("{g}.")))) {
+        let _ = writeln!(o, "{k:<32} = {}", round4(v));
+    }
+    let _ = writeln!(o);
     let d = &built.derived;
     let _ = writeln!(o, "# derived");
     let _ = writeln!(o, "grains               = {}", built.sim.grains.len());

@@ -10,7 +10,7 @@ use super::checkpoint;
 use std::path::Path;
 
 /// Files and directories a run writes into its output directory.
-pub const RUN_FILES: [&str; 10] = [
+pub const RUN_FILES: [&str; 11] = [
     "scene.toml",
     "series.csv",
     "summary.json",
@@ -19,6 +19,7 @@ pub const RUN_FILES: [&str; 10] = [
     "grid.pvd",
     "frames",
     "vtk",
+    "grains",
     checkpoint::FILE,
     checkpoint::TEMP,
 ];

@@ -211,12 +211,17 @@ pub fn run_controlled<const D: usize>(
     let extra = if bubble_cols { ",bubbles,bubble_mean_measure,coalescences" } else { "" };
     w.line(&(series_header(sim.gas.is_some()) + extra))?;
     w.line(&(series_row(sim, &crate::sim::Tally::default()).0 + if bubble_cols { ",0,0,0" } else { "" }))?;
-    let mut book = Book { checkpoint_every_steps: checkpoint_steps(ctl.checkpoint_every, sim.dt), ..Book::default() };
+    // the flag overrides the scene's output.checkpoint_every
+    let every = ctl.checkpoint_every.or(spec.output.checkpoint_every);
+    let mut book = Book { checkpoint_every_steps: checkpoint_steps(every, sim.dt), ..Book::default() };
     if spec.output.frames {
         std::fs::create_dir_all(out.join("frames")).map_err(|e| io_err(out, e))?;
     }
     if spec.output.vtk {
         std::fs::create_dir_all(out.join("vtk")).map_err(|e| io_err(out, e))?;
+    }
+    if spec.output.grains_csv {
+        std::fs::create_dir_all(out.join("grains")).map_err(|e| io_err(out, e))?;
     }
     write_outputs(out, built, &mut book, 0)?;
     crate::decomp::exec::install(|| drive(built, opts, ctl, w, book))
@@ -245,6 +250,10 @@ fn write_outputs<const D: usize>(out: &Path, built: &Built<D>, book: &mut Book, 
             overlay: frames::Overlay::parse(&spec.output.frame_overlay).unwrap_or(frames::Overlay::None),
         };
         frames::frame(&sim.grains, &sim.domain, sim.gas.as_ref(), &style).write_png(&p).map_err(|e| io_err(&p, e))?;
+    }
+    if spec.output.grains_csv {
+        let p = out.join("grains").join(format!("grains_{k:04}.csv"));
+        std::fs::write(&p, crate::scene::csv::write(&sim.grains)).map_err(|e| io_err(&p, e))?;
     }
     if spec.output.vtk {
         let every = spec.output.vtk_every.map(|t| ((t / spec.run.output_every).round() as u64).max(1)).unwrap_or(1);
@@ -445,6 +454,9 @@ fn write_summary<const D: usize>(
     let n = built.sim.grains.len();
     let ns = if o.steps > 0 && n > 0 { o.wall_seconds * 1e9 / (o.steps as f64 * n as f64) } else { 0.0 };
     let v = serde_json::json!({
+        "grainflow_version": env!("CARGO_PKG_VERSION"),
+        "git_revision": env!("GRAINFLOW_GIT_REVISION"),
+        "seed": built.spec.seed,
         "scene": built.spec.name,
         "dim": D,
         "particles": n,

@@ -1,8 +1,10 @@
 //! Grains from a CSV file: a header naming the columns, then one grain per line.
 //!
-//! Required columns: `x, y` (2D) or `x, y, z` (3D) and `r` (radius). Optional: `vx, vy[, vz]`
-//! and `tag`. Grains must lie inside the box and must not overlap by more than
-//! [`CSV_OVERLAP`] of the smaller diameter.
+//! Required columns: `x, y` (2D) or `x, y, z` (3D) and `r` or `radius`. Optional: `vx, vy[, vz]`,
+//! `tag` and `id` (read and ignored: grains are numbered in file order). The last position
+//! axis is vertical. Grains must lie inside the box and must not overlap each other (or a
+//! wall) by more than [`CSV_OVERLAP`] of the smaller diameter. A run's own grains CSV (`output.grains_csv`,
+//! `grains/grains_NNNN.csv`) has exactly these columns and loads as it was written.
 
 use super::error::SceneError;
 use crate::domain::Domain;
@@ -10,8 +12,10 @@ use crate::grains::Grains;
 use crate::neighbors::CellList;
 use crate::space::Vector;
 
-/// Largest overlap accepted in a CSV, as a fraction of the smaller diameter.
-pub const CSV_OVERLAP: f64 = 1e-6;
+/// Largest overlap accepted in a CSV, as a fraction of the smaller diameter: above the
+/// overlaps a run leaves in its own state (time-of-contact ~1e-4, soft-sphere ≲ 1e-3 at the
+/// default stiffness), far below grains placed on top of each other by mistake.
+pub const CSV_OVERLAP: f64 = 1e-2;
 
 const AXES: [&str; 3] = ["x", "y", "z"];
 const VAXES: [&str; 3] = ["vx", "vy", "vz"];
@@ -23,8 +27,13 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
         lines.next().ok_or_else(|| err(1, "the file is empty; expected a header line such as `x,y,r`".into()))?;
     // a UTF-8 byte-order mark (as some spreadsheets write) is no part of the first column's name
     let header = header.strip_prefix('\u{feff}').unwrap_or(header);
-    let cols: Vec<String> = header.split(',').map(|s| s.trim().to_lowercase()).collect();
-    let allowed: Vec<&str> = AXES[..D].iter().chain(&VAXES[..D]).copied().chain(["r", "tag"]).collect();
+    // `radius` (the name the outputs use) is the same column as `r`
+    let cols: Vec<String> = header
+        .split(',')
+        .map(|s| s.trim().to_lowercase())
+        .map(|c| if c == "radius" { "r".to_string() } else { c })
+        .collect();
+    let allowed: Vec<&str> = AXES[..D].iter().chain(&VAXES[..D]).copied().chain(["r", "tag", "id"]).collect();
     for (k, c) in cols.iter().enumerate() {
         if !allowed.contains(&c.as_str()) {
             return Err(err(
@@ -33,7 +42,8 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
             ));
         }
         if cols[..k].contains(c) {
-            return Err(err(hl + 1, format!("column `{c}` appears twice")));
+            let also = if c == "r" { " (`r` and `radius` name the same column)" } else { "" };
+            return Err(err(hl + 1, format!("column `{c}` appears twice{also}")));
         }
     }
     let find = |name: &str| cols.iter().position(|c| c == name);
@@ -46,7 +56,7 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
             )
         })?;
     }
-    let r_col = find("r").ok_or_else(|| err(hl + 1, "missing column `r` (radius)".into()))?;
+    let r_col = find("r").ok_or_else(|| err(hl + 1, "missing column `r` or `radius`".into()))?;
     let mut vel_col = [None; D];
     for (k, c) in vel_col.iter_mut().enumerate() {
         *c = find(VAXES[k]);
@@ -85,7 +95,16 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
                 .map_err(|_| err(ln + 1, format!("column `tag` = `{}` must be a non-negative integer", f[c])))?,
             None => 0,
         };
-        if !domain.contains(&x, r) {
+        // a run's own state may press a grain into a wall by as much as into a neighbour
+        let slack = CSV_OVERLAP * 2.0 * r;
+        let inside = (0..D).all(|k| {
+            if domain.periodic[k] {
+                x[k] >= 0.0 && x[k] < domain.size[k]
+            } else {
+                x[k] - r >= -slack && x[k] + r <= domain.size[k] + slack
+            }
+        });
+        if !inside {
             return Err(err(
                 ln + 1,
                 format!(
@@ -129,4 +148,29 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
 fn show(v: &[f64]) -> String {
     let parts: Vec<String> = v.iter().map(|x| x.to_string()).collect();
     format!("({})", parts.join(", "))
+}
+
+/// The grains as CSV in the columns [`read`] takes: `x, y[, z], radius, vx, vy[, vz], tag, id`,
+/// every number in its shortest round-trip form (reading it back gives the same bits), in the
+/// order of the grains' ids (storage order changes with the cell sort; ids do not).
+pub fn write<const D: usize>(grains: &Grains<D>) -> String {
+    use std::fmt::Write as _;
+    let mut s: Vec<&str> = AXES[..D].to_vec();
+    s.push("radius");
+    s.extend(&VAXES[..D]);
+    s.extend(["tag", "id"]);
+    let mut out = s.join(",") + "\n";
+    let mut order: Vec<usize> = (0..grains.len()).collect();
+    order.sort_by_key(|&i| grains.id[i]);
+    for i in order {
+        for k in 0..D {
+            let _ = write!(out, "{:?},", grains.pos[i][k]);
+        }
+        let _ = write!(out, "{:?}", grains.radius[i]);
+        for k in 0..D {
+            let _ = write!(out, ",{:?}", grains.vel[i][k]);
+        }
+        let _ = writeln!(out, ",{},{}", grains.tag[i], grains.id[i]);
+    }
+    out
 }

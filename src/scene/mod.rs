@@ -69,13 +69,32 @@ fn apply_override(table: &mut toml::Table, arg: &str) -> Result<(), SceneError> 
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| toml::Value::String(value.to_string()));
     let parts: Vec<&str> = key.split('.').collect();
+    let bad = |allowed: String| SceneError::BadOverride { arg: arg.into(), allowed };
+    // walk tables by name and arrays of tables (`[[gas.injection]]`) by index
     let mut cur = table;
-    for p in &parts[..parts.len() - 1] {
+    let mut i = 0;
+    while i + 1 < parts.len() {
+        let p = parts[i];
         let entry = cur.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        cur = entry.as_table_mut().ok_or_else(|| SceneError::BadOverride {
-            arg: arg.into(),
-            allowed: format!("`{p}` is a value, not a table"),
-        })?;
+        let entry = match entry {
+            toml::Value::Array(a) => {
+                let n = a.len();
+                let idx = parts[i + 1];
+                let k: usize = idx.parse().map_err(|_| {
+                    bad(format!("`{p}` is a list of {n}: address an entry by its index, e.g. {p}.0.rate"))
+                })?;
+                i += 1;
+                if i + 1 == parts.len() {
+                    return Err(bad(format!("`{p}.{k}` is a whole entry: name a key in it, e.g. {p}.{k}.rate")));
+                }
+                a.get_mut(k).ok_or_else(|| {
+                    bad(format!("`{p}` has {n} entries (indices 0 to {}); {k} is not one", n.saturating_sub(1)))
+                })?
+            }
+            e => e,
+        };
+        cur = entry.as_table_mut().ok_or_else(|| bad(format!("`{}` is a value, not a table", parts[i])))?;
+        i += 1;
     }
     cur.insert(parts[parts.len() - 1].to_string(), parsed);
     Ok(())
