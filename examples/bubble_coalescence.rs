@@ -330,7 +330,7 @@ fn main() {
     ];
     let mut csv = String::from(
         "run,wall_seconds,outputs,t_end,status,births,splits,coalescences,established_coalescences,rejoins,vanished,\
-         band,z_from,z_to,bubbles_per_output,mean_area,mean_equivalent_diameter,band_births,band_splits,\
+         band,height_from,height_to,bubbles_per_output,mean_area,mean_equivalent_diameter,band_births,band_splits,\
          band_coalescences,band_established_coalescences,band_rejoins,band_vanished\n",
     );
     let mut events = String::from(

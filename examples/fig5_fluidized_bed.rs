@@ -103,10 +103,10 @@ fn main() {
         runs.push(("3d", run::<3>("scenes/fluidized_bed_3d.toml", "3d", &[])));
         montage(&runs[4].1.0, &early, Path::new("paper/fig5_3d.png"));
     }
-    let mut bubbles = String::from("run,t,id,measure,equivalent_diameter,aspect_ratio,cx,cz,origin,predecessors\n");
+    let mut bubbles = String::from("run,t,id,measure,equivalent_diameter,aspect_ratio,cx,cy,origin,predecessors\n");
     let mut summary = String::from(
         "run,wall_seconds,steps,outputs,threshold,coalescences,rejoins,births,splits,vanished,rise_samples,mean_rise_velocity,\
-         mean_equivalent_diameter,rise_relation_0.5_sqrt_gD,band,z_from,z_to,bubbles_per_output,mean_measure,\
+         mean_equivalent_diameter,rise_relation_0.5_sqrt_gD,band,height_from,height_to,bubbles_per_output,mean_measure,\
          mean_equivalent_diameter_in_band,band_births,band_splits,band_coalescences,band_rejoins,band_vanished\n",
     );
     for (tag, (dir, s)) in &runs {
@@ -132,8 +132,8 @@ fn main() {
                 b["mean_rise_velocity"].as_f64().unwrap_or(0.0),
                 d,
                 0.5 * (g * d).sqrt(),
-                band["z_from"],
-                band["z_to"],
+                band["height_from"],
+                band["height_to"],
                 band["bubbles_per_output"].as_f64().unwrap(),
                 band["mean_measure"].as_f64().unwrap(),
                 band["mean_equivalent_diameter"].as_f64().unwrap(),

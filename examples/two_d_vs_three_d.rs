@@ -376,8 +376,8 @@ fn main() {
             .map(|band| {
                 format!(
                     "{:.0}–{:.0} l: {:.2} ({:.1})",
-                    band["z_from"].as_f64().unwrap_or(0.0),
-                    band["z_to"].as_f64().unwrap_or(0.0),
+                    band["height_from"].as_f64().unwrap_or(0.0),
+                    band["height_to"].as_f64().unwrap_or(0.0),
                     band["bubbles_per_output"].as_f64().unwrap_or(0.0),
                     band["mean_measure"].as_f64().unwrap_or(0.0)
                 )

@@ -55,9 +55,13 @@ pub struct BubbleLog {
 }
 
 impl BubbleLog {
-    pub fn create(path: &std::path::Path, threshold: f64, min_nodes: usize) -> std::io::Result<Self> {
+    /// Create `bubbles.csv` for a `dim`-dimensional run: the centroid columns are named after
+    /// the position axes of every other output (`cx, cy` in 2D, `cx, cy, cz` in 3D; the last
+    /// one vertical).
+    pub fn create(path: &std::path::Path, dim: usize, threshold: f64, min_nodes: usize) -> std::io::Result<Self> {
         let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
-        writeln!(file, "t,id,measure,equivalent_diameter,aspect_ratio,cx,cz,origin,predecessors")?;
+        let centroid = ["cx", "cy", "cz"][..dim.min(3)].join(",");
+        writeln!(file, "t,id,measure,equivalent_diameter,aspect_ratio,{centroid},origin,predecessors")?;
         Ok(Self { file, tracker: Tracker::default(), threshold, min_nodes, bands: Vec::new(), outputs: 0 })
     }
 
@@ -77,15 +81,15 @@ impl BubbleLog {
         let band = |z: f64| ((z.max(0.0) / h * n as f64) as usize).min(n - 1);
         for (b, origin) in found.iter().zip(&events.origin) {
             let cz = b.centroid[D - 1];
+            let centroid: Vec<String> = b.centroid.iter().map(|c| format!("{c:.4}")).collect();
             writeln!(
                 self.file,
-                "{t:.6},{},{:.5},{:.5},{:.4},{:.4},{:.4},{},{}",
+                "{t:.6},{},{:.5},{:.5},{:.4},{},{},{}",
                 b.id,
                 b.measure,
                 b.equivalent_diameter,
                 b.aspect_ratio,
-                b.centroid[0],
-                cz,
+                centroid.join(","),
                 origin.name(),
                 origin.predecessors()
             )?;
@@ -165,8 +169,8 @@ impl BubbleLog {
             .map(|(i, b)| {
                 let per = |x: f64| if b.bubbles > 0 { x / b.bubbles as f64 } else { 0.0 };
                 serde_json::json!({
-                    "z_from": height * i as f64 / n as f64,
-                    "z_to": height * (i + 1) as f64 / n as f64,
+                    "height_from": height * i as f64 / n as f64,
+                    "height_to": height * (i + 1) as f64 / n as f64,
                     "bubbles_per_output": b.bubbles as f64 / outputs,
                     "mean_measure": per(b.measure),
                     "mean_equivalent_diameter": per(b.diameter),

@@ -200,7 +200,7 @@ pub fn run_controlled<const D: usize>(
         (Some(_), true) => {
             let p = out.join("bubbles.csv");
             Some(
-                BubbleLog::create(&p, spec.output.bubble_threshold, spec.output.bubble_min_nodes)
+                BubbleLog::create(&p, D, spec.output.bubble_threshold, spec.output.bubble_min_nodes)
                     .map_err(|e| io_err(&p, e))?,
             )
         }
@@ -328,9 +328,9 @@ pub(super) fn drive<const D: usize>(
     let (total, spo) = (built.derived.steps, built.derived.steps_per_output);
     let outputs = total / spo;
     let every = book.checkpoint_every_steps;
-    let bar = progress_bar(opts.progress, outputs);
+    let bar = progress_bar(opts.progress, total);
     if let Some(b) = &bar {
-        b.set_position(built.sim.step / spo);
+        b.set_position(built.sim.step);
     }
     let start = Instant::now();
     let wall0 = book.wall_before;
@@ -346,6 +346,13 @@ pub(super) fn drive<const D: usize>(
             status = "unstable".into();
             message = Some(e.to_string());
             break;
+        }
+        // the bar ticks every step (indicatif redraws at most 20 times a second)
+        if let Some(b) = &bar {
+            b.set_position(built.sim.step);
+            if built.sim.step.is_multiple_of(64) {
+                b.set_message(format!("{:.3}", built.sim.time()));
+            }
         }
         let sim = &mut built.sim;
         if sim.step.is_multiple_of(spo) {
@@ -408,28 +415,26 @@ pub(super) fn drive<const D: usize>(
     Ok(outcome)
 }
 
-fn progress_bar(progress: Option<bool>, outputs: u64) -> Option<indicatif::ProgressBar> {
+/// The progress bar on a terminal: one line of at most 80 columns, moved every step,
+/// `[bar] 42% t = 8.400 τ  0:00:12 ETA 0:00:16`.
+pub const PROGRESS_TEMPLATE: &str = "{bar:32} {percent:>3}% t = {msg:>8} τ  {elapsed_precise} ETA {eta_precise}";
+
+fn progress_bar(progress: Option<bool>, steps: u64) -> Option<indicatif::ProgressBar> {
     match progress {
         Some(true) => {
-            let b = indicatif::ProgressBar::new(outputs);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} outputs  {msg}  elapsed {elapsed}  ETA {eta}",
-                )
-                .expect("static template"),
-            );
+            let b = indicatif::ProgressBar::new(steps);
+            b.set_style(indicatif::ProgressStyle::with_template(PROGRESS_TEMPLATE).expect("static template"));
+            b.set_message("0.000");
             Some(b)
         }
         _ => None,
     }
 }
 
+/// Off a terminal, one plain line per output.
 fn report_progress(bar: &Option<indicatif::ProgressBar>, progress: Option<bool>, k: u64, n: u64, t: f64, wall: f64) {
     match (bar, progress) {
-        (Some(b), _) => {
-            b.set_message(format!("t = {t:.3}"));
-            b.set_position(k);
-        }
+        (Some(_), _) => {}
         (None, Some(false)) => {
             let eta = wall / k as f64 * (n - k) as f64;
             eprintln!("output {k}/{n}  t = {t:.4}  elapsed {wall:.1} s  ETA {eta:.1} s");
@@ -486,4 +491,20 @@ fn write_summary<const D: usize>(
     }
     let p = out.join("summary.json");
     std::fs::write(&p, serde_json::to_string_pretty(&v).expect("json") + "\n").map_err(|e| io_err(&p, e))
+}
+
+#[cfg(test)]
+mod tests {
+    /// The terminal bar fits 80 columns at its widest (hours of elapsed time and ETA, t ≥ 1000).
+    #[test]
+    fn progress_line_fits_80_columns() {
+        let line = super::PROGRESS_TEMPLATE
+            .replace("{bar:32}", &"#".repeat(32))
+            .replace("{percent:>3}", "100")
+            .replace("{msg:>8}", "1000.000")
+            .replace("{elapsed_precise}", "99:59:59")
+            .replace("{eta_precise}", "99:59:59");
+        assert!(!line.contains('{'), "every placeholder replaced: {line}");
+        assert!(line.chars().count() <= 80, "{} columns: {line}", line.chars().count());
+    }
 }
