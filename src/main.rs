@@ -48,9 +48,13 @@ enum Command {
         #[arg(long)]
         quiet: bool,
         /// Write DIR/checkpoint.bin every T of simulated time (τ); `grainflow resume DIR`
-        /// continues from it. Ctrl-C always writes one.
+        /// continues from it. Ctrl-C always writes one. Overrides output.checkpoint_every.
         #[arg(long, value_name = "T")]
         checkpoint_every: Option<f64>,
+        /// Start from the state in RUN/checkpoint.bin (another run's; the scene must be its
+        /// scene but for run.duration), writing a new run into --out.
+        #[arg(long, value_name = "RUN")]
+        from: Option<PathBuf>,
     },
     /// Continue an interrupted or killed run from DIR/checkpoint.bin, to the end of the scene
     /// in DIR/scene.toml (which may differ from the checkpoint's only in run.duration).
@@ -108,15 +112,18 @@ fn main() -> ExitCode {
             let opts = RunOptions { out, force: false, progress: Some(std::io::stderr().is_terminal()) };
             run(spec, Path::new("."), opts, None)
         }
-        Some(Command::Run { scene: path, out, set, force, quiet, checkpoint_every }) => {
-            load(&path, &set).and_then(|spec| {
+        Some(Command::Run { scene: path, out, set, force, quiet, checkpoint_every, from }) => load(&path, &set)
+            .and_then(|spec| {
                 positive_time(checkpoint_every)?;
                 output::interrupt::install();
                 let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
                 let out = out.unwrap_or_else(|| PathBuf::from("out").join(&spec.name));
-                run(spec, base_dir(&path), RunOptions { out, force, progress }, checkpoint_every)
-            })
-        }
+                let opts = RunOptions { out, force, progress };
+                match from {
+                    Some(dir) => start_from(spec, base_dir(&path), opts, checkpoint_every, &dir),
+                    None => run(spec, base_dir(&path), opts, checkpoint_every),
+                }
+            }),
         Some(Command::Scenes { write, force }) => scenes(write.as_deref(), force),
         Some(Command::Resume { dir, quiet, checkpoint_every }) => positive_time(checkpoint_every).and_then(|()| {
             output::interrupt::install();
@@ -303,6 +310,49 @@ fn report<const D: usize>(
         (Some(m), s) if s != "completed" => Err(Failure::Unstable(m.clone())),
         _ => Ok(()),
     }
+}
+
+/// `run --from DIR`: the scene from the state in DIR/checkpoint.bin.
+fn start_from(
+    spec: SceneSpec,
+    base: &Path,
+    opts: RunOptions,
+    checkpoint_every: Option<f64>,
+    from: &Path,
+) -> Result<(), Failure> {
+    scene::validate(&spec).map_err(input)?;
+    let loaded = output::checkpoint::read(from).map_err(|e| Failure::Input(e.to_string()))?;
+    if loaded.header.dim != spec.dim {
+        return Err(Failure::Input(format!(
+            "--from {}: the checkpoint is {}D, the scene dim = {}",
+            from.display(),
+            loaded.header.dim,
+            spec.dim
+        )));
+    }
+    output::run::prepare_dir(&opts.out, opts.force).map_err(run_failure)?;
+    match spec.dim {
+        2 => start_dim::<2>(spec, base, opts, checkpoint_every, &loaded),
+        _ => start_dim::<3>(spec, base, opts, checkpoint_every, &loaded),
+    }
+}
+
+fn start_dim<const D: usize>(
+    spec: SceneSpec,
+    base: &Path,
+    opts: RunOptions,
+    checkpoint_every: Option<f64>,
+    loaded: &output::checkpoint::Loaded,
+) -> Result<(), Failure> {
+    let mut built = scene::build::<D>(&spec, base).map_err(input)?;
+    warn(&built.derived.warnings);
+    let ctl = output::RunControl { checkpoint_every, base_dir: base.to_path_buf() };
+    let o = RunOptions { force: true, ..opts.clone() };
+    let outcome = output::start::from_checkpoint(&mut built, loaded, &o, &ctl).map_err(|e| match e {
+        output::resume::ResumeError::Run(e) => run_failure(e),
+        e => Failure::Input(e.to_string()),
+    })?;
+    report(&opts, &built.sim, &outcome)
 }
 
 fn run(spec: SceneSpec, base: &Path, opts: RunOptions, checkpoint_every: Option<f64>) -> Result<(), Failure> {

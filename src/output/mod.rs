@@ -12,6 +12,7 @@ pub mod interrupt;
 pub mod plot;
 pub mod resume;
 pub mod run;
+pub mod start;
 pub mod table;
 pub mod vtk;
 

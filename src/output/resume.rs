@@ -38,7 +38,7 @@ pub enum Resumed {
 /// The state a checkpoint's body restores besides the simulation.
 pub struct Restored {
     pub(super) book: Book,
-    tracker: Option<Vec<u8>>,
+    pub(super) tracker: Option<Vec<u8>>,
 }
 
 /// Decode a checkpoint's body (`loaded`, already read and verified by [`checkpoint::read`]) into

@@ -186,6 +186,18 @@ pub fn run_controlled<const D: usize>(
     opts: &RunOptions,
     ctl: &RunControl,
 ) -> Result<RunOutcome, RunError> {
+    let (w, book) = open_outputs(built, opts, ctl)?;
+    crate::decomp::exec::install(|| drive(built, opts, ctl, w, book))
+}
+
+/// Claim the output directory and write what a run writes before its first step: the
+/// resolved scene, the headers, the record of the state as it stands (output
+/// `step / steps_per_output`: 0 for a new run).
+pub(super) fn open_outputs<const D: usize>(
+    built: &Built<D>,
+    opts: &RunOptions,
+    ctl: &RunControl,
+) -> Result<(Writers, Book), RunError> {
     let out = &opts.out;
     // refuses an earlier run without `force`, removes every file of it with `force`
     super::guard::claim(out, opts.force)?;
@@ -223,8 +235,8 @@ pub fn run_controlled<const D: usize>(
     if spec.output.grains_csv {
         std::fs::create_dir_all(out.join("grains")).map_err(|e| io_err(out, e))?;
     }
-    write_outputs(out, built, &mut book, 0)?;
-    crate::decomp::exec::install(|| drive(built, opts, ctl, w, book))
+    write_outputs(out, built, &mut book, built.sim.step / built.derived.steps_per_output)?;
+    Ok((w, book))
 }
 
 impl Writers {
@@ -240,7 +252,12 @@ impl RunError {
 }
 
 /// Frames and VTK files of output `k` (time `k · output_every`).
-fn write_outputs<const D: usize>(out: &Path, built: &Built<D>, book: &mut Book, k: u64) -> Result<(), RunError> {
+pub(super) fn write_outputs<const D: usize>(
+    out: &Path,
+    built: &Built<D>,
+    book: &mut Book,
+    k: u64,
+) -> Result<(), RunError> {
     let (sim, spec) = (&built.sim, &built.spec);
     if spec.output.frames {
         let p = out.join("frames").join(format!("frame_{k:04}.png"));
