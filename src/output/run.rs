@@ -186,6 +186,18 @@ pub fn run_controlled<const D: usize>(
     opts: &RunOptions,
     ctl: &RunControl,
 ) -> Result<RunOutcome, RunError> {
+    let (w, book) = open_outputs(built, opts, ctl)?;
+    crate::decomp::exec::install(|| drive(built, opts, ctl, w, book))
+}
+
+/// Claim the output directory and write what a run writes before its first step: the
+/// resolved scene, the headers, the record of the state as it stands (output
+/// `step / steps_per_output`: 0 for a new run).
+pub(super) fn open_outputs<const D: usize>(
+    built: &Built<D>,
+    opts: &RunOptions,
+    ctl: &RunControl,
+) -> Result<(Writers, Book), RunError> {
     let out = &opts.out;
     // refuses an earlier run without `force`, removes every file of it with `force`
     super::guard::claim(out, opts.force)?;
@@ -200,7 +212,7 @@ pub fn run_controlled<const D: usize>(
         (Some(_), true) => {
             let p = out.join("bubbles.csv");
             Some(
-                BubbleLog::create(&p, spec.output.bubble_threshold, spec.output.bubble_min_nodes)
+                BubbleLog::create(&p, D, spec.output.bubble_threshold, spec.output.bubble_min_nodes)
                     .map_err(|e| io_err(&p, e))?,
             )
         }
@@ -211,15 +223,20 @@ pub fn run_controlled<const D: usize>(
     let extra = if bubble_cols { ",bubbles,bubble_mean_measure,coalescences" } else { "" };
     w.line(&(series_header(sim.gas.is_some()) + extra))?;
     w.line(&(series_row(sim, &crate::sim::Tally::default()).0 + if bubble_cols { ",0,0,0" } else { "" }))?;
-    let mut book = Book { checkpoint_every_steps: checkpoint_steps(ctl.checkpoint_every, sim.dt), ..Book::default() };
+    // the flag overrides the scene's output.checkpoint_every
+    let every = ctl.checkpoint_every.or(spec.output.checkpoint_every);
+    let mut book = Book { checkpoint_every_steps: checkpoint_steps(every, sim.dt), ..Book::default() };
     if spec.output.frames {
         std::fs::create_dir_all(out.join("frames")).map_err(|e| io_err(out, e))?;
     }
     if spec.output.vtk {
         std::fs::create_dir_all(out.join("vtk")).map_err(|e| io_err(out, e))?;
     }
-    write_outputs(out, built, &mut book, 0)?;
-    crate::decomp::exec::install(|| drive(built, opts, ctl, w, book))
+    if spec.output.grains_csv {
+        std::fs::create_dir_all(out.join("grains")).map_err(|e| io_err(out, e))?;
+    }
+    write_outputs(out, built, &mut book, built.sim.step / built.derived.steps_per_output)?;
+    Ok((w, book))
 }
 
 impl Writers {
@@ -235,13 +252,25 @@ impl RunError {
 }
 
 /// Frames and VTK files of output `k` (time `k · output_every`).
-fn write_outputs<const D: usize>(out: &Path, built: &Built<D>, book: &mut Book, k: u64) -> Result<(), RunError> {
+pub(super) fn write_outputs<const D: usize>(
+    out: &Path,
+    built: &Built<D>,
+    book: &mut Book,
+    k: u64,
+) -> Result<(), RunError> {
     let (sim, spec) = (&built.sim, &built.spec);
     if spec.output.frames {
         let p = out.join("frames").join(format!("frame_{k:04}.png"));
-        frames::render(&sim.grains, &sim.domain, spec.output.pixels_per_length)
-            .write_png(&p)
-            .map_err(|e| io_err(&p, e))?;
+        let style = frames::FrameStyle {
+            pixels_per_length: spec.output.pixels_per_length,
+            time: Some(sim.time()),
+            overlay: frames::Overlay::parse(&spec.output.frame_overlay).unwrap_or(frames::Overlay::None),
+        };
+        frames::frame(&sim.grains, &sim.domain, sim.gas.as_ref(), &style).write_png(&p).map_err(|e| io_err(&p, e))?;
+    }
+    if spec.output.grains_csv {
+        let p = out.join("grains").join(format!("grains_{k:04}.csv"));
+        std::fs::write(&p, crate::scene::csv::write(&sim.grains)).map_err(|e| io_err(&p, e))?;
     }
     if spec.output.vtk {
         let every = spec.output.vtk_every.map(|t| ((t / spec.run.output_every).round() as u64).max(1)).unwrap_or(1);
@@ -249,14 +278,14 @@ fn write_outputs<const D: usize>(out: &Path, built: &Built<D>, book: &mut Book, 
             let t = sim.time();
             let name = format!("vtk/grains_{k:04}.vtp");
             let p = out.join(&name);
-            vtk::write_grains(&p, &sim.grains, t).map_err(|e| io_err(&p, e))?;
+            vtk::write_grains(&p, &sim.grains, t, vtk::Format::of(spec)).map_err(|e| io_err(&p, e))?;
             book.grains_pvd.entries.push((t, name));
             let pvd = out.join("grains.pvd");
             book.grains_pvd.write(&pvd).map_err(|e| io_err(&pvd, e))?;
             if let Some(gas) = &sim.gas {
                 let name = format!("vtk/grid_{k:04}.vti");
                 let p = out.join(&name);
-                vtk::write_grid(&p, gas, t).map_err(|e| io_err(&p, e))?;
+                vtk::write_grid(&p, gas, t, vtk::Format::of(spec)).map_err(|e| io_err(&p, e))?;
                 book.grid_pvd.entries.push((t, name));
                 let pvd = out.join("grid.pvd");
                 book.grid_pvd.write(&pvd).map_err(|e| io_err(&pvd, e))?;
@@ -316,9 +345,9 @@ pub(super) fn drive<const D: usize>(
     let (total, spo) = (built.derived.steps, built.derived.steps_per_output);
     let outputs = total / spo;
     let every = book.checkpoint_every_steps;
-    let bar = progress_bar(opts.progress, outputs);
+    let bar = progress_bar(opts.progress, total);
     if let Some(b) = &bar {
-        b.set_position(built.sim.step / spo);
+        b.set_position(built.sim.step);
     }
     let start = Instant::now();
     let wall0 = book.wall_before;
@@ -334,6 +363,13 @@ pub(super) fn drive<const D: usize>(
             status = "unstable".into();
             message = Some(e.to_string());
             break;
+        }
+        // the bar ticks every step (indicatif redraws at most 20 times a second)
+        if let Some(b) = &bar {
+            b.set_position(built.sim.step);
+            if built.sim.step.is_multiple_of(64) {
+                b.set_message(format!("{:.3}", built.sim.time()));
+            }
         }
         let sim = &mut built.sim;
         if sim.step.is_multiple_of(spo) {
@@ -396,28 +432,26 @@ pub(super) fn drive<const D: usize>(
     Ok(outcome)
 }
 
-fn progress_bar(progress: Option<bool>, outputs: u64) -> Option<indicatif::ProgressBar> {
+/// The progress bar on a terminal: one line of at most 80 columns, moved every step,
+/// `[bar] 42% t = 8.400 τ  0:00:12 ETA 0:00:16`.
+pub const PROGRESS_TEMPLATE: &str = "{bar:32} {percent:>3}% t = {msg:>8} τ  {elapsed_precise} ETA {eta_precise}";
+
+fn progress_bar(progress: Option<bool>, steps: u64) -> Option<indicatif::ProgressBar> {
     match progress {
         Some(true) => {
-            let b = indicatif::ProgressBar::new(outputs);
-            b.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} outputs  {msg}  elapsed {elapsed}  ETA {eta}",
-                )
-                .expect("static template"),
-            );
+            let b = indicatif::ProgressBar::new(steps);
+            b.set_style(indicatif::ProgressStyle::with_template(PROGRESS_TEMPLATE).expect("static template"));
+            b.set_message("0.000");
             Some(b)
         }
         _ => None,
     }
 }
 
+/// Off a terminal, one plain line per output.
 fn report_progress(bar: &Option<indicatif::ProgressBar>, progress: Option<bool>, k: u64, n: u64, t: f64, wall: f64) {
     match (bar, progress) {
-        (Some(b), _) => {
-            b.set_message(format!("t = {t:.3}"));
-            b.set_position(k);
-        }
+        (Some(_), _) => {}
         (None, Some(false)) => {
             let eta = wall / k as f64 * (n - k) as f64;
             eprintln!("output {k}/{n}  t = {t:.4}  elapsed {wall:.1} s  ETA {eta:.1} s");
@@ -442,6 +476,9 @@ fn write_summary<const D: usize>(
     let n = built.sim.grains.len();
     let ns = if o.steps > 0 && n > 0 { o.wall_seconds * 1e9 / (o.steps as f64 * n as f64) } else { 0.0 };
     let v = serde_json::json!({
+        "grainflow_version": env!("CARGO_PKG_VERSION"),
+        "git_revision": env!("GRAINFLOW_GIT_REVISION"),
+        "seed": built.spec.seed,
         "scene": built.spec.name,
         "dim": D,
         "particles": n,
@@ -471,4 +508,20 @@ fn write_summary<const D: usize>(
     }
     let p = out.join("summary.json");
     std::fs::write(&p, serde_json::to_string_pretty(&v).expect("json") + "\n").map_err(|e| io_err(&p, e))
+}
+
+#[cfg(test)]
+mod tests {
+    /// The terminal bar fits 80 columns at its widest (hours of elapsed time and ETA, t ≥ 1000).
+    #[test]
+    fn progress_line_fits_80_columns() {
+        let line = super::PROGRESS_TEMPLATE
+            .replace("{bar:32}", &"#".repeat(32))
+            .replace("{percent:>3}", "100")
+            .replace("{msg:>8}", "1000.000")
+            .replace("{elapsed_precise}", "99:59:59")
+            .replace("{eta_precise}", "99:59:59");
+        assert!(!line.contains('{'), "every placeholder replaced: {line}");
+        assert!(line.chars().count() <= 80, "{} columns: {line}", line.chars().count());
+    }
 }
