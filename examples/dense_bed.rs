@@ -3,7 +3,9 @@
 //! for `--steps` steps with each collision variant — the elastic rule alone (`awake`), with
 //! sleeping (`sleep`), resting contacts by contact dynamics (`contact_dynamics`; its impulses
 //! start cold at the cached state, so the first steps rebuild the bed's load), and contact
-//! dynamics with sleeping (`contact_dynamics_sleep`, the scene's setting). Reported per
+//! dynamics with sleeping (`contact_dynamics_sleep`), all from the elastic rule's state; and the
+//! scene as shipped (contact dynamics with sleeping) continued from its own 30 τ state (cached
+//! in `FILE.scene`). Reported per
 //! variant and per height band: collisions and resting-solve contact updates per grain-step,
 //! median speed, the asleep fraction, and the wall time per grain-step.
 //!
@@ -52,34 +54,45 @@ fn main() {
     // the elastic rule
     let elastic = vec!["collisions.resting=collisions".to_string(), "collisions.sleep=false".to_string()];
     let text = std::fs::read_to_string(format!("{}/scenes/sedimentation_2d.toml", env!("CARGO_MANIFEST_DIR"))).unwrap();
-    let state = match std::fs::read(&state_path) {
+    // a warm state per setting, cached: the elastic rule's, and the scene's own (contact
+    // dynamics with sleeping, run so from the start)
+    let warmed = |sets: &[String], path: &str| match std::fs::read(path) {
         Ok(s) => s,
         Err(_) => {
-            let mut b = build(&text, &elastic);
+            let mut b = build(&text, sets);
             let t0 = Instant::now();
             b.sim.advance_steps((warm / b.sim.dt).round() as u64).unwrap();
-            eprintln!("warm-up to {warm} τ: {:.1} s", t0.elapsed().as_secs_f64());
+            eprintln!("warm-up to {warm} τ ({sets:?}): {:.1} s", t0.elapsed().as_secs_f64());
             let mut e = Encoder::new();
             b.sim.save_state(&mut e);
-            std::fs::write(&state_path, &e.buf).unwrap();
+            std::fs::write(path, &e.buf).unwrap();
             e.buf
         }
     };
+    let state = warmed(&elastic, &state_path);
+    let scene_sets = vec!["collisions.resting=contact_dynamics".to_string(), "collisions.sleep=true".to_string()];
+    let scene_state = warmed(&scene_sets, &format!("{state_path}.scene"));
     let variants: Vec<(&str, Vec<String>)> = vec![
         ("awake", elastic.clone()),
         ("sleep", vec!["collisions.resting=collisions".into(), "collisions.sleep=true".into()]),
         ("contact_dynamics", vec!["collisions.resting=contact_dynamics".into(), "collisions.sleep=false".into()]),
         ("contact_dynamics_sleep", vec!["collisions.resting=contact_dynamics".into(), "collisions.sleep=true".into()]),
+        ("scene (contact dynamics with sleeping from the start)", scene_sets.clone()),
     ];
     for (name, sets) in variants {
-        let mut b = build(&text, &elastic);
-        b.sim.load_state(&mut Decoder::new(&state)).unwrap();
-        if !sets.is_empty() {
+        let own = sets == scene_sets && name.starts_with("scene");
+        let mut b = build(&text, if own { &scene_sets } else { &elastic });
+        b.sim.load_state(&mut Decoder::new(if own { &scene_state } else { &state })).unwrap();
+        if !own {
             b.sim.collider = build(&text, &sets).sim.collider;
         }
         let n = b.sim.grains.len();
         let resting = matches!(&b.sim.collider, Collider::TimeOfContact(t) if t.resting().is_some());
-        if resting {
+        if own {
+            if let Collider::TimeOfContact(t) = &mut b.sim.collider {
+                t.resting_mut().unwrap().tally_per_grain(n);
+            }
+        } else if resting {
             // 400 untallied steps rebuild the bed's load from the cold impulses
             b.sim.advance_steps(400).unwrap();
             if let Collider::TimeOfContact(t) = &mut b.sim.collider {

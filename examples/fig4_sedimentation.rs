@@ -2,7 +2,8 @@
 //!
 //! `cargo run --release --example fig4_sedimentation [-- --duration T] [--dims 2] [--set KEY=VALUE]… [--csv PATH]`
 //! `cargo run --release --example fig4_sedimentation -- --plot-only` (redraw `paper/fig4.png` from
-//! `paper/fig4.csv`, no physics)
+//! `paper/fig4.csv`, no physics); `-- --from-runs [--dims D] [--csv PATH]` (measure the run
+//! directories already in `out/fig4/`, no physics)
 //!
 //! `--dims 2` (or 3) runs one dimension only; `--set` is applied to every run (e.g.
 //! `--set collisions.resting=collisions` for the paper's elastic rule alone); `--csv PATH` writes
@@ -11,10 +12,11 @@
 //! Runs `scenes/sedimentation_2d.toml` at 8 initial densities (φs 0.22–0.48 after the 2/3 map,
 //! the scene's 50 τ, or `--duration T`) and `scenes/sedimentation_3d.toml` at 2 (70 000 spheres,
 //! 3.5× the scene's column height; 50 τ), two runs at a time, measures each run's settling
-//! point by the paper's procedure (five records → one point), and writes `paper/fig4.csv`,
+//! point by the paper's procedure (records → one point, over the records taken while the
+//! suspension settles; see [`measure`]), and writes `paper/fig4.csv`,
 //! `paper/fig4.png` (against eq. 20 and the model-consistent (1−φs)³/φs) and `paper/fig3.png`
 //! (the 2D run at φs ≈ 0.31, t = 30 τ). Run directories go to `out/fig4/`.
-use grainflow::diagnostics::sedimentation::{model_consistent, paper_eq20};
+use grainflow::diagnostics::sedimentation::{self, model_consistent, paper_eq20};
 use grainflow::output::{self, RunOptions, plot::Plot, table::Table};
 use grainflow::scene;
 use std::path::{Path, PathBuf};
@@ -30,8 +32,15 @@ struct Job {
 struct Row {
     dim: usize,
     phi_target: f64,
+    /// The point over the records taken while the suspension settles (see [`measure`]).
     phi_s: f64,
     u: f64,
+    /// The point over all five records (the paper's procedure read literally).
+    phi_all: f64,
+    u_all: f64,
+    /// Records used of those written.
+    used: usize,
+    records: usize,
     front_width: f64,
     balance: f64,
     wall: f64,
@@ -67,38 +76,72 @@ fn run_job<const D: usize>(job: &Job, duration: Option<f64>, extra: &[String]) -
     if job.fig3 {
         std::fs::copy(out.join("frames/frame_0003.png"), "paper/fig3.png").expect("fig3");
     }
-    let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
-    let header: Vec<&str> = series.lines().next().unwrap().split(',').collect();
-    let col = header.iter().position(|h| *h == "front_width").unwrap();
-    let front_width = series
-        .lines()
-        .skip(2)
-        .filter_map(|l| l.split(',').nth(col).and_then(|v| v.parse::<f64>().ok()))
-        .fold(0.0, f64::max);
-    let (phi_s, u) = outcome.settling.expect("a settling point");
-    let balance = built.sim.gas.as_ref().unwrap().balance().relative_residual();
-    eprintln!(
-        "{D}D φs target {:.3}: φs = {phi_s:.4}, u = {u:.4}, model {:.4}, eq20 {:.4}, {:.1} s",
-        job.phi_target,
-        model_consistent(phi_s),
-        paper_eq20(phi_s),
-        outcome.wall_seconds
-    );
-    Row {
-        dim: D,
-        phi_target: job.phi_target,
+    measure(D, job.phi_target, &out).expect("the run's series and summary")
+}
+
+/// The run in `out` measured from its `series.csv` and `summary.json`. Each record gives a
+/// `(φs, v)` pair by the paper's procedure; the run's point averages the records taken **while
+/// the suspension settles**: records at least half as fast as the run's fastest record — the
+/// paper's own cut for rows (slower than half the maximum speed is the bed), applied across
+/// records. Once the front has met the bed a record measures the consolidating bed (φs
+/// 0.29–0.42 at |v| < 0.1 U0 in the dense 2D columns at 30–50 τ), which the five-record average
+/// of the paper's procedure would mix in; that average is kept alongside (`*_all_records`).
+fn measure(dim: usize, phi_target: f64, out: &Path) -> Result<Row, String> {
+    let t = Table::read(&out.join("series.csv")).map_err(|e| e.to_string())?;
+    let col = |k: &str| t.column(k).map_err(|e| format!("{}: {e}", out.display()));
+    let (phi, v, width) = (col("phi_s")?, col("settling_velocity")?, col("front_width")?);
+    let recs: Vec<(f64, f64)> = phi.iter().copied().zip(v).filter(|(p, u)| p.is_finite() && u.is_finite()).collect();
+    let front_width = width.iter().skip(1).copied().filter(|w| w.is_finite()).fold(0.0, f64::max);
+    let fastest = recs.iter().map(|r| r.1.abs()).fold(0.0, f64::max);
+    let settling: Vec<(f64, f64)> = recs.iter().copied().filter(|r| r.1.abs() >= 0.5 * fastest).collect();
+    let (phi_s, u) = sedimentation::combine(&settling).ok_or(format!("{}: no settling record", out.display()))?;
+    let (phi_all, u_all) = sedimentation::combine(&recs).ok_or(format!("{}: no record", out.display()))?;
+    let summary = std::fs::read_to_string(out.join("summary.json")).map_err(|e| e.to_string())?;
+    let num = |key: &str| -> Result<f64, String> {
+        let at = summary.find(&format!("\"{key}\"")).ok_or(format!("summary.json: no {key}"))?;
+        let rest = &summary[at + key.len() + 2..];
+        let rest = rest.trim_start_matches([':', ' ', '\n']);
+        let end = rest.find([',', '\n', '}']).unwrap_or(rest.len());
+        rest[..end].trim().parse::<f64>().map_err(|e| format!("summary.json {key}: {e}"))
+    };
+    let row = Row {
+        dim,
+        phi_target,
         phi_s,
         u,
+        phi_all,
+        u_all,
+        used: settling.len(),
+        records: recs.len(),
         front_width,
-        balance,
-        wall: outcome.wall_seconds,
-        steps: outcome.steps,
-        grains: built.sim.grains.len(),
-    }
+        balance: num("relative_residual")?,
+        wall: num("wall_seconds")?,
+        steps: num("steps")? as u64,
+        grains: num("particles")? as usize,
+    };
+    eprintln!(
+        "{dim}D φs target {phi_target:.3}: φs = {phi_s:.4}, u = {u:.4} ({} of {} records; all: {phi_all:.4}, {u_all:.4}), model {:.4}, eq20 {:.4}, {:.1} s",
+        row.used,
+        row.records,
+        model_consistent(phi_s),
+        paper_eq20(phi_s),
+        row.wall
+    );
+    Ok(row)
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    // an unknown flag (`--help` included) must not start an hour of runs
+    let known = ["--duration", "--dims", "--set", "--csv", "--plot-only", "--from-runs"];
+    if let Some(bad) = args.iter().skip(1).find(|a| a.starts_with("--") && !known.contains(&a.as_str())) {
+        eprintln!(
+            "fig4_sedimentation: unknown option {bad}; allowed: {}\n\
+             usage: fig4_sedimentation [--duration T] [--dims 2|3] [--set KEY=VALUE]… [--csv PATH] | --plot-only | --from-runs",
+            known.join(", ")
+        );
+        std::process::exit(2);
+    }
     let duration =
         args.iter().position(|a| a == "--duration").and_then(|i| args.get(i + 1)).and_then(|s| s.parse().ok());
     let opt = |k: &str| args.iter().position(|a| a == k).and_then(|i| args.get(i + 1)).cloned();
@@ -125,6 +168,18 @@ fn main() {
             j.fig3 = false;
         }
     }
+    if args.iter().any(|a| a == "--from-runs") {
+        // measure the run directories already in out/fig4/ (no physics)
+        let mut rows: Vec<Row> = jobs
+            .iter()
+            .filter_map(|j| {
+                let out = PathBuf::from(format!("out/fig4/{}d_phi{:.3}", j.dim, j.phi_target));
+                measure(j.dim, j.phi_target, &out).map_err(|e| eprintln!("skipped: {e}")).ok()
+            })
+            .collect();
+        write_table(&mut rows, csv_path.as_deref(), 0.0, 0);
+        return;
+    }
     // largest first, so the two workers finish together
     jobs.sort_by(|a, b| b.dim.cmp(&a.dim).then(b.phi_target.partial_cmp(&a.phi_target).unwrap()));
     let next = AtomicUsize::new(0);
@@ -149,14 +204,19 @@ fn main() {
     });
     let total = start.elapsed().as_secs_f64();
     let mut rows = rows.into_inner().unwrap();
+    write_table(&mut rows, csv_path.as_deref(), total, workers);
+}
+
+/// `paper/fig4.csv` and `paper/fig4.png` (or the table alone at `csv_path`).
+fn write_table(rows: &mut [Row], csv_path: Option<&str>, total: f64, workers: usize) {
     rows.sort_by(|a, b| a.dim.cmp(&b.dim).then(a.phi_s.partial_cmp(&b.phi_s).unwrap()));
     let mut csv = String::from(
-        "dim,phi_s_target,phi_s,u_over_U0,model_consistent,paper_eq20,rel_dev_model,rel_dev_eq20,front_width_max,gas_balance_rel,grains,steps,wall_seconds\n",
+        "dim,phi_s_target,phi_s,u_over_U0,model_consistent,paper_eq20,rel_dev_model,rel_dev_eq20,records_used,records,phi_s_all_records,u_all_records,front_width_max,gas_balance_rel,grains,steps,wall_seconds\n",
     );
-    for r in &rows {
+    for r in rows.iter() {
         let (m, e) = (model_consistent(r.phi_s), paper_eq20(r.phi_s));
         csv.push_str(&format!(
-            "{},{:.4},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{:.3},{:.2e},{},{},{:.1}\n",
+            "{},{:.4},{:.5},{:.5},{:.5},{:.5},{:.4},{:.4},{},{},{:.5},{:.5},{:.3},{:.2e},{},{},{:.1}\n",
             r.dim,
             r.phi_target,
             r.phi_s,
@@ -165,6 +225,10 @@ fn main() {
             e,
             r.u / m - 1.0,
             r.u / e - 1.0,
+            r.used,
+            r.records,
+            r.phi_all,
+            r.u_all,
             r.front_width,
             r.balance,
             r.grains,
@@ -173,7 +237,7 @@ fn main() {
         ));
     }
     if let Some(p) = csv_path {
-        std::fs::write(&p, csv).unwrap();
+        std::fs::write(p, csv).unwrap();
         eprintln!("fig4 sweep: {} runs in {total:.1} s wall on {workers} threads, table in {p}", rows.len());
         return;
     }

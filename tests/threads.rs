@@ -185,7 +185,13 @@ fn dry_2d_time_of_contact_contact_dynamics() {
 #[test]
 fn dry_2d_soft_sphere() {
     let mut extra = CHUNKS_2D.to_vec();
-    extra.extend(["collisions.backend=\"soft_sphere\"", "run.duration=0.01", "run.output_every=0.0025"]);
+    extra.extend([
+        "collisions.backend=\"soft_sphere\"",
+        "collisions.sleep=false",
+        "collisions.resting=\"collisions\"",
+        "run.duration=0.01",
+        "run.output_every=0.0025",
+    ]);
     same_for_any_threads("scenes/dry_settle_2d.toml", "dry2_soft", &extra);
 }
 
@@ -199,6 +205,12 @@ fn dry_3d_time_of_contact() {
 #[test]
 fn dry_3d_soft_sphere() {
     let mut extra = DRY_3D.to_vec();
-    extra.extend(["collisions.backend=\"soft_sphere\"", "run.duration=0.01", "run.output_every=0.0025"]);
+    extra.extend([
+        "collisions.backend=\"soft_sphere\"",
+        "collisions.sleep=false",
+        "collisions.resting=\"collisions\"",
+        "run.duration=0.01",
+        "run.output_every=0.0025",
+    ]);
     same_for_any_threads("scenes/dry_settle_3d.toml", "dry3_soft", &extra);
 }
