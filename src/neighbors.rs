@@ -218,8 +218,7 @@ impl<const D: usize> VerletList<D> {
     /// caller guarantees that no other grain moved since the last build (sleepers).
     pub fn update_movers(&mut self, domain: &Domain<D>, pos: &[Vector<D>], radius: &[f64], movers: &[u32]) -> bool {
         if self.ref_pos.len() == pos.len() {
-            let lim = 0.25 * self.skin * self.skin;
-            let far = |&i: &u32| domain.delta(&self.ref_pos[i as usize], &pos[i as usize]).norm_squared() > lim;
+            let far = |&i: &u32| self.left_skin(domain, &self.ref_pos[i as usize], &pos[i as usize]);
             if !movers.iter().any(far) {
                 return false;
             }
@@ -230,8 +229,13 @@ impl<const D: usize> VerletList<D> {
 
     /// True if a grain moved more than half the skin since the build: over the fixed grain
     /// chunks (an exact `or`, the same answer on any number of threads).
+    /// A grain at `x0` at the last build, now at `x`, has moved more than half the skin.
+    #[inline(always)]
+    fn left_skin(&self, domain: &Domain<D>, x0: &Vector<D>, x: &Vector<D>) -> bool {
+        domain.delta(x0, x).norm_squared() > 0.25 * self.skin * self.skin
+    }
+
     fn moved_too_far(&self, domain: &Domain<D>, pos: &[Vector<D>]) -> bool {
-        let lim = 0.25 * self.skin * self.skin;
         let chunk = crate::decomp::GRAIN_CHUNK;
         crate::decomp::exec::over_chunks(
             pos.len(),
@@ -239,7 +243,7 @@ impl<const D: usize> VerletList<D> {
             (),
             &|c, ()| {
                 let (lo, hi) = (c * chunk, ((c + 1) * chunk).min(pos.len()));
-                pos[lo..hi].iter().zip(&self.ref_pos[lo..hi]).any(|(x, x0)| domain.delta(x0, x).norm_squared() > lim)
+                pos[lo..hi].iter().zip(&self.ref_pos[lo..hi]).any(|(x, x0)| self.left_skin(domain, x0, x))
             },
             &|a, b| a || b,
         )

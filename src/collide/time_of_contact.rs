@@ -422,8 +422,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             }
             let mut floor_impulse = self.resting.as_ref().map_or(0.0, |r| r.floor_impulse);
             if let Some(s) = self.sleep.as_mut() {
-                floor_impulse += s.carried_weight(grains, gravity, dt);
-                floor_impulse += s.update(grains, domain, &self.verlet, gravity, dt);
+                floor_impulse += s.end_step(grains, domain, &self.verlet, gravity, dt);
             }
             return Ok(StepStats { collisions: 0, max_overlap, iterations: 0, floor_impulse });
         }
@@ -520,8 +519,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             floor_impulse += rest.floor_impulse;
         }
         if let Some(s) = self.sleep.as_mut() {
-            floor_impulse += s.carried_weight(grains, gravity, dt);
-            floor_impulse += s.update(grains, domain, &self.verlet, gravity, dt);
+            floor_impulse += s.end_step(grains, domain, &self.verlet, gravity, dt);
         }
         Ok(StepStats { collisions, max_overlap, iterations: sweeps, floor_impulse })
     }

@@ -286,6 +286,20 @@ impl Sleep {
         asleep.chain(woken).map(weight).sum::<f64>() * dt
     }
 
+    /// The end of a step, after the contact sweeps: the floor impulse the sleepers add
+    /// ([`Self::carried_weight`], then the grains stopped by [`Self::update`]).
+    pub fn end_step<const D: usize>(
+        &mut self,
+        grains: &mut Grains<D>,
+        domain: &Domain<D>,
+        verlet: &VerletList<D>,
+        gravity: f64,
+        dt: f64,
+    ) -> f64 {
+        let carried = self.carried_weight(grains, gravity, dt);
+        carried + self.update(grains, domain, verlet, gravity, dt)
+    }
+
     /// Follow the grains' permutation.
     pub fn permute(&mut self, perm: &[u32]) {
         permute_into(&mut self.asleep, perm, &mut self.scratch8);
