@@ -96,13 +96,13 @@ fn measure(dim: usize, phi_target: f64, out: &Path) -> Result<Row, String> {
     let settling: Vec<(f64, f64)> = recs.iter().copied().filter(|r| r.1.abs() >= 0.5 * fastest).collect();
     let (phi_s, u) = sedimentation::combine(&settling).ok_or(format!("{}: no settling record", out.display()))?;
     let (phi_all, u_all) = sedimentation::combine(&recs).ok_or(format!("{}: no record", out.display()))?;
-    let summary = std::fs::read_to_string(out.join("summary.json")).map_err(|e| e.to_string())?;
-    let num = |key: &str| -> Result<f64, String> {
-        let at = summary.find(&format!("\"{key}\"")).ok_or(format!("summary.json: no {key}"))?;
-        let rest = &summary[at + key.len() + 2..];
-        let rest = rest.trim_start_matches([':', ' ', '\n']);
-        let end = rest.find([',', '\n', '}']).unwrap_or(rest.len());
-        rest[..end].trim().parse::<f64>().map_err(|e| format!("summary.json {key}: {e}"))
+    let text = std::fs::read_to_string(out.join("summary.json")).map_err(|e| e.to_string())?;
+    let summary: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("summary.json: {e}"))?;
+    let num = |path: &[&str]| -> Result<f64, String> {
+        path.iter()
+            .try_fold(&summary, |v, k| v.get(k))
+            .and_then(serde_json::Value::as_f64)
+            .ok_or(format!("summary.json: no number at {}", path.join(".")))
     };
     let row = Row {
         dim,
@@ -114,10 +114,10 @@ fn measure(dim: usize, phi_target: f64, out: &Path) -> Result<Row, String> {
         used: settling.len(),
         records: recs.len(),
         front_width,
-        balance: num("relative_residual")?,
-        wall: num("wall_seconds")?,
-        steps: num("steps")? as u64,
-        grains: num("particles")? as usize,
+        balance: num(&["gas_balance", "relative_residual"])?,
+        wall: num(&["wall_seconds"])?,
+        steps: num(&["steps"])? as u64,
+        grains: num(&["particles"])? as usize,
     };
     eprintln!(
         "{dim}D φs target {phi_target:.3}: φs = {phi_s:.4}, u = {u:.4} ({} of {} records; all: {phi_all:.4}, {u_all:.4}), model {:.4}, eq20 {:.4}, {:.1} s",
