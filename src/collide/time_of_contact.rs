@@ -95,6 +95,21 @@ pub struct TimeOfContact<const D: usize> {
     resting: Option<Resting>,
     /// The contact search's per-chunk lists ([`search`]).
     search: search::ChunkLists<Contact<D>>,
+    /// Collisions per contact a step may make before it is refused
+    /// ([`collision_cap_per_contact`]; 0: not yet computed).
+    cap_per_contact: u64,
+}
+
+/// Collisions per contact a step may make before it is refused as not converging (the grains
+/// moved too far): at least 200, and 4 per layer of smallest grains the box can stack — under the
+/// elastic rule a resting bed of `L` layers hands its weight to the floor by O(L) collisions per
+/// contact and step (`docs/model.md` §8, §9), so a fixed cap refuses a deep enough bed at rest:
+/// the 2D fluidized bed (240 layers of its smallest grains in its box), settled at a larger
+/// settling step, crossed 200 per contact at its 52nd step over 16 slabs.
+fn collision_cap_per_contact<const D: usize>(grains: &Grains<D>, domain: &Domain<D>) -> u64 {
+    let d_min = 2.0 * grains.radius.iter().copied().fold(f64::INFINITY, f64::min);
+    let layers = if d_min > 0.0 && d_min.is_finite() { (domain.size[D - 1] / d_min).ceil() } else { 0.0 };
+    (4.0 * layers).clamp(200.0, 1e6) as u64
 }
 
 impl<const D: usize> TimeOfContact<D> {
@@ -115,6 +130,7 @@ impl<const D: usize> TimeOfContact<D> {
             sleep: None,
             resting: None,
             search: search::ChunkLists::default(),
+            cap_per_contact: 0,
         }
     }
 
@@ -401,7 +417,10 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             let sleep = self.sleep.as_ref();
             rest.begin(&self.contacts, grains, gravity, dt, |i| sleep.is_some_and(|s| s.is_asleep(i)));
         }
-        let limit = 200 * (self.contacts.len() as u64) + 10_000;
+        if rebuilt || self.cap_per_contact == 0 {
+            self.cap_per_contact = collision_cap_per_contact(grains, domain);
+        }
+        let limit = self.cap_per_contact * (self.contacts.len() as u64) + 10_000;
         // 2. impacts by the paper's rules; with the resting solver only those faster than
         // its impact speed and not load-bearing (a load-bearing contact never collides: the
         // sweeps skip it)
