@@ -130,7 +130,22 @@ impl<const D: usize> Simulation<D> {
     /// the state now (after the step's deposit; `docs/model.md` §15). Tells the collider when
     /// the length changes.
     fn plan_step(&mut self) -> f64 {
+        let Some(d_min) = self.clock.as_ref().map(|c| c.cfg.d_min) else { return self.dt };
+        let b = self.dt_bound(d_min);
         let Some(clock) = self.clock.as_mut() else { return self.dt };
+        let h = clock.plan(b.dt);
+        if h.to_bits() != self.dt.to_bits() {
+            self.collider.dt_changed(self.dt, h);
+            self.dt = h;
+        }
+        h
+    }
+
+    /// The adaptive dt's bound (M25)–(M27) of the state now (`docs/model.md` §15), `d_min` the
+    /// smallest grain diameter: the time-of-contact backend's Verlet pairs when its list is
+    /// built, the gas fields as last deposited. The controller follows it from
+    /// [`Self::advance`], after the step's deposit.
+    pub fn dt_bound(&self, d_min: f64) -> crate::timestep::Bound {
         let neighbours = match &self.collider {
             #[cfg(feature = "time-of-contact")]
             Collider::TimeOfContact(toc) if toc.verlet().is_built_for(self.grains.len()) => {
@@ -138,21 +153,15 @@ impl<const D: usize> Simulation<D> {
             }
             _ => None,
         };
-        let b = crate::timestep::bound(
+        crate::timestep::bound(
             &self.grains,
             &self.domain,
             neighbours,
             self.gravity,
             self.gas.as_ref(),
             self.froude,
-            clock.cfg.d_min,
-        );
-        let h = clock.plan(b.dt);
-        if h.to_bits() != self.dt.to_bits() {
-            self.collider.dt_changed(self.dt, h);
-            self.dt = h;
-        }
-        h
+            d_min,
+        )
     }
 
     /// Advance one step: deposit → pressure step → pressure acceleration (eq. 17) → grain

@@ -63,6 +63,23 @@ pub const fn max_random_fraction<const D: usize>() -> f64 {
     if D == 2 { 0.75 } else { 0.55 }
 }
 
+/// Random close packing as the volume fraction the gas reads (after the map [`fraction_map`]):
+/// polydisperse discs pack randomly at an area fraction near 0.84 (O'Hern et al., PRE 68,
+/// 011306 (2003): 0.84 for the 1 : 1.4 bidisperse mixture; the scenes' diameters span
+/// 0.35–0.5, the same ratio), read as `2/3 · 0.84 = 0.56`; spheres at 0.64 (Scott & Kilgour
+/// 1969; O'Hern et al.: 0.639). The adaptive dt's gas bound reads `φs` at most at this value
+/// (`docs/model.md` (M26)): a node above it is a deposit overshoot, not a packing.
+///
+/// ```
+/// use grainflow::space::random_close_packing;
+/// assert!((random_close_packing::<2>() - 0.56).abs() < 1e-15);
+/// assert_eq!(random_close_packing::<3>(), 0.64);
+/// ```
+pub const fn random_close_packing<const D: usize>() -> f64 {
+    assert_supported::<D>();
+    if D == 2 { 0.84 * fraction_map::<2>() } else { 0.64 }
+}
+
 /// Word for the grain measure in messages ("area" or "volume").
 pub const fn measure_name<const D: usize>() -> &'static str {
     if D == 2 { "area" } else { "volume" }

@@ -17,6 +17,7 @@ use crate::gas::Gas;
 use crate::gas::pressure::SolverConfig;
 use crate::grains::Grains;
 use crate::persist::{DecodeError, Decoder, Encoder};
+use crate::space::random_close_packing;
 
 /// The fraction of the smallest diameter two grains (or a grain and a wall) close per step at
 /// the fastest approach speed (the recommended dt's rule, [`crate::scene::recommended_dt`],
@@ -143,9 +144,18 @@ pub fn bound<const D: usize>(
     let mut b = Bound { dt: motion, limit: Limit::Motion, speed: v, approach, accel: a };
     if let Some(gas) = gas {
         if !grains.is_empty() {
-            // (M26): the drag relaxation time of the densest node, Fr · (κ/κ0) φs (cut φs)
+            // (M26): the drag relaxation time of the densest node, Fr · (κ/κ0) φs (cut φs), with
+            // φs read at most at random close packing: a node above it is a deposit overshoot
+            // (up to the cap φs,max = 0.9 of (M8)), whose relaxation time no grain has
             let f = gas.fields();
-            let relax = f.permeability.iter().zip(&f.solid_fraction).map(|(k, p)| k * p).fold(f64::INFINITY, f64::min);
+            let rcp = random_close_packing::<D>();
+            let at_rcp = gas.config().flux.permeability(rcp) * rcp;
+            let relax = f
+                .permeability
+                .iter()
+                .zip(&f.solid_fraction)
+                .map(|(k, &p)| if p > rcp { at_rcp } else { k * p })
+                .fold(f64::INFINITY, f64::min);
             let g = GAS_RELAXATION_FRACTION * froude * relax;
             if g < b.dt {
                 (b.dt, b.limit) = (g, Limit::Gas);

@@ -6,11 +6,15 @@
 //!   steps, with overlaps under the 1 % of a diameter the recommended dt is designed to keep;
 //! - the outputs land on their exact times, `series.csv` holds the controller dt and the steps
 //!   of each interval, and the dt moves within its floor and ceiling by at most its factor;
-//! - bad adaptive keys are refused with exit status 2 naming the key.
+//! - bad adaptive keys are refused with exit status 2 naming the key;
+//! - the gas bound (M26) reads φs at most at random close packing: on a packing made by
+//!   grainflow's settler and hung from the lid (a small cell of the shipped Rayleigh–Taylor
+//!   scene), whose deposit overshoots close packing at the lid, the bound stays above the fixed
+//!   recommended dt and the run takes fewer steps than the fixed dt.
 //!
 //! Thread counts and resume: `tests/threads.rs`, `tests/checkpoint.rs`.
 mod common;
-use common::{grainflow, tempdir};
+use common::{build, grainflow, tempdir};
 use grainflow::output::table::Table;
 
 const POUR: &str = r#"name = "pour"
@@ -130,4 +134,93 @@ fn bad_adaptive_keys_are_refused_naming_the_key() {
         assert_eq!(code, 2, "{set}: {err}");
         assert!(err.contains(needle), "{set}: {err}");
     }
+}
+
+/// A small cell of `scenes/rayleigh_taylor_2d.toml` (the same grains, collisions, gas and units;
+/// 16 l × 20 l, the packing ≈ 8 l thick; the cell of `tests/rayleigh_taylor.rs`).
+const RT_CELL: &str = r#"name = "rt_cell"
+dim = 2
+seed = 3
+[domain]
+size = [16.0, 20.0]
+[grains]
+init = "settled"
+settle_against = "top"
+count = 670
+diameter = [0.35, 0.5]
+[collisions]
+backend = "time_of_contact"
+restitution = 0.8
+resting = "contact_dynamics"
+sleep = true
+dt = "adaptive"
+[gas]
+phi_min = 0.25
+solver = "implicit"
+tolerance = 1e-6
+top = "closed"
+wall_deposit = "accessible"
+[units]
+grain_diameter = 1.4e-4
+grain_density = 2500.0
+gas_viscosity = 1.8e-5
+pressure = 1e5
+gravity = 9.81
+lattice = 2.8e-4
+[run]
+duration = 2.0
+output_every = 1.0
+[output]
+frames = false
+"#;
+
+#[test]
+fn the_gas_bound_reads_a_settled_packing_at_most_at_close_packing() {
+    use grainflow::gas::fields::carman_kozeny;
+    use grainflow::space::random_close_packing;
+    use grainflow::timestep::{GAS_RELAXATION_FRACTION, Limit};
+    let mut built = build::<2>(RT_CELL);
+    let fixed = built.derived.dt;
+    let sim = &mut built.sim;
+    sim.advance().unwrap(); // the first step deposits the packing on the lattice
+    let d_min = sim.clock.as_ref().unwrap().cfg.d_min;
+    let gas = sim.gas.as_ref().unwrap();
+    let rcp = random_close_packing::<2>();
+    let densest = gas.fields().solid_fraction.iter().copied().fold(0.0, f64::max);
+    let above = gas.fields().solid_fraction.iter().filter(|&&p| p > rcp).count();
+    let bed = built.derived.bed.as_ref().map(|b| b.phi_s_mean);
+    eprintln!("bed mean φs {bed:?}, densest node {densest}, {above} nodes above close packing {rcp}");
+    // the state this pins: the deposit of the settler's packing overshoots close packing
+    // (at the lid, where the packing hangs against the wall nodes)
+    assert!(densest > rcp, "densest node φs = {densest}, close packing {rcp}: nothing to pin");
+    // (M26) read at the densest node would be 0.01 Fr (κ/κ0)(φs) φs; read at close packing:
+    let at_densest = GAS_RELAXATION_FRACTION * sim.froude * carman_kozeny(densest) * densest;
+    let at_rcp = GAS_RELAXATION_FRACTION * sim.froude * carman_kozeny(rcp) * rcp;
+    let b = sim.dt_bound(d_min);
+    // every other node is at most as dense as close packing: the gas bound is the one at it
+    assert!(b.dt <= at_rcp * (1.0 + 1e-12), "{b:?} above the gas bound at close packing {at_rcp:e}");
+    assert!(b.limit != Limit::Gas || (b.dt - at_rcp).abs() <= 1e-12 * at_rcp, "{b:?}: gas bound {at_rcp:e}");
+    assert!(
+        b.dt >= fixed,
+        "bound {b:?} below the fixed recommended dt {fixed:e} (φs = {densest} would give {at_densest:e})"
+    );
+    // and the run: fewer steps than the fixed dt's, overlaps under 1 % of a diameter
+    let dir = tempdir("adaptive_rt_cell");
+    let sc = dir.join("scene.toml");
+    std::fs::write(&sc, RT_CELL).unwrap();
+    let mut steps = Vec::new();
+    for (tag, dt) in [("adaptive", "\"adaptive\"".to_string()), ("fixed", format!("{fixed:e}"))] {
+        let out = dir.join(tag);
+        let set = format!("collisions.dt={dt}");
+        let (code, _, err) =
+            grainflow(&["run", sc.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--set", &set]);
+        assert_eq!(code, 0, "{tag}: {err}");
+        let series = Table::parse(&std::fs::read_to_string(out.join("series.csv")).unwrap());
+        let worst = series.column("max_overlap").unwrap().iter().copied().fold(0.0, f64::max);
+        assert!(worst < 0.01, "{tag}: largest overlap {worst} of a diameter");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        steps.push(summary["steps"].as_u64().unwrap());
+    }
+    assert!(steps[0] < steps[1], "adaptive {} steps against the fixed dt's {}", steps[0], steps[1]);
 }
