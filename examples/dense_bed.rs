@@ -11,6 +11,7 @@
 //!
 //! `cargo run --release --example dense_bed -- [--warm 30] [--steps 300] [--state /tmp/sed30.bin]`
 
+mod common;
 use grainflow::collide::Collider;
 use grainflow::scene;
 use std::time::Instant;
@@ -24,11 +25,6 @@ struct Band {
     speed: Vec<f64>,
     gas: Vec<f64>,
     updates: u64,
-}
-
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
 }
 
 fn build(text: &str, sets: &[String]) -> scene::Built<2> {
@@ -150,8 +146,8 @@ fn main() {
                 p.grains,
                 p.collisions as f64 / (p.grains as f64 * steps as f64),
                 p.updates as f64 / (p.grains as f64 * steps as f64),
-                median(&mut p.speed),
-                median(&mut p.gas),
+                common::median(&mut p.speed),
+                common::median(&mut p.gas),
                 100.0 * p.asleep as f64 / p.grains as f64
             );
         }

@@ -12,7 +12,8 @@
 //! Below U_mf the bed is a fixed porous plug and ΔP = W U / U_mf,CK with the Carman–Kozeny
 //! U_mf,CK = (1 − φs)³/φs at the bed's φs; above it ΔP stays at W. Writes
 //! `paper/min_fluidization.csv` and `paper/min_fluidization.png`.
-use grainflow::diagnostics::sedimentation::{model_consistent, profile};
+mod common;
+use grainflow::diagnostics::sedimentation::model_consistent;
 use grainflow::output::plot::Plot;
 use grainflow::output::table::Table;
 use grainflow::scene;
@@ -49,30 +50,10 @@ fn sweep<const D: usize>(speeds: &[f64]) -> Vec<Point> {
         for s in 0..steps {
             sim.advance().unwrap();
             if s >= steps / 2 && s % 50 == 0 {
-                let gas = sim.gas.as_ref().unwrap();
-                let grid = gas.grid();
-                let nodes = grid.nodes();
-                let h = sim.domain.size[D - 1];
-                let prof = profile(&sim.grains, h, area, grid.lattice());
-                // the bed surface: highest row with at least half the bed's mean density
-                let mean_bed = prof.solid_fraction.iter().take(5).sum::<f64>() / 5.0;
-                let top_row = prof.solid_fraction.iter().rposition(|&p| p > 0.5 * mean_bed).unwrap_or(0);
-                let bed_top = (top_row + 1) as f64 * grid.lattice();
-                // mean pressure on the bottom row and on the node row nearest the bed surface
-                let row_mean = |row: usize| {
-                    let (mut s, mut c) = (0.0, 0);
-                    for k in 0..grid.len() {
-                        if ((grid.position(k)[D - 1] / grid.lattice()).round() as usize) == row {
-                            s += gas.pressure()[k];
-                            c += 1;
-                        }
-                    }
-                    s / c as f64
-                };
-                let surface = ((bed_top / grid.lattice()).round() as usize).min(nodes[D - 1] - 1);
-                dp_sum += row_mean(0) - row_mean(surface);
-                phi_sum += prof.solid_fraction[1..top_row.max(2) - 1].iter().sum::<f64>() / (top_row.max(3) - 2) as f64;
-                top_sum += bed_top;
+                let m = common::bed_sample(sim, area);
+                dp_sum += m.dp;
+                phi_sum += m.phi_bed;
+                top_sum += m.bed_top;
                 n += 1;
             }
         }

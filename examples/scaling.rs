@@ -16,6 +16,7 @@
 //! `cargo run --release --example scaling [steps] [rounds] [case ...]`
 //! (default 300 steps, 3 rounds, every case; cases: fb2_toc fb2_soft dry2_toc dry2_soft
 //! fb3_toc fb3_soft dry3_toc dry3_soft). Prints a CSV row per run, then the markdown tables.
+mod common;
 use grainflow::collide::CollisionBackend;
 use grainflow::scene;
 use std::time::{Duration, Instant};
@@ -110,11 +111,6 @@ fn amdahl(s: f64, p: f64) -> f64 {
     1.0 / (s + (1.0 - s) / p)
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
 fn study<const D: usize>(case: &str, spec: &scene::SceneSpec, steps: u64, rounds: usize) -> Result {
     let mut b = scene::build::<D>(spec, std::path::Path::new(".")).unwrap();
     let warm = steps.min(200);
@@ -148,7 +144,8 @@ fn study<const D: usize>(case: &str, spec: &scene::SceneSpec, steps: u64, rounds
             times[threads - 1].push(ms);
         }
     }
-    let med = |v: &Vec<[f64; 4]>| std::array::from_fn(|k| median(v.iter().map(|t| t[k]).collect()));
+    let med =
+        |v: &Vec<[f64; 4]>| std::array::from_fn(|k| common::median(&mut v.iter().map(|t| t[k]).collect::<Vec<_>>()));
     Result { grains: b.sim.grains.len(), one: med(&times[0]), two: med(&times[1]) }
 }
 

@@ -18,8 +18,9 @@
 //!   paper's), equal removal at the closed top, 16 τ, outputs every 0.5 τ, the bubble tracker
 //!   of the run driver (void: node φs < 0.2, ≥ 4 nodes);
 //! - **cost per grain-step** of every run (stepping only).
+mod common;
 use grainflow::collide::CollisionBackend;
-use grainflow::diagnostics::sedimentation::{model_consistent, paper_eq20, profile};
+use grainflow::diagnostics::sedimentation::{model_consistent, paper_eq20};
 use grainflow::output::{self, RunOptions};
 use grainflow::scene;
 use grainflow::space::{fraction_map, max_random_fraction};
@@ -121,26 +122,9 @@ fn umf<const D: usize>(speeds: &[f64]) -> Umf {
         for s in 0..steps {
             sim.advance().unwrap();
             if s >= steps / 2 && s % 50 == 0 {
-                let gas = sim.gas.as_ref().unwrap();
-                let grid = gas.grid();
-                let nodes = grid.nodes();
-                let prof = profile(&sim.grains, sim.domain.size[D - 1], area, grid.lattice());
-                let mean_bed = prof.solid_fraction.iter().take(5).sum::<f64>() / 5.0;
-                let top_row = prof.solid_fraction.iter().rposition(|&p| p > 0.5 * mean_bed).unwrap_or(0);
-                let bed_top = (top_row + 1) as f64 * grid.lattice();
-                let row_mean = |row: usize| {
-                    let (mut s, mut c) = (0.0, 0);
-                    for k in 0..grid.len() {
-                        if grid.coords(k)[D - 1] == row {
-                            s += gas.pressure()[k];
-                            c += 1;
-                        }
-                    }
-                    s / c as f64
-                };
-                let surface = ((bed_top / grid.lattice()).round() as usize).min(nodes[D - 1] - 1);
-                dp_sum += row_mean(0) - row_mean(surface);
-                phi_acc += prof.solid_fraction[1..top_row.max(2) - 1].iter().sum::<f64>() / (top_row.max(3) - 2) as f64;
+                let m = common::bed_sample(sim, area);
+                dp_sum += m.dp;
+                phi_acc += m.phi_bed;
                 n += 1;
             }
         }

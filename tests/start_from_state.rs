@@ -4,7 +4,49 @@
 //! parameter changed (`init = "state"`, `run --from DIR`), grains bit for bit and the pressure
 //! if asked (`grains.state_gas`); with unchanged parameters `--from` is `resume`.
 mod common;
-use grainflow::output::{self, RunOptions};
+use grainflow::grains::Grains;
+use grainflow::output::{self, RunOptions, RunOutcome, RunStatus};
+use grainflow::scene::Built;
+use std::path::{Path, PathBuf};
+
+/// Options writing into `out` (overwriting), silent.
+fn into(out: &Path) -> RunOptions {
+    RunOptions { out: out.to_path_buf(), force: true, progress: None }
+}
+
+/// Build `text` (2D) and run it into `dir/name`; it completes. Returns the run and its
+/// directory.
+fn run_scene(text: &str, dir: &Path, name: &str) -> (Built<2>, PathBuf) {
+    let out = dir.join(name);
+    let mut built = common::build::<2>(text);
+    let o = run_built(&mut built, &out);
+    assert_eq!(o.status, RunStatus::Completed, "{:?}", o.message);
+    (built, out)
+}
+
+/// Run a built scene into `out`.
+fn run_built(built: &mut Built<2>, out: &Path) -> RunOutcome {
+    output::run(built, &into(out)).expect("run")
+}
+
+/// The fluidized bed the settled bed starts: a gas scene `height` tall injecting `rate` at the
+/// bottom, its `[grains]` lines `grains` (from a CSV or a state), `[collisions]` lines
+/// `collisions`.
+fn fluidize(height: f64, grains: &str, collisions: &str, rate: f64) -> String {
+    format!(
+        "name = \"fluidize\"\ndim = 2\nseed = 5\n[domain]\nsize = [6.0, {height:?}]\n[grains]\n{grains}\n\
+         [collisions]\n{collisions}\n[gas]\npeclet = 2e-4\n[[gas.injection]]\nregion = \"bottom\"\nrate = {rate:?}\n\
+         [run]\nduration = 0.2\noutput_every = 0.1\n[output]\nframes = false\n"
+    )
+}
+
+/// Run `bed` (a [`fluidize`] scene) into `out`: it completes and the gas flows.
+fn fluidizes(bed: &mut Built<2>, out: &Path) -> RunOutcome {
+    let o = run_built(bed, out);
+    assert_eq!(o.status, RunStatus::Completed, "{:?}", o.message);
+    assert!(bed.sim.gas.as_ref().unwrap().pressure().iter().any(|&p| p > 0.0), "the gas flows");
+    o
+}
 
 const SETTLE: &str = r#"
 name = "settle"
@@ -30,60 +72,20 @@ checkpoint_every = 0.5
 
 #[test]
 fn a_settled_bed_starts_a_fluidized_bed() {
-    let mut settle = common::build::<2>(SETTLE);
     let dir = common::tempdir("start_from_state");
-    let out = dir.join("settle");
-    let o = output::run(&mut settle, &RunOptions { out: out.clone(), force: true, progress: None }).expect("run");
-    assert_eq!(o.status, grainflow::output::RunStatus::Completed);
+    let (settle, out) = run_scene(SETTLE, &dir, "settle");
     // the scene's checkpoint cadence, without a flag
     let info = grainflow::output::checkpoint::read(&out).expect("output.checkpoint_every wrote a checkpoint");
     assert_eq!(info.header.reason, "final");
     let last = out.join("grains/grains_0002.csv");
     let text = std::fs::read_to_string(&last).expect("the last output's grains");
     assert!(text.starts_with("x,y,radius,vx,vy,tag,id\n"), "{}", text.lines().next().unwrap());
-    // the CSV holds the run's final state exactly (in id order)
-    let g = &settle.sim.grains;
-    let mut order: Vec<usize> = (0..g.len()).collect();
-    order.sort_by_key(|&i| g.id[i]);
-    let fluid = format!(
-        r#"
-name = "fluidize"
-dim = 2
-seed = 5
-[domain]
-size = [6.0, 10.0]
-[grains]
-init = "csv"
-csv = "{}"
-[gas]
-peclet = 2e-4
-[[gas.injection]]
-region = "bottom"
-rate = 3.0
-[run]
-duration = 0.2
-output_every = 0.1
-[output]
-frames = false
-"#,
-        last.display()
-    );
-    let mut bed = common::build::<2>(&fluid);
-    let h = &bed.sim.grains;
-    assert_eq!(h.len(), g.len());
-    // the new scene's storage order may differ (cell sort): compare grain by grain via the id,
-    // which the CSV loader assigns in file order
-    let mut by_id: Vec<usize> = (0..h.len()).collect();
-    by_id.sort_by_key(|&i| h.id[i]);
-    for (&a, &b) in order.iter().zip(&by_id) {
-        assert_eq!(g.pos[a], h.pos[b], "position of grain {}", g.id[a]);
-        assert_eq!(g.vel[a], h.vel[b], "velocity of grain {}", g.id[a]);
-        assert_eq!(g.radius[a], h.radius[b]);
-        assert_eq!(g.tag[a], h.tag[b]);
-    }
-    let o = output::run(&mut bed, &RunOptions { out: dir.join("fluidize"), force: true, progress: None }).expect("run");
-    assert_eq!(o.status, grainflow::output::RunStatus::Completed, "{:?}", o.message);
-    assert!(bed.sim.gas.as_ref().unwrap().pressure().iter().any(|&p| p > 0.0), "the gas flows");
+    // the CSV holds the run's final state exactly; the new scene's storage order may differ
+    // (cell sort), and the CSV loader assigns ids in file order (id order)
+    let mut bed =
+        common::build::<2>(&fluidize(10.0, &format!("init = \"csv\"\ncsv = \"{}\"", last.display()), "", 3.0));
+    same_grains(&settle.sim.grains, &bed.sim.grains);
+    fluidizes(&mut bed, &dir.join("fluidize"));
 }
 
 const GAS: &str = r#"
@@ -119,10 +121,8 @@ checkpoint_every = 0.1
 fn starting_from_a_checkpoint_is_resuming_it() {
     use grainflow::output::{RunControl, checkpoint, resume, start};
     let dir = common::tempdir("from_checkpoint");
-    let (a, r, f) = (dir.join("a"), dir.join("r"), dir.join("f"));
-    let mut first = common::build::<2>(GAS);
-    let o = output::run(&mut first, &RunOptions { out: a.clone(), force: true, progress: None }).unwrap();
-    assert_eq!(o.status, grainflow::output::RunStatus::Completed);
+    let (_, a) = run_scene(GAS, &dir, "a");
+    let (r, f) = (dir.join("r"), dir.join("f"));
     // resume a copy of it, extended to 0.4 τ
     std::fs::create_dir_all(&r).unwrap();
     for e in std::fs::read_dir(&a).unwrap() {
@@ -132,35 +132,31 @@ fn starting_from_a_checkpoint_is_resuming_it() {
     let scene = std::fs::read_to_string(r.join("scene.toml")).unwrap();
     assert!(scene.contains("duration = 0.2"), "{scene}");
     std::fs::write(r.join("scene.toml"), scene.replace("duration = 0.2", "duration = 0.4")).unwrap();
-    let opts_r = RunOptions { out: r.clone(), force: true, progress: None };
+    let opts_r = into(&r);
     let (resumed, how) = resume::resume::<2>(&opts_r, &checkpoint::read(&r).unwrap(), None).unwrap();
-    assert!(
-        matches!(how, resume::Resumed::Ran(ref o) if o.status == grainflow::output::RunStatus::Completed),
-        "{how:?}"
-    );
+    assert!(matches!(how, resume::Resumed::Ran(ref o) if o.status == RunStatus::Completed), "{how:?}");
     // start a new run from the first one's checkpoint, the same scene run to 0.4 τ
     let spec = grainflow::scene::parse(GAS, &["run.duration=0.4".into()]).unwrap();
     // what `run --from` decides on: the scene as written against the checkpoint's resolved one
     let header = checkpoint::read(&a).unwrap().header;
-    let here = std::path::Path::new(".");
+    let here = Path::new(".");
     assert_eq!(start::changed_keys(&header.scene, &spec, here).unwrap(), Vec::<String>::new());
     let other = grainflow::scene::parse(GAS, &["collisions.restitution=0.5".into(), "gas.injection.0.rate=6.0".into()]);
     assert_eq!(
         start::changed_keys(&header.scene, &other.unwrap(), here).unwrap(),
         ["collisions.restitution", "gas.injection.0.rate"]
     );
-    let mut started = grainflow::scene::build::<2>(&spec, std::path::Path::new(".")).unwrap();
+    let mut started = grainflow::scene::build::<2>(&spec, Path::new(".")).unwrap();
     let ctl = RunControl { checkpoint_every: None, base_dir: ".".into() };
-    let opts_f = RunOptions { out: f.clone(), force: true, progress: None };
-    let o = start::from_checkpoint(&mut started, &checkpoint::read(&a).unwrap(), &opts_f, &ctl).unwrap();
-    assert_eq!(o.status, grainflow::output::RunStatus::Completed);
+    let o = start::from_checkpoint(&mut started, &checkpoint::read(&a).unwrap(), &into(&f), &ctl).unwrap();
+    assert_eq!(o.status, RunStatus::Completed);
     let (rs, fs) = (&resumed.sim, &started.sim);
     assert_eq!(rs.step, fs.step);
     assert_eq!(rs.grains.pos, fs.grains.pos, "final positions");
     assert_eq!(rs.grains.vel, fs.grains.vel, "final velocities");
     assert_eq!(rs.gas.as_ref().unwrap().pressure(), fs.gas.as_ref().unwrap().pressure(), "final pressure");
     // the records after the checkpoint (t > 0.2): R holds 1 + 5 rows before them, F 1 + 1
-    let lines = |p: &std::path::Path| std::fs::read_to_string(p).unwrap().lines().map(String::from).collect::<Vec<_>>();
+    let lines = |p: &Path| std::fs::read_to_string(p).unwrap().lines().map(String::from).collect::<Vec<_>>();
     let (sr, sf) = (lines(&r.join("series.csv")), lines(&f.join("series.csv")));
     assert_eq!(sr.len(), 10);
     assert_eq!(sr[6..], sf[2..], "series.csv after the checkpoint");
@@ -177,17 +173,18 @@ fn starting_from_a_checkpoint_is_resuming_it() {
     );
     // a changed parameter is refused, naming it and the way to change parameters
     let spec = grainflow::scene::parse(GAS, &["run.duration=0.4".into(), "collisions.restitution=0.5".into()]).unwrap();
-    let mut other = grainflow::scene::build::<2>(&spec, std::path::Path::new(".")).unwrap();
-    let opts_x = RunOptions { out: dir.join("x"), force: true, progress: None };
-    let e = start::from_checkpoint(&mut other, &checkpoint::read(&a).unwrap(), &opts_x, &ctl).unwrap_err().to_string();
+    let mut other = grainflow::scene::build::<2>(&spec, Path::new(".")).unwrap();
+    let e = start::from_checkpoint(&mut other, &checkpoint::read(&a).unwrap(), &into(&dir.join("x")), &ctl)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("collisions.restitution") && e.contains("init = \"state\""), "{e}");
     assert!(!dir.join("x").exists(), "nothing written for a refused start");
 }
 
 /// The grains of `a` and `b` are the same bits, grain by grain (matched by id).
-fn same_grains(a: &grainflow::grains::Grains<2>, b: &grainflow::grains::Grains<2>) {
+fn same_grains(a: &Grains<2>, b: &Grains<2>) {
     assert_eq!(a.len(), b.len());
-    let by_id = |g: &grainflow::grains::Grains<2>| {
+    let by_id = |g: &Grains<2>| {
         let mut o: Vec<usize> = (0..g.len()).collect();
         o.sort_by_key(|&i| g.id[i]);
         o
@@ -206,41 +203,12 @@ fn same_grains(a: &grainflow::grains::Grains<2>, b: &grainflow::grains::Grains<2
 #[test]
 fn a_settled_bed_state_starts_a_fluidized_bed() {
     let dir = common::tempdir("start_from_state_init");
-    let out = dir.join("settle");
-    let mut settle = common::build::<2>(SETTLE);
-    let o = output::run(&mut settle, &RunOptions { out: out.clone(), force: true, progress: None }).expect("run");
-    assert_eq!(o.status.as_str(), "completed");
-    let fluid = format!(
-        r#"
-name = "fluidize"
-dim = 2
-seed = 5
-[domain]
-size = [6.0, 12.0]
-[grains]
-init = "state"
-state = "{}"
-[collisions]
-restitution = 0.7
-[gas]
-peclet = 2e-4
-[[gas.injection]]
-region = "bottom"
-rate = 4.0
-[run]
-duration = 0.2
-output_every = 0.1
-[output]
-frames = false
-"#,
-        out.display()
-    );
+    let (settle, out) = run_scene(SETTLE, &dir, "settle");
+    let fluid = fluidize(12.0, &format!("init = \"state\"\nstate = \"{}\"", out.display()), "restitution = 0.7", 4.0);
     let mut bed = common::build::<2>(&fluid);
     same_grains(&settle.sim.grains, &bed.sim.grains);
     assert_eq!((bed.sim.step, bed.sim.time()), (0, 0.0), "a new run from t = 0");
-    let o = output::run(&mut bed, &RunOptions { out: dir.join("fluidize"), force: true, progress: None }).expect("run");
-    assert_eq!(o.status.as_str(), "completed", "{:?}", o.message);
-    assert!(bed.sim.gas.as_ref().unwrap().pressure().iter().any(|&p| p > 0.0), "the gas flows");
+    let o = fluidizes(&mut bed, &dir.join("fluidize"));
     assert!(o.steps > 0 && (bed.sim.time() - 0.2).abs() < 1e-9, "the run proceeds to its end");
     // the resolved scene names the checkpoint by its absolute path: it re-runs from anywhere
     let scene = std::fs::read_to_string(dir.join("fluidize/scene.toml")).unwrap();
@@ -253,10 +221,7 @@ frames = false
 #[test]
 fn the_gas_starts_from_the_state_too() {
     let dir = common::tempdir("start_from_state_gas");
-    let a = dir.join("a");
-    let mut first = common::build::<2>(GAS);
-    let o = output::run(&mut first, &RunOptions { out: a.clone(), force: true, progress: None }).unwrap();
-    assert_eq!(o.status.as_str(), "completed");
+    let (first, a) = run_scene(GAS, &dir, "a");
     let saved = first.sim.gas.as_ref().unwrap().pressure().to_vec();
     assert!(saved.iter().any(|&p| p > 0.0));
     let state = format!("grains.state=\"{}\"", a.display());
@@ -270,21 +235,21 @@ fn the_gas_starts_from_the_state_too() {
         let text = GAS.replace("count = 100\n", "").replace("diameter = [0.35, 0.5]\n", "");
         grainflow::scene::parse(&text, &set).unwrap()
     };
-    let mut b = grainflow::scene::build::<2>(&with(&["grains.state_gas=true"]), std::path::Path::new(".")).unwrap();
+    let mut b = grainflow::scene::build::<2>(&with(&["grains.state_gas=true"]), Path::new(".")).unwrap();
     same_grains(&first.sim.grains, &b.sim.grains);
     assert_eq!(b.sim.gas.as_ref().unwrap().pressure(), &saved[..], "the saved pressure, bit for bit");
-    let o = output::run(&mut b, &RunOptions { out: dir.join("b"), force: true, progress: None }).unwrap();
-    assert_eq!(o.status.as_str(), "completed", "{:?}", o.message);
+    let o = run_built(&mut b, &dir.join("b"));
+    assert_eq!(o.status, RunStatus::Completed, "{:?}", o.message);
     // without state_gas the pressure starts at zero
-    let c = grainflow::scene::build::<2>(&with(&[]), std::path::Path::new(".")).unwrap();
+    let c = grainflow::scene::build::<2>(&with(&[]), Path::new(".")).unwrap();
     assert!(c.sim.gas.as_ref().unwrap().pressure().iter().all(|&p| p == 0.0));
     // another lattice: refused, naming the key
     let wider = with(&["grains.state_gas=true", "domain.size=[10.0, 12.0]"]);
-    let e = grainflow::scene::build::<2>(&wider, std::path::Path::new(".")).err().expect("refused").to_string();
+    let e = grainflow::scene::build::<2>(&wider, Path::new(".")).err().expect("refused").to_string();
     assert!(e.contains("grains.state_gas") && e.contains("lattice"), "{e}");
 }
 
-fn run_in(dir: &std::path::Path, args: &[&str]) -> (i32, String) {
+fn run_in(dir: &Path, args: &[&str]) -> (i32, String) {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_grainflow")).args(args).current_dir(dir).output().unwrap();
     (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stderr).into_owned())
 }

@@ -24,6 +24,7 @@ pub const PALETTE: [[u8; 3]; 4] = [[35, 35, 40], [222, 120, 40], [60, 110, 200],
 /// What a frame draws behind the grains.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Overlay {
+    /// Nothing: the grains on white.
     None,
     /// The uncut solid fraction φs, white (0) to blue (0.6).
     SolidFraction,
@@ -32,13 +33,12 @@ pub enum Overlay {
 }
 
 impl Overlay {
-    /// The scene's name for it (`output.frame_overlay`).
-    pub fn parse(s: &str) -> Option<Overlay> {
-        match s {
-            "none" => Some(Overlay::None),
-            "solid_fraction" => Some(Overlay::SolidFraction),
-            "pressure" => Some(Overlay::Pressure),
-            _ => None,
+    /// The overlay a scene's `output.frame_overlay` names.
+    pub fn of(key: crate::scene::FrameOverlay) -> Overlay {
+        match key {
+            crate::scene::FrameOverlay::None => Overlay::None,
+            crate::scene::FrameOverlay::SolidFraction => Overlay::SolidFraction,
+            crate::scene::FrameOverlay::Pressure => Overlay::Pressure,
         }
     }
 }

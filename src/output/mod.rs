@@ -10,6 +10,8 @@ pub mod guard;
 pub mod info;
 pub mod interrupt;
 pub mod plot;
+mod progress;
+mod records;
 pub mod resume;
 pub mod run;
 pub mod start;

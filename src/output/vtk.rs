@@ -87,18 +87,6 @@ pub enum Encoding {
     Appended,
 }
 
-impl Encoding {
-    /// The scene's name for it.
-    pub fn parse(s: &str) -> Option<Encoding> {
-        match s {
-            "ascii" => Some(Encoding::Ascii),
-            "base64" => Some(Encoding::Base64),
-            "appended" => Some(Encoding::Appended),
-            _ => None,
-        }
-    }
-}
-
 /// The layout of the VTK files of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Format {
@@ -117,7 +105,11 @@ impl Format {
     /// From the scene's `output.vtk_format` and `output.vtk_compress` (validated).
     pub fn of(spec: &crate::scene::SceneSpec) -> Format {
         Format {
-            encoding: Encoding::parse(&spec.output.vtk_format).unwrap_or(Encoding::Ascii),
+            encoding: match spec.output.vtk_format {
+                crate::scene::VtkFormat::Ascii => Encoding::Ascii,
+                crate::scene::VtkFormat::Base64 => Encoding::Base64,
+                crate::scene::VtkFormat::Appended => Encoding::Appended,
+            },
             compress: spec.output.vtk_compress,
         }
     }

@@ -20,6 +20,10 @@ pub const CSV_OVERLAP: f64 = 1e-2;
 const AXES: [&str; 3] = ["x", "y", "z"];
 const VAXES: [&str; 3] = ["vx", "vy", "vz"];
 
+/// Grains from CSV text (`init = "csv"`): a header naming the columns (`x`, `y`[, `z`], `r` or
+/// `radius`, optional velocities, `tag`, `id`), one grain per line; each inside the box and
+/// overlapping none by more than [`CSV_OVERLAP`] of a diameter. Returns the grains (ids in file
+/// order) and the file line of each.
 pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Result<(Grains<D>, Vec<usize>), SceneError> {
     let err = |line: usize, reason: String| SceneError::Csv { path: path.into(), line, reason };
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));

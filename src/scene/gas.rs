@@ -2,7 +2,7 @@
 //! the key, the value and what is allowed.
 
 use super::SceneError;
-use super::spec::{GasSpec, SceneSpec, SourceSpec};
+use super::spec::{self, GasSpec, PreconditionerKind, Region, SceneSpec, Solver, SourceSpec, Top};
 use crate::gas::pressure::Preconditioner;
 use crate::gas::{FaceMean, GasConfig, GasFlux, NodeRegion, SolverConfig, Source, TopBoundary, WallDeposit};
 
@@ -38,9 +38,7 @@ pub fn peclet(spec: &SceneSpec, g: &GasSpec) -> Result<f64, SceneError> {
     }
 }
 
-/// The `gas.preconditioner` values.
-const PRECONDITIONERS: [&str; 4] = ["mic0", "block_mic0", "ic0", "jacobi"];
-
+/// Check every key of `[gas]` (and its sources) against what is allowed.
 pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
     peclet(spec, g)?;
     let cap = GasConfig::default().phi_s_max;
@@ -54,16 +52,8 @@ pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
     if !(g.lattice.is_finite() && g.lattice > 0.0) {
         return Err(SceneError::invalid("gas.lattice", g.lattice, "must be a finite number > 0"));
     }
-    let known = ["explicit", "implicit", "direct"];
-    if !known.contains(&g.solver.as_str()) {
-        return Err(SceneError::invalid(
-            "gas.solver",
-            format!("\"{}\"", g.solver),
-            "must be one of \"explicit\", \"implicit\", \"direct\"",
-        ));
-    }
     if !compiled_pressure_backends().contains(&g.solver.as_str()) {
-        let feature = if g.solver == "implicit" { "implicit-cg" } else { "direct" };
+        let feature = if g.solver == Solver::Implicit { "implicit-cg" } else { "direct" };
         return Err(SceneError::invalid(
             "gas.solver",
             format!("\"{}\"", g.solver),
@@ -83,42 +73,11 @@ pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
     if !(g.tolerance > 0.0 && g.tolerance < 1.0) {
         return Err(SceneError::invalid("gas.tolerance", g.tolerance, "must lie in (0, 1)"));
     }
-    if !PRECONDITIONERS.contains(&g.preconditioner.as_str()) {
-        return Err(SceneError::invalid(
-            "gas.preconditioner",
-            format!("\"{}\"", g.preconditioner),
-            "must be one of \"mic0\", \"block_mic0\", \"ic0\", \"jacobi\"",
-        ));
-    }
     if g.block_nodes == 0 {
         return Err(SceneError::invalid("gas.block_nodes", 0, "must be ≥ 1"));
     }
     if g.max_iterations == Some(0) {
         return Err(SceneError::invalid("gas.max_iterations", 0, "must be ≥ 1"));
-    }
-    if !["pooled", "accessible", "plain"].contains(&g.wall_deposit.as_str()) {
-        return Err(SceneError::invalid(
-            "gas.wall_deposit",
-            format!("\"{}\"", g.wall_deposit),
-            "must be \"pooled\", \"accessible\" or \"plain\"",
-        ));
-    }
-    if g.flux != "model" && g.flux != "eq18" {
-        return Err(SceneError::invalid(
-            "gas.flux",
-            format!("\"{}\"", g.flux),
-            "must be \"model\" (the model as written) or \"eq18\" (the paper's eq. 18 reading)",
-        ));
-    }
-    if g.face_mean != "harmonic" && g.face_mean != "arithmetic" {
-        return Err(SceneError::invalid(
-            "gas.face_mean",
-            format!("\"{}\"", g.face_mean),
-            "must be \"harmonic\" or \"arithmetic\"",
-        ));
-    }
-    if g.top != "open" && g.top != "closed" {
-        return Err(SceneError::invalid("gas.top", format!("\"{}\"", g.top), "must be \"open\" (P = 0) or \"closed\""));
     }
     for (what, list) in [("injection", &g.injection), ("removal", &g.removal)] {
         for (i, s) in list.iter().enumerate() {
@@ -130,10 +89,10 @@ pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
 
 fn source(spec: &SceneSpec, what: &str, i: usize, s: &SourceSpec) -> Result<Source, SceneError> {
     let key = |k: &str| format!("gas.{what}[{i}].{k}");
-    let region = match s.region.as_str() {
-        "bottom" => NodeRegion::BottomRow,
-        "top" => NodeRegion::TopRow,
-        "box" => {
+    let region = match s.region {
+        Region::Bottom => NodeRegion::BottomRow,
+        Region::Top => NodeRegion::TopRow,
+        Region::Box => {
             let lo =
                 s.lo.clone().ok_or_else(|| SceneError::missing(&key("lo"), "lowest node index per axis of the box"))?;
             let hi =
@@ -156,13 +115,6 @@ fn source(spec: &SceneSpec, what: &str, i: usize, s: &SourceSpec) -> Result<Sour
                 }
             }
             NodeRegion::Box { lo, hi }
-        }
-        other => {
-            return Err(SceneError::invalid(
-                &key("region"),
-                format!("\"{other}\""),
-                "must be \"bottom\", \"top\" or \"box\"",
-            ));
         }
     };
     let end = s.end.unwrap_or(spec.run.duration);
@@ -188,22 +140,24 @@ fn source(spec: &SceneSpec, what: &str, i: usize, s: &SourceSpec) -> Result<Sour
     Ok(Source { region, rate, t_start: s.start, t_end: end })
 }
 
+/// The gas configuration of `[gas]`, validated: Pe (given or from `[units]`), the solver,
+/// the sources as rates over their interval, the boundaries and the halo at walls.
 pub fn config(spec: &SceneSpec, g: &GasSpec) -> Result<GasConfig, SceneError> {
     validate(spec, g)?;
-    let solver = match g.solver.as_str() {
-        "explicit" => SolverConfig::Explicit { max_substeps: g.max_iterations.unwrap_or(100_000) },
-        "direct" => SolverConfig::Direct { theta: g.theta },
-        _ => {
+    let solver = match g.solver {
+        Solver::Explicit => SolverConfig::Explicit { max_substeps: g.max_iterations.unwrap_or(100_000) },
+        Solver::Direct => SolverConfig::Direct { theta: g.theta },
+        Solver::Implicit => {
             let mut s = SolverConfig::implicit(g.theta, g.tolerance);
             if let SolverConfig::Implicit { max_iterations, preconditioner, .. } = &mut s {
                 if let Some(m) = g.max_iterations {
                     *max_iterations = m;
                 }
-                *preconditioner = match g.preconditioner.as_str() {
-                    "block_mic0" => Preconditioner::BlockMic0,
-                    "ic0" => Preconditioner::Ic0,
-                    "jacobi" => Preconditioner::Jacobi,
-                    _ => Preconditioner::Mic0,
+                *preconditioner = match g.preconditioner {
+                    PreconditionerKind::Mic0 => Preconditioner::Mic0,
+                    PreconditionerKind::BlockMic0 => Preconditioner::BlockMic0,
+                    PreconditionerKind::Ic0 => Preconditioner::Ic0,
+                    PreconditionerKind::Jacobi => Preconditioner::Jacobi,
                 };
             }
             s
@@ -216,17 +170,26 @@ pub fn config(spec: &SceneSpec, g: &GasSpec) -> Result<GasConfig, SceneError> {
         peclet: peclet(spec, g)?,
         phi_min: g.phi_min,
         lattice: g.lattice,
-        top: if g.top == "open" { TopBoundary::Open } else { TopBoundary::Closed },
+        top: match g.top {
+            Top::Open => TopBoundary::Open,
+            Top::Closed => TopBoundary::Closed,
+        },
         solver,
         injection: collect("injection", &g.injection)?,
         removal: collect("removal", &g.removal)?,
-        face_mean: if g.face_mean == "arithmetic" { FaceMean::Arithmetic } else { FaceMean::Harmonic },
-        wall_deposit: match g.wall_deposit.as_str() {
-            "plain" => WallDeposit::Plain,
-            "accessible" => WallDeposit::Accessible,
-            _ => WallDeposit::Pooled,
+        face_mean: match g.face_mean {
+            spec::FaceMean::Harmonic => FaceMean::Harmonic,
+            spec::FaceMean::Arithmetic => FaceMean::Arithmetic,
         },
-        flux: if g.flux == "eq18" { GasFlux::Eq18 } else { GasFlux::Model },
+        wall_deposit: match g.wall_deposit {
+            spec::WallDeposit::Pooled => WallDeposit::Pooled,
+            spec::WallDeposit::Accessible => WallDeposit::Accessible,
+            spec::WallDeposit::Plain => WallDeposit::Plain,
+        },
+        flux: match g.flux {
+            spec::Flux::Model => GasFlux::Model,
+            spec::Flux::Eq18 => GasFlux::Eq18,
+        },
         block_nodes: g.block_nodes,
         parallel_min_nodes: g.parallel_min_nodes,
         ..GasConfig::default()

@@ -27,12 +27,23 @@ const FINAL_MARGIN: f64 = 2e-3;
 /// `ω = 1.3 / 1.6 / 1.8`.
 const OVER_RELAXATION: f64 = 1.8;
 
+/// An initial state that cannot be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InitError {
+    /// The radius-growth packing did not remove the overlaps at this fraction.
     #[error(
         "grains.fraction = {fraction}: the packing relaxation did not converge (max overlap {overlap:.2e} of a diameter after {iters} sweeps); use a fraction ≤ {allowed}"
     )]
-    PackingFailed { fraction: f64, overlap: f64, iters: usize, allowed: f64 },
+    PackingFailed {
+        /// The fraction asked for.
+        fraction: f64,
+        /// The largest overlap left, in diameters.
+        overlap: f64,
+        /// Relaxation sweeps done.
+        iters: usize,
+        /// A fraction that packs.
+        allowed: f64,
+    },
 }
 
 /// Draw `count` diameters uniform in `[dmin, dmax]`.

@@ -11,7 +11,7 @@
 //! catch a scene that cannot fit, not to budget one that can.
 
 use super::SceneError;
-use super::spec::{Extent, InitKind, SceneSpec};
+use super::spec::{Backend, Extent, InitKind, SceneSpec, Solver};
 use std::fmt;
 
 /// Memory assumed available where `/proc/meminfo` cannot be read.
@@ -44,16 +44,24 @@ const VTK_BYTES_PER_NODE: f64 = 250.0;
 pub struct MemoryEstimate {
     /// Grains (for a CSV, until it is read: estimated from the file's size).
     pub grains: f64,
+    /// Neighbour-search cells (at most one per grain).
     pub cells: f64,
+    /// Pressure lattice nodes (0 in a dry scene).
     pub nodes: f64,
     /// Frame width × height in pixels (0 × 0 without frames).
     pub frame: (f64, f64),
+    /// Bytes of the grains with their collision lists and of the cells.
     pub grain_bytes: f64,
+    /// Bytes of the lattice: fields, the pressure system and its solver (the direct
+    /// backend's factor counted 8×).
     pub lattice_bytes: f64,
+    /// Bytes of a frame (RGB).
     pub frame_bytes: f64,
+    /// Bytes of a VTK file being written (0 without `output.vtk`).
     pub vtk_bytes: f64,
     /// Memory available on this machine, and where the number comes from.
     pub available: f64,
+    /// Where `available` comes from (`MemAvailable` in `/proc/meminfo`, or the 4 GiB assumed).
     pub available_source: &'static str,
 }
 
@@ -61,7 +69,7 @@ impl MemoryEstimate {
     /// The estimate once the grain count is known (a CSV's, after reading it: the estimate
     /// before was an upper bound from the file's size).
     pub fn with_grains(mut self, spec: &SceneSpec, n: usize) -> Self {
-        let (d, soft, n) = (spec.dim, spec.collisions.backend == "soft_sphere", n as f64);
+        let (d, soft, n) = (spec.dim, spec.collisions.backend == Backend::SoftSphere, n as f64);
         let cells = self.cells.min(n.max(1.0));
         self.grain_bytes = n * bytes_per_grain(d, soft) + cells * BYTES_PER_CELL;
         if spec.output.vtk {
@@ -71,6 +79,7 @@ impl MemoryEstimate {
         self
     }
 
+    /// Bytes in all.
     pub fn total(&self) -> f64 {
         self.grain_bytes + self.lattice_bytes + self.frame_bytes + self.vtk_bytes
     }
@@ -136,7 +145,7 @@ pub fn estimate_with(
     (available, available_source): (f64, &'static str),
 ) -> Result<MemoryEstimate, SceneError> {
     let d = spec.dim;
-    let soft = spec.collisions.backend == "soft_sphere";
+    let soft = spec.collisions.backend == Backend::SoftSphere;
     let horizontal: Vec<f64> = spec.domain.size[..d - 1].iter().map(|e| length(e).unwrap_or(1.0)).collect();
     let width: f64 = horizontal.iter().product();
     let (mut grains, mut dmax, mut dmean_measure, mut csv_text) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
@@ -227,7 +236,7 @@ pub fn estimate_with(
         grain_bytes: grains * bytes_per_grain(d, soft) + cells * BYTES_PER_CELL + csv_text,
         lattice_bytes: nodes
             * bytes_per_node(d)
-            * if spec.gas.as_ref().is_some_and(|g| g.solver == "direct") { 8.0 } else { 1.0 },
+            * if spec.gas.as_ref().is_some_and(|g| g.solver == Solver::Direct) { 8.0 } else { 1.0 },
         frame_bytes: 6.0 * frame.0 * frame.1,
         vtk_bytes: if spec.output.vtk { grains * VTK_BYTES_PER_GRAIN + nodes * VTK_BYTES_PER_NODE } else { 0.0 },
         available,

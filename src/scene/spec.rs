@@ -4,6 +4,186 @@
 
 use serde::{Deserialize, Serialize};
 
+/// A scene key whose value is one word of a fixed set: a typed enum that reads and writes the
+/// word (serde), names it (`as_str`, `Display`) and lists every value (`ALL`). A word outside
+/// the set is refused when the scene is parsed, the message naming the key and the words
+/// allowed.
+macro_rules! keyword {
+    ($(#[$m:meta])* $name:ident { $($(#[$vm:meta])* $v:ident = $s:literal),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        pub enum $name {
+            $($(#[$vm])* #[serde(rename = $s)] $v),+
+        }
+
+        impl $name {
+            /// Every value, in the order the docs list them.
+            pub const ALL: &'static [$name] = &[$($name::$v),+];
+
+            /// The word the scene file uses.
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $($name::$v => $s),+
+                }
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+    };
+}
+
+keyword! {
+    /// `collisions.backend`: how grains collide (`docs/model.md` §8, §11). Both are always
+    /// names the scene may use; a backend whose cargo feature is off is refused by
+    /// [`validate`](super::validate) naming the feature.
+    Backend {
+        /// Time-of-contact hard spheres, the paper's scheme (§8; feature `time-of-contact`).
+        TimeOfContact = "time_of_contact",
+        /// Spring–dashpot or Hertz soft spheres (§11; feature `soft-sphere`).
+        SoftSphere = "soft_sphere",
+    }
+}
+
+keyword! {
+    /// `collisions.law`: the soft-sphere contact law (`docs/model.md` §11).
+    Law {
+        /// Linear spring–dashpot, `F_n = k δ + γ u` (M21; the default).
+        Linear = "linear",
+        /// Hertz with Tsuji damping, `F_n = k δ^{3/2} + α(r) √(m* k) δ^{1/4} u` (M22).
+        Hertz = "hertz",
+    }
+}
+
+keyword! {
+    /// `collisions.resting`: how time-of-contact carries resting contacts (`docs/model.md` §9).
+    Resting {
+        /// The elastic rule alone, the paper's scheme.
+        Collisions = "collisions",
+        /// Accumulated, warm-started contact impulses (projected Gauss–Seidel, §9).
+        ContactDynamics = "contact_dynamics",
+    }
+}
+
+keyword! {
+    /// `grains.settle`: how an `init = "settled"` bed ends its settling.
+    Settle {
+        /// After `grains.settle_time` (default 2 τ).
+        Time = "time",
+        /// At rest ([`SETTLE_KINETIC`](super::SETTLE_KINETIC),
+        /// [`SETTLE_HEIGHT`](super::SETTLE_HEIGHT)), `settle_time` the cap.
+        Converged = "converged",
+    }
+}
+
+keyword! {
+    /// `gas.solver`: the pressure backend integrating eq. 8 (`docs/model.md` §6).
+    Solver {
+        /// Forward Euler in flux form, sub-stepped at `h ≤ h_max = min_k c_k / Σ_f T_f`.
+        Explicit = "explicit",
+        /// The θ-scheme (M14) solved by preconditioned conjugate gradients (feature
+        /// `implicit-cg`; the default).
+        Implicit = "implicit",
+        /// The θ-scheme (M14) solved by sparse Cholesky (faer; feature `direct`): the reference.
+        Direct = "direct",
+    }
+}
+
+keyword! {
+    /// `gas.preconditioner`: the PCG preconditioner of `solver = "implicit"` (`docs/model.md` §6).
+    PreconditionerKind {
+        /// Modified incomplete Cholesky in natural order (sequential triangular solves).
+        Mic0 = "mic0",
+        /// MIC(0) per block of the lattice's decomposition (parallel), with a coarse level.
+        BlockMic0 = "block_mic0",
+        /// Incomplete Cholesky without the modification.
+        Ic0 = "ic0",
+        /// The diagonal.
+        Jacobi = "jacobi",
+    }
+}
+
+keyword! {
+    /// `gas.top`: the top boundary of the pressure lattice (`docs/model.md` §5).
+    Top {
+        /// P = 0 on the top row: gas leaves freely.
+        Open = "open",
+        /// No flux through the top, as through the other walls.
+        Closed = "closed",
+    }
+}
+
+keyword! {
+    /// `gas.wall_deposit`: the halo at walls (`docs/model.md` §3).
+    WallDeposit {
+        /// Eq. 13, then each wall node pooled with its inner neighbour (the default).
+        Pooled = "pooled",
+        /// Each grain's accessible interval `[r, L − r]` mapped onto the box.
+        Accessible = "accessible",
+        /// Eq. 13 as written.
+        Plain = "plain",
+    }
+}
+
+keyword! {
+    /// `gas.flux`: the gas flux of the Darcy term (`docs/model.md` §4).
+    Flux {
+        /// The model as written: a suspension settles at `(1 − φs)³/φs`.
+        Model = "model",
+        /// The paper's eq. 18 reading, the porosity dropped.
+        Eq18 = "eq18",
+    }
+}
+
+keyword! {
+    /// `gas.face_mean`: the permeability of a face between two nodes (`docs/model.md` §5).
+    FaceMean {
+        /// `2 κ_a κ_b / (κ_a + κ_b)`.
+        Harmonic = "harmonic",
+        /// `(κ_a + κ_b) / 2`.
+        Arithmetic = "arithmetic",
+    }
+}
+
+keyword! {
+    /// `region` of a `[[gas.injection]]` or `[[gas.removal]]` entry.
+    Region {
+        /// The bottom row of nodes.
+        Bottom = "bottom",
+        /// The top row of nodes.
+        Top = "top",
+        /// The nodes `lo ≤ k < hi` per axis (`lo`, `hi` node indices).
+        Box = "box",
+    }
+}
+
+keyword! {
+    /// `output.vtk_format`: the encoding of the VTK data arrays.
+    VtkFormat {
+        /// Full-precision text.
+        Ascii = "ascii",
+        /// Inline binary, base64.
+        Base64 = "base64",
+        /// Raw binary appended to the file.
+        Appended = "appended",
+    }
+}
+
+keyword! {
+    /// `output.frame_overlay`: what frames draw behind the grains.
+    FrameOverlay {
+        /// Nothing: a white background.
+        None = "none",
+        /// The solid fraction φs of the nodes (gas scenes).
+        SolidFraction = "solid_fraction",
+        /// The pressure P of the nodes (gas scenes).
+        Pressure = "pressure",
+    }
+}
+
 /// `collisions.dt`: a fixed step (τ) or `"adaptive"` (`docs/model.md` §15).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DtSpec {
@@ -186,7 +366,7 @@ pub struct GrainsSpec {
     /// last 0.5 τ; `settle_time`, default 20 τ, is then the cap, and a bed not settled by it is
     /// refused with the numbers it reached).
     #[serde(default)]
-    pub settle: Option<String>,
+    pub settle: Option<Settle>,
     /// CSV file (`csv`), relative to the scene file.
     #[serde(default)]
     pub csv: Option<String>,
@@ -205,9 +385,9 @@ pub struct GrainsSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CollisionSpec {
-    /// `time_of_contact` or `soft_sphere`.
+    /// `time_of_contact` (default) or `soft_sphere`.
     #[serde(default = "default_backend")]
-    pub backend: String,
+    pub backend: Backend,
     /// Normal restitution r ∈ [0, 1].
     #[serde(default = "default_restitution")]
     pub restitution: f64,
@@ -238,7 +418,7 @@ pub struct CollisionSpec {
     pub stiffness: Option<f64>,
     /// Soft-sphere contact law: `linear` or `hertz`.
     #[serde(default)]
-    pub law: Option<String>,
+    pub law: Option<Law>,
     /// Coulomb friction coefficient μ (soft-sphere); absent = frictionless.
     #[serde(default)]
     pub friction: Option<f64>,
@@ -262,7 +442,7 @@ pub struct CollisionSpec {
     /// contact impulses, `paper/dense_bed.md`; set by the shipped sedimentation and dry-settle
     /// scenes, whose packed beds it makes cheap).
     #[serde(default = "default_resting")]
-    pub resting: String,
+    pub resting: Resting,
     /// Time-of-contact with `resting = "contact_dynamics"`: at most this many sweeps of the
     /// resting solve per step (default 20).
     #[serde(default)]
@@ -305,11 +485,11 @@ impl Default for CollisionSpec {
     }
 }
 
-fn default_backend() -> String {
-    "time_of_contact".into()
+fn default_backend() -> Backend {
+    Backend::TimeOfContact
 }
-fn default_resting() -> String {
-    "collisions".into()
+fn default_resting() -> Resting {
+    Resting::Collisions
 }
 fn default_restitution() -> f64 {
     0.8
@@ -384,13 +564,13 @@ pub struct OutputSpec {
     /// VTK data encoding: `ascii` (full precision text), `base64` (inline binary) or
     /// `appended` (raw binary appended to the file).
     #[serde(default = "default_vtk_format")]
-    pub vtk_format: String,
+    pub vtk_format: VtkFormat,
     /// zlib-compress the binary VTK data (`base64`, `appended`).
     #[serde(default)]
     pub vtk_compress: bool,
     /// What frames draw behind the grains: `none`, `solid_fraction` or `pressure` (gas scenes).
     #[serde(default = "default_overlay")]
-    pub frame_overlay: String,
+    pub frame_overlay: FrameOverlay,
     /// Write `grains/grains_K.csv` at every output, in the columns `init = "csv"` reads.
     #[serde(default)]
     pub grains_csv: bool,
@@ -400,11 +580,11 @@ pub struct OutputSpec {
     pub checkpoint_every: Option<f64>,
 }
 
-fn default_vtk_format() -> String {
-    "ascii".into()
+fn default_vtk_format() -> VtkFormat {
+    VtkFormat::Ascii
 }
-fn default_overlay() -> String {
-    "none".into()
+fn default_overlay() -> FrameOverlay {
+    FrameOverlay::None
 }
 
 fn default_bubble_threshold() -> f64 {
@@ -453,7 +633,7 @@ pub struct GasSpec {
     pub lattice: f64,
     /// `explicit`, `implicit` or `direct`.
     #[serde(default = "default_solver")]
-    pub solver: String,
+    pub solver: Solver,
     /// θ of the θ-scheme: 1 backward Euler, 0.5 Crank–Nicolson (implicit, direct).
     #[serde(default = "one")]
     pub theta: f64,
@@ -467,7 +647,7 @@ pub struct GasSpec {
     /// sequential triangular solves), `block_mic0` (MIC(0) per block of the lattice's
     /// decomposition, parallel), `ic0` or `jacobi`.
     #[serde(default = "default_preconditioner")]
-    pub preconditioner: String,
+    pub preconditioner: PreconditionerKind,
     /// Nodes per block of the lattice's decomposition (rounded to whole node layers): the
     /// parallel work units, the order of every sum, and the blocks of `block_mic0`. Results
     /// depend on it, never on the number of threads.
@@ -479,22 +659,22 @@ pub struct GasSpec {
     pub parallel_min_nodes: usize,
     /// Top boundary: `open` (P = 0) or `closed`.
     #[serde(default = "default_top")]
-    pub top: String,
+    pub top: Top,
     /// Halo at walls: `pooled` (default: eq. 13, then each wall node pooled with its inner
     /// neighbour, so a settled bed deposits a uniform φs on wall nodes), `accessible` (each
     /// grain's accessible interval `[r, L − r]` mapped onto the box: uniform for centres uniform
     /// where they fit, +40 % on wall nodes of a settled bed) or `plain` (eq. 13 as written).
     #[serde(default = "default_wall_deposit")]
-    pub wall_deposit: String,
+    pub wall_deposit: WallDeposit,
     /// The gas flux of the Darcy term: `model` (default: the model as written, a suspension
     /// settles at `(1 − φs)³/φs`) or `eq18` (the paper's eq. 18 reading, the porosity dropped:
     /// `κ/κ0 = (1 − φs)³/(φs²(1 + φs))`, settling at the paper's eq. 20 `(1 − φs)³/(φs(1 + φs))`
     /// and fluidizing at a U_mf lower by `1 + φs`).
     #[serde(default = "default_flux")]
-    pub flux: String,
+    pub flux: Flux,
     /// Face permeability between two nodes: `harmonic` (default) or `arithmetic` mean.
     #[serde(default = "default_face_mean")]
-    pub face_mean: String,
+    pub face_mean: FaceMean,
     /// Gas injected (volume at P0 per unit time, in total over the region).
     #[serde(default)]
     pub injection: Vec<SourceSpec>,
@@ -507,7 +687,7 @@ pub struct GasSpec {
 #[serde(deny_unknown_fields)]
 pub struct SourceSpec {
     /// `bottom` or `top` row of nodes, or `box` with `lo`/`hi` node indices.
-    pub region: String,
+    pub region: Region,
     #[serde(default)]
     pub lo: Option<Vec<usize>>,
     #[serde(default)]
@@ -528,8 +708,8 @@ pub struct SourceSpec {
 fn default_phi_min() -> f64 {
     0.25
 }
-fn default_solver() -> String {
-    "implicit".into()
+fn default_solver() -> Solver {
+    Solver::Implicit
 }
 /// PCG tolerance of the implicit pressure. 1e-6: in a coupled 2D sedimentation run it leaves
 /// the pressure acceleration on every grain within ~1e-5 g of a 1e-12 solve at ~60 % of the
@@ -537,8 +717,8 @@ fn default_solver() -> String {
 fn default_tolerance() -> f64 {
     1e-6
 }
-fn default_preconditioner() -> String {
-    "mic0".into()
+fn default_preconditioner() -> PreconditionerKind {
+    PreconditionerKind::Mic0
 }
 fn default_block_nodes() -> usize {
     crate::decomp::BLOCK_NODES
@@ -546,18 +726,18 @@ fn default_block_nodes() -> usize {
 fn default_parallel_min_nodes() -> usize {
     crate::gas::PRESSURE_FORK_MIN_NODES
 }
-fn default_flux() -> String {
-    "model".into()
+fn default_flux() -> Flux {
+    Flux::Model
 }
 
-fn default_face_mean() -> String {
-    "harmonic".into()
+fn default_face_mean() -> FaceMean {
+    FaceMean::Harmonic
 }
-fn default_wall_deposit() -> String {
-    "pooled".into()
+fn default_wall_deposit() -> WallDeposit {
+    WallDeposit::Pooled
 }
-fn default_top() -> String {
-    "open".into()
+fn default_top() -> Top {
+    Top::Open
 }
 
 /// Physical units (SI): when given, the nondimensional numbers follow (`docs/model.md` §1):

@@ -7,6 +7,7 @@ use super::SceneError;
 use super::spec::UnitsSpec;
 use serde::Serialize;
 
+/// The model's scales and numbers derived from `[units]`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Scales {
     /// Permeability scale κ0 (m²).
@@ -15,10 +16,13 @@ pub struct Scales {
     pub u0: f64,
     /// Time unit τ (s).
     pub tau: f64,
+    /// Péclet number Pe = ρ g l / P0 (eq. 9).
     pub peclet: f64,
+    /// Froude number Fr = U0² / (g l) (eq. 11).
     pub froude: f64,
 }
 
+/// The scales of `[units]` (every entry a finite number > 0, else refused naming it).
 pub fn scales(u: &UnitsSpec) -> Result<Scales, SceneError> {
     for (k, v) in [
         ("units.grain_diameter", u.grain_diameter),

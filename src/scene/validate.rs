@@ -17,8 +17,6 @@ pub fn compiled_collision_backends() -> Vec<&'static str> {
     v
 }
 
-const KNOWN_COLLISION: [(&str, &str); 2] = [("time_of_contact", "time-of-contact"), ("soft_sphere", "soft-sphere")];
-
 pub(super) fn positive(key: &str, v: f64) -> Result<(), SceneError> {
     if !(v.is_finite() && v > 0.0) {
         return Err(SceneError::invalid(key, v, "must be a finite number > 0"));
@@ -78,27 +76,21 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
         }
     }
     let c = &spec.collisions;
-    match KNOWN_COLLISION.iter().find(|(n, _)| *n == c.backend) {
-        None => {
-            return Err(SceneError::invalid(
-                "collisions.backend",
-                format!("\"{}\"", c.backend),
-                "must be one of \"time_of_contact\", \"soft_sphere\"",
-            ));
-        }
-        Some((name, feature)) => {
-            if !compiled_collision_backends().contains(name) {
-                return Err(SceneError::invalid(
-                    "collisions.backend",
-                    format!("\"{name}\""),
-                    format!(
-                        "this binary was built without the `{feature}` feature; compiled in: {}",
-                        compiled_collision_backends().join(", ")
-                    ),
-                ));
-            }
-        }
+    let feature = match c.backend {
+        Backend::TimeOfContact => "time-of-contact",
+        Backend::SoftSphere => "soft-sphere",
+    };
+    if !compiled_collision_backends().contains(&c.backend.as_str()) {
+        return Err(SceneError::invalid(
+            "collisions.backend",
+            format!("\"{}\"", c.backend),
+            format!(
+                "this binary was built without the `{feature}` feature; compiled in: {}",
+                compiled_collision_backends().join(", ")
+            ),
+        ));
     }
+
     if !(0.0..=1.0).contains(&c.restitution) {
         return Err(SceneError::invalid("collisions.restitution", c.restitution, "must lie in [0, 1]"));
     }
@@ -163,13 +155,6 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
     if let Some(v) = c.sleep_speed {
         positive("collisions.sleep_speed", v)?;
     }
-    if !["contact_dynamics", "collisions"].contains(&c.resting.as_str()) {
-        return Err(SceneError::invalid(
-            "collisions.resting",
-            format!("\"{}\"", c.resting),
-            "must be one of \"contact_dynamics\", \"collisions\"",
-        ));
-    }
     if let Some(k) = c.resting_sweeps {
         if k == 0 {
             return Err(SceneError::invalid("collisions.resting_sweeps", k, "must be at least 1"));
@@ -179,7 +164,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
         if !(1..=4096).contains(&k) {
             return Err(SceneError::invalid("collisions.sweep_slabs", k, "must be between 1 and 4096"));
         }
-        if c.backend != "time_of_contact" {
+        if c.backend != Backend::TimeOfContact {
             return Err(SceneError::invalid(
                 "collisions.sweep_slabs",
                 k,
@@ -187,7 +172,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
             ));
         }
     }
-    if c.sleep && c.backend != "time_of_contact" {
+    if c.sleep && c.backend != Backend::TimeOfContact {
         return Err(SceneError::invalid(
             "collisions.sleep",
             "true",
@@ -197,11 +182,6 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
     if let Some(mu) = c.friction {
         if !(mu.is_finite() && mu >= 0.0) {
             return Err(SceneError::invalid("collisions.friction", mu, "must be a finite number ≥ 0"));
-        }
-    }
-    if let Some(law) = &c.law {
-        if law != "linear" && law != "hertz" {
-            return Err(SceneError::invalid("collisions.law", format!("\"{law}\""), "must be \"linear\" or \"hertz\""));
         }
     }
     froude(spec)?;
@@ -260,36 +240,19 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
     if let Some(t) = spec.output.checkpoint_every {
         positive("output.checkpoint_every", t)?;
     }
-    if crate::output::vtk::Encoding::parse(&o.vtk_format).is_none() {
-        return Err(SceneError::invalid(
-            "output.vtk_format",
-            format!("{:?}", o.vtk_format),
-            "must be \"ascii\" (default), \"base64\" or \"appended\"",
-        ));
-    }
-    if o.vtk_compress && o.vtk_format == "ascii" {
+    if o.vtk_compress && o.vtk_format == VtkFormat::Ascii {
         return Err(SceneError::invalid(
             "output.vtk_compress",
             "true",
             "compression applies to binary data: set output.vtk_format = \"base64\" or \"appended\"",
         ));
     }
-    match crate::output::frames::Overlay::parse(&o.frame_overlay) {
-        None => {
-            return Err(SceneError::invalid(
-                "output.frame_overlay",
-                format!("{:?}", o.frame_overlay),
-                "must be \"none\" (default), \"solid_fraction\" or \"pressure\"",
-            ));
-        }
-        Some(ov) if ov != crate::output::frames::Overlay::None && spec.gas.is_none() => {
-            return Err(SceneError::invalid(
-                "output.frame_overlay",
-                format!("{:?}", o.frame_overlay),
-                "the overlay draws a gas field: it needs a [gas] table (or \"none\")",
-            ));
-        }
-        _ => {}
+    if o.frame_overlay != FrameOverlay::None && spec.gas.is_none() {
+        return Err(SceneError::invalid(
+            "output.frame_overlay",
+            format!("\"{}\"", o.frame_overlay),
+            "the overlay draws a gas field: it needs a [gas] table (or \"none\")",
+        ));
     }
     if let Some(g) = &spec.grains {
         validate_grains(spec, g)?;
@@ -414,16 +377,6 @@ fn validate_grains(spec: &SceneSpec, g: &GrainsSpec) -> Result<(), SceneError> {
             }
             if let Some(t) = g.settle_time {
                 positive("grains.settle_time", t)?;
-            }
-            if let Some(m) = &g.settle
-                && m != "time"
-                && m != "converged"
-            {
-                return Err(SceneError::invalid(
-                    "grains.settle",
-                    format!("\"{m}\""),
-                    "must be \"time\" or \"converged\"",
-                ));
             }
         }
         InitKind::State => {}

@@ -15,33 +15,29 @@ use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymmetricOrdering, factor
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
-use super::matrix::SystemMatrix;
-use super::{PressureSolver, PressureStats, conserve};
+use super::matrix::ThetaScheme;
+use super::{PressureSolver, PressureStats};
 use crate::gas::GasError;
 use crate::gas::system::PressureSystem;
 
 pub struct Direct<const D: usize> {
-    theta: f64,
-    matrix: SystemMatrix,
+    scheme: ThetaScheme,
     symbolic: SymbolicCholesky<usize>,
     factor: Vec<f64>,
     scratch: MemBuffer,
-    b: Vec<f64>,
-    p_old: Vec<f64>,
-    assembled: Option<(u64, f64)>,
-    limit: f64,
     _dim: PhantomData<[(); D]>,
 }
 
 impl<const D: usize> std::fmt::Debug for Direct<D> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Direct").field("theta", &self.theta).field("n", &self.matrix.n).finish()
+        f.debug_struct("Direct").field("theta", &self.scheme.theta).field("n", &self.scheme.matrix.n).finish()
     }
 }
 
 impl<const D: usize> Direct<D> {
     pub fn try_new(theta: f64, system: &PressureSystem<D>) -> Result<Self, GasError> {
-        let matrix = SystemMatrix::new(system);
+        let scheme = ThetaScheme::new(theta, system);
+        let matrix = &scheme.matrix;
         let n = matrix.n;
         let pattern = SymbolicSparseColMatRef::new_checked(n, n, &matrix.row_ptr, None, &matrix.col);
         let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, Default::default())
@@ -52,18 +48,7 @@ impl<const D: usize> Direct<D> {
         ]);
         let scratch = MemBuffer::try_new(req).map_err(|e| GasError::Factorization(format!("scratch: {e:?}")))?;
         let factor = vec![0.0; symbolic.len_val()];
-        Ok(Self {
-            theta,
-            matrix,
-            symbolic,
-            factor,
-            scratch,
-            b: vec![0.0; n],
-            p_old: vec![0.0; n],
-            assembled: None,
-            limit: f64::INFINITY,
-            _dim: PhantomData,
-        })
+        Ok(Self { scheme, symbolic, factor, scratch, _dim: PhantomData })
     }
 
     /// Nonzeros of the Cholesky factor.
@@ -74,31 +59,25 @@ impl<const D: usize> Direct<D> {
 
 impl<const D: usize> PressureSolver<D> for Direct<D> {
     fn try_advance(&mut self, system: &PressureSystem<D>, p: &mut [f64], dt: f64) -> Result<PressureStats, GasError> {
-        let n = self.matrix.n;
-        let key = (system.version, dt);
-        let refactored = self.assembled != Some(key);
-        if refactored {
-            self.assembled = None;
-            self.matrix.assemble(system, dt, self.theta);
-            let pattern = SymbolicSparseColMatRef::new_checked(n, n, &self.matrix.row_ptr, None, &self.matrix.col);
-            let a = SparseColMatRef::new(pattern, &self.matrix.val);
-            self.symbolic
+        let n = self.scheme.matrix.n;
+        let (symbolic, factor, scratch) = (&self.symbolic, &mut self.factor, &mut self.scratch);
+        let refactored = self.scheme.begin(system, p, dt, |m| {
+            let pattern = SymbolicSparseColMatRef::new_checked(n, n, &m.row_ptr, None, &m.col);
+            let a = SparseColMatRef::new(pattern, &m.val);
+            symbolic
                 .factorize_numeric_llt(
-                    &mut self.factor,
+                    factor,
                     a,
                     Side::Lower,
                     LltRegularization::default(),
                     Par::Seq,
-                    MemStack::new(&mut self.scratch),
+                    MemStack::new(scratch),
                     Default::default(),
                 )
-                .map_err(|e| GasError::Factorization(format!("numeric LLᵀ: {e:?}")))?;
-            self.assembled = Some(key);
-            self.limit = system.explicit_limit();
-        }
-        self.matrix.rhs(system, p, dt, self.theta, &mut self.b);
-        self.p_old.copy_from_slice(p);
-        p.copy_from_slice(&self.b);
+                .map(|_| ())
+                .map_err(|e| GasError::Factorization(format!("numeric LLᵀ: {e:?}")))
+        })?;
+        p.copy_from_slice(&self.scheme.b);
         let llt = faer::sparse::linalg::cholesky::LltRef::new(&self.symbolic, &self.factor);
         llt.solve_in_place_with_conj(
             Conj::No,
@@ -106,12 +85,12 @@ impl<const D: usize> PressureSolver<D> for Direct<D> {
             Par::Seq,
             MemStack::new(&mut self.scratch),
         );
-        let (shift, outflow) = conserve(system, &self.p_old, p, dt, self.theta);
+        let (shift, outflow) = self.scheme.conserve(system, p, dt);
         Ok(PressureStats {
             backend: "direct",
             substeps: 1,
             substep: dt,
-            stability_limit: self.limit,
+            stability_limit: self.scheme.limit,
             refactored,
             conservation_shift: shift,
             outflow,

@@ -13,24 +13,19 @@
 use std::marker::PhantomData;
 
 use super::Preconditioner;
-use super::matrix::SystemMatrix;
+use super::matrix::ThetaScheme;
 use super::pcg::Pcg;
-use super::{PressureSolver, PressureStats, conserve};
+use super::{PressureSolver, PressureStats};
 use crate::decomp::exec;
 use crate::gas::GasError;
 use crate::gas::system::PressureSystem;
 
 #[derive(Clone, Debug)]
 pub struct Implicit<const D: usize> {
-    theta: f64,
+    scheme: ThetaScheme,
     tolerance: f64,
     max_iterations: usize,
-    matrix: SystemMatrix,
     pcg: Pcg,
-    b: Vec<f64>,
-    p_old: Vec<f64>,
-    assembled: Option<(u64, f64)>,
-    limit: f64,
     p_prev: Vec<f64>,
     dt_prev: f64,
     has_prev: bool,
@@ -57,19 +52,14 @@ impl<const D: usize> Implicit<D> {
         {
             return Err(GasError::InvalidParameter { name: "omega", value: w, reason: "must lie in [0, 1]" });
         }
-        let matrix = SystemMatrix::new(system);
-        let pcg = Pcg::new(&matrix, preconditioner);
+        let scheme = ThetaScheme::new(theta, system);
+        let pcg = Pcg::new(&scheme.matrix, preconditioner);
         let n = system.len();
         Ok(Self {
-            theta,
+            scheme,
             tolerance,
             max_iterations,
-            matrix,
             pcg,
-            b: vec![0.0; n],
-            p_old: vec![0.0; n],
-            assembled: None,
-            limit: f64::INFINITY,
             p_prev: vec![0.0; n],
             dt_prev: 0.0,
             has_prev: false,
@@ -80,44 +70,39 @@ impl<const D: usize> Implicit<D> {
 
 impl<const D: usize> PressureSolver<D> for Implicit<D> {
     fn try_advance(&mut self, system: &PressureSystem<D>, p: &mut [f64], dt: f64) -> Result<PressureStats, GasError> {
-        let key = (system.version, dt);
-        let refactored = self.assembled != Some(key);
-        if refactored {
-            self.matrix.assemble(system, dt, self.theta);
-            self.pcg.factor(&self.matrix);
-            self.assembled = Some(key);
-            self.limit = system.explicit_limit();
-        }
-        self.matrix.rhs(system, p, dt, self.theta, &mut self.b);
-        self.p_old.copy_from_slice(p);
+        let pcg = &mut self.pcg;
+        let refactored = self.scheme.begin(system, p, dt, |m| {
+            pcg.factor(m);
+            Ok::<(), GasError>(())
+        })?;
         if self.has_prev {
             // Warm start: linear extrapolation P^n + (Δt/Δt_prev)(P^n - P^{n-1}).
             let ratio = dt / self.dt_prev;
-            let (starts, p_prev) = (&self.matrix.starts, &self.p_prev);
+            let (starts, p_prev) = (&self.scheme.matrix.starts, &self.p_prev);
             exec::for_each(starts, &mut p[..], &|b, p: &mut [f64]| {
                 for (pk, qk) in p.iter_mut().zip(&p_prev[starts[b]..]) {
                     *pk += ratio * (*pk - qk);
                 }
             });
         }
-        let out = self.pcg.solve(&self.matrix, &self.b, p, self.tolerance, self.max_iterations);
+        let out = self.pcg.solve(&self.scheme.matrix, &self.scheme.b, p, self.tolerance, self.max_iterations);
         if !out.converged {
-            p.copy_from_slice(&self.p_old);
+            p.copy_from_slice(&self.scheme.p_old);
             return Err(GasError::NotConverged {
                 iterations: out.iterations,
                 residual: out.relative_residual,
                 tolerance: self.tolerance,
             });
         }
-        let (shift, outflow) = conserve(system, &self.p_old, p, dt, self.theta);
-        self.p_prev.copy_from_slice(&self.p_old);
+        let (shift, outflow) = self.scheme.conserve(system, p, dt);
+        self.p_prev.copy_from_slice(&self.scheme.p_old);
         self.dt_prev = dt;
         self.has_prev = true;
         Ok(PressureStats {
             backend: "implicit",
             substeps: 1,
             substep: dt,
-            stability_limit: self.limit,
+            stability_limit: self.scheme.limit,
             iterations: out.iterations,
             initial_residual: out.initial_residual,
             relative_residual: out.relative_residual,
@@ -145,7 +130,7 @@ impl<const D: usize> Implicit<D> {
         d.into_same_len("the implicit warm start", &mut self.p_prev)?;
         crate::persist::check_finite("the implicit warm start", self.p_prev.iter())?;
         crate::persist_fields!(load d, self; dt_prev, has_prev);
-        self.assembled = None;
+        self.scheme.assembled = None;
         Ok(())
     }
 }

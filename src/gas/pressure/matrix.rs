@@ -130,3 +130,61 @@ impl SystemMatrix {
         }
     }
 }
+
+/// The θ-scheme shell the implicit and direct backends share (`docs/model.md` (M14)): the
+/// matrix, re-assembled only when the coefficients ([`PressureSystem::version`]) or `Δt`
+/// change, the right-hand side, `P^n` kept for the conservation shift, and the explicit
+/// stability limit reported with the step. Each backend brings its own solve of `M P^{n+1} = b`.
+#[derive(Clone, Debug)]
+pub(crate) struct ThetaScheme {
+    /// θ: 1 backward Euler, ½ Crank–Nicolson.
+    pub(crate) theta: f64,
+    pub(crate) matrix: SystemMatrix,
+    /// The right-hand side `b` of the step.
+    pub(crate) b: Vec<f64>,
+    /// `P^n`, the level the step started from.
+    pub(crate) p_old: Vec<f64>,
+    /// `(version, Δt)` the matrix is assembled (and factored) for; `None`: not yet, or a
+    /// factorization failed.
+    pub(crate) assembled: Option<(u64, f64)>,
+    /// The explicit backend's stability limit for these coefficients (reported, not used).
+    pub(crate) limit: f64,
+}
+
+impl ThetaScheme {
+    pub(crate) fn new<const D: usize>(theta: f64, system: &PressureSystem<D>) -> Self {
+        let matrix = SystemMatrix::new(system);
+        let n = matrix.n;
+        Self { theta, matrix, b: vec![0.0; n], p_old: vec![0.0; n], assembled: None, limit: f64::INFINITY }
+    }
+
+    /// Start a step of `Δt` from `p = P^n`: re-assemble `M` if the coefficients or `Δt`
+    /// changed and hand it to `factor` (the backend's preconditioner or factorization), then
+    /// form `b` and keep `P^n`. Returns whether `M` was re-assembled.
+    pub(crate) fn begin<const D: usize, E>(
+        &mut self,
+        system: &PressureSystem<D>,
+        p: &[f64],
+        dt: f64,
+        factor: impl FnOnce(&SystemMatrix) -> Result<(), E>,
+    ) -> Result<bool, E> {
+        let key = (system.version, dt);
+        let refactored = self.assembled != Some(key);
+        if refactored {
+            self.assembled = None;
+            self.matrix.assemble(system, dt, self.theta);
+            factor(&self.matrix)?;
+            self.assembled = Some(key);
+            self.limit = system.explicit_limit();
+        }
+        self.matrix.rhs(system, p, dt, self.theta, &mut self.b);
+        self.p_old.copy_from_slice(p);
+        Ok(refactored)
+    }
+
+    /// Finish the step: the conservation shift of `p = P^{n+1}` (`docs/model.md` (M15)).
+    /// Returns `(δ, outflow volume of the step)`.
+    pub(crate) fn conserve<const D: usize>(&self, system: &PressureSystem<D>, p: &mut [f64], dt: f64) -> (f64, f64) {
+        super::conserve(system, &self.p_old, p, dt, self.theta)
+    }
+}

@@ -1,0 +1,56 @@
+//! Measurement code the studies share (`mod common;` in an example): the pressure drop across
+//! a gas-fluidized bed and the bed's solid fraction, and the median of a sample.
+#![allow(dead_code)]
+
+use grainflow::diagnostics::sedimentation::profile;
+use grainflow::sim::Simulation;
+
+/// One sample of a bed under gas (the minimum-fluidization measurement): the bed surface, the
+/// highest layer of thickness l whose φs is at least half the mean of the lowest five; the
+/// pressure drop ΔP between the bottom node row and the node row nearest the surface (the
+/// mean pressure of each row); the bed's mean φs over its layers, the lowest and the top one
+/// left out.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BedSample {
+    /// ΔP = ⟨P⟩(bottom row) − ⟨P⟩(surface row), in P0 units.
+    pub dp: f64,
+    /// Mean φs of the bed's inner layers.
+    pub phi_bed: f64,
+    /// Height of the bed surface (l).
+    pub bed_top: f64,
+}
+
+/// Measure [`BedSample`] on a gas scene; `area` is the box's horizontal measure (width in 2D,
+/// area in 3D).
+pub fn bed_sample<const D: usize>(sim: &Simulation<D>, area: f64) -> BedSample {
+    let gas = sim.gas.as_ref().expect("a gas scene");
+    let grid = gas.grid();
+    let nodes = grid.nodes();
+    let prof = profile(&sim.grains, sim.domain.size[D - 1], area, grid.lattice());
+    let mean_bed = prof.solid_fraction.iter().take(5).sum::<f64>() / 5.0;
+    let top_row = prof.solid_fraction.iter().rposition(|&p| p > 0.5 * mean_bed).unwrap_or(0);
+    let bed_top = (top_row + 1) as f64 * grid.lattice();
+    let row_mean = |row: usize| {
+        let (mut s, mut c) = (0.0, 0);
+        for k in 0..grid.len() {
+            if grid.coords(k)[D - 1] == row {
+                s += gas.pressure()[k];
+                c += 1;
+            }
+        }
+        s / c as f64
+    };
+    let surface = ((bed_top / grid.lattice()).round() as usize).min(nodes[D - 1] - 1);
+    BedSample {
+        dp: row_mean(0) - row_mean(surface),
+        phi_bed: prof.solid_fraction[1..top_row.max(2) - 1].iter().sum::<f64>() / (top_row.max(3) - 2) as f64,
+        bed_top,
+    }
+}
+
+/// The median of a sample: the middle value after sorting; for an even count the upper of the
+/// two middle ones.
+pub fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
