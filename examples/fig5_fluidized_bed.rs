@@ -23,7 +23,7 @@
 //! births, splits, coalescences, rejoins and vanished bubbles counted there, with the run's totals and
 //! rise speeds, to `paper/fig5_summary.csv`. With `--3d` it also runs
 //! `scenes/fluidized_bed_3d.toml` (montage `paper/fig5_3d.png`, central slice).
-use grainflow::output::frames::Image;
+mod common;
 use grainflow::output::{self, RunOptions};
 use grainflow::scene;
 use std::path::{Path, PathBuf};
@@ -32,29 +32,10 @@ use std::path::{Path, PathBuf};
 /// (≈ 4 τ for D ≈ 4 l), so a merger is seen while both predecessors overlap the merged void.
 const OUTPUT_EVERY: f64 = 0.25;
 
+/// The frames at `times` (τ) side by side ([`common::montage`]).
 fn montage(dir: &Path, times: &[f64], out: &Path) {
-    let imgs: Vec<Image> = times
-        .iter()
-        .map(|t| {
-            let k = (t / OUTPUT_EVERY).round() as usize;
-            let p = dir.join(format!("frames/frame_{k:04}.png"));
-            let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&p).unwrap()));
-            let mut r = dec.read_info().unwrap();
-            let mut buf = vec![0; r.output_buffer_size().unwrap()];
-            let info = r.next_frame(&mut buf).unwrap();
-            Image { width: info.width as usize, height: info.height as usize, rgb: buf[..info.buffer_size()].to_vec() }
-        })
-        .collect();
-    let gap = 8;
-    let w = imgs.iter().map(|i| i.width + gap).sum::<usize>() - gap;
-    let h = imgs.iter().map(|i| i.height).max().unwrap();
-    let mut m = Image::new(w, h, [255, 255, 255]);
-    let mut x = 0;
-    for i in &imgs {
-        m.blit(i, x, 0);
-        x += i.width + gap;
-    }
-    m.write_png(out).unwrap();
+    let records: Vec<usize> = times.iter().map(|t| (t / OUTPUT_EVERY).round() as usize).collect();
+    common::montage(dir, &records, out);
 }
 
 fn run<const D: usize>(scene_path: &str, tag: &str, set: &[String]) -> (PathBuf, serde_json::Value) {

@@ -11,8 +11,8 @@
 //! cargo run --release --example rayleigh_taylor               # run the three scenes, then draw
 //! cargo run --release --example rayleigh_taylor -- --plot-only # redraw from out/rt20/
 //! ```
+mod common;
 use grainflow::diagnostics::front;
-use grainflow::output::frames::Image;
 use grainflow::output::plot::Plot;
 use grainflow::output::{self, RunOptions};
 use grainflow::scene;
@@ -60,24 +60,6 @@ fn run_scene<const D: usize>(path: &str, set: &[&str], out: &Path) {
     );
 }
 
-fn montage(dir: &Path, records: &[usize], out: &Path) {
-    let imgs: Vec<Image> =
-        records.iter().filter_map(|k| Image::read_png(&dir.join(format!("frames/frame_{k:04}.png"))).ok()).collect();
-    if imgs.is_empty() {
-        return;
-    }
-    let gap = 8;
-    let w = imgs.iter().map(|i| i.width + gap).sum::<usize>() - gap;
-    let h = imgs.iter().map(|i| i.height).max().unwrap();
-    let mut m = Image::new(w, h, [255, 255, 255]);
-    let mut x = 0;
-    for i in &imgs {
-        m.blit(i, x, 0);
-        x += i.width + gap;
-    }
-    m.write_png(out).unwrap();
-}
-
 /// One run read back: the time unit τ (s), the box width (l), the front history.
 struct Run {
     tag: &'static str,
@@ -121,10 +103,14 @@ fn main() {
             }
         }
     }
-    montage(Path::new("out/rt20/2d"), &[0, 5, 10, 20, 30, 40], Path::new("paper/rayleigh_taylor_frames_2d.png"));
-    montage(Path::new("out/rt20/3d"), &[0, 5, 10, 20, 30], Path::new("paper/rayleigh_taylor_frames_3d.png"));
+    common::montage(
+        Path::new("out/rt20/2d"),
+        &[0, 5, 10, 20, 30, 40],
+        Path::new("paper/rayleigh_taylor_frames_2d.png"),
+    );
+    common::montage(Path::new("out/rt20/3d"), &[0, 5, 10, 20, 30], Path::new("paper/rayleigh_taylor_frames_3d.png"));
     // the same physical times as the 2D montage: τ is half as long, records every τ
-    montage(
+    common::montage(
         Path::new("out/rt20/2d_x2"),
         &[0, 14, 28, 57, 85, 113],
         Path::new("paper/rayleigh_taylor_frames_2d_x2.png"),

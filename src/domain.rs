@@ -5,6 +5,7 @@
 
 use crate::space::Vector;
 
+/// The box: its lengths and which horizontal axes are periodic.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Domain<const D: usize> {
     /// Box lengths `L_d`.

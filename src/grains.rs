@@ -13,6 +13,8 @@ pub(crate) const NEVER: u64 = u64::MAX;
 /// the settled heights, which a restart does not recompute (`scene::build_for_restart`).
 pub(crate) const TAG_FROM_CHECKPOINT: u32 = u32::MAX;
 
+/// The grains, one entry per grain in each array (a slot). Storage is reordered by cell from
+/// time to time ([`Self::permute`]): [`Self::id`] is a grain's identity, not its slot.
 #[derive(Clone, Debug, Default)]
 pub struct Grains<const D: usize> {
     /// Centre positions.
@@ -38,6 +40,7 @@ pub struct Grains<const D: usize> {
 }
 
 impl<const D: usize> Grains<D> {
+    /// No grains, room for `n` ([`Self::push`] adds them).
     pub fn with_capacity(n: usize) -> Self {
         Self {
             pos: Vec::with_capacity(n),
@@ -52,10 +55,12 @@ impl<const D: usize> Grains<D> {
         }
     }
 
+    /// The number of grains.
     pub fn len(&self) -> usize {
         self.pos.len()
     }
 
+    /// No grains.
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
     }
@@ -107,6 +112,7 @@ impl<const D: usize> Grains<D> {
         )
     }
 
+    /// The smallest radius (∞ without grains).
     pub fn min_radius(&self) -> f64 {
         self.radius.iter().copied().fold(f64::INFINITY, f64::min)
     }

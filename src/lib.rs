@@ -1,3 +1,4 @@
+#![warn(missing_docs)]
 //! # grainflow
 //!
 //! Grains and gas flow: explicit grains (molecular dynamics with time-of-contact or
@@ -148,18 +149,26 @@
 //! - [`decomp`] cuts the box into blocks of lattice nodes and grains for the parallel stages;
 //! - [`timestep`] is the adaptive time step (`collisions.dt = "adaptive"`, `docs/model.md` §15);
 
+// Every public item is documented (`missing_docs`), but for the modules marked
+// `allow(missing_docs)` below: their remaining items are issue 17's open work.
+#[allow(missing_docs)]
 pub mod collide;
 pub mod decomp;
+#[allow(missing_docs)]
 pub mod diagnostics;
 pub mod domain;
+#[allow(missing_docs)]
 pub mod gas;
 pub mod grains;
 pub mod neighbors;
+#[allow(missing_docs)]
 pub mod output;
+#[allow(missing_docs)]
 pub(crate) mod persist;
 pub(crate) use persist::persist_fields;
 pub mod rng;
 pub mod scene;
 pub mod sim;
 pub mod space;
+#[allow(missing_docs)]
 pub mod timestep;

@@ -27,6 +27,7 @@ impl<const D: usize> Default for CellList<D> {
 }
 
 impl<const D: usize> CellList<D> {
+    /// An empty list (one cell); [`Self::build`] sizes it.
     pub fn new() -> Self {
         Self {
             dims: [1; D],
@@ -174,6 +175,7 @@ impl<const D: usize> CellList<D> {
 /// more than `skin / 2` since the build.
 #[derive(Clone, Debug)]
 pub struct VerletList<const D: usize> {
+    /// The skin added to `r_i + r_j` (lattice units l).
     pub skin: f64,
     cells: CellList<D>,
     pairs: Vec<[u32; 2]>,
@@ -182,6 +184,7 @@ pub struct VerletList<const D: usize> {
 }
 
 impl<const D: usize> VerletList<D> {
+    /// An empty list with `skin`; built at the first [`update`](Self::update).
     pub fn new(skin: f64) -> Self {
         Self { skin, cells: CellList::new(), pairs: Vec::new(), ref_pos: Vec::new(), builds: 0 }
     }
@@ -192,6 +195,7 @@ impl<const D: usize> VerletList<D> {
         &self.pairs
     }
 
+    /// Builds so far.
     pub fn builds(&self) -> u64 {
         self.builds
     }
@@ -202,6 +206,7 @@ impl<const D: usize> VerletList<D> {
         self.ref_pos.len() == n && n > 0
     }
 
+    /// The cell list of the last build.
     pub fn cells(&self) -> &CellList<D> {
         &self.cells
     }

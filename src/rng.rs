@@ -4,6 +4,8 @@
 //! version of the dependencies, so the generator lives here rather than behind a crate whose
 //! stream might change between releases.
 
+/// The generator: PCG-XSH-RR, a 64-bit LCG state `s ← 6364136223846793005 s + inc` whose
+/// output is the xorshifted high bits rotated by the top five (O'Neill 2014).
 #[derive(Clone, Debug)]
 pub struct Rng {
     state: u64,
@@ -29,6 +31,7 @@ impl Rng {
         r
     }
 
+    /// The next 32 bits.
     #[inline]
     pub fn next_u32(&mut self) -> u32 {
         let old = self.state;
@@ -38,6 +41,7 @@ impl Rng {
         xorshifted.rotate_right(rot)
     }
 
+    /// The next 64 bits: two 32-bit outputs, the first high.
     #[inline]
     pub fn next_u64(&mut self) -> u64 {
         ((self.next_u32() as u64) << 32) | self.next_u32() as u64

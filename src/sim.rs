@@ -11,23 +11,38 @@ use crate::grains::Grains;
 /// Why a state cannot be restored ([`Simulation::restore`]).
 pub use crate::persist::DecodeError;
 
+/// Why a step failed: the simulation went unstable (exit status 3 of the program); each
+/// message names the limit crossed and a safe value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
+    /// The collision backend's limit (an overlap, a sub-step).
     #[error(transparent)]
     Collision(#[from] CollisionError),
+    /// The pressure step (a solver that did not converge, a non-finite pressure).
     #[error(transparent)]
     Gas(#[from] GasError),
+    /// A grain outside the box or not finite.
     #[error("grain {grain} left the box at step {step} (position {position:?}); reduce collisions.dt")]
-    LeftBox { step: u64, grain: usize, position: Vec<f64> },
+    LeftBox {
+        /// The step at which it was found.
+        step: u64,
+        /// Its slot (storage index).
+        grain: usize,
+        /// Its position.
+        position: Vec<f64>,
+    },
 }
 
 /// Running totals between two outputs.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Tally {
+    /// Steps taken.
     pub steps: u64,
     /// Σ step lengths (the interval's duration; under a fixed dt `steps · dt` up to round-off).
     pub elapsed: f64,
+    /// Σ collisions (time-of-contact) or active contacts (soft-sphere) over the steps.
     pub collisions: u64,
+    /// The largest overlap of the interval, as a fraction of the smaller diameter of the pair.
     pub max_overlap: f64,
     /// Σ floor impulse ([`StepStats::floor_impulse`]).
     pub floor_impulse: f64,
@@ -69,8 +84,12 @@ impl Tally {
 /// ```
 #[derive(Debug)]
 pub struct Simulation<const D: usize> {
+    /// The grains (storage reordered by cell from time to time: [`Grains::id`] is a grain's
+    /// identity, not its slot).
     pub grains: Grains<D>,
+    /// The box.
     pub domain: Domain<D>,
+    /// The collision backend.
     pub collider: Collider<D>,
     /// The gas; `None` in a dry scene (no grid, no pressure step).
     pub gas: Option<Gas<D>>,
@@ -94,6 +113,9 @@ pub struct Simulation<const D: usize> {
 const FINITE_CHECK_EVERY: u64 = 64;
 
 impl<const D: usize> Simulation<D> {
+    /// A simulation at t = 0 of `grains` in `domain`, colliding by `collider`, under gravity
+    /// `gravity` (model units, 1/Fr; eq. 11) with the grain step `dt` (τ); dry (set
+    /// [`Self::gas`] for the gas) and with Fr = 1 (set [`Self::froude`]).
     pub fn new(grains: Grains<D>, domain: Domain<D>, collider: Collider<D>, gravity: f64, dt: f64) -> Self {
         Self {
             grains,

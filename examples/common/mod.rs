@@ -1,5 +1,6 @@
 //! Measurement code the studies share (`mod common;` in an example): the pressure drop across
-//! a gas-fluidized bed and the bed's solid fraction, and the median of a sample.
+//! a gas-fluidized bed and the bed's solid fraction, the median of a sample, a strip of a
+//! run's frames.
 #![allow(dead_code)]
 
 use grainflow::diagnostics::sedimentation::profile;
@@ -53,4 +54,25 @@ pub fn bed_sample<const D: usize>(sim: &Simulation<D>, area: f64) -> BedSample {
 pub fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
+}
+
+/// The frames `frames/frame_KKKK.png` of the run in `dir` for the outputs `records`, side by
+/// side 8 pixels apart on white, written to `out` (a missing frame is left out).
+pub fn montage(dir: &std::path::Path, records: &[usize], out: &std::path::Path) {
+    use grainflow::output::frames::Image;
+    let imgs: Vec<Image> =
+        records.iter().filter_map(|k| Image::read_png(&dir.join(format!("frames/frame_{k:04}.png"))).ok()).collect();
+    if imgs.is_empty() {
+        return;
+    }
+    let gap = 8;
+    let w = imgs.iter().map(|i| i.width + gap).sum::<usize>() - gap;
+    let h = imgs.iter().map(|i| i.height).max().unwrap();
+    let mut m = Image::new(w, h, [255, 255, 255]);
+    let mut x = 0;
+    for i in &imgs {
+        m.blit(i, x, 0);
+        x += i.width + gap;
+    }
+    m.write_png(out).unwrap();
 }

@@ -15,7 +15,9 @@
 /// grains, rows).
 #[derive(Clone, Copy, Debug)]
 pub struct Cut {
+    /// Blocks before the cut.
     pub blocks: usize,
+    /// Items in those blocks.
     pub items: usize,
 }
 
@@ -54,7 +56,9 @@ impl<T: Send> Split for PerBlock<'_, T> {
 /// The entries of a run of CSR rows: `ptr` holds the row starts of these rows and the end of
 /// the last (`ptr.len() = rows + 1`), `val` their entries `ptr[0]..ptr[rows]`.
 pub struct Rows<'a, T> {
+    /// Row starts and the end of the last row (absolute offsets).
     pub ptr: &'a [usize],
+    /// The entries `ptr[0]..ptr[rows]`.
     pub val: &'a mut [T],
 }
 

@@ -72,6 +72,7 @@ impl Slabs {
         self.bounds.len() - 1
     }
 
+    /// No blocks.
     #[inline]
     pub fn is_empty(&self) -> bool {
         self.len() == 0

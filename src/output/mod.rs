@@ -7,12 +7,16 @@ pub mod bubble_log;
 pub mod checkpoint;
 pub mod frames;
 pub mod guard;
+mod image;
 pub mod info;
 pub mod interrupt;
+#[warn(missing_docs)]
+mod outcome;
 pub mod plot;
 mod progress;
 mod records;
 pub mod resume;
+#[warn(missing_docs)]
 pub mod run;
 pub mod start;
 pub mod state;

@@ -6,28 +6,12 @@
 //! Text is set in DejaVu Sans, compiled into the binary ([`FONT`]), so φs, τ, U₀ and the like
 //! render on any machine, with or without system fonts.
 
-use super::frames::Image;
+use super::image::Image;
+pub use super::image::{FAMILY, FONT, register_font};
 use plotters::coord::Shift;
 use plotters::coord::ranged1d::{AsRangedCoord, ValueFormatter};
 use plotters::prelude::*;
 use std::path::Path;
-use std::sync::Once;
-
-/// The font of every figure and frame: DejaVu Sans 2.37 (`assets/fonts/LICENSE`).
-pub const FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-
-/// The family name [`FONT`] is registered under.
-pub const FAMILY: &str = "sans-serif";
-
-/// Register [`FONT`] with plotters (once per process; every drawing function here calls it).
-pub fn register_font() {
-    static ONCE: Once = Once::new();
-    ONCE.call_once(|| {
-        if plotters::style::register_font(FAMILY, FontStyle::Normal, FONT).is_err() {
-            panic!("the embedded font is a valid TrueType file");
-        }
-    });
-}
 
 /// One data series.
 #[derive(Clone, Debug)]

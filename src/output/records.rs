@@ -2,7 +2,7 @@
 //! each output, the frames, grains CSVs and VTK files of an output, the resolved `scene.toml`
 //! and the final `summary.json`.
 
-use super::run::{Book, RunError, RunOutcome, io_err};
+use super::outcome::{RunError, RunOutcome, io_err};
 use super::{frames, vtk};
 use crate::collide::CollisionBackend;
 use crate::diagnostics::sedimentation;
@@ -113,13 +113,15 @@ pub(super) fn front_record<const D: usize>(out: &Path, built: &Built<D>) -> Resu
     Ok(fields)
 }
 
-/// Frames and VTK files of output `k` (time `k · output_every`).
+/// Frames, grains CSV and VTK files of output `k` (time `k · output_every`); the VTK files are
+/// listed in the `.pvd` time series `pvd` (grains, grid), rewritten after each.
 pub(super) fn write_outputs<const D: usize>(
     out: &Path,
     built: &Built<D>,
-    book: &mut Book,
+    pvd: [&mut vtk::Collection; 2],
     k: u64,
 ) -> Result<(), RunError> {
+    let [grains_pvd, grid_pvd] = pvd;
     let (sim, spec) = (&built.sim, &built.spec);
     if spec.output.frames {
         let p = out.join("frames").join(format!("frame_{k:04}.png"));
@@ -141,16 +143,16 @@ pub(super) fn write_outputs<const D: usize>(
             let piece = out.join(vtk::piece_name("grains", k, 0, "vtp"));
             let name = vtk::write_grains_output(out, k, &sim.grains, t, vtk::Format::of(spec))
                 .map_err(|e| io_err(&piece, e))?;
-            book.grains_pvd.entries.push((t, name));
+            grains_pvd.entries.push((t, name));
             let pvd = out.join("grains.pvd");
-            book.grains_pvd.write(&pvd).map_err(|e| io_err(&pvd, e))?;
+            grains_pvd.write(&pvd).map_err(|e| io_err(&pvd, e))?;
             if let Some(gas) = &sim.gas {
                 let piece = out.join(vtk::piece_name("grid", k, 0, "vti"));
                 let name =
                     vtk::write_grid_output(out, k, gas, t, vtk::Format::of(spec)).map_err(|e| io_err(&piece, e))?;
-                book.grid_pvd.entries.push((t, name));
+                grid_pvd.entries.push((t, name));
                 let pvd = out.join("grid.pvd");
-                book.grid_pvd.write(&pvd).map_err(|e| io_err(&pvd, e))?;
+                grid_pvd.write(&pvd).map_err(|e| io_err(&pvd, e))?;
             }
         }
     }

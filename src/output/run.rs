@@ -1,4 +1,4 @@
-//! The run driver: advances a [`Simulation`] output interval by output interval and writes
+//! The run driver: advances a [`Simulation`](crate::sim::Simulation) output interval by output interval and writes
 //! `series.csv`, frames, VTK files and `summary.json` into the output directory; writes
 //! checkpoints, resumes from them, and stops cleanly on an interrupt.
 //!
@@ -9,7 +9,6 @@
 
 use super::bubble_log::BubbleLog;
 use super::checkpoint;
-use super::guard::GuardError;
 use super::{interrupt, vtk};
 use crate::diagnostics::sedimentation;
 use crate::persist::{Codec, DecodeError, Decoder, Encoder};
@@ -19,95 +18,17 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 pub use super::guard::RUN_FILES;
+pub(super) use super::outcome::io_err;
+pub use super::outcome::{RunControl, RunError, RunOptions, RunOutcome, RunStatus};
 pub use super::progress::PROGRESS_TEMPLATE;
 use super::progress::{progress_bar, report_progress};
 pub use super::records::write_scene;
 use super::records::{front_on, front_record, series_header, series_row, write_outputs, write_summary};
 
-#[derive(Clone, Debug)]
-pub struct RunOptions {
-    pub out: PathBuf,
-    pub force: bool,
-    /// Show a progress bar (terminal; with the `cli` feature) or progress lines (otherwise, or
-    /// without `cli`); `None`: silent.
-    pub progress: Option<bool>,
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    /// The output directory is occupied (exit status 2) or unusable (exit status 1).
-    #[error(transparent)]
-    Guard(#[from] GuardError),
-    #[error("cannot write {path}: {reason}")]
-    Io { path: String, reason: String },
-}
-
-impl RunError {
-    /// Bad input (an occupied output directory) rather than an I/O failure.
-    pub fn is_input(&self) -> bool {
-        matches!(self, RunError::Guard(GuardError::Exists { .. }))
-    }
-}
-
-/// How a run ended (`summary.json`'s `status`: `completed`, `interrupted`, `unstable`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RunStatus {
-    /// The run reached `run.duration`.
-    Completed,
-    /// Stopped on request (Ctrl-C or [`super::interrupt::request`]) with a checkpoint.
-    Interrupted,
-    /// The simulation went unstable; the message names the limit and a safe value.
-    Unstable,
-}
-
-impl RunStatus {
-    /// The word `summary.json` and the messages use.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            RunStatus::Completed => "completed",
-            RunStatus::Interrupted => "interrupted",
-            RunStatus::Unstable => "unstable",
-        }
-    }
-}
-
-impl std::fmt::Display for RunStatus {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// How a run ended.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RunOutcome {
-    pub status: RunStatus,
-    pub message: Option<String>,
-    pub steps: u64,
-    pub t_end: f64,
-    pub wall_seconds: f64,
-    /// The run's settling point `(φs, v)`: the records' points combined (gas scenes).
-    pub settling: Option<(f64, f64)>,
-}
-
-pub(super) fn io_err(path: &Path, e: std::io::Error) -> RunError {
-    RunError::Io { path: path.display().to_string(), reason: e.to_string() }
-}
-
 /// Refuse to overwrite an earlier run unless `force`; with `force`, remove it (see
 /// [`super::guard`]).
 pub fn prepare_dir(out: &Path, force: bool) -> Result<(), RunError> {
     Ok(super::guard::claim(out, force)?)
-}
-
-/// Controls beyond [`RunOptions`]: checkpoints and where the scene lives.
-#[derive(Clone, Debug, Default)]
-pub struct RunControl {
-    /// Write `checkpoint.bin` every this much simulated time (τ, rounded to whole steps, at
-    /// least one step). Interrupts write a checkpoint whatever this is.
-    pub checkpoint_every: Option<f64>,
-    /// Directory the scene's relative paths resolve against (kept in checkpoints).
-    pub base_dir: PathBuf,
 }
 
 /// The driver's bookkeeping between outputs; saved in checkpoints.
@@ -255,7 +176,7 @@ pub(super) fn open_outputs<const D: usize>(
     if spec.output.grains_csv {
         std::fs::create_dir_all(out.join("grains")).map_err(|e| io_err(out, e))?;
     }
-    write_outputs(out, built, &mut book, output_index(built))?;
+    write_outputs(out, built, [&mut book.grains_pvd, &mut book.grid_pvd], output_index(built))?;
     Ok((w, book))
 }
 
@@ -370,7 +291,7 @@ pub(super) fn drive<const D: usize>(
             }
             row.push_str(&front_record(out, built)?);
             w.line(&row)?;
-            write_outputs(out, built, &mut book, k)?;
+            write_outputs(out, built, [&mut book.grains_pvd, &mut book.grid_pvd], k)?;
             report_progress(&bar, opts.progress, k, outputs, built.sim.time(), start.elapsed().as_secs_f64());
         }
         let due = match (&built.sim.clock, landed) {

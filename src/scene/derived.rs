@@ -10,6 +10,7 @@ use crate::sim::Simulation;
 /// Numbers derived from a scene, printed by `grainflow check`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Derived {
+    /// The recommended fixed dt ([`recommended_dt`], τ).
     pub recommended_dt: f64,
     /// The fixed dt; with `adaptive`, the dt a fixed run would take (the settling's and the
     /// first step's before the controller's).
@@ -22,8 +23,13 @@ pub struct Derived {
     pub outputs: u64,
     /// `collisions.dt = "adaptive"`: the controller's floor and ceiling (`docs/model.md` §15).
     pub adaptive: Option<AdaptiveReport>,
+    /// Gravity in model units, `1/Fr` (eq. 11; 0 with `physics.gravity = false`).
     pub gravity: f64,
+    /// The speed the recommended dt follows from (U0): the largest of the free-fall speed
+    /// `√(2 g L_z)` (dry) or the Darcy settling speed at the cutoff plus the injected gas's
+    /// superficial speed (gas), 4σ of the initial velocities and the fastest grain.
     pub characteristic_speed: f64,
+    /// The area (2D) or volume (3D) fraction of the filled region (`random`, `settled`).
     pub grain_fraction: Option<f64>,
     /// The settled bed (`init = "settled"`): mean φs and its profile by height.
     pub bed: Option<BedReport>,
@@ -37,10 +43,15 @@ pub struct Derived {
 /// The adaptive dt's resolved parameters (`grainflow check` prints them).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct AdaptiveReport {
+    /// The floor of dt (τ; default the recommended dt / 100).
     pub dt_min: f64,
+    /// The ceiling of dt (τ; default 10× the recommended dt, at most `run.output_every`).
     pub dt_max: f64,
+    /// The factor on the bound (M25)–(M27), in (0, 1].
     pub safety: f64,
+    /// Steps between two increases.
     pub every: u64,
+    /// The largest change of dt per change, in (1, 2].
     pub factor: f64,
 }
 

@@ -1,7 +1,7 @@
 //! Scenes: TOML files, validated into typed errors, resolved and built into simulations.
 //!
 //! [`load`] reads the text and [`parse`] applies `--set key=value` overrides (`parse.rs`);
-//! [`validate`] checks every key against what is allowed (`validate.rs`, typed
+//! [`validate()`] checks every key against what is allowed (`validate.rs`, typed
 //! [`SceneError`]s naming key, value and what is allowed); [`build`] resolves the derived
 //! values (an `"auto"` box height, the dt and step counts, [`Derived`]) so that the resolved
 //! scene written to the output directory reproduces the run, and makes the

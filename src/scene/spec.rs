@@ -39,7 +39,7 @@ macro_rules! keyword {
 keyword! {
     /// `collisions.backend`: how grains collide (`docs/model.md` §8, §11). Both are always
     /// names the scene may use; a backend whose cargo feature is off is refused by
-    /// [`validate`](super::validate) naming the feature.
+    /// [`validate`](super::validate()) naming the feature.
     Backend {
         /// Time-of-contact hard spheres, the paper's scheme (§8; feature `time-of-contact`).
         TimeOfContact = "time_of_contact",
@@ -250,10 +250,14 @@ impl<'de> Deserialize<'de> for DtSpec {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum Extent {
+    /// A length in lattice units l.
     Length(f64),
+    /// The word `"auto"`: set by `grains.fraction` (checked by `validate`).
     Auto(String),
 }
 
+/// A scene file: every table of the TOML, as written (defaults filled in by serde); the
+/// resolved scene a run writes to `scene.toml` is the same type with every derived value set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneSpec {
@@ -265,11 +269,15 @@ pub struct SceneSpec {
     /// Seed of the random number generator.
     #[serde(default = "default_seed")]
     pub seed: u64,
+    /// `[domain]`: the box.
     pub domain: DomainSpec,
+    /// `[grains]`: the initial grains; absent = an empty box.
     #[serde(default)]
     pub grains: Option<GrainsSpec>,
+    /// `[collisions]`: the collision backend and the time step.
     #[serde(default)]
     pub collisions: CollisionSpec,
+    /// `[physics]`: gravity.
     #[serde(default)]
     pub physics: PhysicsSpec,
     /// The gas; absent = a dry scene (no grid is built, no pressure step runs).
@@ -278,7 +286,9 @@ pub struct SceneSpec {
     /// Physical units: when given, Pe and Fr are derived from them.
     #[serde(default)]
     pub units: Option<UnitsSpec>,
+    /// `[run]`: duration and output cadence.
     pub run: RunSpec,
+    /// `[output]`: what the run writes.
     #[serde(default)]
     pub output: OutputSpec,
 }
@@ -290,6 +300,7 @@ fn default_seed() -> u64 {
     1
 }
 
+/// `[domain]`: the box, `[0, L_k]` per axis, walls or periodic.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DomainSpec {
@@ -301,6 +312,7 @@ pub struct DomainSpec {
     pub periodic: Vec<bool>,
 }
 
+/// `grains.init`: how the initial grains are made.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InitKind {
@@ -328,6 +340,7 @@ pub enum SettleAgainst {
     Top,
 }
 
+/// `[grains]`: the initial grains (what applies depends on `init`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GrainsSpec {
@@ -382,6 +395,7 @@ pub struct GrainsSpec {
     pub state_gas: Option<bool>,
 }
 
+/// `[collisions]`: the collision backend, its parameters and the time step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CollisionSpec {
@@ -495,6 +509,7 @@ fn default_restitution() -> f64 {
     0.8
 }
 
+/// `[physics]`: gravity (in model units g = 1/Fr, eq. 11).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PhysicsSpec {
@@ -520,6 +535,7 @@ fn yes() -> bool {
     true
 }
 
+/// `[run]`: how long the run is and how often it writes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunSpec {
@@ -529,6 +545,7 @@ pub struct RunSpec {
     pub output_every: f64,
 }
 
+/// `[output]`: what the run writes besides `series.csv` and `summary.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
@@ -619,6 +636,7 @@ fn default_ppl() -> f64 {
     8.0
 }
 
+/// `[gas]`: the Darcy pressure field (eq. 8, `docs/model.md` §2–§6); absent = a dry scene.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GasSpec {
@@ -683,13 +701,17 @@ pub struct GasSpec {
     pub removal: Vec<SourceSpec>,
 }
 
+/// A `[[gas.injection]]` or `[[gas.removal]]` entry: a region of nodes, a rate or a total
+/// volume, and the interval `[start, end]` it acts over.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SourceSpec {
     /// `bottom` or `top` row of nodes, or `box` with `lo`/`hi` node indices.
     pub region: Region,
+    /// `region = "box"`: the lowest node index per axis.
     #[serde(default)]
     pub lo: Option<Vec<usize>>,
+    /// `region = "box"`: one past the highest node index per axis.
     #[serde(default)]
     pub hi: Option<Vec<usize>>,
     /// Total rate (volume at P0 per unit time).
@@ -698,6 +720,7 @@ pub struct SourceSpec {
     /// Alternatively the total volume over [start, end].
     #[serde(default)]
     pub volume: Option<f64>,
+    /// Start time (τ, default 0).
     #[serde(default)]
     pub start: f64,
     /// End time (default: the end of the run).

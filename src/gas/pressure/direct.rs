@@ -1,7 +1,7 @@
 //! Direct backend (feature `direct`): the θ-scheme solved by faer's sparse Cholesky `LLᵀ`.
 //!
 //! The reference for the other backends. The symbolic analysis (AMD ordering, elimination
-//! tree, supernodes) is done once for the fixed sparsity of [`SystemMatrix`]; the numeric
+//! tree, supernodes) is done once for the fixed sparsity of [`SystemMatrix`](super::matrix::SystemMatrix); the numeric
 //! factorization is redone only when the coefficients or `Δt` change, into preallocated storage
 //! and scratch (faer's low-level API: `factorize_symbolic_cholesky`,
 //! `SymbolicCholesky::factorize_numeric_llt`, `LltRef::solve_in_place_with_conj`). The matrix is

@@ -2,7 +2,7 @@
 //!
 //! `(C/Δt + θ A) P^{n+1} = (C/Δt - (1-θ) A) P^n + S` — θ = 1 backward Euler (first order,
 //! L-stable), θ = ½ Crank–Nicolson (second order, A-stable). The matrix has the sparsity fixed in
-//! [`SystemMatrix::new`]; it is re-assembled and the preconditioner re-built only when the
+//! [`SystemMatrix::new`](super::matrix::SystemMatrix::new); it is re-assembled and the preconditioner re-built only when the
 //! coefficients ([`PressureSystem::version`]) or `Δt` change. PCG starts from `P^n`
 //! (warm start) — more precisely from the linear extrapolation `P^n + (Δt/Δt_{n-1})(P^n - P^{n-1})`
 //! once two levels exist, which cut the initial residual of a transient step on the 61×85 bed
