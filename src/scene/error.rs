@@ -78,6 +78,19 @@ impl SceneError {
     pub fn invalid(key: &str, value: impl std::fmt::Display, allowed: impl Into<String>) -> Self {
         SceneError::Invalid { key: key.into(), value: value.to_string(), allowed: allowed.into() }
     }
+    /// A backend `name` (the value of `key`) needs the cargo feature `feature`: refused, naming
+    /// it and what is `compiled` in, when it is not among them.
+    pub(crate) fn require_compiled(key: &str, name: &str, feature: &str, compiled: &[&str]) -> Result<(), Self> {
+        if !compiled.contains(&name) {
+            return Err(SceneError::invalid(
+                key,
+                format!("\"{name}\""),
+                format!("this binary was built without the `{feature}` feature; compiled in: {}", compiled.join(", ")),
+            ));
+        }
+        Ok(())
+    }
+
     /// A [`SceneError::Missing`] for `key`.
     pub fn missing(key: &str, allowed: impl Into<String>) -> Self {
         SceneError::Missing { key: key.into(), allowed: allowed.into() }

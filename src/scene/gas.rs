@@ -52,17 +52,8 @@ pub fn validate(spec: &SceneSpec, g: &GasSpec) -> Result<(), SceneError> {
     if !(g.lattice.is_finite() && g.lattice > 0.0) {
         return Err(SceneError::invalid("gas.lattice", g.lattice, "must be a finite number > 0"));
     }
-    if !compiled_pressure_backends().contains(&g.solver.as_str()) {
-        let feature = if g.solver == Solver::Implicit { "implicit-cg" } else { "direct" };
-        return Err(SceneError::invalid(
-            "gas.solver",
-            format!("\"{}\"", g.solver),
-            format!(
-                "this binary was built without the `{feature}` feature; compiled in: {}",
-                compiled_pressure_backends().join(", ")
-            ),
-        ));
-    }
+    let feature = if g.solver == Solver::Implicit { "implicit-cg" } else { "direct" };
+    SceneError::require_compiled("gas.solver", g.solver.as_str(), feature, &compiled_pressure_backends())?;
     if !(0.5..=1.0).contains(&g.theta) {
         return Err(SceneError::invalid(
             "gas.theta",

@@ -15,6 +15,7 @@ mod derived;
 pub mod error;
 pub mod gas;
 pub mod init;
+mod keywords;
 pub mod limits;
 mod parse;
 mod settle;

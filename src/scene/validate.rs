@@ -80,17 +80,7 @@ pub fn validate(spec: &SceneSpec) -> Result<(), SceneError> {
         Backend::TimeOfContact => "time-of-contact",
         Backend::SoftSphere => "soft-sphere",
     };
-    if !compiled_collision_backends().contains(&c.backend.as_str()) {
-        return Err(SceneError::invalid(
-            "collisions.backend",
-            format!("\"{}\"", c.backend),
-            format!(
-                "this binary was built without the `{feature}` feature; compiled in: {}",
-                compiled_collision_backends().join(", ")
-            ),
-        ));
-    }
-
+    SceneError::require_compiled("collisions.backend", c.backend.as_str(), feature, &compiled_collision_backends())?;
     if !(0.0..=1.0).contains(&c.restitution) {
         return Err(SceneError::invalid("collisions.restitution", c.restitution, "must lie in [0, 1]"));
     }
