@@ -41,6 +41,20 @@ keyword! {
     /// `collisions.backend`: how grains collide (`docs/model.md` §8, §11). Both are always
     /// names the scene may use; a backend whose cargo feature is off is refused by
     /// [`validate`](super::validate()) naming the feature.
+    ///
+    /// ```
+    /// use grainflow::scene::{self, Backend};
+    ///
+    /// let text = "dim = 2\n[domain]\nsize = [4.0, 4.0]\n[collisions]\nbackend = \"soft_sphere\"\n\
+    ///     [run]\nduration = 0.01\noutput_every = 0.01\n";
+    /// let spec = scene::parse(text, &[])?;
+    /// assert_eq!(spec.collisions.backend, Backend::SoftSphere);
+    /// assert_eq!(Backend::ALL.iter().map(|b| b.as_str()).collect::<Vec<_>>(), ["time_of_contact", "soft_sphere"]);
+    /// // a word outside the set is refused when the scene is parsed, naming the key and the words
+    /// let err = scene::parse(text, &["collisions.backend=hard_sphere".into()]).unwrap_err().to_string();
+    /// assert!(err.contains("collisions.backend") && err.contains("time_of_contact"), "{err}");
+    /// # Ok::<(), grainflow::scene::SceneError>(())
+    /// ```
     Backend {
         /// Time-of-contact hard spheres, the paper's scheme (§8; feature `time-of-contact`).
         TimeOfContact = "time_of_contact",
