@@ -2,78 +2,11 @@
 //!
 //! Every table rejects unknown keys, so a typo is an error naming the key, not a silent default.
 
+pub use super::keywords::*;
 use serde::{Deserialize, Serialize};
 
-/// `collisions.dt`: a fixed step (τ) or `"adaptive"` (`docs/model.md` §15).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum DtSpec {
-    /// A fixed step; the resolved scene rounds it to divide `run.output_every`.
-    Fixed(f64),
-    /// The step follows the state ([`crate::timestep`]).
-    Adaptive,
-}
-
-impl DtSpec {
-    /// The fixed step, if one.
-    pub fn fixed(self) -> Option<f64> {
-        match self {
-            DtSpec::Fixed(v) => Some(v),
-            DtSpec::Adaptive => None,
-        }
-    }
-}
-
-impl From<f64> for DtSpec {
-    fn from(v: f64) -> Self {
-        DtSpec::Fixed(v)
-    }
-}
-
-impl Serialize for DtSpec {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match self {
-            DtSpec::Fixed(v) => s.serialize_f64(*v),
-            DtSpec::Adaptive => s.serialize_str("adaptive"),
-        }
-    }
-}
-
-impl<'de> Deserialize<'de> for DtSpec {
-    fn deserialize<De: serde::Deserializer<'de>>(d: De) -> Result<Self, De::Error> {
-        struct V;
-        impl serde::de::Visitor<'_> for V {
-            type Value = DtSpec;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a time step: a positive number (τ) or \"adaptive\"")
-            }
-            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<DtSpec, E> {
-                Ok(DtSpec::Fixed(v))
-            }
-            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<DtSpec, E> {
-                Ok(DtSpec::Fixed(v as f64))
-            }
-            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<DtSpec, E> {
-                Ok(DtSpec::Fixed(v as f64))
-            }
-            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<DtSpec, E> {
-                match v {
-                    "adaptive" => Ok(DtSpec::Adaptive),
-                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
-                }
-            }
-        }
-        d.deserialize_any(V)
-    }
-}
-
-/// A length along the vertical axis that may be derived: a number or `"auto"`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum Extent {
-    Length(f64),
-    Auto(String),
-}
-
+/// A scene file: every table of the TOML, as written (defaults filled in by serde); the
+/// resolved scene a run writes to `scene.toml` is the same type with every derived value set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SceneSpec {
@@ -85,11 +18,15 @@ pub struct SceneSpec {
     /// Seed of the random number generator.
     #[serde(default = "default_seed")]
     pub seed: u64,
+    /// `[domain]`: the box.
     pub domain: DomainSpec,
+    /// `[grains]`: the initial grains; absent = an empty box.
     #[serde(default)]
     pub grains: Option<GrainsSpec>,
+    /// `[collisions]`: the collision backend and the time step.
     #[serde(default)]
     pub collisions: CollisionSpec,
+    /// `[physics]`: gravity.
     #[serde(default)]
     pub physics: PhysicsSpec,
     /// The gas; absent = a dry scene (no grid is built, no pressure step runs).
@@ -98,7 +35,9 @@ pub struct SceneSpec {
     /// Physical units: when given, Pe and Fr are derived from them.
     #[serde(default)]
     pub units: Option<UnitsSpec>,
+    /// `[run]`: duration and output cadence.
     pub run: RunSpec,
+    /// `[output]`: what the run writes.
     #[serde(default)]
     pub output: OutputSpec,
 }
@@ -110,6 +49,7 @@ fn default_seed() -> u64 {
     1
 }
 
+/// `[domain]`: the box, `[0, L_k]` per axis, walls or periodic.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DomainSpec {
@@ -121,6 +61,7 @@ pub struct DomainSpec {
     pub periodic: Vec<bool>,
 }
 
+/// `grains.init`: how the initial grains are made.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum InitKind {
@@ -148,6 +89,7 @@ pub enum SettleAgainst {
     Top,
 }
 
+/// `[grains]`: the initial grains (what applies depends on `init`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GrainsSpec {
@@ -186,7 +128,7 @@ pub struct GrainsSpec {
     /// last 0.5 τ; `settle_time`, default 20 τ, is then the cap, and a bed not settled by it is
     /// refused with the numbers it reached).
     #[serde(default)]
-    pub settle: Option<String>,
+    pub settle: Option<Settle>,
     /// CSV file (`csv`), relative to the scene file.
     #[serde(default)]
     pub csv: Option<String>,
@@ -202,12 +144,13 @@ pub struct GrainsSpec {
     pub state_gas: Option<bool>,
 }
 
+/// `[collisions]`: the collision backend, its parameters and the time step.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CollisionSpec {
-    /// `time_of_contact` or `soft_sphere`.
+    /// `time_of_contact` (default) or `soft_sphere`.
     #[serde(default = "default_backend")]
-    pub backend: String,
+    pub backend: Backend,
     /// Normal restitution r ∈ [0, 1].
     #[serde(default = "default_restitution")]
     pub restitution: f64,
@@ -238,7 +181,7 @@ pub struct CollisionSpec {
     pub stiffness: Option<f64>,
     /// Soft-sphere contact law: `linear` or `hertz`.
     #[serde(default)]
-    pub law: Option<String>,
+    pub law: Option<Law>,
     /// Coulomb friction coefficient μ (soft-sphere); absent = frictionless.
     #[serde(default)]
     pub friction: Option<f64>,
@@ -262,7 +205,7 @@ pub struct CollisionSpec {
     /// contact impulses, `paper/dense_bed.md`; set by the shipped sedimentation and dry-settle
     /// scenes, whose packed beds it makes cheap).
     #[serde(default = "default_resting")]
-    pub resting: String,
+    pub resting: Resting,
     /// Time-of-contact with `resting = "contact_dynamics"`: at most this many sweeps of the
     /// resting solve per step (default 20).
     #[serde(default)]
@@ -305,16 +248,17 @@ impl Default for CollisionSpec {
     }
 }
 
-fn default_backend() -> String {
-    "time_of_contact".into()
+fn default_backend() -> Backend {
+    Backend::TimeOfContact
 }
-fn default_resting() -> String {
-    "collisions".into()
+fn default_resting() -> Resting {
+    Resting::Collisions
 }
 fn default_restitution() -> f64 {
     0.8
 }
 
+/// `[physics]`: gravity (in model units g = 1/Fr, eq. 11).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PhysicsSpec {
@@ -340,6 +284,7 @@ fn yes() -> bool {
     true
 }
 
+/// `[run]`: how long the run is and how often it writes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunSpec {
@@ -349,6 +294,7 @@ pub struct RunSpec {
     pub output_every: f64,
 }
 
+/// `[output]`: what the run writes besides `series.csv` and `summary.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OutputSpec {
@@ -384,13 +330,13 @@ pub struct OutputSpec {
     /// VTK data encoding: `ascii` (full precision text), `base64` (inline binary) or
     /// `appended` (raw binary appended to the file).
     #[serde(default = "default_vtk_format")]
-    pub vtk_format: String,
+    pub vtk_format: VtkFormat,
     /// zlib-compress the binary VTK data (`base64`, `appended`).
     #[serde(default)]
     pub vtk_compress: bool,
     /// What frames draw behind the grains: `none`, `solid_fraction` or `pressure` (gas scenes).
     #[serde(default = "default_overlay")]
-    pub frame_overlay: String,
+    pub frame_overlay: FrameOverlay,
     /// Write `grains/grains_K.csv` at every output, in the columns `init = "csv"` reads.
     #[serde(default)]
     pub grains_csv: bool,
@@ -400,11 +346,11 @@ pub struct OutputSpec {
     pub checkpoint_every: Option<f64>,
 }
 
-fn default_vtk_format() -> String {
-    "ascii".into()
+fn default_vtk_format() -> VtkFormat {
+    VtkFormat::Ascii
 }
-fn default_overlay() -> String {
-    "none".into()
+fn default_overlay() -> FrameOverlay {
+    FrameOverlay::None
 }
 
 fn default_bubble_threshold() -> f64 {
@@ -439,6 +385,7 @@ fn default_ppl() -> f64 {
     8.0
 }
 
+/// `[gas]`: the Darcy pressure field (eq. 8, `docs/model.md` §2–§6); absent = a dry scene.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GasSpec {
@@ -453,7 +400,7 @@ pub struct GasSpec {
     pub lattice: f64,
     /// `explicit`, `implicit` or `direct`.
     #[serde(default = "default_solver")]
-    pub solver: String,
+    pub solver: Solver,
     /// θ of the θ-scheme: 1 backward Euler, 0.5 Crank–Nicolson (implicit, direct).
     #[serde(default = "one")]
     pub theta: f64,
@@ -467,7 +414,7 @@ pub struct GasSpec {
     /// sequential triangular solves), `block_mic0` (MIC(0) per block of the lattice's
     /// decomposition, parallel), `ic0` or `jacobi`.
     #[serde(default = "default_preconditioner")]
-    pub preconditioner: String,
+    pub preconditioner: PreconditionerKind,
     /// Nodes per block of the lattice's decomposition (rounded to whole node layers): the
     /// parallel work units, the order of every sum, and the blocks of `block_mic0`. Results
     /// depend on it, never on the number of threads.
@@ -479,22 +426,22 @@ pub struct GasSpec {
     pub parallel_min_nodes: usize,
     /// Top boundary: `open` (P = 0) or `closed`.
     #[serde(default = "default_top")]
-    pub top: String,
+    pub top: Top,
     /// Halo at walls: `pooled` (default: eq. 13, then each wall node pooled with its inner
     /// neighbour, so a settled bed deposits a uniform φs on wall nodes), `accessible` (each
     /// grain's accessible interval `[r, L − r]` mapped onto the box: uniform for centres uniform
     /// where they fit, +40 % on wall nodes of a settled bed) or `plain` (eq. 13 as written).
     #[serde(default = "default_wall_deposit")]
-    pub wall_deposit: String,
+    pub wall_deposit: WallDeposit,
     /// The gas flux of the Darcy term: `model` (default: the model as written, a suspension
     /// settles at `(1 − φs)³/φs`) or `eq18` (the paper's eq. 18 reading, the porosity dropped:
     /// `κ/κ0 = (1 − φs)³/(φs²(1 + φs))`, settling at the paper's eq. 20 `(1 − φs)³/(φs(1 + φs))`
     /// and fluidizing at a U_mf lower by `1 + φs`).
     #[serde(default = "default_flux")]
-    pub flux: String,
+    pub flux: Flux,
     /// Face permeability between two nodes: `harmonic` (default) or `arithmetic` mean.
     #[serde(default = "default_face_mean")]
-    pub face_mean: String,
+    pub face_mean: FaceMean,
     /// Gas injected (volume at P0 per unit time, in total over the region).
     #[serde(default)]
     pub injection: Vec<SourceSpec>,
@@ -503,13 +450,17 @@ pub struct GasSpec {
     pub removal: Vec<SourceSpec>,
 }
 
+/// A `[[gas.injection]]` or `[[gas.removal]]` entry: a region of nodes, a rate or a total
+/// volume, and the interval `[start, end]` it acts over.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SourceSpec {
     /// `bottom` or `top` row of nodes, or `box` with `lo`/`hi` node indices.
-    pub region: String,
+    pub region: Region,
+    /// `region = "box"`: the lowest node index per axis.
     #[serde(default)]
     pub lo: Option<Vec<usize>>,
+    /// `region = "box"`: one past the highest node index per axis.
     #[serde(default)]
     pub hi: Option<Vec<usize>>,
     /// Total rate (volume at P0 per unit time).
@@ -518,6 +469,7 @@ pub struct SourceSpec {
     /// Alternatively the total volume over [start, end].
     #[serde(default)]
     pub volume: Option<f64>,
+    /// Start time (τ, default 0).
     #[serde(default)]
     pub start: f64,
     /// End time (default: the end of the run).
@@ -528,8 +480,8 @@ pub struct SourceSpec {
 fn default_phi_min() -> f64 {
     0.25
 }
-fn default_solver() -> String {
-    "implicit".into()
+fn default_solver() -> Solver {
+    Solver::Implicit
 }
 /// PCG tolerance of the implicit pressure. 1e-6: in a coupled 2D sedimentation run it leaves
 /// the pressure acceleration on every grain within ~1e-5 g of a 1e-12 solve at ~60 % of the
@@ -537,8 +489,8 @@ fn default_solver() -> String {
 fn default_tolerance() -> f64 {
     1e-6
 }
-fn default_preconditioner() -> String {
-    "mic0".into()
+fn default_preconditioner() -> PreconditionerKind {
+    PreconditionerKind::Mic0
 }
 fn default_block_nodes() -> usize {
     crate::decomp::BLOCK_NODES
@@ -546,18 +498,18 @@ fn default_block_nodes() -> usize {
 fn default_parallel_min_nodes() -> usize {
     crate::gas::PRESSURE_FORK_MIN_NODES
 }
-fn default_flux() -> String {
-    "model".into()
+fn default_flux() -> Flux {
+    Flux::Model
 }
 
-fn default_face_mean() -> String {
-    "harmonic".into()
+fn default_face_mean() -> FaceMean {
+    FaceMean::Harmonic
 }
-fn default_wall_deposit() -> String {
-    "pooled".into()
+fn default_wall_deposit() -> WallDeposit {
+    WallDeposit::Pooled
 }
-fn default_top() -> String {
-    "open".into()
+fn default_top() -> Top {
+    Top::Open
 }
 
 /// Physical units (SI): when given, the nondimensional numbers follow (`docs/model.md` §1):
