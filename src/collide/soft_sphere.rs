@@ -100,6 +100,8 @@ pub struct SoftSphere<const D: usize> {
     wall_damp: Vec<[f64; D]>,
     /// Per grain: bit `2 axis + side` set if the grain touched that wall at the last force pass.
     wall_touch: Vec<u8>,
+    /// Written by the running force pass, swapped with `wall_touch` when it is complete.
+    wall_touch_new: Vec<u8>,
     scratch_u8: Vec<u8>,
     list: PairList<D>,
     force: Vec<Vector<D>>,
@@ -125,6 +127,7 @@ pub struct SoftSphere<const D: usize> {
     wall_impulse: WallForces<D>,
     wall_time: f64,
     reorders: u64,
+    /// No longer computed (always 0); kept because the checkpoint format has it.
     band: f64,
 }
 
@@ -182,6 +185,7 @@ impl<const D: usize> SoftSphere<D> {
             h_damp: f64::NAN,
             wall_damp: Vec::new(),
             wall_touch: Vec::new(),
+            wall_touch_new: Vec::new(),
             scratch_u8: Vec::new(),
             list: PairList::new(cfg.skin),
             force: Vec::new(),
@@ -527,7 +531,7 @@ impl<const D: usize> CollisionBackend<D> for SoftSphere<D> {
         if !self.ready || self.ids.len() != grains.len() {
             self.prepare(grains, domain)?;
             // Contact forces at the initial state, for the first half-kick.
-            dispatch!(forces(grains, domain, gravity, 0.0, None));
+            dispatch!(forces(grains, domain, gravity, 0.0, None, None));
         }
         dispatch!(run(grains, domain, gravity, dt, step))
     }

@@ -19,18 +19,15 @@ pub(super) struct BlockOut<const D: usize> {
     pub(super) wall: WallForces<D>,
     /// Some grain moved more than half a skin since the list build.
     pub(super) far: bool,
+    /// `Σ v²` after a kick without a drift (the end of a step): the finiteness probe.
     pub(super) speed2: f64,
-    pub(super) vmax2: f64,
 }
 
 impl<const D: usize> BlockOut<D> {
-    /// Combine the motion results (maxima and the Σ v²) of `m` into `self`.
+    /// Combine the motion results (the far flag and the Σ v²) of `m` into `self`.
     #[inline]
     pub(super) fn merge_motion(mut self, m: BlockOut<D>) -> Self {
         self.far |= m.far;
-        if m.vmax2 > self.vmax2 {
-            self.vmax2 = m.vmax2;
-        }
         self.speed2 += m.speed2;
         self
     }
@@ -38,7 +35,7 @@ impl<const D: usize> BlockOut<D> {
 
 impl<const D: usize> Default for BlockOut<D> {
     fn default() -> Self {
-        Self { contacts: 0, max_overlap: 0.0, wall: [[Vector::zeros(); 2]; D], far: false, speed2: 0.0, vmax2: 0.0 }
+        Self { contacts: 0, max_overlap: 0.0, wall: [[Vector::zeros(); 2]; D], far: false, speed2: 0.0 }
     }
 }
 
@@ -88,10 +85,15 @@ pub(super) struct Shared<'a, const D: usize> {
     /// pairs' range).
     pub(super) keep: *mut u32,
     pub(super) damp: *mut f64,
-    /// Per pair: in contact at the last force pass.
-    pub(super) touch: *mut u8,
-    /// Per grain: bit `2 axis + side` set if touching that wall at the last force pass.
-    pub(super) wall_touch: *mut u8,
+    /// Per pair: in contact at the last force pass (read only: the pass writes `touch_new`).
+    pub(super) touch: *const u8,
+    /// Per pair: in contact at this force pass (swapped with `touch` once the pass is complete,
+    /// so that a pass run on a stale list can be run again from the same flags).
+    pub(super) touch_new: *mut u8,
+    /// Per grain: bit `2 axis + side` set if touching that wall at the last force pass (read
+    /// only; this pass writes `wall_touch_new`, swapped with it like `touch`).
+    pub(super) wall_touch: *const u8,
+    pub(super) wall_touch_new: *mut u8,
     /// Per grain and axis: the wall dashpot prefactor `c(θ_i) √(m_i k)` (Hertz: written at a
     /// contact's start).
     pub(super) wall_damp: *mut [f64; D],
@@ -187,6 +189,7 @@ impl<const D: usize> Shared<'_, D> {
         let nbr_ = self.nbr;
         let keep_ = self.keep;
         let touch_ = self.touch;
+        let touch_new_ = self.touch_new;
         let damp_ = self.damp;
         let force_ = self.force;
         let hist_ = self.hist;
@@ -195,6 +198,7 @@ impl<const D: usize> Shared<'_, D> {
         let wpred_ = self.wpred;
         let torque_ = self.torque;
         let wall_touch_ = self.wall_touch;
+        let wall_touch_new_ = self.wall_touch_new;
         let wall_damp_ = self.wall_damp;
         let wall_hist_ = self.wall_hist;
         // Edge treatment: the touch flags record which contacts were active at the previous
@@ -214,7 +218,9 @@ impl<const D: usize> Shared<'_, D> {
                 let (xi, xj) = (*pos_.add(i), *pos_.add(j));
                 let d = if P { dom.delta(&xi, &xj) } else { xj - xi };
                 let s = *radius_.add(i) + *radius_.add(j);
-                let on = (d.norm_squared() < s * s) | (*touch_.add(p) != 0);
+                let now = d.norm_squared() < s * s;
+                *touch_new_.add(p) = now as u8;
+                let on = now | (*touch_.add(p) != 0);
                 *keep.add(m) = p as u32;
                 m += on as usize;
                 if FR && !on {
@@ -238,7 +244,6 @@ impl<const D: usize> Shared<'_, D> {
                     if FR {
                         *hist_.add(p) = Vector::zeros();
                     }
-                    *touch_.add(p) = 0;
                     if edge {
                         let f = self.pair_end::<L>(p, i, j, &d, d2, s, h);
                         *force_.add(i) -= f;
@@ -259,23 +264,15 @@ impl<const D: usize> Shared<'_, D> {
                 let vi = *vpred_.add(i);
                 let vr = *vpred_.add(j) - vi;
                 let u = -vr.dot(&n);
-                let mut damp = *damp_.add(p);
-                let mut nf = L::eval(self.k, damp, ov, u);
-                if *touch_.add(p) == 0 {
-                    *touch_.add(p) = 1;
-                    if edge {
-                        // First evaluation of a contact: it stands for [t0, t + h/2].
-                        let back = d - (*vel_.add(j) - *vel_.add(i)) * h;
-                        let ov_prev = (s - back.norm()).min(0.0);
-                        if L::PER_CONTACT {
-                            let m_inv = *inv_mass_.add(i) + *inv_mass_.add(j);
-                            damp = self.contact_damp::<L>(m_inv, ov, ov_prev, h);
-                            *damp_.add(p) = damp;
-                            nf = L::eval(self.k, damp, ov, u);
-                        }
-                        nf.force = L::start_force(self.k, damp, ov, ov_prev, u, h);
-                    }
-                }
+                let (nf, damp) = self.normal::<L>(
+                    damp_.add(p),
+                    *touch_.add(p) == 0 && edge,
+                    ov,
+                    u,
+                    h,
+                    || s - (d - (*vel_.add(j) - *vel_.add(i)) * h).norm(),
+                    || *inv_mass_.add(i) + *inv_mass_.add(j),
+                );
                 let mut f = n * nf.force; // on j
                 if FR {
                     // Lever arms to the contact point, r − δ/2 (they add up to |x_j − x_i|,
@@ -286,17 +283,7 @@ impl<const D: usize> Shared<'_, D> {
                     let slip = *vel_.add(j) - *vel_.add(i) - spin_cross::<D>(&arm(&wi, &wj), &n);
                     let (qi, qj) = (*wpred_.add(i), *wpred_.add(j));
                     let slip_pred = vr - spin_cross::<D>(&arm(&qi, &qj), &n);
-                    let ft = tangential(
-                        &mut *hist_.add(p),
-                        &n,
-                        &slip,
-                        &slip_pred,
-                        nf.force,
-                        self.kappa * self.k * nf.stiff,
-                        self.kappa * damp * nf.damp,
-                        self.mu,
-                        h,
-                    );
+                    let ft = self.friction(&mut *hist_.add(p), &n, &slip, &slip_pred, &nf, damp, h);
                     f -= ft;
                     *torque_.add(i) += moment::<D>(&(n * ai), &ft);
                     *torque_.add(j) += moment::<D>(&(n * aj), &ft);
@@ -308,6 +295,8 @@ impl<const D: usize> Shared<'_, D> {
             // entries of the grains that were within a skin of that wall at the list build can
             // touch (entry `8 i + 2 axis + side`).
             let (w0, w1) = (self.wall_start[b] as usize, self.wall_start[b + 1] as usize);
+            // a grain without a wall entry touches no wall
+            std::ptr::write_bytes(wall_touch_new_.add(lo), 0, hi - lo);
             for &e in &self.walls[w0..w1] {
                 let i = (e >> 3) as usize;
                 let (ax, side) = ((e as usize & 7) >> 1, e as usize & 1);
@@ -324,13 +313,10 @@ impl<const D: usize> Shared<'_, D> {
                         (*wall_hist_.add(i))[ax] = Vector::zeros();
                     }
                     if *wall_touch_.add(i) & bit != 0 {
-                        *wall_touch_.add(i) &= !bit;
                         if edge {
                             let n = unit::<D>(ax) * sign;
-                            let ov_prev = (ov - h * (*vel_.add(i)).dot(&n)).max(0.0);
                             let u = (*vel_.add(i)).dot(&n);
-                            let damp = (*wall_damp_.add(i))[ax];
-                            let f = n * L::end_force(self.k, damp, ov, ov_prev, u, h);
+                            let f = n * self.end::<L>((*wall_damp_.add(i))[ax], ov, ov - h * u, u, h);
                             *force_.add(i) -= f;
                             wall[ax][side] += f;
                         }
@@ -342,35 +328,21 @@ impl<const D: usize> Shared<'_, D> {
                 max_ov = max_ov.max(ov / (2.0 * ri));
                 contacts += 1;
                 let u = vi.dot(&n);
-                let mut damp = (*wall_damp_.add(i))[ax];
-                let mut nf = L::eval(self.k, damp, ov, u);
-                if *wall_touch_.add(i) & bit == 0 {
-                    *wall_touch_.add(i) |= bit;
-                    if edge {
-                        let ov_prev = (ov - h * (*vel_.add(i)).dot(&n)).min(0.0);
-                        if L::PER_CONTACT {
-                            damp = self.contact_damp::<L>(*inv_mass_.add(i), ov, ov_prev, h);
-                            (*wall_damp_.add(i))[ax] = damp;
-                            nf = L::eval(self.k, damp, ov, u);
-                        }
-                        nf.force = L::start_force(self.k, damp, ov, ov_prev, u, h);
-                    }
-                }
+                *wall_touch_new_.add(i) |= bit;
+                let (nf, damp) = self.normal::<L>(
+                    &raw mut (*wall_damp_.add(i))[ax],
+                    *wall_touch_.add(i) & bit == 0 && edge,
+                    ov,
+                    u,
+                    h,
+                    || ov - h * (*vel_.add(i)).dot(&n),
+                    || *inv_mass_.add(i),
+                );
                 let mut f = n * nf.force; // on the wall
                 if FR {
                     let slip = -*vel_.add(i) - spin_cross::<D>(&(*omega_.add(i) * ri), &n);
                     let slip_pred = -vi - spin_cross::<D>(&(*wpred_.add(i) * ri), &n);
-                    let ft = tangential(
-                        &mut (*wall_hist_.add(i))[ax],
-                        &n,
-                        &slip,
-                        &slip_pred,
-                        nf.force,
-                        self.kappa * self.k * nf.stiff,
-                        self.kappa * damp * nf.damp,
-                        self.mu,
-                        h,
-                    );
+                    let ft = self.friction(&mut (*wall_hist_.add(i))[ax], &n, &slip, &slip_pred, &nf, damp, h);
                     f -= ft;
                     *torque_.add(i) += moment::<D>(&(n * ri), &ft);
                 }
@@ -381,6 +353,67 @@ impl<const D: usize> Shared<'_, D> {
         out.contacts = contacts;
         out.max_overlap = max_ov;
         out.wall = wall;
+    }
+
+    /// The normal force of a contact (pair or wall) at overlap `ov` and approach speed `u`
+    /// (from the predicted velocities), and its dashpot prefactor `*damp`:
+    /// [`NormalLaw::eval`], or at its first evaluation (`start`) [`NormalLaw::start_force`]
+    /// with the overlap at the start of the drift `δ_prev = min(ov_before(), 0)`; a
+    /// `PER_CONTACT` law (Hertz) then first sets `*damp` from the impact speed
+    /// ([`Self::contact_damp`], `1/m* = m_inv()`).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn normal<L: NormalLaw>(
+        &self,
+        damp: *mut f64,
+        start: bool,
+        ov: f64,
+        u: f64,
+        h: f64,
+        ov_before: impl FnOnce() -> f64,
+        m_inv: impl FnOnce() -> f64,
+    ) -> (law::NormalForce, f64) {
+        unsafe {
+            let mut c = *damp;
+            let mut nf = L::eval(self.k, c, ov, u);
+            if start {
+                // First evaluation of a contact: it stands for [t0, t + h/2].
+                let ov_prev = ov_before().min(0.0);
+                if L::PER_CONTACT {
+                    c = self.contact_damp::<L>(m_inv(), ov, ov_prev, h);
+                    *damp = c;
+                    nf = L::eval(self.k, c, ov, u);
+                }
+                nf.force = L::start_force(self.k, c, ov, ov_prev, u, h);
+            }
+            (nf, c)
+        }
+    }
+
+    /// The first evaluation after a contact's end (pair or wall; `ov ≤ 0`): the edge
+    /// correction [`NormalLaw::end_force`] with the overlap at the start of the drift
+    /// `δ_prev = max(ov_before, 0)` and the approach speed over the drift `u`.
+    #[inline(always)]
+    fn end<L: NormalLaw>(&self, damp: f64, ov: f64, ov_before: f64, u: f64, h: f64) -> f64 {
+        L::end_force(self.k, damp, ov, ov_before.max(0.0), u, h)
+    }
+
+    /// The tangential force of a contact (pair or wall) on its first grain ([`tangential`]):
+    /// `k_t = κ k s(δ)`, `γ_t = κ γ s_γ(δ)`, the cone `μ F_n`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn friction(
+        &self,
+        hist: &mut Vector<D>,
+        n: &Vector<D>,
+        slip: &Vector<D>,
+        slip_pred: &Vector<D>,
+        nf: &law::NormalForce,
+        damp: f64,
+        h: f64,
+    ) -> Vector<D> {
+        let (kt, gt) = (self.kappa * self.k * nf.stiff, self.kappa * damp * nf.damp);
+        tangential(hist, n, slip, slip_pred, nf.force, kt, gt, self.mu, h)
     }
 
     /// The end-of-contact correction of pair `p` (`d = x_j − x_i`, `|d|² = d2 ≥ s²`), on `j`.
@@ -399,13 +432,10 @@ impl<const D: usize> Shared<'_, D> {
     ) -> Vector<D> {
         unsafe {
             let dv = *self.vel.add(j) - *self.vel.add(i);
-            let back = d - dv * h;
-            let ov_prev = (s - back.norm()).max(0.0);
             let dist = d2.sqrt();
             let n = d / dist;
-            let ov = s - dist;
             let u = -dv.dot(&n);
-            n * L::end_force(self.k, *self.damp.add(p), ov, ov_prev, u, h)
+            n * self.end::<L>(*self.damp.add(p), s - dist, s - (d - dv * h).norm(), u, h)
         }
     }
 
@@ -429,7 +459,9 @@ impl<const D: usize> Shared<'_, D> {
 
     /// Kick the grains of block `b` by `kick`; with `DRIFT` also predict the end-of-sub-step
     /// velocity `v + ½h a`, drift by `h`, zero their forces and flag a grain that has moved
-    /// half a skin since the list build. `speed2 = Σ v²` doubles as the finiteness probe.
+    /// half a skin since the list build. Without `DRIFT` (the end of a step) `speed2 = Σ v²`,
+    /// the finiteness probe of the whole step (a NaN or infinity anywhere in it reaches the
+    /// velocities by then).
     #[inline(always)]
     pub(super) unsafe fn motion<const FR: bool, const P: bool, const DRIFT: bool>(
         &self,
@@ -440,7 +472,6 @@ impl<const D: usize> Shared<'_, D> {
         let (lo, hi) = (self.blocks[b] as usize, self.blocks[b + 1] as usize);
         let mut far = false;
         let mut s2 = 0.0f64;
-        let mut vmax2 = 0.0f64;
         let dom = self.domain;
         let half = 0.5 * h;
         let lim2 = self.lim2;
@@ -462,10 +493,8 @@ impl<const D: usize> Shared<'_, D> {
                 let v = &mut *vel_.add(i);
                 let a = *f * *inv_mass_.add(i) + *accel_.add(i) + g;
                 *v += a * kick;
-                let v2 = v.norm_squared();
-                s2 += v2;
-                if v2 > vmax2 {
-                    vmax2 = v2;
+                if !DRIFT {
+                    s2 += v.norm_squared();
                 }
                 if FR {
                     let t = &mut *torque_.add(i);
@@ -493,7 +522,7 @@ impl<const D: usize> Shared<'_, D> {
                 }
             }
         }
-        BlockOut { far, speed2: s2, vmax2, ..BlockOut::default() }
+        BlockOut { far, speed2: s2, ..BlockOut::default() }
     }
 }
 

@@ -39,6 +39,9 @@ pub struct PairList<const D: usize> {
     /// Per pair: 1 if the pair was in contact at the last force pass (the linear law's edge
     /// treatment). Carried over a rebuild by looking each new pair up in the old list.
     pub touch: Vec<u8>,
+    /// Per pair: the flags the running force pass writes (scratch, not saved), swapped with
+    /// `touch` when the pass is complete ([`Self::swap_touch`]).
+    pub touch_new: Vec<u8>,
     old_start: Vec<u32>,
     old_nbr: Vec<u32>,
     old_touch: Vec<u8>,
@@ -169,10 +172,11 @@ impl<const D: usize> PairList<D> {
     }
 
     /// Build the pair list from the cells of the last [`sort_cells`](Self::sort_cells) call.
-    /// `damp_of(i, j)` gives the per-pair dashpot prefactor; with `history` the saved
-    /// tangential history is restored by `ids`. `prev[i]` is grain `i`'s index in the previous
-    /// list (`None`: the same order), used to carry the touch flags over (and, with
-    /// `keep_damp`, the dashpot prefactor of the pairs in contact: set at the contact's start).
+    /// `damp_of(i, j)` gives the per-pair dashpot prefactor of a pair new to the list; with
+    /// `history` the saved tangential history is restored by `ids`. `prev[i]` is grain `i`'s
+    /// index in the previous list (`None`: the same order), used to carry the touch flags and
+    /// the dashpot prefactors of the pairs already in it over (with `keep_damp` only those of
+    /// the pairs in contact, set at the contact's start; the others are `damp_of`'s).
     #[allow(clippy::too_many_arguments)]
     pub fn build(
         &mut self,
@@ -234,7 +238,6 @@ impl<const D: usize> PairList<D> {
                     let reach = ri + radius[ju] + skin;
                     if domain.delta(xi, &pos[ju]).norm_squared() < reach * reach {
                         self.nbr.push(j);
-                        self.damp.push(damp_of(i, ju));
                     }
                 }
             }
@@ -243,25 +246,33 @@ impl<const D: usize> PairList<D> {
         self.fill_owner();
         self.touch.clear();
         self.touch.resize(self.nbr.len(), 0);
-        if self.old_start.len() == n + 1
+        self.damp.clear();
+        // The touch flags and the dashpot prefactors of the pairs already in the old list are
+        // carried over (the prefactor is a function of the two masses and the sub-step, so the
+        // copy has the bits a new evaluation would give; with `keep_damp` a contact's own is
+        // kept), the others computed.
+        let carry = self.old_start.len() == n + 1
             && self.old_touch.len() == self.old_nbr.len()
-            && self.old_damp.len() == self.old_nbr.len()
-            && self.old_touch.contains(&1)
-        {
-            let old = |i: usize| prev.map_or(i, |q| q[i] as usize);
-            for i in 0..n {
-                let oi = old(i);
-                for p in self.start[i] as usize..self.start[i + 1] as usize {
-                    let oj = old(self.nbr[p] as usize);
+            && self.old_damp.len() == self.old_nbr.len();
+        let old = |i: usize| prev.map_or(i, |q| q[i] as usize);
+        for i in 0..n {
+            let oi = old(i);
+            for p in self.start[i] as usize..self.start[i + 1] as usize {
+                let j = self.nbr[p] as usize;
+                let mut damp = None;
+                if carry {
+                    let oj = old(j);
                     let (a, b) = if oi < oj { (oi, oj) } else { (oj, oi) };
                     let row = self.old_start[a] as usize..self.old_start[a + 1] as usize;
                     if let Some(q) = self.old_nbr[row.clone()].iter().position(|&x| x as usize == b) {
-                        self.touch[p] = self.old_touch[row.start + q];
-                        if keep_damp && self.touch[p] != 0 {
-                            self.damp[p] = self.old_damp[row.start + q];
+                        let q = row.start + q;
+                        self.touch[p] = self.old_touch[q];
+                        if !keep_damp || self.touch[p] != 0 {
+                            damp = Some(self.old_damp[q]);
                         }
                     }
                 }
+                self.damp.push(damp.unwrap_or_else(|| damp_of(i, j)));
             }
         }
         self.hist.clear();
@@ -328,6 +339,16 @@ impl<const D: usize> PairList<D> {
             self.blocks.push(e as u32);
             s = e;
         }
+    }
+
+    /// The force pass is complete: its flags become the last pass's.
+    pub fn swap_touch(&mut self) {
+        std::mem::swap(&mut self.touch, &mut self.touch_new);
+    }
+
+    /// Size the scratch flags of a force pass to the pairs.
+    pub fn size_touch_new(&mut self) {
+        self.touch_new.resize(self.nbr.len(), 0);
     }
 
     /// Number of blocks.

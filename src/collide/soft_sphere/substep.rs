@@ -9,6 +9,7 @@ use crate::collide::{CollisionError, StepStats};
 use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::space::Vector;
+use super::spin::Spin;
 
 impl<const D: usize> SoftSphere<D> {
     pub(super) fn shared<'a>(
@@ -38,8 +39,10 @@ impl<const D: usize> SoftSphere<D> {
             damp: self.list.damp.as_mut_ptr(),
             wall_damp: self.wall_damp.as_mut_ptr(),
             calib: &self.calib,
-            touch: self.list.touch.as_mut_ptr(),
-            wall_touch: self.wall_touch.as_mut_ptr(),
+            touch: self.list.touch.as_ptr(),
+            touch_new: self.list.touch_new.as_mut_ptr(),
+            wall_touch: self.wall_touch.as_ptr(),
+            wall_touch_new: self.wall_touch_new.as_mut_ptr(),
             force: self.force.as_mut_ptr(),
             torque: self.torque.as_mut_ptr(),
             omega: self.omega.as_mut_ptr(),
@@ -56,33 +59,79 @@ impl<const D: usize> SoftSphere<D> {
         }
     }
 
-    /// Force pass over all blocks: even blocks, then odd blocks. With `then = Some((kick,
-    /// drift))` the motion of the next half-kick (and drift) is fused into the odd pass: once
-    /// odd block `b` is done, blocks `b` and `b + 1` (and block 0 for `b = 1`) have all their
-    /// forces, and nothing else running reads them, so they are kicked while still in cache.
+    /// Force pass over all blocks: even blocks, then odd blocks.
+    ///
+    /// With `start = Some((kick, drift))` the sub-step's first half-kick and drift run inside
+    /// the even pass: even block `b` moves blocks `b` and `b + 1` (every grain is moved by one
+    /// even block) and then computes its forces, which read only those two blocks. Whether a
+    /// grain moved half a skin is known only once every block has drifted, so if one has, the
+    /// pass is run again on the rebuilt list from the same contact flags (the pass writes its
+    /// flags beside the last pass's and they are swapped only when it is complete), with the
+    /// forces zeroed and without the motion, which is done: the result is that of a separate
+    /// motion pass, a rebuild and the force pass. `start` moves the grains, so the `Ok` value
+    /// is the motion of `start` (if any) merged with that of `then`.
+    ///
+    /// With `then = Some((kick, drift))` the motion of the next half-kick (and drift) is fused
+    /// into the odd pass: once odd block `b` is done, blocks `b` and `b + 1` (and block 0 for
+    /// `b = 1`) have all their forces, and nothing else running reads them, so they are kicked
+    /// while still in cache.
     pub(super) fn forces<L: NormalLaw, const FR: bool, const P: bool>(
         &mut self,
         grains: &mut Grains<D>,
         domain: &Domain<D>,
         gravity: f64,
         h: f64,
+        mut start: Option<(f64, f64)>,
         then: Option<(f64, f64)>,
     ) -> BlockOut<D> {
+        let mut moved = BlockOut::<D>::default();
+        loop {
+            self.list.size_touch_new();
+            self.wall_touch_new.resize(grains.len(), 0);
+            let mut outs = std::mem::take(&mut self.outs);
+            let nb = outs.len();
+            {
+                let sh = self.shared(grains, domain, gravity);
+                for_blocks(&mut outs, Some(0), |b, o| {
+                    *o = BlockOut::default();
+                    if let Some((kick, drift)) = start {
+                        for k in b..(b + 2).min(nb) {
+                            // SAFETY: even block b moves blocks b and b + 1, which no other even
+                            // block reads or writes.
+                            *o = o.merge_motion(unsafe { sh.motion_any::<FR, P>(k, kick, drift) });
+                        }
+                    }
+                    // SAFETY: block b writes grains [blocks[b], blocks[b+2]) and its own pairs;
+                    // blocks of one parity are two apart, so their write ranges are disjoint.
+                    unsafe { sh.pair_forces::<L, FR, P>(b, h, o) };
+                });
+            }
+            if start.is_some() {
+                for o in &mut outs {
+                    moved = moved.merge_motion(*o);
+                    (o.far, o.speed2) = (false, 0.0);
+                }
+            }
+            self.outs = outs;
+            if start.is_some() {
+                if moved.far {
+                    // the list was stale: forces from scratch on the rebuilt list
+                    self.force.iter_mut().for_each(|f| *f = Vector::zeros());
+                    self.torque.iter_mut().for_each(|t| *t = Spin::zeros());
+                    self.rebuild(grains, domain, false);
+                    moved.far = false;
+                    start = None;
+                    continue;
+                }
+            }
+            break;
+        }
         let mut outs = std::mem::take(&mut self.outs);
         let nb = outs.len();
         {
             let sh = self.shared(grains, domain, gravity);
-            for_blocks(&mut outs, Some(0), |b, o| {
-                // SAFETY: block b writes grains [blocks[b], blocks[b+2]) and its own pairs;
-                // blocks of one parity are two apart, so their write ranges are disjoint.
-                unsafe { sh.pair_forces::<L, FR, P>(b, h, o) };
-                if nb == 1 {
-                    if let Some((kick, drift)) = then {
-                        *o = o.merge_motion(unsafe { sh.motion_any::<FR, P>(0, kick, drift) });
-                    }
-                }
-            });
             for_blocks(&mut outs, Some(1), |b, o| {
+                *o = BlockOut::default();
                 // SAFETY: as above; the motion touches blocks b, b+1 (and 0 for b = 1), which
                 // no other odd block reads or writes.
                 unsafe { sh.pair_forces::<L, FR, P>(b, h, o) };
@@ -93,8 +142,16 @@ impl<const D: usize> SoftSphere<D> {
                     }
                 }
             });
+            if nb == 1 {
+                if let Some((kick, drift)) = then {
+                    // SAFETY: the only block, on this thread.
+                    outs[0] = outs[0].merge_motion(unsafe { sh.motion_any::<FR, P>(0, kick, drift) });
+                }
+            }
         }
-        let mut total = BlockOut::default();
+        self.list.swap_touch();
+        std::mem::swap(&mut self.wall_touch, &mut self.wall_touch_new);
+        let mut total = moved;
         for o in &outs {
             total.contacts += o.contacts;
             total.max_overlap = total.max_overlap.max(o.max_overlap);
@@ -106,9 +163,6 @@ impl<const D: usize> SoftSphere<D> {
             total = total.merge_motion(*o);
         }
         self.outs = outs;
-        if let Some((_, drift)) = then {
-            self.band = 2.0 * drift * total.vmax2.sqrt() * (1.0 + 1e-9);
-        }
         total
     }
 
@@ -134,7 +188,6 @@ impl<const D: usize> SoftSphere<D> {
             total = total.merge_motion(*o);
         }
         self.outs = outs;
-        self.band = 2.0 * drift * total.vmax2.sqrt() * (1.0 + 1e-9);
         total
     }
 
@@ -151,16 +204,18 @@ impl<const D: usize> SoftSphere<D> {
         let mut max_overlap = 0.0f64;
         let mut contacts = 0;
         let mut floor_impulse = 0.0;
-        let mut m = self.motion::<FR, P>(grains, domain, gravity, 0.5 * h, h);
+        // The first half-kick and drift: inside the first force pass, or (with friction, whose
+        // tangential springs the pass updates in place, so that it could not be run again) a
+        // pass of its own.
+        let fused = !FR;
+        let mut m = if fused { BlockOut::default() } else { self.motion::<FR, P>(grains, domain, gravity, 0.5 * h, h) };
         for s in 0..n_sub {
-            if !m.speed2.is_finite() {
-                return Err(self.non_finite(grains, step));
-            }
-            if m.far {
+            let start = (fused && s == 0).then_some((0.5 * h, h));
+            if start.is_none() && m.far {
                 self.rebuild(grains, domain, false);
             }
             let then = if s + 1 == n_sub { (0.5 * h, 0.0) } else { (h, h) };
-            let out = self.forces::<L, FR, P>(grains, domain, gravity, h, Some(then));
+            let out = self.forces::<L, FR, P>(grains, domain, gravity, h, start, Some(then));
             for (ia, oa) in self.wall_impulse.iter_mut().zip(&out.wall) {
                 for (i, w) in ia.iter_mut().zip(oa) {
                     *i += w * h;
@@ -187,6 +242,7 @@ impl<const D: usize> SoftSphere<D> {
             }
             m = out;
         }
+        // the step's last kick has no drift: its Σ v² probes the whole step
         if !m.speed2.is_finite() {
             return Err(self.non_finite(grains, step));
         }
