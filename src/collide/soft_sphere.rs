@@ -445,8 +445,10 @@ impl<const D: usize> SoftSphere<D> {
             }
             self.list.sort_cells(domain, &grains.pos, cutoff);
             self.reorders += 1;
+            // the per-grain constants follow the grains (between reorderings they are as they
+            // were: same grains, same order, and a new sub-step refreshes the dashpots itself)
+            self.refresh_per_grain(grains);
         }
-        self.refresh_per_grain(grains);
         let n = grains.len();
         let target = MIN_BLOCK.max(n.div_ceil(MAX_BLOCKS));
         let (calib, law, c, k, h) = (&self.calib, self.cfg.law, self.damp_coef, self.cfg.stiffness, self.h_damp);

@@ -4,12 +4,12 @@
 
 use super::kernel::{BlockOut, Shared, for_blocks};
 use super::law::NormalLaw;
+use super::spin::Spin;
 use super::{ContactLaw, Friction, SoftSphere};
 use crate::collide::{CollisionError, StepStats};
 use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::space::Vector;
-use super::spin::Spin;
 
 impl<const D: usize> SoftSphere<D> {
     pub(super) fn shared<'a>(
