@@ -55,7 +55,9 @@
 //! prefactor cached at each rebuild, no allocation per step once the buffers have grown. With
 //! the `parallel` feature the force pass runs on blocks of grains (see [`pairs`]): even blocks
 //! concurrently, then odd blocks, each writing both grains of its pairs directly; the result is
-//! bit-identical for any number of threads.
+//! bit-identical for any number of threads. A step of one sub-step is two passes (two
+//! fork–joins): the first half-kick and drift run inside the even pass, the last half-kick
+//! inside the odd pass (`substep.rs`); frictional kernels keep a motion pass of their own.
 
 mod config;
 mod kernel;
