@@ -55,7 +55,9 @@
 //! prefactor cached at each rebuild, no allocation per step once the buffers have grown. With
 //! the `parallel` feature the force pass runs on blocks of grains (see [`pairs`]): even blocks
 //! concurrently, then odd blocks, each writing both grains of its pairs directly; the result is
-//! bit-identical for any number of threads.
+//! bit-identical for any number of threads. A step of one sub-step is two passes (two
+//! fork–joins): the first half-kick and drift run inside the even pass, the last half-kick
+//! inside the odd pass (`substep.rs`); frictional kernels keep a motion pass of their own.
 
 mod config;
 mod kernel;
@@ -100,6 +102,8 @@ pub struct SoftSphere<const D: usize> {
     wall_damp: Vec<[f64; D]>,
     /// Per grain: bit `2 axis + side` set if the grain touched that wall at the last force pass.
     wall_touch: Vec<u8>,
+    /// Written by the running force pass, swapped with `wall_touch` when it is complete.
+    wall_touch_new: Vec<u8>,
     scratch_u8: Vec<u8>,
     list: PairList<D>,
     force: Vec<Vector<D>>,
@@ -125,6 +129,7 @@ pub struct SoftSphere<const D: usize> {
     wall_impulse: WallForces<D>,
     wall_time: f64,
     reorders: u64,
+    /// No longer computed (always 0); kept because the checkpoint format has it.
     band: f64,
 }
 
@@ -182,6 +187,7 @@ impl<const D: usize> SoftSphere<D> {
             h_damp: f64::NAN,
             wall_damp: Vec::new(),
             wall_touch: Vec::new(),
+            wall_touch_new: Vec::new(),
             scratch_u8: Vec::new(),
             list: PairList::new(cfg.skin),
             force: Vec::new(),
@@ -441,8 +447,10 @@ impl<const D: usize> SoftSphere<D> {
             }
             self.list.sort_cells(domain, &grains.pos, cutoff);
             self.reorders += 1;
+            // the per-grain constants follow the grains (between reorderings they are as they
+            // were: same grains, same order, and a new sub-step refreshes the dashpots itself)
+            self.refresh_per_grain(grains);
         }
-        self.refresh_per_grain(grains);
         let n = grains.len();
         let target = MIN_BLOCK.max(n.div_ceil(MAX_BLOCKS));
         let (calib, law, c, k, h) = (&self.calib, self.cfg.law, self.damp_coef, self.cfg.stiffness, self.h_damp);
@@ -527,7 +535,7 @@ impl<const D: usize> CollisionBackend<D> for SoftSphere<D> {
         if !self.ready || self.ids.len() != grains.len() {
             self.prepare(grains, domain)?;
             // Contact forces at the initial state, for the first half-kick.
-            dispatch!(forces(grains, domain, gravity, 0.0, None));
+            dispatch!(forces(grains, domain, gravity, 0.0, None, None));
         }
         dispatch!(run(grains, domain, gravity, dt, step))
     }
