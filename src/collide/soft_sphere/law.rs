@@ -185,6 +185,27 @@ pub fn linear_end_force(k: f64, damp: f64, ov: f64, ov_prev: f64, u: f64) -> f64
 /// The linear law is homogeneous in the impact speed, so the result holds at any speed.
 pub fn linear_discrete_restitution(c: f64, theta: f64, phase: f64) -> f64 {
     let h = theta;
+    discrete_restitution(
+        h,
+        phase,
+        |ov, ov_prev, u| linear_start_force(1.0, c, ov, ov_prev, u, h),
+        |ov, u| ov + c * u,
+        |ov, ov_prev, u| linear_end_force(1.0, c, ov, ov_prev, u),
+    )
+}
+
+/// The binary collision of the discrete scheme in its own time unit, shared by both laws:
+/// `start`, `body` and `end` are the law's force at a contact's first evaluation, while it
+/// lasts and at its last (each given the overlap, the previous overlap where it takes one, and
+/// the approach speed). Returns the speed after the collision (the restitution, the impact
+/// speed being 1).
+fn discrete_restitution(
+    h: f64,
+    phase: f64,
+    start: impl Fn(f64, f64, f64) -> f64,
+    body: impl Fn(f64, f64) -> f64,
+    end: impl Fn(f64, f64, f64) -> f64,
+) -> f64 {
     let s = 1.0;
     let (mut d, mut v, mut f) = (s + (2.0 - phase) * h, -1.0f64, 0.0f64);
     let max_steps = (200.0 / h) as usize + 10;
@@ -195,9 +216,9 @@ pub fn linear_discrete_restitution(c: f64, theta: f64, phase: f64) -> f64 {
         let ov = s - d;
         let ov_prev = s - (d - v * h);
         if ov > 0.0 {
-            f = if ov_prev <= 0.0 { linear_start_force(1.0, c, ov, ov_prev, -vp, h) } else { ov - c * vp };
+            f = if ov_prev <= 0.0 { start(ov, ov_prev, -vp) } else { body(ov, -vp) };
         } else if ov_prev > 0.0 {
-            f = linear_end_force(1.0, c, ov, ov_prev, -v);
+            f = end(ov, ov_prev, -v);
             return v + f * h;
         } else {
             f = 0.0;
@@ -263,29 +284,13 @@ pub fn hertz_end_force(k: f64, damp: f64, ov: f64, ov_prev: f64, u: f64, h: f64)
 /// not on `u₀` otherwise: a contact's `θ` is known once its impact speed is, at its start.
 pub fn hertz_discrete_restitution(c: f64, theta: f64, phase: f64) -> f64 {
     let h = theta;
-    let s = 1.0;
-    let (mut d, mut v, mut f) = (s + (2.0 - phase) * h, -1.0f64, 0.0f64);
-    let max_steps = (200.0 / h) as usize + 10;
-    for _ in 0..max_steps {
-        v += f * h;
-        let vp = v + 0.5 * h * f;
-        d += v * h;
-        let ov = s - d;
-        let ov_prev = s - (d - v * h);
-        if ov > 0.0 {
-            f = if ov_prev <= 0.0 {
-                hertz_start_force(1.0, c, ov, ov_prev, -vp, h)
-            } else {
-                Hertz::eval(1.0, c, ov, -vp).force
-            };
-        } else if ov_prev > 0.0 {
-            f = hertz_end_force(1.0, c, ov, ov_prev, -v, h);
-            return v + f * h;
-        } else {
-            f = 0.0;
-        }
-    }
-    0.0
+    discrete_restitution(
+        h,
+        phase,
+        |ov, ov_prev, u| hertz_start_force(1.0, c, ov, ov_prev, u, h),
+        |ov, u| Hertz::eval(1.0, c, ov, u).force,
+        |ov, ov_prev, u| hertz_end_force(1.0, c, ov, ov_prev, u, h),
+    )
 }
 
 /// Contact phases averaged over in [`linear_calibrated_coefficient`].
