@@ -137,49 +137,20 @@ fn bad_adaptive_keys_are_refused_naming_the_key() {
 }
 
 /// A small cell of `scenes/rayleigh_taylor_2d.toml` (the same grains, collisions, gas and units;
-/// 16 l × 20 l, the packing ≈ 8 l thick; the cell of `tests/rayleigh_taylor.rs`).
-const RT_CELL: &str = r#"name = "rt_cell"
-dim = 2
-seed = 3
-[domain]
-size = [16.0, 20.0]
-[grains]
-init = "settled"
-settle_against = "top"
-count = 670
-diameter = [0.35, 0.5]
-[collisions]
-backend = "time_of_contact"
-restitution = 0.8
-resting = "contact_dynamics"
-sleep = true
-dt = "adaptive"
-[gas]
-phi_min = 0.25
-solver = "implicit"
-tolerance = 1e-6
-top = "closed"
-wall_deposit = "accessible"
-[units]
-grain_diameter = 1.4e-4
-grain_density = 2500.0
-gas_viscosity = 1.8e-5
-pressure = 1e5
-gravity = 9.81
-lattice = 2.8e-4
-[run]
-duration = 2.0
-output_every = 1.0
-[output]
-frames = false
-"#;
+/// 16 l × 20 l, the packing ≈ 8 l thick; the cell of `tests/rayleigh_taylor.rs`), adaptive dt.
+fn rt_cell() -> String {
+    let text = common::rt_cell("rt_cell", 2, "[16.0, 20.0]", 670, 2.0);
+    let adaptive = text.replacen("sleep = true\n", "sleep = true\ndt = \"adaptive\"\n", 1);
+    assert_ne!(adaptive, text, "the cell's [collisions] table moved");
+    adaptive
+}
 
 #[test]
 fn the_gas_bound_reads_a_settled_packing_at_most_at_close_packing() {
     use grainflow::gas::fields::carman_kozeny;
     use grainflow::space::random_close_packing;
     use grainflow::timestep::{GAS_RELAXATION_FRACTION, Limit};
-    let mut built = build::<2>(RT_CELL);
+    let mut built = build::<2>(&rt_cell());
     let fixed = built.derived.dt;
     let sim = &mut built.sim;
     sim.advance().unwrap(); // the first step deposits the packing on the lattice
@@ -207,7 +178,7 @@ fn the_gas_bound_reads_a_settled_packing_at_most_at_close_packing() {
     // and the run: fewer steps than the fixed dt's, overlaps under 1 % of a diameter
     let dir = tempdir("adaptive_rt_cell");
     let sc = dir.join("scene.toml");
-    std::fs::write(&sc, RT_CELL).unwrap();
+    std::fs::write(&sc, rt_cell()).unwrap();
     let mut steps = Vec::new();
     for (tag, dt) in [("adaptive", "\"adaptive\"".to_string()), ("fixed", format!("{fixed:e}"))] {
         let out = dir.join(tag);

@@ -3,50 +3,8 @@
 //! roughens from the packing's own disorder (nothing is perturbed), the front detector is exact
 //! on a constructed field, and the Family–Vicsek fitter recovers known exponents.
 mod common;
-use common::{build, grainflow, tempdir};
+use common::{build, grainflow, rt_cell as cell, tempdir};
 use grainflow::diagnostics::front;
-
-/// A small cell of the shipped scenes (the same grains, collisions, gas and units; closed box):
-/// `name`, `dim`, box `size`, grain `count` and run `duration` vary.
-fn cell(name: &str, dim: usize, size: &str, count: usize, duration: f64) -> String {
-    format!(
-        r#"
-name = "{name}"
-dim = {dim}
-seed = 3
-[domain]
-size = {size}
-[grains]
-init = "settled"
-settle_against = "top"
-count = {count}
-diameter = [0.35, 0.5]
-[collisions]
-backend = "time_of_contact"
-restitution = 0.8
-resting = "contact_dynamics"
-sleep = true
-[gas]
-phi_min = 0.25
-solver = "implicit"
-tolerance = 1e-6
-top = "closed"
-wall_deposit = "accessible"
-[units]
-grain_diameter = 1.4e-4
-grain_density = 2500.0
-gas_viscosity = 1.8e-5
-pressure = 1e5
-gravity = 9.81
-lattice = 2.8e-4
-[run]
-duration = {duration:.1}
-output_every = 1.0
-[output]
-frames = false
-"#
-    )
-}
 
 /// A small cell of the shipped 2D scene: 16 l × 20 l, the packing ≈ 8 l thick.
 fn cell_2d() -> String {
