@@ -96,7 +96,7 @@ pub struct TimeOfContact<const D: usize> {
     /// The contact search's per-chunk lists ([`search`]).
     search: search::ChunkLists<Contact<D>>,
     /// Collisions per contact a step may make before it is refused
-    /// ([`collision_cap_per_contact`]; 0: not yet computed).
+    /// ([`collision_cap_per_contact`]; 0: not yet computed for these grains).
     cap_per_contact: u64,
 }
 
@@ -344,6 +344,8 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
 
     fn invalidate(&mut self) {
         self.verlet.invalidate();
+        // the grains may have been replaced: their smallest diameter with them
+        self.cap_per_contact = 0;
         // the impulses are keyed by storage slot: grains moved or reordered outside start cold
         if let Some(r) = self.resting.as_mut() {
             r.reset();
@@ -417,7 +419,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             let sleep = self.sleep.as_ref();
             rest.begin(&self.contacts, grains, gravity, dt, |i| sleep.is_some_and(|s| s.is_asleep(i)));
         }
-        if rebuilt || self.cap_per_contact == 0 {
+        if self.cap_per_contact == 0 {
             self.cap_per_contact = collision_cap_per_contact(grains, domain);
         }
         let limit = self.cap_per_contact * (self.contacts.len() as u64) + 10_000;
