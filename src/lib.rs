@@ -153,6 +153,7 @@
 // `allow(missing_docs)` below: their remaining items are issue 17's open work.
 #[allow(missing_docs)]
 pub mod collide;
+pub mod comm;
 pub mod decomp;
 #[allow(missing_docs)]
 pub mod diagnostics;

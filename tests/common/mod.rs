@@ -1,6 +1,8 @@
 #![allow(dead_code)]
 use grainflow::scene::{self, Built};
 
+pub mod ranks;
+
 /// Build a scene from TOML text (paths relative to the crate root).
 pub fn build<const D: usize>(text: &str) -> Built<D> {
     let spec = scene::parse(text, &[]).expect("scene parses");

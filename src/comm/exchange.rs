@@ -1,0 +1,167 @@
+//! Migration and ghosts across the rank slabs' faces.
+//!
+//! A rank's grains ([`Local`]) are its owned grains, in ascending global id, followed by its
+//! ghosts: copies of the neighbours' grains within the interaction range of its slab, those
+//! from below then those from above, each in ascending id. Both exchanges are one
+//! [`Comm::shift`] with the two neighbours; with blocks instead of slabs they become one shift
+//! per axis in turn, so that corner ghosts travel through the face neighbours.
+
+use super::{Comm, CommError, RankSlabs, record};
+use crate::grains::{Grains, PermuteWork};
+
+/// A rank's grains: `grains[..owned]` its own, the rest ghosts.
+#[derive(Clone, Debug, Default)]
+pub struct Local<const D: usize> {
+    /// Owned grains (ascending id), then ghosts.
+    pub grains: Grains<D>,
+    /// Number of owned grains.
+    pub owned: usize,
+}
+
+/// The message buffers and scratch of the exchanges (kept between steps: no allocation once
+/// they have grown).
+#[derive(Clone, Debug, Default)]
+pub struct Exchange<const D: usize> {
+    down: Vec<u8>,
+    up: Vec<u8>,
+    from_below: Vec<u8>,
+    from_above: Vec<u8>,
+    perm: Vec<u32>,
+    work: PermuteWork<D>,
+}
+
+/// What one exchange moved, in grains and bytes sent by this rank.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Traffic {
+    /// Grains sent down and up.
+    pub grains: [usize; 2],
+    /// Bytes sent down and up.
+    pub bytes: [usize; 2],
+}
+
+impl<const D: usize> Local<D> {
+    /// The grains of `all` that rank `comm.rank()` owns, in ascending id; no ghosts yet.
+    pub fn scatter(all: &Grains<D>, slabs: &RankSlabs, rank: usize) -> Self {
+        let mut perm: Vec<u32> =
+            (0..all.len() as u32).filter(|&i| slabs.owner(all.pos[i as usize][D - 1]) == rank).collect();
+        perm.sort_by_key(|&i| all.id[i as usize]);
+        let mut grains = all.clone();
+        grains.permute(&perm, &mut PermuteWork::default());
+        let owned = grains.len();
+        Self { grains, owned }
+    }
+
+    /// Drop the ghosts.
+    pub fn drop_ghosts(&mut self, work: &mut Exchange<D>) {
+        let perm = &mut work.perm;
+        perm.clear();
+        perm.extend(0..self.owned as u32);
+        self.grains.permute(perm, &mut work.work);
+    }
+}
+
+/// Move every owned grain whose centre left this rank's slab to the neighbour rank that owns
+/// it now, with all its fields; ghosts are dropped. Afterwards the owned grains are again in
+/// ascending id. A grain that crossed more than one face is refused ([`CommError::TooFar`]).
+pub fn migrate<const D: usize>(
+    comm: &impl Comm,
+    slabs: &RankSlabs,
+    local: &mut Local<D>,
+    x: &mut Exchange<D>,
+) -> Result<Traffic, CommError> {
+    let rank = comm.rank();
+    local.drop_ghosts(x);
+    let g = &mut local.grains;
+    x.down.clear();
+    x.up.clear();
+    x.perm.clear();
+    let mut sent = [0, 0];
+    let mut refused = None;
+    for i in 0..g.len() {
+        let z = g.pos[i][D - 1];
+        let to = slabs.owner(z);
+        if to == rank {
+            x.perm.push(i as u32);
+        } else if to + 1 == rank {
+            record::push(g, i, &mut x.down);
+            sent[0] += 1;
+        } else if to == rank + 1 {
+            record::push(g, i, &mut x.up);
+            sent[1] += 1;
+        } else if refused.is_none() {
+            refused = Some(CommError::TooFar { id: g.id[i], z, from: rank, to });
+        }
+    }
+    // every rank learns whether one refused before any waits for a message
+    if comm.max(if refused.is_some() { 1.0 } else { 0.0 })? > 0.0 {
+        return Err(refused.unwrap_or(CommError::Elsewhere { rank }));
+    }
+    g.permute(&x.perm, &mut x.work);
+    comm.shift(&x.down, &x.up, &mut x.from_below, &mut x.from_above)?;
+    record::extend(g, &x.from_below, rank.wrapping_sub(1))?;
+    record::extend(g, &x.from_above, rank + 1)?;
+    // ascending id again (the arrivals are interleaved with the stayers by id)
+    x.perm.clear();
+    x.perm.extend(0..g.len() as u32);
+    let ids = &g.id;
+    x.perm.sort_unstable_by_key(|&i| ids[i as usize]);
+    g.permute(&x.perm, &mut x.work);
+    local.owned = g.len();
+    Ok(Traffic { grains: sent, bytes: [x.down.len(), x.up.len()] })
+}
+
+/// Refresh the ghosts: every owned grain within `range` of a face between two ranks is copied
+/// to the rank across it (replacing the ghosts of the last call). `range` is the interaction
+/// reach; no slab may be thinner (the ghosts come from the face neighbours only).
+pub fn ghosts<const D: usize>(
+    comm: &impl Comm,
+    slabs: &RankSlabs,
+    local: &mut Local<D>,
+    range: f64,
+    x: &mut Exchange<D>,
+) -> Result<Traffic, CommError> {
+    let rank = comm.rank();
+    // every rank holds every slab: all reach the same verdict, none is left waiting
+    if let Some((thin, thickness)) = slabs.thinnest().filter(|&(_, t)| t < range && comm.size() > 1) {
+        return Err(CommError::SlabTooThin { rank: thin, thickness, range });
+    }
+    local.drop_ghosts(x);
+    let (lo, hi) = slabs.bounds(rank);
+    let g = &mut local.grains;
+    x.down.clear();
+    x.up.clear();
+    let mut sent = [0, 0];
+    for i in 0..local.owned {
+        let z = g.pos[i][D - 1];
+        if rank > 0 && z < lo + range {
+            record::push(g, i, &mut x.down);
+            sent[0] += 1;
+        }
+        if rank + 1 < comm.size() && z >= hi - range {
+            record::push(g, i, &mut x.up);
+            sent[1] += 1;
+        }
+    }
+    comm.shift(&x.down, &x.up, &mut x.from_below, &mut x.from_above)?;
+    record::extend(g, &x.from_below, rank.wrapping_sub(1))?;
+    record::extend(g, &x.from_above, rank + 1)?;
+    Ok(Traffic { grains: sent, bytes: [x.down.len(), x.up.len()] })
+}
+
+/// Every rank's owned grains gathered at rank 0 in ascending id (`None` on the other ranks):
+/// the state that outputs and diagnostics read, whatever the rank count.
+pub fn gather<const D: usize>(comm: &impl Comm, local: &Local<D>) -> Result<Option<Grains<D>>, CommError> {
+    let mut bytes = Vec::with_capacity(local.owned * record::record_len(D));
+    for i in 0..local.owned {
+        record::push(&local.grains, i, &mut bytes);
+    }
+    let Some(parts) = comm.gather(&bytes)? else { return Ok(None) };
+    let mut all = Grains::<D>::default();
+    for (from, part) in parts.iter().enumerate() {
+        record::extend(&mut all, part, from)?;
+    }
+    let mut perm: Vec<u32> = (0..all.len() as u32).collect();
+    perm.sort_unstable_by_key(|&i| all.id[i as usize]);
+    all.permute(&perm, &mut PermuteWork::default());
+    Ok(Some(all))
+}

@@ -1,0 +1,117 @@
+//! Ranks as threads of one process: the [`Comm`] of tests and studies that need no MPI
+//! library. Each rank runs the same closure on its own thread; neighbours talk through
+//! channels, collectives meet at a barrier.
+
+use std::sync::mpsc::{Receiver, Sender, channel};
+use std::sync::{Arc, Barrier, Mutex};
+
+use super::{Comm, CommError};
+
+/// The slots the collectives meet in.
+struct Meeting {
+    barrier: Barrier,
+    values: Mutex<Vec<f64>>,
+    parts: Mutex<Vec<Vec<u8>>>,
+}
+
+/// One rank of [`LocalComm::run`].
+pub struct LocalComm {
+    rank: usize,
+    size: usize,
+    to_below: Option<Sender<Vec<u8>>>,
+    to_above: Option<Sender<Vec<u8>>>,
+    from_below: Option<Receiver<Vec<u8>>>,
+    from_above: Option<Receiver<Vec<u8>>>,
+    meeting: Arc<Meeting>,
+}
+
+impl LocalComm {
+    /// Run `f` on `ranks` ranks, each on its own thread; the results in rank order.
+    pub fn run<R: Send>(ranks: usize, f: impl Fn(LocalComm) -> R + Sync) -> Vec<R> {
+        let ranks = ranks.max(1);
+        let meeting = Arc::new(Meeting {
+            barrier: Barrier::new(ranks),
+            values: Mutex::new(vec![0.0; ranks]),
+            parts: Mutex::new(vec![Vec::new(); ranks]),
+        });
+        // face r sits between ranks r and r + 1: one channel each way
+        let (mut up_tx, mut up_rx): (Vec<_>, Vec<_>) =
+            (0..ranks - 1).map(|_| channel()).map(|(t, r)| (Some(t), Some(r))).unzip();
+        let (mut down_tx, mut down_rx): (Vec<_>, Vec<_>) =
+            (0..ranks - 1).map(|_| channel()).map(|(t, r)| (Some(t), Some(r))).unzip();
+        let comms: Vec<LocalComm> = (0..ranks)
+            .map(|r| LocalComm {
+                rank: r,
+                size: ranks,
+                to_above: (r + 1 < ranks).then(|| up_tx[r].take()).flatten(),
+                from_below: (r > 0).then(|| up_rx[r - 1].take()).flatten(),
+                to_below: (r > 0).then(|| down_tx[r - 1].take()).flatten(),
+                from_above: (r + 1 < ranks).then(|| down_rx[r].take()).flatten(),
+                meeting: Arc::clone(&meeting),
+            })
+            .collect();
+        std::thread::scope(|s| {
+            let handles: Vec<_> = comms.into_iter().map(|c| s.spawn(|| f(c))).collect();
+            handles.into_iter().map(|h| h.join().expect("a rank thread panicked")).collect()
+        })
+    }
+}
+
+fn recv(rx: &Option<Receiver<Vec<u8>>>, into: &mut Vec<u8>, peer: usize) -> Result<(), CommError> {
+    into.clear();
+    if let Some(rx) = rx {
+        *into = rx.recv().map_err(|_| CommError::Disconnected { peer })?;
+    }
+    Ok(())
+}
+
+impl Comm for LocalComm {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn size(&self) -> usize {
+        self.size
+    }
+    fn shift(
+        &self,
+        down: &[u8],
+        up: &[u8],
+        from_below: &mut Vec<u8>,
+        from_above: &mut Vec<u8>,
+    ) -> Result<(), CommError> {
+        if let Some(tx) = &self.to_below {
+            tx.send(down.to_vec()).map_err(|_| CommError::Disconnected { peer: self.rank - 1 })?;
+        }
+        if let Some(tx) = &self.to_above {
+            tx.send(up.to_vec()).map_err(|_| CommError::Disconnected { peer: self.rank + 1 })?;
+        }
+        recv(&self.from_below, from_below, self.rank.wrapping_sub(1))?;
+        recv(&self.from_above, from_above, self.rank + 1)
+    }
+    fn max(&self, x: f64) -> Result<f64, CommError> {
+        let m = &self.meeting;
+        m.values.lock().expect("no rank panics holding the slots")[self.rank] = x;
+        m.barrier.wait();
+        let out = m
+            .values
+            .lock()
+            .expect("no rank panics holding the slots")
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        m.barrier.wait();
+        Ok(out)
+    }
+    fn gather(&self, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>>>, CommError> {
+        let m = &self.meeting;
+        m.parts.lock().expect("no rank panics holding the slots")[self.rank] = bytes.to_vec();
+        m.barrier.wait();
+        let out =
+            (self.rank == 0).then(|| std::mem::take(&mut *m.parts.lock().expect("no rank panics holding the slots")));
+        if self.rank == 0 {
+            m.parts.lock().expect("no rank panics holding the slots").resize(self.size, Vec::new());
+        }
+        m.barrier.wait();
+        Ok(out)
+    }
+}

@@ -1,0 +1,136 @@
+//! # Ranks: one scene across processes
+//!
+//! The box is cut along its vertical axis into one slab per rank ([`RankSlabs`]), the slab
+//! faces on lattice cell faces, so that a rank owns the grains and the lattice nodes inside its
+//! slab — the blocks of [`crate::decomp`], now owned by processes instead of threads
+//! (`docs/model.md` §16). What crosses a face goes through a [`Comm`]:
+//!
+//! - **migration** ([`exchange::migrate`]): a grain whose centre left the slab moves, with every
+//!   field it carries, to the neighbour rank, identified by its global id;
+//! - **ghosts** ([`exchange::ghosts`]): copies of the grains within the interaction range of a
+//!   face, appended after the owned grains of the neighbour.
+//!
+//! Every rank keeps its owned grains in ascending id, and ghosts in the order (from below, then
+//! from above) each ascending in id: the local order, and so everything computed from it, follows
+//! from the state and the slabs, never from the message timing.
+//!
+//! A [`Comm`] is a rank's view of the others: [`Single`] (one rank), [`local::LocalComm`] (ranks
+//! as threads of one process, for tests and studies without an MPI library) and, with the `mpi`
+//! feature, `mpi::MpiComm` (one rank per MPI process, `mpirun -n K`).
+
+pub mod exchange;
+pub mod local;
+#[cfg(feature = "mpi")]
+pub mod mpi;
+pub mod record;
+pub mod slabs;
+
+pub use slabs::RankSlabs;
+
+/// Why a rank could not go on.
+#[derive(Debug, thiserror::Error)]
+pub enum CommError {
+    /// The decomposition does not fit the box.
+    #[error("ranks: {ranks} ranks cannot split {layers} lattice cell layers (at most one rank per layer)")]
+    TooManyRanks {
+        /// Ranks asked for.
+        ranks: usize,
+        /// Cell layers along the vertical axis.
+        layers: usize,
+    },
+    /// A grain crossed more than one slab in one exchange.
+    #[error(
+        "ranks: grain {id} at height {z} left rank {from} for rank {to}: a grain may cross one slab face per exchange (a smaller step, or fewer ranks)"
+    )]
+    TooFar {
+        /// Global id of the grain.
+        id: u32,
+        /// Its height.
+        z: f64,
+        /// The rank it left.
+        from: usize,
+        /// The rank whose slab holds it.
+        to: usize,
+    },
+    /// A slab is thinner than the interaction range: its ghosts would come from beyond the
+    /// face neighbours.
+    #[error(
+        "ranks: the slab of rank {rank} is {thickness} thick, less than the interaction range {range} (fewer ranks)"
+    )]
+    SlabTooThin {
+        /// The rank of the thinnest slab.
+        rank: usize,
+        /// Its thickness.
+        thickness: f64,
+        /// The interaction range.
+        range: f64,
+    },
+    /// Another rank refused the exchange (its own error says why).
+    #[error("ranks: rank {rank} stops because another rank refused the exchange")]
+    Elsewhere {
+        /// This rank.
+        rank: usize,
+    },
+    /// A message could not be decoded.
+    #[error("ranks: a message from rank {from} is malformed: {what}")]
+    Malformed {
+        /// The sending rank.
+        from: usize,
+        /// What was wrong.
+        what: &'static str,
+    },
+    /// A peer rank went away.
+    #[error("ranks: rank {peer} went away")]
+    Disconnected {
+        /// The rank that is gone.
+        peer: usize,
+    },
+}
+
+/// One rank's view of the ranks: point-to-point exchange with the slab neighbours and the few
+/// collectives a step needs. Reductions that enter the results are never summed by rank (the
+/// sum would depend on the rank count): values are gathered and reduced in a fixed order.
+pub trait Comm {
+    /// This rank, `0..size`.
+    fn rank(&self) -> usize;
+    /// Number of ranks.
+    fn size(&self) -> usize;
+    /// Send `down` to rank − 1 and `up` to rank + 1 (nothing where there is no neighbour);
+    /// receive into `from_below` what rank − 1 sent up and into `from_above` what rank + 1 sent
+    /// down (cleared first; left empty where there is no neighbour).
+    fn shift(
+        &self,
+        down: &[u8],
+        up: &[u8],
+        from_below: &mut Vec<u8>,
+        from_above: &mut Vec<u8>,
+    ) -> Result<(), CommError>;
+    /// The largest of every rank's `x` (exact in any order).
+    fn max(&self, x: f64) -> Result<f64, CommError>;
+    /// Every rank's `bytes`, in rank order, at rank 0 (`None` on the others).
+    fn gather(&self, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>>>, CommError>;
+}
+
+/// The one rank of a run in one process.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Single;
+
+impl Comm for Single {
+    fn rank(&self) -> usize {
+        0
+    }
+    fn size(&self) -> usize {
+        1
+    }
+    fn shift(&self, _: &[u8], _: &[u8], from_below: &mut Vec<u8>, from_above: &mut Vec<u8>) -> Result<(), CommError> {
+        from_below.clear();
+        from_above.clear();
+        Ok(())
+    }
+    fn max(&self, x: f64) -> Result<f64, CommError> {
+        Ok(x)
+    }
+    fn gather(&self, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>>>, CommError> {
+        Ok(Some(vec![bytes.to_vec()]))
+    }
+}

@@ -1,0 +1,82 @@
+//! One rank per MPI process (`mpirun -n K`), on rsmpi (feature `mpi`).
+//!
+//! The neighbour shift pairs the ranks across each face in two rounds (faces `2k | 2k+1`, then
+//! `2k+1 | 2k+2`); in each pair the lower rank sends first and the upper receives first, so that
+//! blocking sends of any size cannot deadlock.
+
+use mpi::topology::SimpleCommunicator;
+use mpi::traits::*;
+
+use super::{Comm, CommError};
+
+/// The world communicator of an initialised MPI [`mpi::environment::Universe`].
+pub struct MpiComm {
+    world: SimpleCommunicator,
+}
+
+impl MpiComm {
+    /// The world of `universe` (keep the universe alive while this is used: dropping it
+    /// finalises MPI).
+    pub fn new(universe: &mpi::environment::Universe) -> Self {
+        Self { world: universe.world() }
+    }
+}
+
+impl MpiComm {
+    /// Exchange with the rank above (`up` to it, its message to `from_above`) or below.
+    fn pair(&self, other: usize, send: &[u8], into: &mut Vec<u8>, send_first: bool) {
+        let p = self.world.process_at_rank(other as i32);
+        if send_first {
+            p.send(send);
+            *into = p.receive_vec::<u8>().0;
+        } else {
+            *into = p.receive_vec::<u8>().0;
+            p.send(send);
+        }
+    }
+}
+
+impl Comm for MpiComm {
+    fn rank(&self) -> usize {
+        self.world.rank() as usize
+    }
+    fn size(&self) -> usize {
+        self.world.size() as usize
+    }
+    fn shift(
+        &self,
+        down: &[u8],
+        up: &[u8],
+        from_below: &mut Vec<u8>,
+        from_above: &mut Vec<u8>,
+    ) -> Result<(), CommError> {
+        let (r, k) = (self.rank(), self.size());
+        from_below.clear();
+        from_above.clear();
+        for round in 0..2 {
+            // this round's face above r (if r is the lower rank of a pair) or below (upper rank)
+            if r % 2 == round && r + 1 < k {
+                self.pair(r + 1, up, from_above, true);
+            } else if r % 2 != round && r > 0 {
+                self.pair(r - 1, down, from_below, false);
+            }
+        }
+        Ok(())
+    }
+    fn max(&self, x: f64) -> Result<f64, CommError> {
+        let mut out = x;
+        self.world.all_reduce_into(&x, &mut out, mpi::collective::SystemOperation::max());
+        Ok(out)
+    }
+    fn gather(&self, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>>>, CommError> {
+        if self.rank() != 0 {
+            self.world.process_at_rank(0).send(bytes);
+            return Ok(None);
+        }
+        let mut parts = vec![bytes.to_vec()];
+        for r in 1..self.size() {
+            parts.push(self.world.process_at_rank(r as i32).receive_vec::<u8>().0);
+        }
+        Ok(Some(parts))
+    }
+}

@@ -1,0 +1,114 @@
+//! The rank slabs: the vertical axis cut at lattice cell faces, one slab per rank.
+
+use super::CommError;
+
+/// One slab of whole lattice cell layers per rank along the last (vertical) axis: rank `r`
+/// owns `z ∈ [planes[r], planes[r + 1])` (the first slab from −∞, the last to +∞, so that a
+/// grain is always owned), the planes at cell faces `j l` with `j = ⌊r J / K⌋` for `J` cell
+/// layers and `K` ranks — the split of [`crate::decomp::Slabs`] by layers.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RankSlabs {
+    /// `K + 1` planes; the first and last are the box's floor and lid.
+    planes: Vec<f64>,
+}
+
+impl RankSlabs {
+    /// `ranks` slabs of a box of height `height` on a lattice of spacing `cell`.
+    pub fn try_new(height: f64, cell: f64, ranks: usize) -> Result<Self, CommError> {
+        let layers = (height / cell).round().max(1.0) as usize;
+        if ranks == 0 || ranks > layers {
+            return Err(CommError::TooManyRanks { ranks, layers });
+        }
+        let planes = (0..=ranks).map(|r| (r * layers / ranks) as f64 * cell).collect();
+        Ok(Self { planes })
+    }
+
+    /// `ranks` slabs of about equal grain counts: `layer_counts[j]` grains in cell layer `j`
+    /// (of spacing `cell`), every slab at least one layer. The counts are integers summed over
+    /// the ranks, so every rank places the same planes.
+    pub fn try_balanced(layer_counts: &[u64], cell: f64, ranks: usize) -> Result<Self, CommError> {
+        let layers = layer_counts.len();
+        if ranks == 0 || ranks > layers {
+            return Err(CommError::TooManyRanks { ranks, layers });
+        }
+        let total: u64 = layer_counts.iter().sum();
+        let mut planes = vec![0.0];
+        let mut below = 0u64;
+        for (j, &c) in layer_counts.iter().enumerate() {
+            below += c;
+            let r = planes.len();
+            // room for the ranks still to place, one layer each
+            let left = layers - (j + 1);
+            if r < ranks && (below * ranks as u64 >= r as u64 * total || left == ranks - r) {
+                planes.push((j + 1) as f64 * cell);
+            }
+        }
+        planes.push(layers as f64 * cell);
+        Ok(Self { planes })
+    }
+
+    /// Grains per cell layer of spacing `cell` in a box of height `height`, from heights `z`.
+    pub fn layer_counts(z: impl Iterator<Item = f64>, height: f64, cell: f64) -> Vec<u64> {
+        let layers = (height / cell).round().max(1.0) as usize;
+        let mut counts = vec![0u64; layers];
+        for z in z {
+            counts[((z / cell).max(0.0) as usize).min(layers - 1)] += 1;
+        }
+        counts
+    }
+
+    /// Number of ranks.
+    pub fn ranks(&self) -> usize {
+        self.planes.len() - 1
+    }
+
+    /// The rank owning height `z`.
+    #[inline]
+    pub fn owner(&self, z: f64) -> usize {
+        // interior planes only: below the floor is rank 0's, above the lid the last rank's
+        let interior = &self.planes[1..self.planes.len() - 1];
+        interior.partition_point(|&p| p <= z)
+    }
+
+    /// The thinnest slab: its rank and thickness (`None` with one rank, whose slab is the box).
+    pub fn thinnest(&self) -> Option<(usize, f64)> {
+        (0..self.ranks())
+            .map(|r| (r, self.planes[r + 1] - self.planes[r]))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .filter(|_| self.ranks() > 1)
+    }
+
+    /// Rank `r`'s slab `[lo, hi)` (the box's floor and lid for the outer faces).
+    pub fn bounds(&self, r: usize) -> (f64, f64) {
+        (self.planes[r], self.planes[r + 1])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn planes_on_cell_faces_cover_the_box_once() {
+        let s = RankSlabs::try_new(84.0, 1.0, 3).unwrap();
+        assert_eq!(s.ranks(), 3);
+        assert_eq!(s.bounds(0), (0.0, 28.0));
+        assert_eq!(s.bounds(2), (56.0, 84.0));
+        assert_eq!(s.owner(-1.0), 0);
+        assert_eq!(s.owner(27.999), 0);
+        assert_eq!(s.owner(28.0), 1);
+        assert_eq!(s.owner(90.0), 2);
+        let err = RankSlabs::try_new(4.0, 1.0, 5).unwrap_err();
+        assert!(err.to_string().contains("5 ranks cannot split 4 lattice cell layers"), "{err}");
+        // a bed in the bottom of a tall box: equal grain counts, one layer at least each
+        let counts = [10, 10, 10, 10, 0, 0, 0, 0];
+        let b = RankSlabs::try_balanced(&counts, 1.0, 2).unwrap();
+        assert_eq!((b.bounds(0), b.bounds(1)), ((0.0, 2.0), (2.0, 8.0)));
+        let b = RankSlabs::try_balanced(&counts, 0.5, 4).unwrap();
+        assert_eq!(b.bounds(3), (1.5, 4.0));
+        let b = RankSlabs::try_balanced(&[0, 0, 0, 40], 1.0, 3).unwrap();
+        assert_eq!((b.bounds(0), b.bounds(1), b.bounds(2)), ((0.0, 2.0), (2.0, 3.0), (3.0, 4.0)));
+        let err = RankSlabs::try_balanced(&counts, 1.0, 9).unwrap_err();
+        assert!(err.to_string().contains("9 ranks cannot split 8 lattice cell layers"), "{err}");
+    }
+}

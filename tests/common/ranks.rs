@@ -1,0 +1,120 @@
+//! The rank-exchange checks shared by `tests/ranks.rs` (ranks as threads) and
+//! `tests/mpi_ranks.rs` (ranks as MPI processes).
+#![allow(dead_code)]
+
+use grainflow::comm::exchange::{self, Exchange, Local};
+use grainflow::comm::{Comm, RankSlabs};
+use grainflow::grains::{Grains, PermuteWork};
+
+/// The states of a run every `every` τ for `duration` τ, each sorted by id.
+pub fn trajectory<const D: usize>(text: &str, every: f64, duration: f64) -> (Vec<Grains<D>>, f64, f64) {
+    let mut built = super::build::<D>(text);
+    let by_id = |g: &Grains<D>| {
+        let mut g = g.clone();
+        let mut perm: Vec<u32> = (0..g.len() as u32).collect();
+        perm.sort_by_key(|&i| g.id[i as usize]);
+        g.permute(&perm, &mut PermuteWork::default());
+        g
+    };
+    let mut states = vec![by_id(&built.sim.grains)];
+    let samples = (duration / every).round() as usize;
+    for k in 1..=samples {
+        while built.sim.time() < k as f64 * every {
+            built.sim.advance().expect("the one-process run steps");
+        }
+        states.push(by_id(&built.sim.grains));
+    }
+    let range = 2.0 * states[0].max_radius() * 1.1;
+    (states, built.sim.domain.size[D - 1], range)
+}
+
+pub fn bits<const D: usize>(g: &Grains<D>, i: usize) -> Vec<u64> {
+    let mut b: Vec<u64> = [g.pos[i], g.vel[i], g.accel[i]]
+        .iter()
+        .flat_map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+        .collect();
+    b.extend([g.radius[i].to_bits(), g.mass[i].to_bits(), g.tag[i] as u64, g.id[i] as u64, g.collisions[i]]);
+    b
+}
+
+/// The rank slabs of `states[0]`: `ranks` slabs of about equal grain counts on cells of 1 l.
+pub fn slabs<const D: usize>(states: &[Grains<D>], height: f64, ranks: usize) -> RankSlabs {
+    let counts = RankSlabs::layer_counts(states[0].pos.iter().map(|x| x[D - 1]), height, 1.0);
+    RankSlabs::try_balanced(&counts, 1.0, ranks).expect("the box splits")
+}
+
+/// Run the exchanges along `states` as rank `comm.rank()` and check every invariant; returns
+/// the grains this rank sent by migration (down, up) and the bytes of its ghosts, all steps.
+pub fn check_exchanges_on<const D: usize>(
+    comm: &impl Comm,
+    states: &[Grains<D>],
+    slabs: &RankSlabs,
+    range: f64,
+) -> ([usize; 2], usize) {
+    {
+        let (ranks, rank) = (comm.size(), comm.rank());
+        let (lo, hi) = slabs.bounds(rank);
+        let mut local = Local::scatter(&states[0], slabs, rank);
+        let mut x = Exchange::default();
+        let (mut migrated, mut ghost_bytes) = ([0, 0], 0);
+        for (step, state) in states.iter().enumerate() {
+            if step > 0 {
+                // the step: the owned grains take the one-process run's new state
+                let g = &mut local.grains;
+                for i in 0..local.owned {
+                    let k = g.id[i] as usize;
+                    (g.pos[i], g.vel[i], g.accel[i]) = (state.pos[k], state.vel[k], state.accel[k]);
+                    g.collisions[i] = state.collisions[k];
+                }
+                let t = exchange::migrate(comm, slabs, &mut local, &mut x).expect("migration");
+                migrated[0] += t.grains[0];
+                migrated[1] += t.grains[1];
+            }
+            let t = exchange::ghosts(comm, slabs, &mut local, range, &mut x).expect("ghosts");
+            ghost_bytes += t.bytes[0] + t.bytes[1];
+            let g = &local.grains;
+            let z = |k: usize| state.pos[k][D - 1];
+            // owned: exactly the slab's grains, ascending id, the run's bits
+            let mine: Vec<u32> = (0..state.len()).filter(|&k| slabs.owner(z(k)) == rank).map(|k| k as u32).collect();
+            assert_eq!(&g.id[..local.owned], &mine[..], "rank {rank} of {ranks}, step {step}: owned set");
+            for i in 0..local.owned {
+                assert_eq!(
+                    bits(g, i),
+                    bits(state, g.id[i] as usize),
+                    "rank {rank}, step {step}: grain {} bits",
+                    g.id[i]
+                );
+            }
+            // ghosts: exactly the others' grains within range of the slab, below then above
+            let below: Vec<u32> = (0..state.len())
+                .filter(|&k| slabs.owner(z(k)) + 1 == rank && z(k) >= lo - range)
+                .map(|k| k as u32)
+                .collect();
+            let above: Vec<u32> = (0..state.len())
+                .filter(|&k| slabs.owner(z(k)) == rank + 1 && z(k) < hi + range)
+                .map(|k| k as u32)
+                .collect();
+            let ghosts: Vec<u32> = below.iter().chain(&above).copied().collect();
+            assert_eq!(&g.id[local.owned..], &ghosts[..], "rank {rank} of {ranks}, step {step}: ghosts");
+            for i in local.owned..g.len() {
+                assert_eq!(
+                    bits(g, i),
+                    bits(state, g.id[i] as usize),
+                    "rank {rank}, step {step}: ghost {} bits",
+                    g.id[i]
+                );
+            }
+        }
+        // gathered at rank 0: the one-process state
+        let all = exchange::gather(comm, &local).expect("gather");
+        assert_eq!(all.is_some(), rank == 0);
+        if let Some(all) = all {
+            let last = states.last().unwrap();
+            assert_eq!(all.len(), last.len());
+            for k in 0..all.len() {
+                assert_eq!(bits(&all, k), bits(last, k), "gathered grain {k}");
+            }
+        }
+        (migrated, ghost_bytes)
+    }
+}

@@ -1,0 +1,82 @@
+//! The rank exchanges across MPI processes (feature `mpi`): run by `cargo test --features mpi`,
+//! each test starts itself again under `mpirun -n 2` (and 3) and checks, on every rank, what
+//! `tests/ranks.rs` checks with ranks as threads — the owned sets, the ghosts and the gathered
+//! state against the one-process run, bit for bit. `GRAINFLOW_MPIRUN` overrides the launcher
+//! (default `mpirun`, with `--allow-run-as-root --oversubscribe`).
+#![cfg(feature = "mpi")]
+
+mod common;
+
+use common::ranks::{check_exchanges_on, slabs, trajectory};
+use grainflow::comm::Comm;
+use grainflow::comm::mpi::MpiComm;
+
+/// Set in the processes `mpirun` starts.
+const CHILD: &str = "GRAINFLOW_MPI_CHILD";
+
+/// In the parent: run test `name` of this binary on `ranks` MPI processes and require success.
+/// In a child: false (the caller runs the body).
+fn launched(name: &str, ranks: usize) -> bool {
+    if std::env::var_os(CHILD).is_some() {
+        return false;
+    }
+    let launcher = std::env::var("GRAINFLOW_MPIRUN").unwrap_or_else(|_| "mpirun".into());
+    let exe = std::env::current_exe().expect("the test binary's path");
+    let out = std::process::Command::new(&launcher)
+        .args(["--allow-run-as-root", "--oversubscribe", "-n", &ranks.to_string()])
+        .args(["-x", CHILD])
+        .arg(&exe)
+        .args(["--exact", name, "--nocapture", "--test-threads", "1"])
+        .env(CHILD, "1")
+        .output()
+        .unwrap_or_else(|e| panic!("{launcher} could not start ({e}): install openmpi-bin"));
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "{name} on {ranks} ranks failed:\n{text}");
+    // every rank ran the test body and passed it
+    assert_eq!(text.matches("test result: ok. 1 passed").count(), ranks, "{name} on {ranks} ranks:\n{text}");
+    true
+}
+
+const POUR_2D: &str = r#"
+dim = 2
+seed = 3
+[domain]
+size = [12.0, 16.0]
+[grains]
+init = "random"
+count = 400
+diameter = [0.35, 0.5]
+[collisions]
+backend = "soft_sphere"
+restitution = 0.8
+[physics]
+froude = 1.0
+[run]
+duration = 1.0
+output_every = 1.0
+"#;
+
+fn pour_on_mpi_ranks() {
+    let universe = mpi::initialize().expect("MPI initialises once");
+    let comm = MpiComm::new(&universe);
+    // every rank computes the one-process reference itself (the same bits on each)
+    let (states, height, range) = trajectory::<2>(POUR_2D, 0.01, 1.5);
+    let slabs = slabs(&states, height, comm.size());
+    let (migrated, ghost_bytes) = check_exchanges_on(&comm, &states, &slabs, range);
+    println!("rank {} of {}: migrated {migrated:?}, ghost bytes {ghost_bytes}", comm.rank(), comm.size());
+    assert!(ghost_bytes > 0, "every rank of a split pour has ghosts to send");
+}
+
+#[test]
+fn pour_on_2_ranks() {
+    if !launched("pour_on_2_ranks", 2) {
+        pour_on_mpi_ranks();
+    }
+}
+
+#[test]
+fn pour_on_3_ranks() {
+    if !launched("pour_on_3_ranks", 3) {
+        pour_on_mpi_ranks();
+    }
+}

@@ -1,0 +1,122 @@
+//! The rank decomposition (`grainflow::comm`) on the states users run: a dry pour from the
+//! packer (grains raining through the slab faces) and the settler's bed, split over 1–4 ranks
+//! run as threads ([`LocalComm`]). Each step every rank takes its owned grains' new states from
+//! the one-process run, then migrates and refreshes its ghosts; after each exchange:
+//! - the owned sets partition the grains, each rank owning exactly the grains in its slab, in
+//!   ascending id, with the one-process run's bits;
+//! - each rank's ghosts are exactly the other ranks' grains within the range of its slab;
+//! - the grains gathered at rank 0 are the one-process state, bit for bit.
+
+mod common;
+
+use common::ranks::{check_exchanges_on, slabs, trajectory};
+use grainflow::comm::exchange::{self, Exchange, Local};
+use grainflow::comm::local::LocalComm;
+use grainflow::comm::{Comm, CommError, RankSlabs};
+
+/// The exchanges along `states` on `ranks` ranks run as threads: each rank's traffic.
+fn check_exchanges<const D: usize>(
+    states: &[grainflow::grains::Grains<D>],
+    height: f64,
+    range: f64,
+    ranks: usize,
+) -> Vec<([usize; 2], usize)> {
+    let slabs = slabs(states, height, ranks);
+    LocalComm::run(ranks, |comm| check_exchanges_on(&comm, states, &slabs, range))
+}
+
+/// A dry pour: the packer's random grains falling under gravity onto the floor.
+const POUR_2D: &str = r#"
+dim = 2
+seed = 3
+[domain]
+size = [12.0, 16.0]
+[grains]
+init = "random"
+count = 400
+diameter = [0.35, 0.5]
+[collisions]
+backend = "soft_sphere"
+restitution = 0.8
+[physics]
+froude = 1.0
+[run]
+duration = 1.0
+output_every = 1.0
+"#;
+
+#[test]
+fn a_pour_migrates_through_the_faces_and_the_ghosts_follow_2d() {
+    let (states, height, range) = trajectory::<2>(POUR_2D, 0.01, 1.5);
+    // the pour falls: grains have crossed faces downwards, not upwards
+    let mut total_down = 0;
+    for ranks in 1..=4 {
+        let out = check_exchanges(&states, height, range, ranks);
+        let down: usize = out.iter().map(|o| o.0[0]).sum();
+        let up: usize = out.iter().map(|o| o.0[1]).sum();
+        if ranks == 1 {
+            assert_eq!((down, up, out[0].1), (0, 0, 0), "one rank sends nothing");
+        } else {
+            assert!(down > 10 * up.max(1) || up == 0 && down > 0, "{ranks} ranks: {down} grains went down, {up} up");
+        }
+        total_down += down;
+    }
+    assert!(total_down > 0);
+}
+
+#[test]
+fn the_settlers_bed_keeps_its_ghosts_3d() {
+    let text = r#"
+dim = 3
+seed = 2
+[domain]
+size = [3.0, 3.0, 8.0]
+[grains]
+init = "settled"
+count = 500
+diameter = [0.4, 0.5]
+[collisions]
+backend = "time_of_contact"
+restitution = 0.8
+[physics]
+froude = 1.0
+[run]
+duration = 1.0
+output_every = 1.0
+"#;
+    let (states, height, range) = trajectory::<3>(text, 0.01, 0.3);
+    for ranks in [1, 2, 3] {
+        let out = check_exchanges(&states, height, range, ranks);
+        if ranks > 1 {
+            assert!(out.iter().all(|o| o.1 > 0), "every face through a bed has ghosts: {out:?}");
+        }
+    }
+}
+
+#[test]
+fn a_grain_that_jumps_a_slab_is_refused_on_every_rank() {
+    let (states, height, range) = trajectory::<2>(POUR_2D, 0.01, 0.0);
+    let slabs = RankSlabs::try_new(height, 1.0, 4).unwrap();
+    assert_eq!(slabs.bounds(3), (12.0, 16.0));
+    let errors = LocalComm::run(4, |comm| {
+        let mut local = Local::scatter(&states[0], &slabs, comm.rank());
+        let mut x = Exchange::default();
+        exchange::ghosts(&comm, &slabs, &mut local, range, &mut x).unwrap();
+        if comm.rank() == 3 && local.owned > 0 {
+            local.grains.pos[0][1] = 0.5; // from the top slab to the bottom one
+        }
+        exchange::migrate(&comm, &slabs, &mut local, &mut x).unwrap_err()
+    });
+    let texts: Vec<String> = errors.iter().map(ToString::to_string).collect();
+    assert!(matches!(errors[3], CommError::TooFar { from: 3, to: 0, .. }), "{}", texts[3]);
+    assert!(texts[3].contains("may cross one slab face per exchange"), "{}", texts[3]);
+    for e in &errors[..3] {
+        assert!(matches!(e, CommError::Elsewhere { .. }), "{e}");
+    }
+    // a range wider than a slab is refused by all, before any message
+    let thin = LocalComm::run(4, |comm| {
+        let mut local = Local::scatter(&states[0], &slabs, comm.rank());
+        exchange::ghosts(&comm, &slabs, &mut local, 5.0, &mut Exchange::default()).unwrap_err().to_string()
+    });
+    assert!(thin.iter().all(|t| t.contains("less than the interaction range 5")), "{thin:?}");
+}
