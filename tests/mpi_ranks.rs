@@ -80,3 +80,39 @@ fn pour_on_3_ranks() {
         pour_on_mpi_ranks();
     }
 }
+
+fn pressure_on_mpi_ranks() {
+    use common::ranks::{gas_bed, pressure_case, solve_in_one_process, solve_on_rank};
+    let universe = mpi::initialize().expect("MPI initialises once");
+    let comm = MpiComm::new(&universe);
+    let case = pressure_case::<2>(&gas_bed(2, 64), 20);
+    let (want, x) = solve_in_one_process(&case);
+    let (out, rows) = solve_on_rank(&comm, &case);
+    assert_eq!((out.iterations, out.relative_residual.to_bits()), (want.iterations, want.relative_residual.to_bits()));
+    let team = grainflow::comm::RankTeam::try_new(&comm, case.matrix.starts.len() - 1).unwrap();
+    let own = team.owned();
+    let mine = &x[case.matrix.starts[own.start]..case.matrix.starts[own.end]];
+    let differ = rows.iter().zip(mine).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
+    assert_eq!(differ, 0, "rank {}: {differ} rows differ from one process", comm.rank());
+    println!(
+        "rank {} of {}: {} rows, {} iterations, the one-process bits",
+        comm.rank(),
+        comm.size(),
+        rows.len(),
+        out.iterations
+    );
+}
+
+#[test]
+fn pressure_on_2_ranks() {
+    if !launched("pressure_on_2_ranks", 2) {
+        pressure_on_mpi_ranks();
+    }
+}
+
+#[test]
+fn pressure_on_3_ranks() {
+    if !launched("pressure_on_3_ranks", 3) {
+        pressure_on_mpi_ranks();
+    }
+}

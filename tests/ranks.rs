@@ -120,3 +120,37 @@ fn a_grain_that_jumps_a_slab_is_refused_on_every_rank() {
     });
     assert!(thin.iter().all(|t| t.contains("less than the interaction range 5")), "{thin:?}");
 }
+
+/// The pressure solve over ranks (PCG, block MIC(0) with its coarse level): on 1–4 ranks the
+/// iterations, the residuals and every row of the solution are the one-process solve's bits.
+fn pressure_same_on_any_ranks<const D: usize>(text: &str, max_ranks: usize) {
+    use common::ranks::{pressure_case, solve_in_one_process, solve_on_rank};
+    let case = pressure_case::<D>(text, 20);
+    let blocks = case.matrix.starts.len() - 1;
+    assert!(blocks >= max_ranks, "{blocks} blocks");
+    let (want, x) = solve_in_one_process(&case);
+    assert!(want.converged && want.iterations > 3, "{want:?}");
+    eprintln!("{blocks} blocks, {} rows, {} iterations", x.len(), want.iterations);
+    for ranks in 1..=max_ranks {
+        let parts = LocalComm::run(ranks, |comm| solve_on_rank(&comm, &case));
+        let mut rows = Vec::new();
+        for (out, part) in &parts {
+            assert_eq!(out.iterations, want.iterations, "{ranks} ranks");
+            assert_eq!(out.relative_residual.to_bits(), want.relative_residual.to_bits(), "{ranks} ranks");
+            rows.extend_from_slice(part);
+        }
+        assert_eq!(rows.len(), x.len());
+        let differ = rows.iter().zip(&x).filter(|(a, b)| a.to_bits() != b.to_bits()).count();
+        assert_eq!(differ, 0, "{ranks} ranks: {differ} of {} rows differ from one process", x.len());
+    }
+}
+
+#[test]
+fn the_pressure_solve_is_the_same_on_any_number_of_ranks_2d() {
+    pressure_same_on_any_ranks::<2>(&common::ranks::gas_bed(2, 64), 4);
+}
+
+#[test]
+fn the_pressure_solve_is_the_same_on_any_number_of_ranks_3d() {
+    pressure_same_on_any_ranks::<3>(&common::ranks::gas_bed(3, 72), 3);
+}

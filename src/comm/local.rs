@@ -114,4 +114,12 @@ impl Comm for LocalComm {
         m.barrier.wait();
         Ok(out)
     }
+    fn all_gather(&self, bytes: &[u8]) -> Result<Vec<Vec<u8>>, CommError> {
+        let m = &self.meeting;
+        m.parts.lock().expect("no rank panics holding the slots")[self.rank] = bytes.to_vec();
+        m.barrier.wait();
+        let out = m.parts.lock().expect("no rank panics holding the slots").clone();
+        m.barrier.wait();
+        Ok(out)
+    }
 }

@@ -24,8 +24,10 @@ pub mod local;
 pub mod mpi;
 pub mod record;
 pub mod slabs;
+pub mod team;
 
 pub use slabs::RankSlabs;
+pub use team::RankTeam;
 
 /// Why a rank could not go on.
 #[derive(Debug, thiserror::Error)]
@@ -109,6 +111,26 @@ pub trait Comm {
     fn max(&self, x: f64) -> Result<f64, CommError>;
     /// Every rank's `bytes`, in rank order, at rank 0 (`None` on the others).
     fn gather(&self, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>>>, CommError>;
+    /// Every rank's `bytes`, in rank order, on every rank.
+    fn all_gather(&self, bytes: &[u8]) -> Result<Vec<Vec<u8>>, CommError>;
+}
+
+/// `values` as little-endian bytes, appended to `out`.
+pub fn put_f64s(values: &[f64], out: &mut Vec<u8>) {
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+}
+
+/// The numbers of `bytes` (little-endian) into `out`; false if the lengths do not match.
+pub fn get_f64s(bytes: &[u8], out: &mut [f64]) -> bool {
+    if bytes.len() != 8 * out.len() {
+        return false;
+    }
+    for (v, b) in out.iter_mut().zip(bytes.chunks_exact(8)) {
+        *v = f64::from_le_bytes(b.try_into().expect("8 bytes"));
+    }
+    true
 }
 
 /// The one rank of a run in one process.
@@ -132,5 +154,8 @@ impl Comm for Single {
     }
     fn gather(&self, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>>>, CommError> {
         Ok(Some(vec![bytes.to_vec()]))
+    }
+    fn all_gather(&self, bytes: &[u8]) -> Result<Vec<Vec<u8>>, CommError> {
+        Ok(vec![bytes.to_vec()])
     }
 }

@@ -79,4 +79,18 @@ impl Comm for MpiComm {
         }
         Ok(Some(parts))
     }
+    fn all_gather(&self, bytes: &[u8]) -> Result<Vec<Vec<u8>>, CommError> {
+        let k = self.size();
+        let mine = bytes.len() as i32;
+        let mut counts = vec![0i32; k];
+        self.world.all_gather_into(&mine, &mut counts[..]);
+        let displs: Vec<i32> = counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c))).collect();
+        let total = counts.iter().sum::<i32>() as usize;
+        let mut all = vec![0u8; total];
+        {
+            let mut partition = mpi::datatype::PartitionMut::new(&mut all[..], &counts[..], &displs[..]);
+            self.world.all_gather_varcount_into(bytes, &mut partition);
+        }
+        Ok((0..k).map(|r| all[displs[r] as usize..(displs[r] + counts[r]) as usize].to_vec()).collect())
+    }
 }

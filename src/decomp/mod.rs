@@ -26,6 +26,7 @@
 //! the natural extension for wide, flat boxes.
 
 pub mod exec;
+pub mod team;
 
 use std::ops::Range;
 

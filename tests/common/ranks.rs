@@ -118,3 +118,90 @@ pub fn check_exchanges_on<const D: usize>(
         (migrated, ghost_bytes)
     }
 }
+
+/// A pressure system from a run: the settler's bed under gas, `steps` coupled steps in, then
+/// the backward-Euler matrix of the next step, its right-hand side and the warm start `P^n`.
+pub struct PressureCase {
+    pub matrix: grainflow::gas::pressure::matrix::SystemMatrix,
+    pub rhs: Vec<f64>,
+    pub start: Vec<f64>,
+}
+
+pub fn pressure_case<const D: usize>(text: &str, steps: u64) -> PressureCase {
+    use grainflow::gas::pressure::matrix::SystemMatrix;
+    let mut built = super::build::<D>(text);
+    built.sim.advance_steps(steps).expect("the coupled run steps");
+    let dt = built.sim.dt;
+    let gas = built.sim.gas.as_ref().expect("a scene with gas");
+    let system = gas.system();
+    let mut matrix = SystemMatrix::new(system);
+    matrix.assemble(system, dt, 1.0);
+    let start = gas.pressure().to_vec();
+    let mut rhs = vec![0.0; start.len()];
+    matrix.rhs(system, &start, dt, 1.0, &mut rhs);
+    PressureCase { matrix, rhs, start }
+}
+
+/// Solve `case` with PCG and block MIC(0) on the blocks `comm`'s rank owns: the outcome and
+/// the rank's rows of the solution.
+pub fn solve_on_rank(comm: &impl Comm, case: &PressureCase) -> (grainflow::gas::pressure::pcg::PcgOutcome, Vec<f64>) {
+    use grainflow::comm::RankTeam;
+    use grainflow::gas::pressure::Preconditioner;
+    use grainflow::gas::pressure::pcg::Pcg;
+    let m = &case.matrix;
+    let team = RankTeam::try_new(comm, m.starts.len() - 1).expect("a block per rank");
+    let mut pcg = Pcg::new(m, Preconditioner::BlockMic0);
+    assert!(pcg.distributable());
+    pcg.factor_on(&team, m);
+    let mut x = case.start.clone();
+    let out = pcg.solve_on(&team, m, &case.rhs, &mut x, 1e-10, 1000);
+    let own = team.owned();
+    (out, x[m.starts[own.start]..m.starts[own.end]].to_vec())
+}
+
+/// The one-process solve of `case` (threads), the reference.
+pub fn solve_in_one_process(case: &PressureCase) -> (grainflow::gas::pressure::pcg::PcgOutcome, Vec<f64>) {
+    use grainflow::gas::pressure::Preconditioner;
+    use grainflow::gas::pressure::pcg::Pcg;
+    let mut pcg = Pcg::new(&case.matrix, Preconditioner::BlockMic0);
+    pcg.factor(&case.matrix);
+    let mut x = case.start.clone();
+    let out = pcg.solve(&case.matrix, &case.rhs, &mut x, 1e-10, 1000);
+    (out, x)
+}
+
+/// A gas-fluidized bed from the settler, small enough for a test: `dim` 2 or 3, its lattice
+/// cut into blocks of `block_nodes` nodes.
+pub fn gas_bed(dim: usize, block_nodes: usize) -> String {
+    let (size, count) = if dim == 2 { ("[20.0, 30.0]", 900) } else { ("[5.0, 5.0, 12.0]", 700) };
+    format!(
+        r#"
+dim = {dim}
+seed = 5
+[domain]
+size = {size}
+[grains]
+init = "settled"
+count = {count}
+diameter = [0.35, 0.5]
+[collisions]
+backend = "time_of_contact"
+restitution = 0.8
+[physics]
+froude = 1.0
+[gas]
+peclet = 2e-4
+solver = "implicit"
+preconditioner = "block_mic0"
+block_nodes = {block_nodes}
+[[gas.injection]]
+region = "bottom"
+volume = 20.0
+start = 0.0
+end = 1.0
+[run]
+duration = 1.0
+output_every = 1.0
+"#
+    )
+}

@@ -32,6 +32,7 @@ use super::coarse::Coarse;
 use super::matrix::SystemMatrix;
 use super::wavefront::{SharedVec, Wavefront};
 use crate::decomp::exec::{self, PerBlock, Rows};
+use crate::decomp::team::{Team, Threads};
 
 impl Preconditioner {
     fn omega(self) -> Option<f64> {
@@ -111,6 +112,19 @@ impl Pcg {
     /// natural-order factorisations: in a pipelined sweep). Falls back to the unmodified
     /// pivot when a modified one is not positive.
     pub fn factor(&mut self, m: &SystemMatrix) {
+        self.factor_on(&Threads, m)
+    }
+
+    /// True if the preconditioner acts block by block, so that the blocks can be owned by
+    /// different ranks ([`Self::factor_on`], [`Self::solve_on`] with a rank team): Jacobi and
+    /// block MIC(0). The natural-order sweeps of (M)IC(0) run on the threads of one process.
+    pub fn distributable(&self) -> bool {
+        self.preconditioner.blocked()
+    }
+
+    /// [`Self::factor`] on the blocks `team` owns (the natural-order factorisations: on the
+    /// threads of this process only, see [`Self::distributable`]).
+    pub fn factor_on<T: Team>(&mut self, team: &T, m: &SystemMatrix) {
         let omega = self.preconditioner.omega();
         let blocks = &self.blocks;
         let (fill, fill_ptr) = (&self.fill, &self.fill_ptr);
@@ -135,7 +149,7 @@ impl Pcg {
                 None => &mut no_coarse[..],
             };
             let data = (&mut self.inv_d[..], PerBlock(entries, if coarse_on { 2 } else { 0 }));
-            exec::for_each(blocks, data, &|blk, (inv_d, entries): (&mut [f64], PerBlock<'_, f64>)| {
+            team.for_each(blocks, data, &|blk, (inv_d, entries): (&mut [f64], PerBlock<'_, f64>)| {
                 let (lo, hi) = (blocks[blk], blocks[blk + 1]);
                 if coarse_on {
                     // E_bb and E_{b,b+1} over the unknown rows (none refers to a Dirichlet one)
@@ -167,7 +181,7 @@ impl Pcg {
             Rows { ptr: &self.lower.ptr, val: &mut self.lower.val[..] },
             Rows { ptr: &self.upper.ptr, val: &mut self.upper.val[..] },
         );
-        exec::for_each(starts, data, &|blk, (lower, upper): (Rows<'_, f64>, Rows<'_, f64>)| {
+        team.for_each(starts, data, &|blk, (lower, upper): (Rows<'_, f64>, Rows<'_, f64>)| {
             for (src, rows) in [(lower_src, lower), (upper_src, upper)] {
                 let base = rows.ptr[0];
                 for (li, i) in (starts[blk]..starts[blk + 1]).enumerate() {
@@ -178,6 +192,7 @@ impl Pcg {
             }
         });
         if let Some(c) = &mut self.coarse {
+            team.share(&mut c.entries, 2);
             c.factor();
         }
     }
@@ -300,7 +315,14 @@ impl Pcg {
 
     /// `z = P⁻¹ r` over all blocks, without the coarse level; returns `r · z` (summed in the
     /// blocks' tree) and, with `coarse`, writes the coarse residual `R r`.
-    fn precondition(&self, m: &SystemMatrix, r: &[f64], z: &mut [f64], coarse: Option<&mut Coarse>) -> f64 {
+    fn precondition<T: Team>(
+        &self,
+        team: &T,
+        m: &SystemMatrix,
+        r: &[f64],
+        z: &mut [f64],
+        coarse: Option<&mut Coarse>,
+    ) -> f64 {
         if let Some(wave) = &self.wave {
             return self.precondition_pipelined(wave, &m.starts, r, z);
         }
@@ -309,25 +331,47 @@ impl Pcg {
             Some(c) => (&mut c.residual[..], 1),
             None => (&mut [][..], 0),
         };
-        exec::sum(blocks, (z, PerBlock(rc, stride)), &|b, (z, rc): (&mut [f64], PerBlock<'_, f64>)| {
-            let (lo, hi) = (blocks[b], blocks[b + 1]);
-            if stride == 1 {
-                rc.0[0] = unknown_sum(m, lo, &r[lo..hi]);
-            }
-            self.precondition_block(lo, &r[lo..hi], z)
-        })
+        let rz =
+            team.sum(blocks, (z, PerBlock(&mut rc[..], stride)), &|b, (z, rc): (&mut [f64], PerBlock<'_, f64>)| {
+                let (lo, hi) = (blocks[b], blocks[b + 1]);
+                if stride == 1 {
+                    rc.0[0] = unknown_sum(m, lo, &r[lo..hi]);
+                }
+                self.precondition_block(lo, &r[lo..hi], z)
+            });
+        if stride == 1 {
+            team.share(rc, 1);
+        }
+        rz
     }
 
     /// Solve `M x = b` from the initial guess in `x`.
     pub fn solve(&mut self, m: &SystemMatrix, b: &[f64], x: &mut [f64], tol: f64, max_iterations: usize) -> PcgOutcome {
+        self.solve_on(&Threads, m, b, x, tol, max_iterations)
+    }
+
+    /// [`Self::solve`] on the blocks `team` owns: the rows of `x` outside them (but one node
+    /// layer either side) are neither read nor written; every reduction is the fixed tree over
+    /// all blocks, so the iterates are those of one process, bit for bit. Needs a
+    /// [`Self::distributable`] preconditioner unless `team` owns every block.
+    pub fn solve_on<T: Team>(
+        &mut self,
+        team: &T,
+        m: &SystemMatrix,
+        b: &[f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iterations: usize,
+    ) -> PcgOutcome {
         let starts = &m.starts;
+        team.halo(starts, m.layer, x);
         let mut r = std::mem::take(&mut self.r);
         let mut z = std::mem::take(&mut self.z);
         let mut d = std::mem::take(&mut self.d);
         let mut q = std::mem::take(&mut self.q);
         let mut coarse = self.coarse.take();
         // r = b - M x; ‖b‖², ‖r‖²
-        let [bb, mut rr] = exec::sums(starts, &mut r[..], &|blk, r: &mut [f64]| {
+        let [bb, mut rr] = team.sums(starts, &mut r[..], &|blk, r: &mut [f64]| {
             let (mut bb, mut rr) = (0.0, 0.0);
             for (ri, i) in r.iter_mut().zip(starts[blk]..) {
                 *ri = b[i] - m.row_dot(i, x);
@@ -347,15 +391,16 @@ impl Pcg {
             // the block preconditioners fuse into the residual update (one pass per iteration)
             let fused = self.preconditioner.blocked();
             if rr > target {
-                let mut rz = self.precondition(m, &r, &mut z, coarse.as_deref_mut());
+                let mut rz = self.precondition(team, m, &r, &mut z, coarse.as_deref_mut());
                 if let Some(c) = &mut coarse {
                     rz += c.solve();
                 }
-                direction(m, &mut d, &z, None, coarse.as_deref());
+                direction(team, m, &mut d, &z, None, coarse.as_deref());
                 while iterations < max_iterations {
                     iterations += 1;
-                    // q = M d, d·q
-                    let dq = exec::sum(starts, &mut q[..], &|blk, q: &mut [f64]| {
+                    // q = M d, d·q (d one layer beyond the owned blocks first)
+                    team.halo(starts, m.layer, &mut d);
+                    let dq = team.sum(starts, &mut q[..], &|blk, q: &mut [f64]| {
                         let lo = starts[blk];
                         for (qi, i) in q.iter_mut().zip(lo..) {
                             *qi = m.row_dot(i, &d);
@@ -370,7 +415,7 @@ impl Pcg {
                     };
                     let data = (&mut x[..], &mut r[..], &mut z[..], PerBlock(rc, stride));
                     type Piece<'a> = (&'a mut [f64], &'a mut [f64], &'a mut [f64], PerBlock<'a, f64>);
-                    let [rr_new, rz_new] = exec::sums(starts, data, &|blk, (x, r, z, rc): Piece<'_>| {
+                    let [rr_new, rz_new] = team.sums(starts, data, &|blk, (x, r, z, rc): Piece<'_>| {
                         let lo = starts[blk];
                         let hi = lo + x.len();
                         let rr = update(alpha, &d[lo..hi], &q[lo..hi], x, r);
@@ -386,13 +431,14 @@ impl Pcg {
                     if rr <= target {
                         break;
                     }
-                    let mut rz_new = if fused { rz_new } else { self.precondition(m, &r, &mut z, None) };
+                    let mut rz_new = if fused { rz_new } else { self.precondition(team, m, &r, &mut z, None) };
                     if let Some(c) = &mut coarse {
+                        team.share(&mut c.residual, 1);
                         rz_new += c.solve();
                     }
                     let beta = rz_new / rz;
                     rz = rz_new;
-                    direction(m, &mut d, &z, Some(beta), coarse.as_deref());
+                    direction(team, m, &mut d, &z, Some(beta), coarse.as_deref());
                 }
             }
             let relative = rr.sqrt() / bnorm;
@@ -481,9 +527,16 @@ fn unknown_sum(m: &SystemMatrix, lo: usize, r: &[f64]) -> f64 {
 
 /// The search direction `d = z + Rᵀ e + β d` (`e` the coarse correction, if any; `β = None`:
 /// the first direction, `d = z + Rᵀ e`).
-fn direction(m: &SystemMatrix, d: &mut [f64], z: &[f64], beta: Option<f64>, coarse: Option<&Coarse>) {
+fn direction<T: Team>(
+    team: &T,
+    m: &SystemMatrix,
+    d: &mut [f64],
+    z: &[f64],
+    beta: Option<f64>,
+    coarse: Option<&Coarse>,
+) {
     let starts = &m.starts;
-    exec::for_each(starts, d, &|blk, d: &mut [f64]| {
+    team.for_each(starts, d, &|blk, d: &mut [f64]| {
         let lo = starts[blk];
         let z = &z[lo..lo + d.len()];
         match (coarse, beta) {

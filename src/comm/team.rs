@@ -1,0 +1,115 @@
+//! The ranks as a [`Team`]: each rank owns a run of the decomposition's blocks, computes
+//! their leaves, and the leaves of every block meet on every rank before the fixed tree
+//! combines them — so a solver written against [`Team`] gives one process's bits on any
+//! number of ranks.
+
+use std::cell::RefCell;
+use std::ops::Range;
+
+use super::{Comm, CommError, get_f64s, put_f64s};
+use crate::decomp::exec::{self, Split};
+use crate::decomp::team::{Team, fold, owned_leaves};
+
+/// Rank `r` owns blocks `first[r]..first[r + 1]`, `first[r] = ⌊r B / K⌋` for `B` blocks
+/// and `K` ranks.
+pub struct RankTeam<'c, C: Comm> {
+    comm: &'c C,
+    first: Vec<usize>,
+    leaves: RefCell<Vec<f64>>,
+    buf: RefCell<[Vec<u8>; 4]>,
+}
+
+impl<'c, C: Comm> RankTeam<'c, C> {
+    /// The ranks of `comm` over `blocks` blocks (at least one block per rank).
+    pub fn try_new(comm: &'c C, blocks: usize) -> Result<Self, CommError> {
+        let k = comm.size();
+        if blocks < k {
+            return Err(CommError::TooManyRanks { ranks: k, layers: blocks });
+        }
+        let first = (0..=k).map(|r| r * blocks / k).collect();
+        Ok(Self { comm, first, leaves: RefCell::default(), buf: RefCell::default() })
+    }
+
+    /// The blocks this rank owns.
+    pub fn owned(&self) -> Range<usize> {
+        let r = self.comm.rank();
+        self.first[r]..self.first[r + 1]
+    }
+
+    /// The blocks rank `r` owns.
+    pub fn owned_by(&self, r: usize) -> Range<usize> {
+        self.first[r]..self.first[r + 1]
+    }
+}
+
+/// A failed exchange inside a solver is another rank's failure showing here (a rank that
+/// went away, or a malformed message): nothing this rank can recover.
+fn lost(e: CommError) -> ! {
+    panic!("the ranks lost each other inside a solve: {e}")
+}
+
+impl<C: Comm> Team for RankTeam<'_, C> {
+    fn sums<S: Split, const N: usize>(
+        &self,
+        start: &[usize],
+        data: S,
+        f: &(impl Fn(usize, S) -> [f64; N] + Sync),
+    ) -> [f64; N] {
+        let blocks = start.len() - 1;
+        let mut leaves = self.leaves.borrow_mut();
+        leaves.resize(blocks * N, 0.0);
+        owned_leaves(start, self.owned(), data, &mut leaves, f);
+        self.share(&mut leaves, N);
+        fold(blocks, &|b| std::array::from_fn(|i| leaves[N * b + i]))
+    }
+
+    fn for_each<S: Split>(&self, start: &[usize], data: S, f: &(impl Fn(usize, S) + Sync)) {
+        let owned = self.owned();
+        exec::for_each(start, data, &|b, piece| {
+            if owned.contains(&b) {
+                f(b, piece)
+            }
+        });
+    }
+
+    fn share(&self, per_block: &mut [f64], stride: usize) {
+        let mut buf = self.buf.borrow_mut();
+        let mine = &mut buf[0];
+        mine.clear();
+        let own = self.owned();
+        put_f64s(&per_block[own.start * stride..own.end * stride], mine);
+        let parts = self.comm.all_gather(mine).unwrap_or_else(|e| lost(e));
+        for (r, part) in parts.iter().enumerate() {
+            let theirs = self.owned_by(r);
+            if !get_f64s(part, &mut per_block[theirs.start * stride..theirs.end * stride]) {
+                lost(CommError::Malformed { from: r, what: "a block share of the wrong length" });
+            }
+        }
+    }
+
+    fn halo(&self, start: &[usize], layer: usize, v: &mut [f64]) {
+        let (r, k) = (self.comm.rank(), self.comm.size());
+        if k == 1 {
+            return;
+        }
+        let own = self.owned();
+        let (lo, hi) = (start[own.start], start[own.end]);
+        let mut buf = self.buf.borrow_mut();
+        let [down, up, below, above] = &mut *buf;
+        down.clear();
+        up.clear();
+        if r > 0 {
+            put_f64s(&v[lo..lo + layer], down);
+        }
+        if r + 1 < k {
+            put_f64s(&v[hi - layer..hi], up);
+        }
+        self.comm.shift(down, up, below, above).unwrap_or_else(|e| lost(e));
+        if r > 0 && !get_f64s(below, &mut v[lo - layer..lo]) {
+            lost(CommError::Malformed { from: r - 1, what: "a ghost layer of the wrong length" });
+        }
+        if r + 1 < k && !get_f64s(above, &mut v[hi..hi + layer]) {
+            lost(CommError::Malformed { from: r + 1, what: "a ghost layer of the wrong length" });
+        }
+    }
+}
