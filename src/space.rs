@@ -114,3 +114,14 @@ pub fn radius_of_measure<const D: usize>(m: f64) -> f64 {
         _ => (3.0 * m / (4.0 * std::f64::consts::PI)).cbrt(),
     }
 }
+
+/// The coordinates of `v` as one slice of `D · v.len()` numbers, vector after vector (for
+/// exchanges that move node fields of vectors as numbers).
+pub fn flatten_mut<const D: usize>(v: &mut [Vector<D>]) -> &mut [f64] {
+    const { assert!(std::mem::size_of::<Vector<D>>() == D * std::mem::size_of::<f64>()) };
+    const { assert!(std::mem::align_of::<Vector<D>>() == std::mem::align_of::<f64>()) };
+    // SAFETY: `Vector<D>` is nalgebra's `SMatrix<f64, D, 1>`, a `#[repr(C)]` matrix over the
+    // `#[repr(transparent)]` `ArrayStorage<f64, D, 1>` = `[[f64; D]; 1]`: D contiguous f64 with
+    // f64 alignment (checked above), so a slice of them is `D · len` contiguous f64.
+    unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr().cast::<f64>(), v.len() * D) }
+}

@@ -116,3 +116,22 @@ fn pressure_on_3_ranks() {
         pressure_on_mpi_ranks();
     }
 }
+
+fn deposit_on_mpi_ranks() {
+    use common::ranks::{deposit_in_one_process_on, deposit_on_rank, sedimenting};
+    let universe = mpi::initialize().expect("MPI initialises once");
+    let comm = MpiComm::new(&universe);
+    let text = sedimenting(3, 72);
+    let (bits, nodes) = deposit_on_rank::<3>(&comm, &text, 20);
+    let want = deposit_in_one_process_on::<3>(&text, 20, Some(nodes.clone()));
+    let differ = bits.iter().zip(&want).filter(|(a, b)| a != b).count();
+    assert_eq!((bits.len(), differ), (want.len(), 0), "rank {}: nodes {nodes:?}", comm.rank());
+    println!("rank {} of {}: nodes {nodes:?}, the one-process deposit's bits", comm.rank(), comm.size());
+}
+
+#[test]
+fn deposit_on_2_ranks() {
+    if !launched("deposit_on_2_ranks", 2) {
+        deposit_on_mpi_ranks();
+    }
+}

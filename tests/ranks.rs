@@ -10,7 +10,7 @@
 mod common;
 
 use common::ranks::{check_exchanges_on, slabs, trajectory};
-use grainflow::comm::exchange::{self, Exchange, Local};
+use grainflow::comm::exchange::{self, Exchange, Local, centre_height};
 use grainflow::comm::local::LocalComm;
 use grainflow::comm::{Comm, CommError, RankSlabs};
 
@@ -99,13 +99,13 @@ fn a_grain_that_jumps_a_slab_is_refused_on_every_rank() {
     let slabs = RankSlabs::try_new(height, 1.0, 4).unwrap();
     assert_eq!(slabs.bounds(3), (12.0, 16.0));
     let errors = LocalComm::run(4, |comm| {
-        let mut local = Local::scatter(&states[0], &slabs, comm.rank());
+        let mut local = Local::scatter(&states[0], &slabs, comm.rank(), &centre_height);
         let mut x = Exchange::default();
-        exchange::ghosts(&comm, &slabs, &mut local, range, &mut x).unwrap();
+        exchange::ghosts(&comm, &slabs, &mut local, range, &centre_height, &mut x).unwrap();
         if comm.rank() == 3 && local.owned > 0 {
             local.grains.pos[0][1] = 0.5; // from the top slab to the bottom one
         }
-        exchange::migrate(&comm, &slabs, &mut local, &mut x).unwrap_err()
+        exchange::migrate(&comm, &slabs, &mut local, &centre_height, &mut x).unwrap_err()
     });
     let texts: Vec<String> = errors.iter().map(ToString::to_string).collect();
     assert!(matches!(errors[3], CommError::TooFar { from: 3, to: 0, .. }), "{}", texts[3]);
@@ -115,8 +115,10 @@ fn a_grain_that_jumps_a_slab_is_refused_on_every_rank() {
     }
     // a range wider than a slab is refused by all, before any message
     let thin = LocalComm::run(4, |comm| {
-        let mut local = Local::scatter(&states[0], &slabs, comm.rank());
-        exchange::ghosts(&comm, &slabs, &mut local, 5.0, &mut Exchange::default()).unwrap_err().to_string()
+        let mut local = Local::scatter(&states[0], &slabs, comm.rank(), &centre_height);
+        exchange::ghosts(&comm, &slabs, &mut local, 5.0, &centre_height, &mut Exchange::default())
+            .unwrap_err()
+            .to_string()
     });
     assert!(thin.iter().all(|t| t.contains("less than the interaction range 5")), "{thin:?}");
 }
@@ -153,4 +155,36 @@ fn the_pressure_solve_is_the_same_on_any_number_of_ranks_2d() {
 #[test]
 fn the_pressure_solve_is_the_same_on_any_number_of_ranks_3d() {
     pressure_same_on_any_ranks::<3>(&common::ranks::gas_bed(3, 72), 3);
+}
+
+/// The deposit over ranks: every node of every rank gets the fields and the assembled rows of
+/// eq. 8 that a deposit of all grains (in ascending id) gives in one process.
+fn deposit_same_on_any_ranks<const D: usize>(text: &str, max_ranks: usize) {
+    use common::ranks::{deposit_in_one_process, deposit_on_rank};
+    let want = deposit_in_one_process::<D>(text, 20);
+    for ranks in 1..=max_ranks {
+        let parts = LocalComm::run(ranks, |comm| deposit_on_rank::<D>(&comm, text, 20));
+        let got: Vec<u64> = parts.iter().flat_map(|(bits, _)| bits.iter().copied()).collect();
+        assert_eq!(got.len(), want.len(), "{ranks} ranks");
+        let differ = got.iter().zip(&want).filter(|(a, b)| a != b).count();
+        if differ > 0 {
+            let mut at = 0;
+            for (r, (bits, nodes)) in parts.iter().enumerate() {
+                let first = bits.iter().zip(&want[at..]).position(|(a, b)| a != b);
+                eprintln!("rank {r}: nodes {nodes:?}, {} numbers, first difference at {first:?}", bits.len());
+                at += bits.len();
+            }
+        }
+        assert_eq!(differ, 0, "{ranks} ranks: {differ} of {} numbers differ from one process", want.len());
+    }
+}
+
+#[test]
+fn the_deposit_is_the_same_on_any_number_of_ranks_2d() {
+    deposit_same_on_any_ranks::<2>(&common::ranks::gas_bed(2, 64), 4);
+}
+
+#[test]
+fn the_deposit_is_the_same_on_any_number_of_ranks_3d() {
+    deposit_same_on_any_ranks::<3>(&common::ranks::sedimenting(3, 72), 3);
 }

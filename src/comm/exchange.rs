@@ -1,5 +1,11 @@
 //! Migration and ghosts across the rank slabs' faces.
 //!
+//! Which slab a grain is in is read off its **key height** `h(i)` (a [`Key`]): its centre's
+//! height for the collisions ([`centre_height`]), the height of its halo point (eq. 13) when
+//! the ranks own the lattice cells that grains deposit into — the key must be the one the
+//! computation that is distributed uses, or a grain near a face is owned by one rank and
+//! deposited by another.
+//!
 //! A rank's grains ([`Local`]) are its owned grains, in ascending global id, followed by its
 //! ghosts: copies of the neighbours' grains within the interaction range of its slab, those
 //! from below then those from above, each in ascending id. Both exchanges are one
@@ -8,6 +14,15 @@
 
 use super::{Comm, CommError, RankSlabs, record};
 use crate::grains::{Grains, PermuteWork};
+
+/// The key height of grain slot `i`: where the slabs look for it.
+pub trait Key<const D: usize>: Fn(&Grains<D>, usize) -> f64 {}
+impl<const D: usize, F: Fn(&Grains<D>, usize) -> f64> Key<D> for F {}
+
+/// The height of a grain's centre.
+pub fn centre_height<const D: usize>(g: &Grains<D>, i: usize) -> f64 {
+    g.pos[i][D - 1]
+}
 
 /// A rank's grains: `grains[..owned]` its own, the rest ghosts.
 #[derive(Clone, Debug, Default)]
@@ -40,10 +55,9 @@ pub struct Traffic {
 }
 
 impl<const D: usize> Local<D> {
-    /// The grains of `all` that rank `comm.rank()` owns, in ascending id; no ghosts yet.
-    pub fn scatter(all: &Grains<D>, slabs: &RankSlabs, rank: usize) -> Self {
-        let mut perm: Vec<u32> =
-            (0..all.len() as u32).filter(|&i| slabs.owner(all.pos[i as usize][D - 1]) == rank).collect();
+    /// The grains of `all` that rank `rank` owns (by `key`), in ascending id; no ghosts yet.
+    pub fn scatter(all: &Grains<D>, slabs: &RankSlabs, rank: usize, key: &impl Key<D>) -> Self {
+        let mut perm: Vec<u32> = (0..all.len() as u32).filter(|&i| slabs.owner(key(all, i as usize)) == rank).collect();
         perm.sort_by_key(|&i| all.id[i as usize]);
         let mut grains = all.clone();
         grains.permute(&perm, &mut PermuteWork::default());
@@ -67,6 +81,7 @@ pub fn migrate<const D: usize>(
     comm: &impl Comm,
     slabs: &RankSlabs,
     local: &mut Local<D>,
+    key: &impl Key<D>,
     x: &mut Exchange<D>,
 ) -> Result<Traffic, CommError> {
     let rank = comm.rank();
@@ -78,7 +93,7 @@ pub fn migrate<const D: usize>(
     let mut sent = [0, 0];
     let mut refused = None;
     for i in 0..g.len() {
-        let z = g.pos[i][D - 1];
+        let z = key(g, i);
         let to = slabs.owner(z);
         if to == rank {
             x.perm.push(i as u32);
@@ -110,14 +125,16 @@ pub fn migrate<const D: usize>(
     Ok(Traffic { grains: sent, bytes: [x.down.len(), x.up.len()] })
 }
 
-/// Refresh the ghosts: every owned grain within `range` of a face between two ranks is copied
-/// to the rank across it (replacing the ghosts of the last call). `range` is the interaction
-/// reach; no slab may be thinner (the ghosts come from the face neighbours only).
+/// Refresh the ghosts: every owned grain whose key height lies within `range` of a face
+/// between two ranks is copied to the rank across it (replacing the ghosts of the last call).
+/// `range` is the reach of what the ghosts are for, in key heights; no slab may be thinner
+/// (the ghosts come from the face neighbours only).
 pub fn ghosts<const D: usize>(
     comm: &impl Comm,
     slabs: &RankSlabs,
     local: &mut Local<D>,
     range: f64,
+    key: &impl Key<D>,
     x: &mut Exchange<D>,
 ) -> Result<Traffic, CommError> {
     let rank = comm.rank();
@@ -132,7 +149,7 @@ pub fn ghosts<const D: usize>(
     x.up.clear();
     let mut sent = [0, 0];
     for i in 0..local.owned {
-        let z = g.pos[i][D - 1];
+        let z = key(g, i);
         if rank > 0 && z < lo + range {
             record::push(g, i, &mut x.down);
             sent[0] += 1;

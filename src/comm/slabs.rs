@@ -47,6 +47,12 @@ impl RankSlabs {
         Ok(Self { planes })
     }
 
+    /// Slabs between the given planes (ascending; the first the floor, the last the lid).
+    pub fn from_planes(planes: Vec<f64>) -> Self {
+        debug_assert!(planes.len() >= 2 && planes.windows(2).all(|w| w[0] < w[1]));
+        Self { planes }
+    }
+
     /// Grains per cell layer of spacing `cell` in a box of height `height`, from heights `z`.
     pub fn layer_counts(z: impl Iterator<Item = f64>, height: f64, cell: f64) -> Vec<u64> {
         let layers = (height / cell).round().max(1.0) as usize;

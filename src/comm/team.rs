@@ -36,6 +36,17 @@ impl<'c, C: Comm> RankTeam<'c, C> {
         self.first[r]..self.first[r + 1]
     }
 
+    /// The rank slabs of these blocks: rank `r`'s slab from the first node layer of its first
+    /// block to that of the next rank's, in a box of height `height` on a lattice of spacing
+    /// `cell` — a grain then belongs to the rank whose blocks own its lattice cell.
+    pub fn slabs(&self, blocks: &crate::decomp::Slabs, cell: f64, height: f64) -> super::RankSlabs {
+        let k = self.comm.size();
+        let mut planes = vec![0.0];
+        planes.extend((1..k).map(|r| blocks.layers(self.first[r]).start as f64 * cell));
+        planes.push(height);
+        super::RankSlabs::from_planes(planes)
+    }
+
     /// The blocks rank `r` owns.
     pub fn owned_by(&self, r: usize) -> Range<usize> {
         self.first[r]..self.first[r + 1]
@@ -87,13 +98,13 @@ impl<C: Comm> Team for RankTeam<'_, C> {
         }
     }
 
-    fn halo(&self, start: &[usize], layer: usize, v: &mut [f64]) {
+    fn halo(&self, start: &[usize], layer: usize, width: usize, v: &mut [f64]) {
         let (r, k) = (self.comm.rank(), self.comm.size());
         if k == 1 {
             return;
         }
         let own = self.owned();
-        let (lo, hi) = (start[own.start], start[own.end]);
+        let (lo, hi, layer) = (start[own.start] * width, start[own.end] * width, layer * width);
         let mut buf = self.buf.borrow_mut();
         let [down, up, below, above] = &mut *buf;
         down.clear();

@@ -29,9 +29,10 @@ pub trait Team {
     /// known to every member.
     fn share(&self, per_block: &mut [f64], stride: usize);
 
-    /// Refresh the rows of `v` that this member reads but does not own: one node layer
-    /// (`layer` rows) beyond each end of its blocks `start` (the reach of the stencils).
-    fn halo(&self, start: &[usize], layer: usize, v: &mut [f64]);
+    /// Refresh the rows of `v` (`width` numbers per row) that this member reads but does not
+    /// own: one node layer (`layer` rows) beyond each end of its blocks `start` (the reach of
+    /// the stencils).
+    fn halo(&self, start: &[usize], layer: usize, width: usize, v: &mut [f64]);
 }
 
 /// The threads of this process (the `rayon` pool, or one thread): every block is its own.
@@ -59,7 +60,7 @@ impl Team for Threads {
     #[inline]
     fn share(&self, _: &mut [f64], _: usize) {}
     #[inline]
-    fn halo(&self, _: &[usize], _: usize, _: &mut [f64]) {}
+    fn halo(&self, _: &[usize], _: usize, _: usize, _: &mut [f64]) {}
 }
 
 /// Run `f` on the owned blocks `owned` of `start` only, each writing its `N` results into

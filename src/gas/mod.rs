@@ -60,6 +60,7 @@ pub mod system;
 
 use crate::decomp::Slabs;
 use crate::decomp::exec;
+use crate::decomp::team::Team;
 use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::space::Vector;
@@ -309,6 +310,30 @@ impl<const D: usize> Gas<D> {
     /// Deposit the grains: `φs`, `φ`, `κ`, `u`, `∇·u` (eqs. 1, 13–16) and the coefficients of
     /// eq. 8.
     pub fn deposit(&mut self, grains: &Grains<D>) {
+        self.deposit_sums(grains);
+        self.finish_deposit();
+    }
+
+    /// [`Self::deposit`] on the blocks `team` owns, from `grains`: the grains whose lattice
+    /// cells those blocks own, followed by the ghosts of at least the top cell row below them
+    /// (`comm::exchange::ghosts` with a range of a lattice cell or more). The node sums one
+    /// layer beyond the owned blocks come from their owners before the fields are formed, so
+    /// the owned nodes get the bits of a deposit of all grains in the same order.
+    pub fn deposit_on<T: Team>(&mut self, team: &T, grains: &Grains<D>) {
+        self.deposit_sums(grains);
+        let (starts, layer) = (self.slabs.node_starts(), self.slabs.layer());
+        team.halo(starts, layer, 1, &mut self.fields.deposit_volume);
+        team.halo(starts, layer, D, crate::space::flatten_mut(&mut self.fields.deposit_momentum));
+        self.finish_deposit();
+    }
+
+    /// The blocks of the lattice (the decomposition every parallel stage runs over).
+    pub fn slabs(&self) -> &Slabs {
+        &self.slabs
+    }
+
+    /// The node sums of the deposit (eqs. 15–16 before division), pooled at the walls.
+    fn deposit_sums(&mut self, grains: &Grains<D>) {
         halo::deposit(
             &self.grid,
             &self.slabs,
@@ -323,6 +348,10 @@ impl<const D: usize> Gas<D> {
         );
         halo::pool_walls(&self.wall_pairs, &mut self.fields.deposit_volume);
         halo::pool_walls(&self.wall_pairs, &mut self.fields.deposit_momentum);
+    }
+
+    /// The fields and coefficients from the node sums.
+    fn finish_deposit(&mut self) {
         self.fields.update_from_deposit(&self.grid, &self.fields_cfg, &self.slabs);
         self.refresh_drag();
         self.refresh_coefficients();

@@ -2,7 +2,7 @@
 //! `tests/mpi_ranks.rs` (ranks as MPI processes).
 #![allow(dead_code)]
 
-use grainflow::comm::exchange::{self, Exchange, Local};
+use grainflow::comm::exchange::{self, Exchange, Local, centre_height};
 use grainflow::comm::{Comm, RankSlabs};
 use grainflow::grains::{Grains, PermuteWork};
 
@@ -54,7 +54,7 @@ pub fn check_exchanges_on<const D: usize>(
     {
         let (ranks, rank) = (comm.size(), comm.rank());
         let (lo, hi) = slabs.bounds(rank);
-        let mut local = Local::scatter(&states[0], slabs, rank);
+        let mut local = Local::scatter(&states[0], slabs, rank, &centre_height);
         let mut x = Exchange::default();
         let (mut migrated, mut ghost_bytes) = ([0, 0], 0);
         for (step, state) in states.iter().enumerate() {
@@ -66,11 +66,11 @@ pub fn check_exchanges_on<const D: usize>(
                     (g.pos[i], g.vel[i], g.accel[i]) = (state.pos[k], state.vel[k], state.accel[k]);
                     g.collisions[i] = state.collisions[k];
                 }
-                let t = exchange::migrate(comm, slabs, &mut local, &mut x).expect("migration");
+                let t = exchange::migrate(comm, slabs, &mut local, &centre_height, &mut x).expect("migration");
                 migrated[0] += t.grains[0];
                 migrated[1] += t.grains[1];
             }
-            let t = exchange::ghosts(comm, slabs, &mut local, range, &mut x).expect("ghosts");
+            let t = exchange::ghosts(comm, slabs, &mut local, range, &centre_height, &mut x).expect("ghosts");
             ghost_bytes += t.bytes[0] + t.bytes[1];
             let g = &local.grains;
             let z = |k: usize| state.pos[k][D - 1];
@@ -173,6 +173,16 @@ pub fn solve_in_one_process(case: &PressureCase) -> (grainflow::gas::pressure::p
 /// A gas-fluidized bed from the settler, small enough for a test: `dim` 2 or 3, its lattice
 /// cut into blocks of `block_nodes` nodes.
 pub fn gas_bed(dim: usize, block_nodes: usize) -> String {
+    gas_scene(dim, block_nodes, "settled")
+}
+
+/// A suspension sedimenting through the gas (the packer's random grains falling), as
+/// [`gas_bed`].
+pub fn sedimenting(dim: usize, block_nodes: usize) -> String {
+    gas_scene(dim, block_nodes, "random")
+}
+
+fn gas_scene(dim: usize, block_nodes: usize, init: &str) -> String {
     let (size, count) = if dim == 2 { ("[20.0, 30.0]", 900) } else { ("[5.0, 5.0, 12.0]", 700) };
     format!(
         r#"
@@ -181,7 +191,7 @@ seed = 5
 [domain]
 size = {size}
 [grains]
-init = "settled"
+init = "{init}"
 count = {count}
 diameter = [0.35, 0.5]
 [collisions]
@@ -204,4 +214,77 @@ duration = 1.0
 output_every = 1.0
 "#
     )
+}
+
+/// The node fields a deposit forms (`φs` raw and cut, `φ`, `κ`, `u`, `∇·u`) and the assembled
+/// rows of eq. 8, as bits, for the nodes `nodes` of `gas`.
+fn field_bits<const D: usize>(gas: &grainflow::gas::Gas<D>, dt: f64, nodes: std::ops::Range<usize>) -> Vec<u64> {
+    use grainflow::gas::pressure::matrix::SystemMatrix;
+    let f = gas.fields();
+    let mut out = Vec::new();
+    let mut m = SystemMatrix::new(gas.system());
+    m.assemble(gas.system(), dt, 1.0);
+    for k in nodes {
+        out.extend(
+            [f.solid_fraction_raw[k], f.solid_fraction[k], f.porosity[k], f.permeability[k], f.divergence[k]]
+                .map(f64::to_bits),
+        );
+        out.extend(f.velocity[k].iter().map(|x| x.to_bits()));
+        out.extend(m.val[m.row_ptr[k]..m.row_ptr[k + 1]].iter().map(|x| x.to_bits()));
+    }
+    out
+}
+
+/// `text` built and run `steps` steps, its grains put in ascending id.
+fn bed_by_id<const D: usize>(text: &str, steps: u64) -> grainflow::scene::Built<D> {
+    let mut built = super::build::<D>(text);
+    built.sim.advance_steps(steps).expect("the coupled run steps");
+    let g = &mut built.sim.grains;
+    let mut perm: Vec<u32> = (0..g.len() as u32).collect();
+    perm.sort_by_key(|&i| g.id[i as usize]);
+    g.permute(&perm, &mut PermuteWork::default());
+    built
+}
+
+/// The deposit of all grains (ascending id) in one process: the field bits of every node.
+pub fn deposit_in_one_process<const D: usize>(text: &str, steps: u64) -> Vec<u64> {
+    deposit_in_one_process_on::<D>(text, steps, None)
+}
+
+/// [`deposit_in_one_process`], the bits of the nodes `nodes` only (all: `None`).
+pub fn deposit_in_one_process_on<const D: usize>(
+    text: &str,
+    steps: u64,
+    nodes: Option<std::ops::Range<usize>>,
+) -> Vec<u64> {
+    let mut built = bed_by_id::<D>(text, steps);
+    let (dt, grains) = (built.sim.dt, built.sim.grains.clone());
+    let gas = built.sim.gas.as_mut().expect("a scene with gas");
+    gas.deposit(&grains);
+    let n = gas.grid().len();
+    field_bits(gas, dt, nodes.unwrap_or(0..n))
+}
+
+/// The deposit on the blocks of `comm`'s rank, from its owned grains and ghosts: the field
+/// bits of its nodes, and those nodes.
+pub fn deposit_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64) -> (Vec<u64>, std::ops::Range<usize>) {
+    use grainflow::comm::RankTeam;
+    let mut built = bed_by_id::<D>(text, steps);
+    let (dt, height) = (built.sim.dt, built.sim.domain.size[D - 1]);
+    let reach = 2.0 * built.sim.grains.max_radius() * 1.1;
+    let gas = built.sim.gas.as_mut().expect("a scene with gas");
+    let team = RankTeam::try_new(comm, gas.slabs().len()).expect("a block per rank");
+    let cell = gas.grid().lattice();
+    let slabs = team.slabs(gas.slabs(), cell, height);
+    // the ranks own lattice cells: a grain is where its halo point is (eq. 13)
+    let locator = grainflow::gas::halo::Locator::new(gas.grid(), gas.config().wall_deposit);
+    let halo_height = |g: &Grains<D>, i: usize| locator.halo_point(&g.pos[i], g.radius[i])[D - 1];
+    let mut local = Local::scatter(&built.sim.grains, &slabs, comm.rank(), &halo_height);
+    let mut x = Exchange::default();
+    exchange::ghosts(comm, &slabs, &mut local, reach.max(cell), &halo_height, &mut x).expect("ghosts");
+    gas.deposit_on(&team, &local.grains);
+    let own = team.owned();
+    let starts = gas.slabs().node_starts();
+    let nodes = starts[own.start]..starts[own.end];
+    (field_bits(gas, dt, nodes.clone()), nodes)
 }

@@ -364,7 +364,7 @@ impl Pcg {
         max_iterations: usize,
     ) -> PcgOutcome {
         let starts = &m.starts;
-        team.halo(starts, m.layer, x);
+        team.halo(starts, m.layer, 1, x);
         let mut r = std::mem::take(&mut self.r);
         let mut z = std::mem::take(&mut self.z);
         let mut d = std::mem::take(&mut self.d);
@@ -399,7 +399,7 @@ impl Pcg {
                 while iterations < max_iterations {
                     iterations += 1;
                     // q = M d, d·q (d one layer beyond the owned blocks first)
-                    team.halo(starts, m.layer, &mut d);
+                    team.halo(starts, m.layer, 1, &mut d);
                     let dq = team.sum(starts, &mut q[..], &|blk, q: &mut [f64]| {
                         let lo = starts[blk];
                         for (qi, i) in q.iter_mut().zip(lo..) {
