@@ -188,3 +188,24 @@ fn the_deposit_is_the_same_on_any_number_of_ranks_2d() {
 fn the_deposit_is_the_same_on_any_number_of_ranks_3d() {
     deposit_same_on_any_ranks::<3>(&common::ranks::sedimenting(3, 72), 3);
 }
+
+#[test]
+fn block_runs_balance_the_grains_and_give_each_rank_a_block() {
+    use grainflow::comm::RankTeam;
+    // a bed in the lower blocks of a tall box: equal weights where the grains are
+    let weights = [40u64, 40, 40, 40, 2, 1, 0, 0, 0, 0];
+    let runs = LocalComm::run(3, |comm| {
+        let team = RankTeam::try_balanced(&comm, &weights).unwrap();
+        (team.owned(), (0..3).map(|r| team.owned_by(r)).collect::<Vec<_>>())
+    });
+    // every rank places the same runs; they tile the blocks in order
+    assert!(runs.iter().all(|(_, all)| *all == runs[0].1));
+    let all = &runs[0].1;
+    assert_eq!((all[0].start, all[2].end), (0, 10));
+    assert!(all.windows(2).all(|w| w[0].end == w[1].start && !w[0].is_empty()), "{all:?}");
+    let load: Vec<u64> = all.iter().map(|r| weights[r.clone()].iter().sum()).collect();
+    assert!(load.iter().all(|&l| (40..=83).contains(&l)), "{load:?}");
+    // more ranks than blocks: refused with the numbers
+    let err = LocalComm::run(3, |comm| RankTeam::try_balanced(&comm, &[5, 5]).err().map(|e| e.to_string()));
+    assert!(err[0].as_deref().is_some_and(|e| e.contains("3 ranks cannot own 2 lattice blocks")), "{err:?}");
+}

@@ -40,6 +40,14 @@ pub enum CommError {
         /// Cell layers along the vertical axis.
         layers: usize,
     },
+    /// Fewer lattice blocks than ranks.
+    #[error("ranks: {ranks} ranks cannot own {blocks} lattice blocks (at least one block per rank: a smaller gas.block_nodes, or fewer ranks)")]
+    TooFewBlocks {
+        /// Ranks asked for.
+        ranks: usize,
+        /// Blocks of the lattice.
+        blocks: usize,
+    },
     /// A grain crossed more than one slab in one exchange.
     #[error(
         "ranks: grain {id} at height {z} left rank {from} for rank {to}: a grain may cross one slab face per exchange (a smaller step, or fewer ranks)"

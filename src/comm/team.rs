@@ -24,9 +24,31 @@ impl<'c, C: Comm> RankTeam<'c, C> {
     pub fn try_new(comm: &'c C, blocks: usize) -> Result<Self, CommError> {
         let k = comm.size();
         if blocks < k {
-            return Err(CommError::TooManyRanks { ranks: k, layers: blocks });
+            return Err(CommError::TooFewBlocks { ranks: k, blocks });
         }
         let first = (0..=k).map(|r| r * blocks / k).collect();
+        Ok(Self { comm, first, leaves: RefCell::default(), buf: RefCell::default() })
+    }
+
+    /// The ranks of `comm` over blocks of work `weights[b]` (grains per block, say): each rank
+    /// a run of at least one block, the runs' weights as equal as the blocks allow. Integer
+    /// weights, the same on every rank, give every rank the same runs.
+    pub fn try_balanced(comm: &'c C, weights: &[u64]) -> Result<Self, CommError> {
+        let (k, blocks) = (comm.size(), weights.len());
+        if blocks < k {
+            return Err(CommError::TooFewBlocks { ranks: k, blocks });
+        }
+        let total: u64 = weights.iter().sum();
+        let mut first = vec![0];
+        let mut below = 0u64;
+        for (b, &w) in weights.iter().enumerate() {
+            below += w;
+            let r = first.len();
+            if r < k && (below * k as u64 >= r as u64 * total || blocks - (b + 1) == k - r) {
+                first.push(b + 1);
+            }
+        }
+        first.push(blocks);
         Ok(Self { comm, first, leaves: RefCell::default(), buf: RefCell::default() })
     }
 
