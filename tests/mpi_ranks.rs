@@ -135,3 +135,30 @@ fn deposit_on_2_ranks() {
         deposit_on_mpi_ranks();
     }
 }
+
+fn gas_step_on_mpi_ranks() {
+    use common::ranks::{gas_step_in_one_process, gas_step_on_rank, sedimenting};
+    let universe = mpi::initialize().expect("MPI initialises once");
+    let comm = MpiComm::new(&universe);
+    let text = sedimenting(3, 72);
+    let (step, nodes) = gas_step_on_rank::<3>(&comm, &text, 20);
+    let want = gas_step_in_one_process::<3>(&text, 20, Some(nodes.clone()));
+    assert_eq!(step.pressure, want.pressure, "rank {}: the pressure of nodes {nodes:?}", comm.rank());
+    assert_eq!(step.ledger, want.ledger, "rank {}: the ledger and statistics", comm.rank());
+    for (id, a) in &step.accel {
+        assert_eq!(Some(a), want.accel.iter().find(|w| w.0 == *id).map(|w| &w.1), "grain {id}");
+    }
+    println!(
+        "rank {} of {}: nodes {nodes:?}, {} grains, the one-process gas step's bits",
+        comm.rank(),
+        comm.size(),
+        step.accel.len()
+    );
+}
+
+#[test]
+fn gas_step_on_2_ranks() {
+    if !launched("gas_step_on_2_ranks", 2) {
+        gas_step_on_mpi_ranks();
+    }
+}

@@ -209,3 +209,35 @@ fn block_runs_balance_the_grains_and_give_each_rank_a_block() {
     let err = LocalComm::run(3, |comm| RankTeam::try_balanced(&comm, &[5, 5]).err().map(|e| e.to_string()));
     assert!(err[0].as_deref().is_some_and(|e| e.contains("3 ranks cannot own 2 lattice blocks")), "{err:?}");
 }
+
+/// One coupled gas step over ranks — deposit, pressure step (sources, warm start, PCG,
+/// conservation shift, ledger), accelerations: on 1–4 ranks the pressure of every node, the
+/// ledger and statistics, and every grain's acceleration have the one-process bits.
+fn gas_step_same_on_any_ranks<const D: usize>(text: &str, max_ranks: usize) {
+    use common::ranks::{gas_step_in_one_process, gas_step_on_rank};
+    let want = gas_step_in_one_process::<D>(text, 20, None);
+    for ranks in 1..=max_ranks {
+        let parts = LocalComm::run(ranks, |comm| gas_step_on_rank::<D>(&comm, text, 20));
+        let pressure: Vec<u64> = parts.iter().flat_map(|(s, _)| s.pressure.iter().copied()).collect();
+        let differ = pressure.iter().zip(&want.pressure).filter(|(a, b)| a != b).count();
+        assert_eq!((pressure.len(), differ), (want.pressure.len(), 0), "{ranks} ranks: pressure");
+        for (r, (s, _)) in parts.iter().enumerate() {
+            assert_eq!(s.ledger, want.ledger, "{ranks} ranks, rank {r}: ledger and statistics");
+        }
+        let mut accel: Vec<(u32, Vec<u64>)> = parts.iter().flat_map(|(s, _)| s.accel.iter().cloned()).collect();
+        accel.sort_by_key(|a| a.0);
+        assert_eq!(accel.len(), want.accel.len(), "{ranks} ranks: every grain once");
+        let differ = accel.iter().zip(&want.accel).filter(|(a, b)| a != b).count();
+        assert_eq!(differ, 0, "{ranks} ranks: {differ} grains' accelerations differ");
+    }
+}
+
+#[test]
+fn a_gas_step_is_the_same_on_any_number_of_ranks_2d() {
+    gas_step_same_on_any_ranks::<2>(&common::ranks::gas_bed(2, 64), 4);
+}
+
+#[test]
+fn a_gas_step_is_the_same_on_any_number_of_ranks_3d() {
+    gas_step_same_on_any_ranks::<3>(&common::ranks::sedimenting(3, 72), 3);
+}

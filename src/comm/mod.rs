@@ -41,7 +41,9 @@ pub enum CommError {
         layers: usize,
     },
     /// Fewer lattice blocks than ranks.
-    #[error("ranks: {ranks} ranks cannot own {blocks} lattice blocks (at least one block per rank: a smaller gas.block_nodes, or fewer ranks)")]
+    #[error(
+        "ranks: {ranks} ranks cannot own {blocks} lattice blocks (at least one block per rank: a smaller gas.block_nodes, or fewer ranks)"
+    )]
     TooFewBlocks {
         /// Ranks asked for.
         ranks: usize,

@@ -81,7 +81,48 @@ fn lost(e: CommError) -> ! {
     panic!("the ranks lost each other inside a solve: {e}")
 }
 
+impl<C: Comm> RankTeam<'_, C> {
+    /// Every rank's `x`, in rank order.
+    fn everyone(&self, x: f64) -> Vec<f64> {
+        let mut mine = Vec::with_capacity(8);
+        put_f64s(&[x], &mut mine);
+        let parts = self.comm.all_gather(&mine).unwrap_or_else(|e| lost(e));
+        parts
+            .iter()
+            .enumerate()
+            .map(|(r, p)| {
+                let mut v = [0.0];
+                if !get_f64s(p, &mut v) {
+                    lost(CommError::Malformed { from: r, what: "a number of the wrong length" });
+                }
+                v[0]
+            })
+            .collect()
+    }
+}
+
 impl<C: Comm> Team for RankTeam<'_, C> {
+    fn members(&self) -> usize {
+        self.comm.size()
+    }
+
+    fn owns(&self, b: usize) -> bool {
+        self.owned().contains(&b)
+    }
+
+    fn owned_blocks(&self, _: usize) -> Range<usize> {
+        self.owned()
+    }
+
+    fn min(&self, x: f64) -> f64 {
+        self.everyone(x).into_iter().fold(f64::INFINITY, f64::min)
+    }
+
+    fn owners_value(&self, b: usize, x: f64) -> f64 {
+        let owner = (0..self.comm.size()).find(|&r| self.owned_by(r).contains(&b)).expect("every block has an owner");
+        self.everyone(x)[owner]
+    }
+
     fn sums<S: Split, const N: usize>(
         &self,
         start: &[usize],

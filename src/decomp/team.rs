@@ -7,6 +7,21 @@ use super::exec::{self, PerBlock, Split};
 
 /// The members that run the blocks of a decomposition, and how their results meet.
 pub trait Team {
+    /// Number of members (1: this process alone).
+    fn members(&self) -> usize;
+
+    /// Whether this member computes block `b`.
+    fn owns(&self, b: usize) -> bool;
+
+    /// The run of the `blocks` blocks this member computes.
+    fn owned_blocks(&self, blocks: usize) -> std::ops::Range<usize>;
+
+    /// The smallest of every member's `x` (exact in any order).
+    fn min(&self, x: f64) -> f64;
+
+    /// The `x` that the owner of block `b` computed, on every member.
+    fn owners_value(&self, b: usize, x: f64) -> f64;
+
     /// `exec::sums` over the blocks this member owns; the leaves of every block meet and are
     /// combined in the fixed tree, so every member gets the same sums.
     fn sums<S: Split, const N: usize>(
@@ -40,6 +55,26 @@ pub trait Team {
 pub struct Threads;
 
 impl Team for Threads {
+    #[inline]
+    fn members(&self) -> usize {
+        1
+    }
+    #[inline]
+    fn owns(&self, _: usize) -> bool {
+        true
+    }
+    #[inline]
+    fn owned_blocks(&self, blocks: usize) -> std::ops::Range<usize> {
+        0..blocks
+    }
+    #[inline]
+    fn min(&self, x: f64) -> f64 {
+        x
+    }
+    #[inline]
+    fn owners_value(&self, _: usize, x: f64) -> f64 {
+        x
+    }
     #[inline]
     fn sums<S: Split, const N: usize>(
         &self,

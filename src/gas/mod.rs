@@ -106,6 +106,9 @@ pub enum GasError {
     Factorization(String),
     #[error("the {backend} pressure backend needs the cargo feature `{feature}`")]
     BackendDisabled { backend: &'static str, feature: &'static str },
+    /// A part of the gas step that runs in one process only was asked to run across ranks.
+    #[error("{what} cannot run across ranks (block_mic0 or jacobi with the implicit backend can)")]
+    NotDistributable { what: &'static str },
     #[error("time step dt = {0} must be finite and positive")]
     BadTimeStep(f64),
     #[error("source field has {got} entries, the grid has {expected} nodes")]
@@ -420,14 +423,32 @@ impl<const D: usize> Gas<D> {
         exec::serial_below(self.grid.len(), self.cfg.parallel_min_nodes, || self.try_step_inner(t, dt, Some(q)))
     }
 
+    /// [`Self::try_step`] on the blocks `team` owns (after [`Self::deposit_on`]): the implicit
+    /// backend with a block preconditioner; on return the pressure and the field that eq. 17
+    /// interpolates are current on the owned nodes and one layer beyond, the ledger the same on
+    /// every member.
+    pub fn try_step_on<T: Team>(&mut self, team: &T, t: f64, dt: f64) -> Result<PressureStats, GasError> {
+        exec::serial_below(self.grid.len(), self.cfg.parallel_min_nodes, || self.try_step_team(team, t, dt, None))
+    }
+
     fn try_step_inner(&mut self, t: f64, dt: f64, extra: Option<&[f64]>) -> Result<PressureStats, GasError> {
+        self.try_step_team(&crate::decomp::team::Threads, t, dt, extra)
+    }
+
+    fn try_step_team<T: Team>(
+        &mut self,
+        team: &T,
+        t: f64,
+        dt: f64,
+        extra: Option<&[f64]>,
+    ) -> Result<PressureStats, GasError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(GasError::BadTimeStep(dt));
         }
         // S_k = -ΔV (∇·u)_k + sources (step means), block by block.
         let starts = self.slabs.node_starts();
         let (dirichlet, divergence) = (&self.system.dirichlet, &self.fields.divergence);
-        let displaced = exec::sum(starts, &mut self.system.source[..], &|b, source: &mut [f64]| {
+        let displaced = team.sum(starts, &mut self.system.source[..], &|b, source: &mut [f64]| {
             let mut sum = 0.0;
             for (i, s) in source.iter_mut().enumerate() {
                 let k = starts[b] + i;
@@ -462,9 +483,9 @@ impl<const D: usize> Gas<D> {
             removed += amount;
         }
         self.previous.copy_from_slice(&self.pressure);
-        let stats = self.backend.try_advance(&self.system, &mut self.pressure, dt)?;
+        let stats = self.backend.try_advance_on(team, &self.system, &mut self.pressure, dt)?;
         let (system, pressure, previous) = (&self.system, &self.pressure, &self.previous);
-        let [stored, turnover] = exec::sums(starts, (), &|b, ()| {
+        let [stored, turnover] = team.sums(starts, (), &|b, ()| {
             let (mut stored, mut turnover) = (0.0, 0.0);
             for k in starts[b]..starts[b + 1] {
                 if !system.dirichlet[k] {
@@ -486,6 +507,13 @@ impl<const D: usize> Gas<D> {
         b.turnover += turnover;
         self.last = stats;
         self.update_gradient();
+        if team.members() > 1 {
+            // eq. 17 reads the corners of a grain's cell: the layer above the owned blocks too
+            let (starts, layer) = (self.slabs.node_starts(), self.slabs.layer());
+            let drag =
+                if self.wall_pairs.is_empty() { &mut self.fields.gradient_over_solid } else { &mut self.drag_pooled };
+            team.halo(starts, layer, D, crate::space::flatten_mut(drag));
+        }
         Ok(stats)
     }
 

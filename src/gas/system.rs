@@ -216,6 +216,11 @@ impl<const D: usize> PressureSystem<D> {
     /// it the update `P_k ← P_k (1 - h ΣT/c) + h Σ T P_m / c` is a convex combination
     /// (discrete maximum principle), and it is the Gershgorin bound `2 / λ_max(C⁻¹A)` too.
     pub fn explicit_limit(&self) -> f64 {
+        self.explicit_limit_on(&crate::decomp::team::Threads)
+    }
+
+    /// [`Self::explicit_limit`] over the blocks `team` owns, the smallest on every member.
+    pub fn explicit_limit_on<T: crate::decomp::team::Team>(&self, team: &T) -> f64 {
         let starts = self.slabs.node_starts();
         let block_min = |b: usize, (): ()| {
             { starts[b]..starts[b + 1] }
@@ -223,6 +228,13 @@ impl<const D: usize> PressureSystem<D> {
                 .map(|k| self.storage[k] / self.conductance_sum[k])
                 .fold(f64::INFINITY, f64::min)
         };
-        exec::over(starts, (), &block_min, &f64::min)
+        let owned = team.owned_blocks(starts.len() - 1);
+        let mine = exec::over(
+            starts,
+            (),
+            &|b, ()| if owned.contains(&b) { block_min(b, ()) } else { f64::INFINITY },
+            &f64::min,
+        );
+        team.min(mine)
     }
 }

@@ -173,16 +173,16 @@ pub fn solve_in_one_process(case: &PressureCase) -> (grainflow::gas::pressure::p
 /// A gas-fluidized bed from the settler, small enough for a test: `dim` 2 or 3, its lattice
 /// cut into blocks of `block_nodes` nodes.
 pub fn gas_bed(dim: usize, block_nodes: usize) -> String {
-    gas_scene(dim, block_nodes, "settled")
+    gas_scene(dim, block_nodes, "settled", "closed")
 }
 
-/// A suspension sedimenting through the gas (the packer's random grains falling), as
-/// [`gas_bed`].
+/// A suspension sedimenting through the gas (the packer's random grains falling) under an
+/// open top (the gas leaves through it), as [`gas_bed`].
 pub fn sedimenting(dim: usize, block_nodes: usize) -> String {
-    gas_scene(dim, block_nodes, "random")
+    gas_scene(dim, block_nodes, "random", "open")
 }
 
-fn gas_scene(dim: usize, block_nodes: usize, init: &str) -> String {
+fn gas_scene(dim: usize, block_nodes: usize, init: &str, top: &str) -> String {
     let (size, count) = if dim == 2 { ("[20.0, 30.0]", 900) } else { ("[5.0, 5.0, 12.0]", 700) };
     format!(
         r#"
@@ -204,6 +204,7 @@ peclet = 2e-4
 solver = "implicit"
 preconditioner = "block_mic0"
 block_nodes = {block_nodes}
+top = "{top}"
 [[gas.injection]]
 region = "bottom"
 volume = 20.0
@@ -287,4 +288,87 @@ pub fn deposit_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64)
     let starts = gas.slabs().node_starts();
     let nodes = starts[own.start]..starts[own.end];
     (field_bits(gas, dt, nodes.clone()), nodes)
+}
+
+/// One coupled gas step — deposit, pressure step, grain accelerations (eqs. 13–17) — of
+/// `text` after `steps` steps: the bits of the pressure of `nodes` (all: `None`), of the step's
+/// statistics and ledger, and the grains' accelerations by id.
+pub struct GasStep {
+    pub pressure: Vec<u64>,
+    pub ledger: Vec<u64>,
+    pub accel: Vec<(u32, Vec<u64>)>,
+}
+
+fn ledger_bits<const D: usize>(
+    gas: &grainflow::gas::Gas<D>,
+    stats: &grainflow::gas::pressure::PressureStats,
+) -> Vec<u64> {
+    let b = gas.balance();
+    let mut out: Vec<u64> =
+        [b.stored, b.injected, b.removed, b.left, b.displaced, b.turnover].map(f64::to_bits).to_vec();
+    out.extend(
+        [
+            stats.stability_limit,
+            stats.initial_residual,
+            stats.relative_residual,
+            stats.conservation_shift,
+            stats.outflow,
+        ]
+        .map(f64::to_bits),
+    );
+    out.push(stats.iterations as u64);
+    out
+}
+
+pub fn gas_step_in_one_process<const D: usize>(
+    text: &str,
+    steps: u64,
+    nodes: Option<std::ops::Range<usize>>,
+) -> GasStep {
+    let mut built = bed_by_id::<D>(text, steps);
+    let (t, dt, froude) = (built.sim.time(), built.sim.dt, built.sim.froude);
+    let mut grains = built.sim.grains.clone();
+    let gas = built.sim.gas.as_mut().expect("a scene with gas");
+    gas.deposit(&grains);
+    let stats = gas.try_step(t, dt).expect("the pressure step");
+    gas.grain_acceleration_deposited(&mut grains, froude);
+    let nodes = nodes.unwrap_or(0..gas.grid().len());
+    GasStep {
+        pressure: gas.pressure()[nodes].iter().map(|p| p.to_bits()).collect(),
+        ledger: ledger_bits(gas, &stats),
+        accel: (0..grains.len())
+            .map(|i| (grains.id[i], grains.accel[i].iter().map(|a| a.to_bits()).collect()))
+            .collect(),
+    }
+}
+
+/// [`gas_step_in_one_process`] on `comm`'s rank: its nodes' pressure, its grains'
+/// accelerations, and the nodes it owns.
+pub fn gas_step_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64) -> (GasStep, std::ops::Range<usize>) {
+    use grainflow::comm::RankTeam;
+    let mut built = bed_by_id::<D>(text, steps);
+    let (t, dt, froude, height) = (built.sim.time(), built.sim.dt, built.sim.froude, built.sim.domain.size[D - 1]);
+    let reach = 2.0 * built.sim.grains.max_radius() * 1.1;
+    let gas = built.sim.gas.as_mut().expect("a scene with gas");
+    let team = RankTeam::try_new(comm, gas.slabs().len()).expect("a block per rank");
+    let cell = gas.grid().lattice();
+    let slabs = team.slabs(gas.slabs(), cell, height);
+    let locator = grainflow::gas::halo::Locator::new(gas.grid(), gas.config().wall_deposit);
+    let halo_height = |g: &Grains<D>, i: usize| locator.halo_point(&g.pos[i], g.radius[i])[D - 1];
+    let mut local = Local::scatter(&built.sim.grains, &slabs, comm.rank(), &halo_height);
+    exchange::ghosts(comm, &slabs, &mut local, reach.max(cell), &halo_height, &mut Exchange::default())
+        .expect("ghosts");
+    gas.deposit_on(&team, &local.grains);
+    let stats = gas.try_step_on(&team, t, dt).expect("the pressure step");
+    gas.grain_acceleration_deposited(&mut local.grains, froude);
+    let own = team.owned();
+    let starts = gas.slabs().node_starts();
+    let nodes = starts[own.start]..starts[own.end];
+    let g = &local.grains;
+    let step = GasStep {
+        pressure: gas.pressure()[nodes.clone()].iter().map(|p| p.to_bits()).collect(),
+        ledger: ledger_bits(gas, &stats),
+        accel: (0..local.owned).map(|i| (g.id[i], g.accel[i].iter().map(|a| a.to_bits()).collect())).collect(),
+    };
+    (step, nodes)
 }

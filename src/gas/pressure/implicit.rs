@@ -16,7 +16,7 @@ use super::Preconditioner;
 use super::matrix::ThetaScheme;
 use super::pcg::Pcg;
 use super::{PressureSolver, PressureStats};
-use crate::decomp::exec;
+use crate::decomp::team::Team;
 use crate::gas::GasError;
 use crate::gas::system::PressureSystem;
 
@@ -70,22 +70,46 @@ impl<const D: usize> Implicit<D> {
 
 impl<const D: usize> PressureSolver<D> for Implicit<D> {
     fn try_advance(&mut self, system: &PressureSystem<D>, p: &mut [f64], dt: f64) -> Result<PressureStats, GasError> {
+        self.try_advance_on(&crate::decomp::team::Threads, system, p, dt)
+    }
+
+    fn name(&self) -> &'static str {
+        "implicit"
+    }
+}
+
+impl<const D: usize> Implicit<D> {
+    /// [`PressureSolver::try_advance`] on the blocks `team` owns (block MIC(0) or Jacobi when
+    /// the team has several members): `p` is current on the owned rows and one node layer
+    /// beyond them on return.
+    pub fn try_advance_on<T: Team>(
+        &mut self,
+        team: &T,
+        system: &PressureSystem<D>,
+        p: &mut [f64],
+        dt: f64,
+    ) -> Result<PressureStats, GasError> {
+        if team.members() > 1 && !self.pcg.distributable() {
+            return Err(GasError::NotDistributable { what: "the natural-order (M)IC(0) preconditioner" });
+        }
         let pcg = &mut self.pcg;
         let refactored = self.scheme.begin(system, p, dt, |m| {
-            pcg.factor(m);
+            pcg.factor_on(team, m);
             Ok::<(), GasError>(())
         })?;
+        if refactored && team.members() > 1 {
+            self.scheme.limit = system.explicit_limit_on(team);
+        }
         if self.has_prev {
-            // Warm start: linear extrapolation P^n + (Δt/Δt_prev)(P^n - P^{n-1}).
             let ratio = dt / self.dt_prev;
             let (starts, p_prev) = (&self.scheme.matrix.starts, &self.p_prev);
-            exec::for_each(starts, &mut p[..], &|b, p: &mut [f64]| {
+            team.for_each(starts, &mut p[..], &|b, p: &mut [f64]| {
                 for (pk, qk) in p.iter_mut().zip(&p_prev[starts[b]..]) {
                     *pk += ratio * (*pk - qk);
                 }
             });
         }
-        let out = self.pcg.solve(&self.scheme.matrix, &self.scheme.b, p, self.tolerance, self.max_iterations);
+        let out = self.pcg.solve_on(team, &self.scheme.matrix, &self.scheme.b, p, self.tolerance, self.max_iterations);
         if !out.converged {
             p.copy_from_slice(&self.scheme.p_old);
             return Err(GasError::NotConverged {
@@ -94,7 +118,10 @@ impl<const D: usize> PressureSolver<D> for Implicit<D> {
                 tolerance: self.tolerance,
             });
         }
-        let (shift, outflow) = self.scheme.conserve(system, p, dt);
+        let (starts, layer) = (&self.scheme.matrix.starts, self.scheme.matrix.layer);
+        team.halo(starts, layer, 1, p);
+        let (shift, outflow) = super::conserve_on(team, system, &self.scheme.p_old, p, dt, self.scheme.theta);
+        team.halo(starts, layer, 1, p);
         self.p_prev.copy_from_slice(&self.scheme.p_old);
         self.dt_prev = dt;
         self.has_prev = true;
@@ -110,10 +137,6 @@ impl<const D: usize> PressureSolver<D> for Implicit<D> {
             conservation_shift: shift,
             outflow,
         })
-    }
-
-    fn name(&self) -> &'static str {
-        "implicit"
     }
 }
 

@@ -165,6 +165,25 @@ fn check_theta(cfg: &SolverConfig) -> Result<(), GasError> {
     }
 }
 
+impl<const D: usize> PressureBackend<D> {
+    /// [`PressureSolver::try_advance`] on the blocks `team` owns: the implicit backend (with a
+    /// block preconditioner) across ranks, any backend on the threads of one process.
+    pub fn try_advance_on<T: crate::decomp::team::Team>(
+        &mut self,
+        team: &T,
+        system: &PressureSystem<D>,
+        p: &mut [f64],
+        dt: f64,
+    ) -> Result<PressureStats, GasError> {
+        match self {
+            #[cfg(feature = "implicit-cg")]
+            Self::Implicit(s) => s.try_advance_on(team, system, p, dt),
+            _ if team.members() == 1 => self.try_advance(system, p, dt),
+            _ => Err(GasError::NotDistributable { what: "the explicit and direct pressure backends" }),
+        }
+    }
+}
+
 impl<const D: usize> PressureSolver<D> for PressureBackend<D> {
     #[inline]
     fn try_advance(&mut self, system: &PressureSystem<D>, p: &mut [f64], dt: f64) -> Result<PressureStats, GasError> {
@@ -203,8 +222,24 @@ pub(crate) fn conserve<const D: usize>(
     dt: f64,
     theta: f64,
 ) -> (f64, f64) {
+    conserve_on(&crate::decomp::team::Threads, system, p_old, p, dt, theta)
+}
+
+/// [`conserve`] over the blocks `team` owns: the sums over every block's leaves, the outflow
+/// through the open top (its faces lie in the last block and the layer below it) as the last
+/// block's owner computes it. `p` and `p_old` must be current one layer beyond the owned blocks.
+pub(crate) fn conserve_on<const D: usize, T: crate::decomp::team::Team>(
+    team: &T,
+    system: &PressureSystem<D>,
+    p_old: &[f64],
+    p: &mut [f64],
+    dt: f64,
+    theta: f64,
+) -> (f64, f64) {
     let starts = system.slabs().node_starts();
-    let [stored, storage, source] = crate::decomp::exec::sums(starts, (), &|b, ()| {
+    let last = starts.len() - 2;
+    let outflow = |p: &[f64]| team.owners_value(last, if team.owns(last) { system.outflow_rate(p) } else { 0.0 });
+    let [stored, storage, source] = team.sums(starts, (), &|b, ()| {
         let (mut stored, mut storage, mut source) = (0.0, 0.0, 0.0);
         for k in starts[b]..starts[b + 1] {
             if !system.dirichlet[k] {
@@ -215,18 +250,20 @@ pub(crate) fn conserve<const D: usize>(
         }
         [stored, storage, source]
     });
-    let out_old = system.outflow_rate(p_old);
-    let out_new = system.outflow_rate(p);
+    let out_old = outflow(p_old);
+    let out_new = outflow(p);
+    let conductance = team.owners_value(last, if team.owns(last) { system.boundary_conductance() } else { 0.0 });
     let discrepancy = dt * source - stored - dt * (theta * out_new + (1.0 - theta) * out_old);
-    let shift = discrepancy / (storage + dt * theta * system.boundary_conductance());
-    crate::decomp::exec::for_each(starts, &mut p[..], &|b, p: &mut [f64]| {
+    let shift = discrepancy / (storage + dt * theta * conductance);
+    team.for_each(starts, &mut p[..], &|b, p: &mut [f64]| {
         for (pk, k) in p.iter_mut().zip(starts[b]..) {
             if !system.dirichlet[k] {
                 *pk += shift;
             }
         }
     });
-    let out_new = system.outflow_rate(p);
+    // the last block's owner shifted its own rows: its outflow is current
+    let out_new = outflow(p);
     (shift, dt * (theta * out_new + (1.0 - theta) * out_old))
 }
 
