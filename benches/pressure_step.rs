@@ -8,9 +8,13 @@
 //! Gas injected over the bottom row (the paper's 240 l² over 20 τ: rate 12); `Pe = 2e-4`,
 //! `dt = 1e-3`, open top. The state is run 50 steps into the transient before timing, and only
 //! `try_step` is timed (`iter_custom`); the field update of each step is not.
+//!
+//! Group `matvec`: the product `y = M x` of the assembled matrix, the PCG's kernel against
+//! sprs's CSR product (run alone: `cargo bench --bench pressure_step -- matvec`).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use grainflow::domain::Domain;
+use grainflow::gas::pressure::SystemMatrix;
 use grainflow::gas::{Gas, GasConfig, NodeRegion, SolverConfig, Source};
 use grainflow::rng::Rng;
 use grainflow::space::Vector;
@@ -95,5 +99,38 @@ fn pressure_step(c: &mut Criterion) {
     bench::<3>(c, Vector::<3>::new(40.0, 40.0, 40.0), "3d_41x41x41");
 }
 
-criterion_group!(benches, pressure_step);
+/// `y = M x` on the assembled matrix of the bed: the PCG's own kernel
+/// ([`SystemMatrix::mul`], the `row_dot` of its product) against sprs's CSR product
+/// (`mul_acc_mat_vec_csr`, `y` zeroed first) on the same sprs matrix. The PCG keeps its kernel
+/// while it is the faster; `tests/pressure_matrix.rs` checks both give the same bits.
+fn matvec_bench<const D: usize>(c: &mut Criterion, size: Vector<D>, label: &str) {
+    let bed = Bed::new(size, SolverConfig::implicit(1.0, 1e-8));
+    let m = SystemMatrix::assembled(bed.gas.system(), DT, 1.0);
+    let mut rng = Rng::new(11);
+    let x: Vec<f64> = (0..m.n).map(|_| rng.uniform()).collect();
+    let mut y = vec![0.0; m.n];
+    let mut group = c.benchmark_group(format!("matvec/{label}"));
+    group.sample_size(50).warm_up_time(Duration::from_millis(500)).measurement_time(Duration::from_secs(3));
+    group.bench_function("pcg-row-dot", |b| {
+        b.iter(|| {
+            m.mul(black_box(&x), &mut y);
+            black_box(&y);
+        })
+    });
+    group.bench_function("sprs-csr", |b| {
+        b.iter(|| {
+            y.fill(0.0);
+            sprs::prod::mul_acc_mat_vec_csr(m.csr().view(), black_box(&x[..]), &mut y[..]);
+            black_box(&y);
+        })
+    });
+    group.finish();
+}
+
+fn matvec(c: &mut Criterion) {
+    matvec_bench::<2>(c, Vector::<2>::new(60.0, 84.0), "2d_61x85");
+    matvec_bench::<3>(c, Vector::<3>::new(40.0, 40.0, 40.0), "3d_41x41x41");
+}
+
+criterion_group!(benches, pressure_step, matvec);
 criterion_main!(benches);

@@ -5,7 +5,8 @@
 //! factorization is redone only when the coefficients or `Δt` change, into preallocated storage
 //! and scratch (faer's low-level API: `factorize_symbolic_cholesky`,
 //! `SymbolicCholesky::factorize_numeric_llt`, `LltRef::solve_in_place_with_conj`). The matrix is
-//! symmetric, so its CSR arrays are also its CSC arrays; the lower triangle is read.
+//! symmetric, so the arrays of its sprs CSR form are also its CSC arrays; the lower triangle is
+//! read.
 
 use std::marker::PhantomData;
 
@@ -20,6 +21,7 @@ use super::{PressureSolver, PressureStats};
 use crate::gas::GasError;
 use crate::gas::system::PressureSystem;
 
+/// The θ-scheme (M14) solved by sparse Cholesky (the reference backend).
 pub struct Direct<const D: usize> {
     scheme: ThetaScheme,
     symbolic: SymbolicCholesky<usize>,
@@ -35,11 +37,12 @@ impl<const D: usize> std::fmt::Debug for Direct<D> {
 }
 
 impl<const D: usize> Direct<D> {
+    /// The backend for θ on the sparsity of `system` (symbolic analysis done here).
     pub fn try_new(theta: f64, system: &PressureSystem<D>) -> Result<Self, GasError> {
         let scheme = ThetaScheme::new(theta, system);
         let matrix = &scheme.matrix;
         let n = matrix.n;
-        let pattern = SymbolicSparseColMatRef::new_checked(n, n, &matrix.row_ptr, None, &matrix.col);
+        let pattern = SymbolicSparseColMatRef::new_checked(n, n, matrix.row_ptr(), None, matrix.col());
         let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, Default::default())
             .map_err(|e| GasError::Factorization(format!("symbolic analysis: {e:?}")))?;
         let req = StackReq::any_of(&[
@@ -62,8 +65,8 @@ impl<const D: usize> PressureSolver<D> for Direct<D> {
         let n = self.scheme.matrix.n;
         let (symbolic, factor, scratch) = (&self.symbolic, &mut self.factor, &mut self.scratch);
         let refactored = self.scheme.begin(system, p, dt, |m| {
-            let pattern = SymbolicSparseColMatRef::new_checked(n, n, &m.row_ptr, None, &m.col);
-            let a = SparseColMatRef::new(pattern, &m.val);
+            let pattern = SymbolicSparseColMatRef::new_checked(n, n, m.row_ptr(), None, m.col());
+            let a = SparseColMatRef::new(pattern, m.val());
             symbolic
                 .factorize_numeric_llt(
                     factor,

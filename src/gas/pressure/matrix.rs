@@ -14,21 +14,36 @@
 //! product run block by block, each block writing its own rows (and reading the ghost layers
 //! of `x` in the product).
 
-use crate::decomp::exec::{self, Rows};
+use std::path::Path;
+
+use sprs::CsMat;
+
+use crate::decomp::exec;
 use crate::gas::system::PressureSystem;
 
-const DIAGONAL: u32 = u32::MAX;
+/// Where a stored entry of `M` comes from: the transmissibility of a face, or the diagonal
+/// of a row (storage over `Δt` plus the row's conductances; 1 on a Dirichlet row).
+#[derive(Clone, Copy, Debug)]
+enum Entry {
+    Face(u32),
+    Diagonal(u32),
+}
 
+/// The assembled θ-scheme matrix `M = C/Δt + θ A` of eq. 8 (`docs/model.md` (M14)): a
+/// [`sprs::CsMat`] in CSR form, the one sparse form the implicit (PCG) and direct (Cholesky)
+/// backends share and [`SystemMatrix::write_matrix_market`] exports.
 #[derive(Clone, Debug)]
 pub struct SystemMatrix {
+    /// Rows (= columns): the lattice's nodes.
     pub n: usize,
-    pub row_ptr: Vec<usize>,
-    pub col: Vec<usize>,
-    pub val: Vec<f64>,
+    /// `M` in CSR, columns sorted within each row.
+    csr: CsMat<f64>,
     /// Position of the diagonal entry of each row.
     pub diag: Vec<usize>,
-    /// Face index of each entry (`DIAGONAL` on the diagonal).
-    entry_face: Vec<u32>,
+    /// Where each stored entry comes from.
+    entry: Vec<Entry>,
+    /// Stored-entry boundaries of the blocks (`row_ptr` at the blocks' row boundaries).
+    entry_starts: Vec<usize>,
     /// `A P^n` workspace for the right-hand side.
     work: Vec<f64>,
     /// Row boundaries of the blocks (the node boundaries of the system's slabs).
@@ -40,56 +55,103 @@ pub struct SystemMatrix {
 }
 
 impl SystemMatrix {
+    /// The sparsity of `M` for the faces of `system` (values zero until [`Self::assemble`]).
     pub fn new<const D: usize>(system: &PressureSystem<D>) -> Self {
         let n = system.len();
-        let mut rows: Vec<Vec<(usize, u32)>> = (0..n).map(|k| vec![(k, DIAGONAL)]).collect();
+        let mut rows: Vec<Vec<(usize, Entry)>> = (0..n).map(|k| vec![(k, Entry::Diagonal(k as u32))]).collect();
         for (f, face) in system.faces().iter().enumerate() {
             let (a, b) = (face.lower as usize, face.upper as usize);
             if !system.dirichlet[a] && !system.dirichlet[b] {
-                rows[a].push((b, f as u32));
-                rows[b].push((a, f as u32));
+                rows[a].push((b, Entry::Face(f as u32)));
+                rows[b].push((a, Entry::Face(f as u32)));
             }
         }
         let mut row_ptr = Vec::with_capacity(n + 1);
         let mut col = Vec::new();
-        let mut entry_face = Vec::new();
+        let mut entry = Vec::new();
         let mut diag = Vec::with_capacity(n);
         row_ptr.push(0);
         for mut r in rows {
             r.sort_unstable_by_key(|e| e.0);
             for (c, f) in r {
-                if f == DIAGONAL {
+                if let Entry::Diagonal(_) = f {
                     diag.push(col.len());
                 }
                 col.push(c);
-                entry_face.push(f);
+                entry.push(f);
             }
             row_ptr.push(col.len());
         }
         let nnz = col.len();
         let starts = system.slabs().node_starts().to_vec();
+        let entry_starts = starts.iter().map(|&k| row_ptr[k]).collect();
+        let csr = CsMat::new((n, n), row_ptr, col, vec![0.0; nnz]);
         let dirichlet = system.dirichlet.clone();
         let layer = system.slabs().layer();
-        Self { n, row_ptr, col, val: vec![0.0; nnz], diag, entry_face, work: vec![0.0; n], starts, dirichlet, layer }
+        Self { n, csr, diag, entry, entry_starts, work: vec![0.0; n], starts, dirichlet, layer }
+    }
+
+    /// `M = C/Δt + θ A` for the current coefficients of `system` (those of the last deposit:
+    /// the matrix the next step of a θ-scheme backend solves), for inspection; the backends
+    /// keep their own, re-assembled only when the coefficients or `Δt` change.
+    ///
+    /// ```
+    /// use grainflow::domain::Domain;
+    /// use grainflow::gas::pressure::SystemMatrix;
+    /// use grainflow::gas::{Gas, GasConfig};
+    /// use grainflow::space::Vector;
+    ///
+    /// let domain = Domain::new(Vector::<2>::new(4.0, 6.0), [false; 2]);
+    /// let gas = Gas::<2>::try_new(&domain, &GasConfig::default())?;
+    /// let m = SystemMatrix::assembled(gas.system(), 1e-3, 1.0);
+    /// assert_eq!(m.csr().rows(), gas.grid().len());
+    /// assert_eq!(m.csr().transpose_view().to_csr(), *m.csr(), "symmetric");
+    /// let path = std::env::temp_dir().join("grainflow_doc_pressure.mtx");
+    /// m.write_matrix_market(&path)?;
+    /// let back = sprs::io::read_matrix_market::<f64, usize, _>(&path)?.to_csr::<usize>();
+    /// assert_eq!(back, *m.csr(), "the file holds every bit");
+    /// # std::fs::remove_file(&path).ok();
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn assembled<const D: usize>(system: &PressureSystem<D>, dt: f64, theta: f64) -> Self {
+        let mut m = Self::new(system);
+        m.assemble(system, dt, theta);
+        m
+    }
+
+    /// `M` as a sprs CSR matrix.
+    pub fn csr(&self) -> &CsMat<f64> {
+        &self.csr
+    }
+
+    /// Row pointers of the CSR form (`n + 1`).
+    #[inline(always)]
+    pub fn row_ptr(&self) -> &[usize] {
+        self.csr.indptr().into_raw_storage()
+    }
+
+    /// Column of each stored entry.
+    #[inline(always)]
+    pub fn col(&self) -> &[usize] {
+        self.csr.indices()
+    }
+
+    /// Value of each stored entry.
+    #[inline(always)]
+    pub fn val(&self) -> &[f64] {
+        self.csr.data()
     }
 
     /// Write `M = C/Δt + θ A` into the fixed sparsity.
     pub fn assemble<const D: usize>(&mut self, system: &PressureSystem<D>, dt: f64, theta: f64) {
-        let (starts, entry_face) = (&self.starts, &self.entry_face);
-        let rows = Rows { ptr: &self.row_ptr, val: &mut self.val[..] };
-        exec::for_each(starts, rows, &|b, rows: Rows<'_, f64>| {
-            let base = rows.ptr[0];
-            for (i, k) in (starts[b]..starts[b + 1]).enumerate() {
-                for e in rows.ptr[i]..rows.ptr[i + 1] {
-                    let f = entry_face[e];
-                    rows.val[e - base] = if f != DIAGONAL {
-                        -theta * system.transmissibility[f as usize]
-                    } else if system.dirichlet[k] {
-                        1.0
-                    } else {
-                        system.storage[k] / dt + theta * system.conductance_sum[k]
-                    };
-                }
+        let (starts, entry) = (&self.entry_starts, &self.entry);
+        exec::for_each(starts, self.csr.data_mut(), &|b, val: &mut [f64]| {
+            for (v, e) in val.iter_mut().zip(&entry[starts[b]..]) {
+                *v = match *e {
+                    Entry::Face(f) => -theta * system.transmissibility[f as usize],
+                    Entry::Diagonal(k) if system.dirichlet[k as usize] => 1.0,
+                    Entry::Diagonal(k) => system.storage[k as usize] / dt + theta * system.conductance_sum[k as usize],
+                };
             }
         });
     }
@@ -111,23 +173,35 @@ impl SystemMatrix {
         });
     }
 
-    /// Row `i` of `M x`.
+    /// Row `i` of `M x` (the PCG's product; the same sums, in the same order, as sprs's CSR
+    /// product [`sprs::prod::mul_acc_mat_vec_csr`] from `y = 0`).
     #[inline(always)]
     pub fn row_dot(&self, i: usize, x: &[f64]) -> f64 {
-        let (a, b) = (self.row_ptr[i], self.row_ptr[i + 1]);
+        let ptr = self.row_ptr();
+        let (a, b) = (ptr[i], ptr[i + 1]);
         let mut s = 0.0;
-        for (v, &c) in self.val[a..b].iter().zip(&self.col[a..b]) {
+        for (v, &c) in self.val()[a..b].iter().zip(&self.col()[a..b]) {
             s += v * x[c];
         }
         s
     }
 
-    /// `y = M x`.
+    /// `y = M x`, block by block.
     #[inline]
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
-        for (i, yi) in y.iter_mut().enumerate() {
-            *yi = self.row_dot(i, x);
-        }
+        let starts = &self.starts;
+        exec::for_each(starts, y, &|b, y: &mut [f64]| {
+            for (yi, i) in y.iter_mut().zip(starts[b]..) {
+                *yi = self.row_dot(i, x);
+            }
+        });
+    }
+
+    /// Write `M` to `path` in the Matrix Market coordinate format (`real general`, 1-based
+    /// indices, full precision): for inspection with any sparse-matrix tool
+    /// (`scipy.io.mmread`, Octave's `mmread`, …).
+    pub fn write_matrix_market(&self, path: impl AsRef<Path>) -> std::io::Result<()> {
+        sprs::io::write_matrix_market(path, &self.csr)
     }
 }
 

@@ -39,6 +39,8 @@ pub use direct::Direct;
 pub use explicit::Explicit;
 #[cfg(feature = "implicit-cg")]
 pub use implicit::Implicit;
+#[cfg(any(feature = "implicit-cg", feature = "direct"))]
+pub use matrix::SystemMatrix;
 
 /// PCG preconditioner of the implicit backend (see `pcg.rs`; declared here, whatever the
 /// features, so that configurations stay valid when the implicit backend is compiled out).
@@ -97,11 +99,26 @@ pub trait PressureSolver<const D: usize> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SolverConfig {
     /// Forward Euler with automatic sub-stepping, refusing beyond `max_substeps` per step.
-    Explicit { max_substeps: usize },
-    /// θ-scheme + PCG: relative tolerance `‖r‖ ≤ tolerance ‖b‖`.
-    Implicit { theta: f64, tolerance: f64, max_iterations: usize, preconditioner: Preconditioner },
-    /// θ-scheme + sparse Cholesky.
-    Direct { theta: f64 },
+    Explicit {
+        /// Sub-steps allowed per step.
+        max_substeps: usize,
+    },
+    /// θ-scheme (M14) + PCG: relative tolerance `‖r‖ ≤ tolerance ‖b‖`.
+    Implicit {
+        /// θ ∈ [½, 1]: 1 backward Euler, ½ Crank–Nicolson.
+        theta: f64,
+        /// Relative residual at which PCG stops.
+        tolerance: f64,
+        /// PCG iteration cap (beyond it: [`GasError::NotConverged`]).
+        max_iterations: usize,
+        /// The PCG preconditioner.
+        preconditioner: Preconditioner,
+    },
+    /// θ-scheme (M14) + sparse Cholesky.
+    Direct {
+        /// θ ∈ [½, 1].
+        theta: f64,
+    },
 }
 
 impl SolverConfig {
@@ -120,9 +137,12 @@ impl Default for SolverConfig {
 /// Static dispatch over the backends.
 #[derive(Debug)]
 pub enum PressureBackend<const D: usize> {
+    /// Forward Euler, sub-stepped.
     Explicit(Explicit<D>),
+    /// θ-scheme + PCG.
     #[cfg(feature = "implicit-cg")]
     Implicit(Implicit<D>),
+    /// θ-scheme + sparse Cholesky.
     #[cfg(feature = "direct")]
     Direct(Direct<D>),
 }

@@ -52,12 +52,17 @@ impl Preconditioner {
 /// Outcome of one PCG solve.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PcgOutcome {
+    /// Iterations taken.
     pub iterations: usize,
+    /// `‖b − M x₀‖ / ‖b‖` of the initial guess.
     pub initial_residual: f64,
+    /// `‖r‖ / ‖b‖` at the end (the recursive residual).
     pub relative_residual: f64,
+    /// Whether it reached the tolerance.
     pub converged: bool,
 }
 
+/// The PCG solver with its preconditioner and workspace (no allocation per solve).
 #[derive(Clone, Debug)]
 pub struct Pcg {
     preconditioner: Preconditioner,
@@ -86,6 +91,7 @@ pub struct Pcg {
 }
 
 impl Pcg {
+    /// The solver for the sparsity of `matrix` (preconditioner built by [`Self::factor`]).
     pub fn new(matrix: &SystemMatrix, preconditioner: Preconditioner) -> Self {
         let n = matrix.n;
         let blocks = if preconditioner.blocked() { matrix.starts.clone() } else { vec![0, n] };
@@ -141,10 +147,10 @@ impl Pcg {
                     // E_bb and E_{b,b+1} over the unknown rows (none refers to a Dirichlet one)
                     let (mut within, mut up) = (0.0, 0.0);
                     for i in (lo..hi).filter(|&i| !m.dirichlet[i]) {
-                        for e in m.row_ptr[i]..m.row_ptr[i + 1] {
-                            match m.col[e] {
-                                j if j >= hi => up += m.val[e],
-                                j if j >= lo => within += m.val[e],
+                        for e in m.row_ptr()[i]..m.row_ptr()[i + 1] {
+                            match m.col()[e] {
+                                j if j >= hi => up += m.val()[e],
+                                j if j >= lo => within += m.val()[e],
                                 _ => {}
                             }
                         }
@@ -154,7 +160,7 @@ impl Pcg {
                 }
                 for (li, i) in (lo..hi).enumerate() {
                     inv_d[li] = match omega {
-                        None => 1.0 / m.val[m.diag[i]],
+                        None => 1.0 / m.val()[m.diag[i]],
                         Some(omega) => pivot(m, &fill[fill_ptr[i]..fill_ptr[i + 1]], omega, i, lo, |j| inv_d[j - lo]),
                     };
                 }
@@ -172,7 +178,7 @@ impl Pcg {
                 let base = rows.ptr[0];
                 for (li, i) in (starts[blk]..starts[blk + 1]).enumerate() {
                     for e in rows.ptr[li]..rows.ptr[li + 1] {
-                        rows.val[e - base] = m.val[src[e] as usize] * inv_d[i];
+                        rows.val[e - base] = m.val()[src[e] as usize] * inv_d[i];
                     }
                 }
             }
@@ -456,17 +462,17 @@ fn update(alpha: f64, d: &[f64], q: &[f64], x: &mut [f64], r: &mut [f64]) -> f64
 /// that is not positive; `inv_d(j)` reads `1/d_j` of a lower neighbour.
 #[inline]
 fn pivot(m: &SystemMatrix, fill: &[(u32, u32)], omega: f64, i: usize, lo: usize, inv_d: impl Fn(usize) -> f64) -> f64 {
-    let mut plain = m.val[m.diag[i]];
-    for e in m.row_ptr[i]..m.diag[i] {
-        let j = m.col[e];
+    let mut plain = m.val()[m.diag[i]];
+    for e in m.row_ptr()[i]..m.diag[i] {
+        let j = m.col()[e];
         if j >= lo {
-            plain -= m.val[e] * m.val[e] * inv_d(j);
+            plain -= m.val()[e] * m.val()[e] * inv_d(j);
         }
     }
     let mut dropped = 0.0;
     for &(eij, ejl) in fill {
-        let j = m.col[eij as usize];
-        dropped += m.val[eij as usize] * m.val[ejl as usize] * inv_d(j);
+        let j = m.col()[eij as usize];
+        dropped += m.val()[eij as usize] * m.val()[ejl as usize] * inv_d(j);
     }
     let modified = plain - omega * dropped;
     1.0 / if modified > 0.0 { modified } else { plain }
@@ -523,12 +529,12 @@ impl Triangle {
             let (lo, hi) = (blocks[blk], blocks[blk + 1]);
             for i in lo..hi {
                 let entries: Vec<usize> = if upper {
-                    (m.diag[i] + 1..m.row_ptr[i + 1]).rev().collect()
+                    (m.diag[i] + 1..m.row_ptr()[i + 1]).rev().collect()
                 } else {
-                    (m.row_ptr[i]..m.diag[i]).collect()
+                    (m.row_ptr()[i]..m.diag[i]).collect()
                 };
-                for e in entries.into_iter().filter(|&e| (lo..hi).contains(&m.col[e])) {
-                    col.push(m.col[e] as u32);
+                for e in entries.into_iter().filter(|&e| (lo..hi).contains(&m.col()[e])) {
+                    col.push(m.col()[e] as u32);
                     src.push(e as u32);
                 }
                 ptr.push(col.len());
@@ -547,14 +553,14 @@ fn dropped_fill(m: &SystemMatrix, blocks: &[usize]) -> (Vec<(u32, u32)>, Vec<usi
     for blk in 0..blocks.len() - 1 {
         let inside = blocks[blk]..blocks[blk + 1];
         for i in inside.clone() {
-            let row_i = &m.col[m.row_ptr[i]..m.row_ptr[i + 1]];
-            for eij in m.row_ptr[i]..m.diag[i] {
-                let j = m.col[eij];
+            let row_i = &m.col()[m.row_ptr()[i]..m.row_ptr()[i + 1]];
+            for eij in m.row_ptr()[i]..m.diag[i] {
+                let j = m.col()[eij];
                 if !inside.contains(&j) {
                     continue;
                 }
-                for ejl in m.diag[j] + 1..m.row_ptr[j + 1] {
-                    let l = m.col[ejl];
+                for ejl in m.diag[j] + 1..m.row_ptr()[j + 1] {
+                    let l = m.col()[ejl];
                     if l != i && inside.contains(&l) && row_i.binary_search(&l).is_err() {
                         fill.push((eij as u32, ejl as u32));
                     }
