@@ -166,13 +166,17 @@ impl<const D: usize> Grains<D> {
     }
 }
 
+impl<const D: usize> Grains<D> {
+    crate::persist::persisted!(pos, vel, radius, mass, tag, id, accel, last_collision, collisions);
+}
+
 impl<const D: usize> crate::persist::Codec for Grains<D> {
     fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; pos, vel, radius, mass, tag, id, accel, last_collision, collisions);
+        self.save_fields(e);
     }
     fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
         let mut g = Self::default();
-        crate::persist_fields!(load d, g; pos, vel, radius, mass, tag, id, accel, last_collision, collisions);
+        g.load_fields(d)?;
         let n = g.pos.len();
         let lens = [g.vel.len(), g.radius.len(), g.mass.len(), g.tag.len(), g.id.len(), g.accel.len()];
         if lens.iter().chain([g.last_collision.len(), g.collisions.len()].iter()).any(|&l| l != n) {

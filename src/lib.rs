@@ -152,6 +152,8 @@
 // Every public item is documented (`missing_docs`), but for the modules marked
 // `allow(missing_docs)` below: their remaining items are issue 17's open work.
 #[allow(missing_docs)]
+pub mod checkpoint;
+#[allow(missing_docs)]
 pub mod collide;
 pub mod decomp;
 #[allow(missing_docs)]
@@ -163,8 +165,8 @@ pub mod grains;
 pub mod neighbors;
 #[allow(missing_docs)]
 pub mod output;
-#[allow(missing_docs)]
 pub(crate) mod persist;
+#[cfg(feature = "soft-sphere")]
 pub(crate) use persist::persist_fields;
 pub mod rng;
 pub mod scene;

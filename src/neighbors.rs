@@ -319,10 +319,14 @@ pub fn incidence(
 
 use crate::persist::{DecodeError, Decoder, Encoder, check_csr, check_finite, check_indices, check_len};
 
+// checkpointed by the time-of-contact backend (the soft-sphere one keeps its own list)
+#[cfg_attr(not(feature = "time-of-contact"), allow(dead_code))]
 impl<const D: usize> CellList<D> {
+    crate::persist::persisted!(dims, cell_len, start, order, cell_of, half);
+
     /// Checkpoint: the whole list (its order is used right after a rebuild).
     pub(crate) fn save_state(&self, e: &mut Encoder) {
-        crate::persist_fields!(save e, self; dims, cell_len, start, order, cell_of, half);
+        self.save_fields(e);
     }
     /// Restore, checked against the scene's grain count (see [`crate::persist`]): a list never
     /// built is empty; a built one has a cell per `dims`, an offset table over `n` grains, grain
@@ -330,7 +334,7 @@ impl<const D: usize> CellList<D> {
     pub(crate) fn load_state(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
         let n = d.grains("the cell list")?;
         let mut c = Self::new();
-        crate::persist_fields!(load d, c; dims, cell_len, start, order, cell_of, half);
+        c.load_fields(d)?;
         if c.start.is_empty() && c.order.is_empty() && c.cell_of.is_empty() {
             *self = Self { half: c.half, ..Self::new() };
             return self.check_half();
@@ -368,42 +372,42 @@ impl<const D: usize> CellList<D> {
     }
 }
 
+#[cfg_attr(not(feature = "time-of-contact"), allow(dead_code))]
 impl<const D: usize> VerletList<D> {
+    crate::persist::persisted!(skin, pairs, ref_pos, builds);
+
     /// Checkpoint: pairs, reference positions and the build counter (the reordering schedule
     /// of the backends counts builds).
     pub(crate) fn save_state(&self, e: &mut Encoder) {
         self.cells.save_state(e);
-        crate::persist_fields!(save e, self; skin, pairs, ref_pos, builds);
+        self.save_fields(e);
     }
     /// Restore, checked against the scene (see [`crate::persist`]): the skin is the scene's,
     /// every pair `[i, j]` has `i < j < n`, the reference positions are finite, one per grain
     /// (or none: the list is rebuilt at the next step).
     pub(crate) fn load_state(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
         let n = d.grains("the Verlet list")?;
-        let mut cells = CellList::new();
-        cells.load_state(d)?;
-        let skin: f64 = d.get()?;
-        if skin.to_bits() != self.skin.to_bits() {
+        let mut v = Self::new(self.skin);
+        v.cells.load_state(d)?;
+        v.load_fields(d)?;
+        if v.skin.to_bits() != self.skin.to_bits() {
             return Err(DecodeError::Value {
                 what: "the Verlet skin",
-                reason: format!("the checkpoint has {skin:e}, the scene gives {:e}", self.skin),
+                reason: format!("the checkpoint has {:e}, the scene gives {:e}", v.skin, self.skin),
             });
         }
-        let pairs: Vec<[u32; 2]> = d.get()?;
-        check_indices("the Verlet pairs", pairs.as_flattened(), n)?;
-        if let Some(p) = pairs.iter().find(|p| p[0] >= p[1]) {
+        check_indices("the Verlet pairs", v.pairs.as_flattened(), n)?;
+        if let Some(p) = v.pairs.iter().find(|p| p[0] >= p[1]) {
             return Err(DecodeError::Value {
                 what: "the Verlet pairs",
                 reason: format!("the pair [{}, {}] is not ordered i < j", p[0], p[1]),
             });
         }
-        let ref_pos: Vec<Vector<D>> = d.get()?;
-        if !ref_pos.is_empty() {
-            check_len("the Verlet reference positions", ref_pos.len(), n)?;
+        if !v.ref_pos.is_empty() {
+            check_len("the Verlet reference positions", v.ref_pos.len(), n)?;
         }
-        check_finite("the Verlet reference positions", ref_pos.iter().flat_map(|x| x.iter()))?;
-        let builds: u64 = d.get()?;
-        *self = Self { skin, cells, pairs, ref_pos, builds };
+        check_finite("the Verlet reference positions", v.ref_pos.iter().flat_map(|x| x.iter()))?;
+        *self = v;
         Ok(())
     }
 }

@@ -1,6 +1,7 @@
 //! A small, explicit binary codec for the state a checkpoint holds.
 //!
-//! Every persisted type says field by field what it writes ([`Codec`] for values,
+//! Every persisted type says field by field what it writes, in one list ([`persisted!`] in its
+//! `impl` block, which makes both `save_fields` and `load_fields`; [`Codec`] for values,
 //! `save_state`/`load_state` methods for the structs that are rebuilt from the scene and then
 //! overwritten). Numbers are written as their little-endian bit patterns (`f64::to_bits`), so a
 //! restored state is bit-identical, NaNs and signed zeros included. Nothing here allocates in
@@ -22,13 +23,14 @@
 //! 2. **Sizes from the scene, not from the file**: the state is restored into objects built from
 //!    the scene, so the scene fixes how many grains and grid nodes there are. The owner sets
 //!    them on the decoder ([`Decoder::set_bounds`], [`Bounds`]) before its parts load; a part
-//!    checks every per-grain or per-node array with [`Decoder::expect_len`] (or loads it with
-//!    [`Decoder::into_same_len`] when the constructor sized it already), and every stored index
-//!    with [`check_indices`] or [`check_csr`].
+//!    checks every per-grain or per-node array with [`Decoder::expect_len`] or [`check_len`]
+//!    (against the length the constructor gave it), and every stored index with
+//!    [`check_indices`] or [`check_csr`].
 //! 3. **Derived invariants**: a part whose unchecked code relies on a relation between its
 //!    arrays (a CSR offset table, a block partition, a permutation) checks that relation in its
 //!    `load_state` before keeping the state: it decodes into temporaries and assigns only what
-//!    passed, so a refused load never leaves a part whose invariants do not hold (and a later
+//!    passed (`load_fields_checked` of [`persisted!`] puts the old values back when its check
+//!    refuses), so a refused load never leaves a part whose invariants do not hold (and a later
 //!    good load restores everything).
 //!
 //! `tests/checkpoint_fuzz.rs` mutates the checkpoints of three scenes 10 000 times each,
@@ -39,21 +41,54 @@ use crate::space::Vector;
 /// A failure to decode a checkpoint payload.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DecodeError {
+    /// The bytes end before the value does.
     #[error("the data ends early: {need} more bytes wanted at byte {at} of {len}")]
-    Truncated { at: usize, need: usize, len: usize },
+    Truncated {
+        /// Where the value starts.
+        at: usize,
+        /// Bytes it needs.
+        need: usize,
+        /// Bytes there are.
+        len: usize,
+    },
     /// An array whose length the scene fixes has another length.
     #[error("{what} holds {found} entries, the scene needs {expected}")]
-    Length { what: &'static str, found: usize, expected: usize },
+    Length {
+        /// The array.
+        what: &'static str,
+        /// Its length.
+        found: usize,
+        /// The scene's.
+        expected: usize,
+    },
     /// A stored index points outside what it indexes.
     #[error("{what} holds the index {index}, outside 0..{bound}")]
-    Index { what: &'static str, index: u64, bound: u64 },
+    Index {
+        /// The index array.
+        what: &'static str,
+        /// The index.
+        index: u64,
+        /// What it must stay under.
+        bound: u64,
+    },
     /// A value outside what the state can hold (not finite, not ascending, …).
     #[error("{what}: {reason}")]
-    Value { what: &'static str, reason: String },
+    Value {
+        /// The part.
+        what: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
     /// The decoder was not told a size the part needs (a programming error in the caller, refused
     /// rather than guessed).
     #[error("cannot check {what}: the scene's {size} is not known to the decoder")]
-    Unbounded { what: &'static str, size: &'static str },
+    Unbounded {
+        /// The part.
+        what: &'static str,
+        /// The size it needs.
+        size: &'static str,
+    },
+    /// A state that does not fit the scene (another backend, a value the scene fixes, …).
     #[error("{0}")]
     Invalid(String),
 }
@@ -81,6 +116,7 @@ pub fn check_indices<I: Copy + TryInto<u64>>(what: &'static str, idx: &[I], boun
     }
 }
 
+#[cfg_attr(not(any(feature = "time-of-contact", feature = "soft-sphere")), allow(dead_code))]
 /// `Err` unless `start` is a CSR offset table of `rows` rows over `items` entries: `rows + 1`
 /// offsets, the first 0, non-decreasing, the last `items`.
 pub fn check_csr(what: &'static str, start: &[u32], rows: usize, items: usize) -> Result<(), DecodeError> {
@@ -139,6 +175,7 @@ impl<'a> Decoder<'a> {
         self.bounds = bounds;
     }
     /// The scene's grain count (refused if the owner did not set it).
+    #[cfg_attr(not(any(feature = "time-of-contact", feature = "soft-sphere")), allow(dead_code))]
     pub fn grains(&self, what: &'static str) -> Result<usize, DecodeError> {
         self.bounds.grains.ok_or(DecodeError::Unbounded { what, size: "grain count" })
     }
@@ -151,13 +188,6 @@ impl<'a> Decoder<'a> {
         let v: Vec<T> = self.get()?;
         check_len(what, v.len(), n)?;
         Ok(v)
-    }
-    /// Read a vector into `slot`, which the constructor sized: the stored one must have its length.
-    #[allow(clippy::wrong_self_convention)] // reads *into* the slot, as `into` does
-    pub fn into_same_len<T: Codec>(&mut self, what: &'static str, slot: &mut Vec<T>) -> Result<(), DecodeError> {
-        let v = self.expect_len(what, slot.len())?;
-        *slot = v;
-        Ok(())
     }
     pub fn position(&self) -> usize {
         self.pos
@@ -175,11 +205,6 @@ impl<'a> Decoder<'a> {
     }
     pub fn get<T: Codec>(&mut self) -> Result<T, DecodeError> {
         T::decode(self)
-    }
-    /// Read a value into `slot`.
-    pub fn into<T: Codec>(&mut self, slot: &mut T) -> Result<(), DecodeError> {
-        *slot = T::decode(self)?;
-        Ok(())
     }
 }
 
@@ -335,9 +360,74 @@ impl<T: Codec> Codec for Option<T> {
     }
 }
 
-/// Write the named fields of `$s` (`save`) or read them back in the same order (`load`).
+/// The one field list of a persisted type. Inside the type's `impl` block,
+/// `persisted!(a, b, c);` makes the two halves of its checkpoint from that single list:
+/// - `save_fields(&self, e)` writes the fields in the listed order;
+/// - `load_fields_checked(&mut self, d, check)` reads them back in the same order into
+///   temporaries, puts them in place, runs `check` (which may read on from `d`: the parts that
+///   follow), and puts the old values back if it refuses, so a refused load leaves the value as
+///   it was (see the module docs);
+/// - `load_fields(&mut self, d)`: the same without a check.
+///
+/// The fields not listed (scratch, what is rebuilt from the scene) are left as they are.
+macro_rules! persisted {
+    ($($f:ident),+ $(,)?) => {
+        /// Write the persisted fields, in their declared order.
+        #[inline]
+        #[allow(dead_code)]
+        pub(crate) fn save_fields(&self, e: &mut $crate::persist::Encoder) {
+            $( $crate::persist::Codec::encode(&self.$f, e); )+
+        }
+        /// Read the persisted fields back, in the order `save_fields` wrote them, and keep them
+        /// only if `check` accepts them.
+        #[allow(dead_code)]
+        pub(crate) fn load_fields_checked<'d>(
+            &mut self,
+            d: &mut $crate::persist::Decoder<'d>,
+            check: impl FnOnce(&mut Self, &mut $crate::persist::Decoder<'d>) -> Result<(), $crate::persist::DecodeError>,
+        ) -> Result<(), $crate::persist::DecodeError> {
+            $( let $f = $crate::persist::Codec::decode(d)?; )+
+            $( let $f = ::std::mem::replace(&mut self.$f, $f); )+
+            let checked = check(self, d);
+            if checked.is_err() {
+                $( self.$f = $f; )+
+            }
+            checked
+        }
+        /// Read the persisted fields back, in the order `save_fields` wrote them.
+        #[allow(dead_code)]
+        pub(crate) fn load_fields(&mut self, d: &mut $crate::persist::Decoder<'_>) -> Result<(), $crate::persist::DecodeError> {
+            self.load_fields_checked(d, |_, _| Ok(()))
+        }
+    };
+}
+pub(crate) use persisted;
+
+/// [`Codec`] for a value type whose `impl` block declares its fields with [`persisted!`]:
+/// encoded field by field, decoded into its `Default`.
+macro_rules! codec_by_fields {
+    ($($t:ty),+ $(,)?) => {$(
+        impl $crate::persist::Codec for $t {
+            fn encode(&self, e: &mut $crate::persist::Encoder) {
+                self.save_fields(e);
+            }
+            fn decode(d: &mut $crate::persist::Decoder<'_>) -> Result<Self, $crate::persist::DecodeError> {
+                let mut v = <$t>::default();
+                v.load_fields(d)?;
+                Ok(v)
+            }
+        }
+    )+};
+}
+pub(crate) use codec_by_fields;
+
+/// Write the named fields of `$s` (`save`) or read them back in the same order (`load`): the
+/// older two-list form, still used by the soft-sphere backend (`collide/soft_sphere/`); new code
+/// declares its list once with [`persisted!`].
+#[cfg(feature = "soft-sphere")]
 macro_rules! persist_fields {
     (save $e:expr, $s:expr; $($f:ident),* $(,)?) => {{ $( $crate::persist::Codec::encode(&$s.$f, $e); )* }};
-    (load $d:expr, $s:expr; $($f:ident),* $(,)?) => {{ $( $d.into(&mut $s.$f)?; )* }};
+    (load $d:expr, $s:expr; $($f:ident),* $(,)?) => {{ $( $s.$f = $crate::persist::Codec::decode($d)?; )* }};
 }
+#[cfg(feature = "soft-sphere")]
 pub(crate) use persist_fields;

@@ -250,23 +250,19 @@ impl<const D: usize> Simulation<D> {
     }
 }
 
-impl crate::persist::Codec for Tally {
-    fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; steps, elapsed, collisions, max_overlap, floor_impulse);
-    }
-    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
-        let mut t = Self::default();
-        crate::persist_fields!(load d, t; steps, elapsed, collisions, max_overlap, floor_impulse);
-        Ok(t)
-    }
+impl Tally {
+    crate::persist::persisted!(steps, elapsed, collisions, max_overlap, floor_impulse);
 }
+crate::persist::codec_by_fields!(Tally);
 
 impl<const D: usize> Simulation<D> {
+    crate::persist::persisted!(dt, gravity, froude, step, tally, grains);
+
     /// Checkpoint: everything a bit-identical continuation needs (grains, step, tally,
     /// collider and gas state, the adaptive controller's). `dt` (under a fixed dt), gravity and
     /// Fr come from the scene and are checked.
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; dt, gravity, froude, step, tally, grains);
+        self.save_fields(e);
         self.collider.save_state(e);
         e.put(&self.gas.is_some());
         if let Some(g) = &self.gas {
@@ -327,45 +323,37 @@ impl<const D: usize> Simulation<D> {
     ) -> Result<(), crate::persist::DecodeError> {
         use crate::persist::DecodeError::Invalid;
         d.set_bounds(self.bounds());
-        let adaptive = self.clock.is_some();
-        let mut dt = self.dt;
-        for (what, mine) in [("dt", self.dt), ("gravity", self.gravity), ("froude", self.froude)] {
-            let theirs: f64 = d.get()?;
-            if what == "dt" && adaptive {
-                // the length of the last step: the controller's, checked with it below
-                if !(theirs.is_finite() && theirs > 0.0) {
-                    return Err(Invalid(format!("the checkpoint has dt = {theirs:e}")));
+        let (scene, built) =
+            ([("dt", self.dt), ("gravity", self.gravity), ("froude", self.froude)], self.grains.clone());
+        self.load_fields_checked(d, |s, d| {
+            for ((what, mine), theirs) in scene.into_iter().zip([s.dt, s.gravity, s.froude]) {
+                if what == "dt" && s.clock.is_some() {
+                    // the length of the last step: the controller's, checked with it below
+                    if !(theirs.is_finite() && theirs > 0.0) {
+                        return Err(Invalid(format!("the checkpoint has dt = {theirs:e}")));
+                    }
+                } else if theirs.to_bits() != mine.to_bits() {
+                    return Err(Invalid(format!("the checkpoint has {what} = {theirs:e}, the scene gives {mine:e}")));
                 }
-                dt = theirs;
-                continue;
             }
-            if theirs.to_bits() != mine.to_bits() {
-                return Err(Invalid(format!("the checkpoint has {what} = {theirs:e}, the scene gives {mine:e}")));
+            check_grains(&s.grains, &built, &s.domain, s.step)?;
+            s.collider.load_state(d)?;
+            s.collider.check_loaded(&s.grains)?;
+            let has_gas: bool = d.get()?;
+            match (has_gas, s.gas.as_mut()) {
+                (true, Some(g)) => g.load_state(d)?,
+                (false, None) => {}
+                (true, None) => return Err(Invalid("the checkpoint has gas, the scene has none".into())),
+                (false, Some(_)) => return Err(Invalid("the scene has gas, the checkpoint has none".into())),
             }
-        }
-        let step: u64 = d.get()?;
-        let tally: Tally = d.get()?;
-        let grains: Grains<D> = d.get()?;
-        check_grains(&grains, &self.grains, &self.domain, step)?;
-        (self.step, self.tally, self.grains) = (step, tally, grains);
-        self.collider.load_state(d)?;
-        self.collider.check_loaded(&self.grains)?;
-        let has_gas: bool = d.get()?;
-        match (has_gas, self.gas.as_mut()) {
-            (true, Some(g)) => g.load_state(d)?,
-            (false, None) => {}
-            (true, None) => return Err(Invalid("the checkpoint has gas, the scene has none".into())),
-            (false, Some(_)) => return Err(Invalid("the scene has gas, the checkpoint has none".into())),
-        }
-        let has_clock: bool = d.get()?;
-        match (has_clock, self.clock.as_mut()) {
-            (true, Some(c)) => c.load_state(d)?,
-            (false, None) => {}
-            (true, None) => return Err(Invalid("the checkpoint has an adaptive dt, the scene a fixed one".into())),
-            (false, Some(_)) => return Err(Invalid("the scene has an adaptive dt, the checkpoint a fixed one".into())),
-        }
-        self.dt = dt;
-        Ok(())
+            let has_clock: bool = d.get()?;
+            match (has_clock, s.clock.as_mut()) {
+                (true, Some(c)) => c.load_state(d),
+                (false, None) => Ok(()),
+                (true, None) => Err(Invalid("the checkpoint has an adaptive dt, the scene a fixed one".into())),
+                (false, Some(_)) => Err(Invalid("the scene has an adaptive dt, the checkpoint a fixed one".into())),
+            }
+        })
     }
 }
 

@@ -63,7 +63,9 @@ pub enum Limit {
 /// The bound (M25)–(M27) of the state now, before the safety factor, floor and ceiling.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bound {
+    /// The bound: the least of (M25)–(M27).
     pub dt: f64,
+    /// The one that sets it.
     pub limit: Limit,
     /// Fastest grain speed `max |v_i|`.
     pub speed: f64,
@@ -77,7 +79,9 @@ pub struct Bound {
 /// (pairs within the skin at its build, the list valid) and its skin; `None`: every grain's
 /// own speed stands for the approach speeds (the recommended dt's per-grain rule).
 pub struct Neighbours<'a> {
+    /// The Verlet pairs `[i, j]`.
     pub pairs: &'a [[u32; 2]],
+    /// The Verlet skin `s` of (M25).
     pub skin: f64,
 }
 
@@ -176,6 +180,7 @@ pub fn bound<const D: usize>(
 /// checkpoints; everything else it uses is the state's.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AdaptiveDt {
+    /// Floor, ceiling, safety and the rise rule (from the scene).
     pub cfg: AdaptiveConfig,
     /// Simulated time (exactly `k · output_every` on the output `k`).
     t: f64,
@@ -269,13 +274,15 @@ impl AdaptiveDt {
         }
     }
 
+    crate::persist::persisted!(t, dt, since, landed, on_output, changes);
+
     pub(crate) fn save_state(&self, e: &mut Encoder) {
-        crate::persist_fields!(save e, self; t, dt, since, landed, on_output, changes);
+        self.save_fields(e);
     }
 
     pub(crate) fn load_state(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
         let mut s = self.clone();
-        crate::persist_fields!(load d, s; t, dt, since, landed, on_output, changes);
+        s.load_fields(d)?;
         let value = |reason: String| DecodeError::Value { what: "the adaptive time step", reason };
         if !(s.t.is_finite() && s.t >= 0.0) {
             return Err(value(format!("the time {} is no time", s.t)));

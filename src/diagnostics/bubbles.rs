@@ -40,15 +40,20 @@
 use crate::gas::Grid;
 use crate::space::{Vector, radius_of_measure};
 
-#[derive(Clone, Debug, PartialEq)]
+/// A void of the bed: a connected set of nodes whose solid fraction lies under the threshold.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Bubble {
     /// Identity, stable between outputs while the bubble is tracked.
     pub id: u64,
+    /// Its measure (area in 2D, volume in 3D): the control volumes of its nodes.
     pub measure: f64,
+    /// Its centroid (one coordinate per axis, the last vertical).
     pub centroid: Vec<f64>,
+    /// The diameter of the disc (sphere) of the same measure.
     pub equivalent_diameter: f64,
     /// Vertical over horizontal r.m.s. extent (1 for a circle).
     pub aspect_ratio: f64,
+    /// Its nodes, counted.
     pub nodes: usize,
     /// The bubble's grid nodes (linear indices, ascending).
     pub members: Vec<usize>,
@@ -137,18 +142,24 @@ pub fn find<const D: usize>(grid: &Grid<D>, solid_fraction: &[f64], threshold: f
 /// How a bubble of the later output came about (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Origin {
+    /// New: it overlaps no bubble of the earlier output.
     Born,
+    /// One of several parts of one earlier bubble.
     Split,
+    /// The continuation of one earlier bubble.
     Tracked,
     /// A merger of `predecessors` earlier bubbles counting `coalescences` coalescences (the
     /// number of families merged, less one; 0: a rejoin).
     Merged {
+        /// Earlier bubbles it overlaps.
         predecessors: usize,
+        /// Families merged, less one.
         coalescences: usize,
     },
 }
 
 impl Origin {
+    /// Its word in `bubbles.csv` (`born`, `split`, `tracked`, `merged`, `rejoined`).
     pub fn name(self) -> &'static str {
         match self {
             Origin::Born => "born",
@@ -309,39 +320,32 @@ impl Tracker {
     }
 }
 
-impl crate::persist::Codec for Bubble {
-    fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; id, measure, centroid, equivalent_diameter, aspect_ratio, nodes, members,
-            family);
-    }
-    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
-        let mut b = Bubble {
-            id: 0,
-            measure: 0.0,
-            centroid: Vec::new(),
-            equivalent_diameter: 0.0,
-            aspect_ratio: 0.0,
-            nodes: 0,
-            members: Vec::new(),
-            family: 0,
-        };
-        crate::persist_fields!(load d, b; id, measure, centroid, equivalent_diameter, aspect_ratio, nodes, members,
-            family);
-        Ok(b)
-    }
+impl Bubble {
+    crate::persist::persisted!(id, measure, centroid, equivalent_diameter, aspect_ratio, nodes, members, family);
+}
+crate::persist::codec_by_fields!(Bubble);
+
+impl Tracker {
+    crate::persist::persisted!(
+        previous,
+        t_previous,
+        next_id,
+        coalescences,
+        rejoins,
+        births,
+        splits,
+        vanished,
+        rise_samples
+    );
 }
 
 impl crate::persist::Codec for Tracker {
     fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; previous, t_previous, next_id, coalescences, rejoins, births, splits,
-            vanished,
-            rise_samples);
+        self.save_fields(e);
     }
     fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
         let mut t = Self::default();
-        crate::persist_fields!(load d, t; previous, t_previous, next_id, coalescences, rejoins, births, splits,
-            vanished,
-            rise_samples);
+        t.load_fields(d)?;
         // node sets index the scene's grid (see `crate::persist`)
         let nodes = d.nodes("the bubble tracker")?;
         for b in &t.previous {
@@ -362,3 +366,46 @@ impl crate::persist::Codec for Tracker {
         Ok(t)
     }
 }
+
+/// Sums over the outputs for one height band (the statistics `output::bubble_log` writes).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Band {
+    /// Bubbles whose centroid lay in the band, summed over the outputs.
+    pub bubbles: u64,
+    /// Their measure (area in 2D, volume in 3D), summed.
+    pub measure: f64,
+    /// Their equivalent diameter, summed.
+    pub diameter: f64,
+    /// Bubbles born in the band.
+    pub births: u64,
+    /// Splits in the band.
+    pub splits: u64,
+    /// Coalescences in the band.
+    pub coalescences: u64,
+    /// Rejoins (a bubble merging with a part of itself) in the band.
+    pub rejoins: u64,
+    /// Bubbles that vanished from the band.
+    pub vanished: u64,
+}
+
+impl Band {
+    crate::persist::persisted!(bubbles, measure, diameter, births, splits, coalescences, rejoins, vanished);
+}
+crate::persist::codec_by_fields!(Band);
+
+/// What the bubble log carries from output to output (and in checkpoints): the tracker, the
+/// sums per height band, the outputs recorded.
+#[derive(Clone, Debug, Default)]
+pub struct BubbleStats {
+    /// The tracker linking the bubbles of successive outputs.
+    pub tracker: Tracker,
+    /// Per height band (sized at the first record, from the box height and lattice).
+    pub bands: Vec<Band>,
+    /// Outputs recorded.
+    pub outputs: u64,
+}
+
+impl BubbleStats {
+    crate::persist::persisted!(tracker, bands, outputs);
+}
+crate::persist::codec_by_fields!(BubbleStats);

@@ -52,6 +52,7 @@
 #![allow(clippy::needless_range_loop)] // index loops over nodes and axes read like the equations
 
 pub mod boundary;
+mod error;
 pub mod fields;
 pub mod grid;
 pub mod halo;
@@ -65,6 +66,7 @@ use crate::grains::Grains;
 use crate::space::Vector;
 
 pub use boundary::{NodeRegion, Source, TopBoundary};
+pub use error::GasError;
 pub use fields::{FaceMean, FieldConfig, Fields, GasFlux, StoragePorosity, WallGradient};
 pub use grid::Grid;
 pub use halo::WallDeposit;
@@ -78,38 +80,6 @@ use boundary::ResolvedSource;
 /// waking the pool's workers costs, so two threads were slower than one on the 61 × 85
 /// lattice of Fig. 5 (`paper/scaling.md`). The blocks and sums are unchanged, so are the bits.
 pub const PRESSURE_FORK_MIN_NODES: usize = 16_384;
-
-/// Everything that can go wrong in the gas.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum GasError {
-    #[error("gas.{name} = {value}: {reason}")]
-    InvalidParameter { name: &'static str, value: f64, reason: &'static str },
-    #[error("box length {length} along axis {axis} is not a multiple of the lattice constant {lattice}")]
-    LatticeMismatch { axis: usize, length: f64, lattice: f64 },
-    #[error("periodic axis {axis} has {nodes} nodes; at least 3 are needed")]
-    PeriodicTooShort { axis: usize, nodes: usize },
-    #[error("bad node region: {0}")]
-    BadRegion(String),
-    #[error("gas.{what}[{index}]: {reason}")]
-    BadSource { what: &'static str, index: usize, reason: &'static str },
-    #[error(
-        "explicit pressure step dt = {dt:.3e} exceeds the stability limit {limit:.3e} (min φΔV/ΣT) and would need \
-         {needed} sub-steps, more than max_substeps = {cap}; shorten dt, raise max_substeps or use the implicit backend"
-    )]
-    ExplicitSubstepCap { dt: f64, limit: f64, needed: usize, cap: usize },
-    #[error(
-        "PCG did not converge: relative residual {residual:.3e} after {iterations} iterations (tolerance {tolerance:.1e})"
-    )]
-    NotConverged { iterations: usize, residual: f64, tolerance: f64 },
-    #[error("sparse Cholesky failed: {0}")]
-    Factorization(String),
-    #[error("the {backend} pressure backend needs the cargo feature `{feature}`")]
-    BackendDisabled { backend: &'static str, feature: &'static str },
-    #[error("time step dt = {0} must be finite and positive")]
-    BadTimeStep(f64),
-    #[error("source field has {got} entries, the grid has {expected} nodes")]
-    SourceLength { got: usize, expected: usize },
-}
 
 /// Configuration of the gas.
 #[derive(Clone, Debug, PartialEq)]
@@ -520,6 +490,7 @@ impl<const D: usize> Gas<D> {
         &self.fields
     }
 
+    /// The lattice.
     pub fn grid(&self) -> &Grid<D> {
         &self.grid
     }
@@ -529,6 +500,7 @@ impl<const D: usize> Gas<D> {
         &self.system
     }
 
+    /// The configuration it was built with.
     pub fn config(&self) -> &GasConfig {
         &self.cfg
     }
@@ -560,22 +532,18 @@ fn check_positive(name: &'static str, v: f64) -> Result<(), GasError> {
     }
 }
 
-impl crate::persist::Codec for GasBalance {
-    fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; stored, injected, removed, left, displaced, turnover, steps);
-    }
-    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
-        let mut b = Self::default();
-        crate::persist_fields!(load d, b; stored, injected, removed, left, displaced, turnover, steps);
-        Ok(b)
-    }
+impl GasBalance {
+    crate::persist::persisted!(stored, injected, removed, left, displaced, turnover, steps);
 }
+crate::persist::codec_by_fields!(GasBalance);
 
 impl<const D: usize> Gas<D> {
+    crate::persist::persisted!(pressure, previous, balance);
+
     /// Checkpoint: pressure, the previous level, the ledger and the backend's warm start. The
     /// node fields are not written: every step deposits them afresh from the grains.
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; pressure, previous, balance);
+        self.save_fields(e);
         self.backend.save_state(e);
     }
     pub(crate) fn load_state(
@@ -583,12 +551,12 @@ impl<const D: usize> Gas<D> {
         d: &mut crate::persist::Decoder<'_>,
     ) -> Result<(), crate::persist::DecodeError> {
         let n = self.grid.len();
-        let pressure: Vec<f64> = d.expect_len("the pressure field", n)?;
-        let previous: Vec<f64> = d.expect_len("the previous pressure level", n)?;
-        crate::persist::check_finite("the pressure field", pressure.iter().chain(&previous))?;
-        let balance: GasBalance = d.get()?;
-        self.backend.load_state(d)?;
-        (self.pressure, self.previous, self.balance) = (pressure, previous, balance);
+        self.load_fields_checked(d, |g, d| {
+            crate::persist::check_len("the pressure field", g.pressure.len(), n)?;
+            crate::persist::check_len("the previous pressure level", g.previous.len(), n)?;
+            crate::persist::check_finite("the pressure field", g.pressure.iter().chain(&g.previous))?;
+            g.backend.load_state(d)
+        })?;
         self.update_gradient();
         Ok(())
     }

@@ -12,7 +12,7 @@
 //! coalescences and rejoins at the later bubble's centroid, vanished bubbles at the earlier
 //! one's.
 
-use crate::diagnostics::bubbles::{self, Origin, Tracker};
+use crate::diagnostics::bubbles::{self, Band, BubbleStats, Origin};
 use crate::sim::Simulation;
 use std::io::Write;
 
@@ -20,38 +20,13 @@ use std::io::Write;
 /// the 2D fluidized bed (D ≈ 3.7 l), so that a band resolves where bubbles are, not inside one.
 pub const BAND_HEIGHT: f64 = 7.0;
 
-/// Sums over the outputs for one height band.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Band {
-    bubbles: u64,
-    measure: f64,
-    diameter: f64,
-    births: u64,
-    splits: u64,
-    coalescences: u64,
-    rejoins: u64,
-    vanished: u64,
-}
-
-impl crate::persist::Codec for Band {
-    fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; bubbles, measure, diameter, births, splits, coalescences, rejoins, vanished);
-    }
-    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
-        let mut b = Self::default();
-        crate::persist_fields!(load d, b; bubbles, measure, diameter, births, splits, coalescences, rejoins, vanished);
-        Ok(b)
-    }
-}
-
+/// `bubbles.csv` being written, and the statistics kept for `summary.json`.
 pub struct BubbleLog {
     file: std::io::BufWriter<std::fs::File>,
-    tracker: Tracker,
     threshold: f64,
     min_nodes: usize,
-    /// Per height band (sized at the first record, from the box height and lattice).
-    bands: Vec<Band>,
-    outputs: u64,
+    /// The tracker and the sums per height band (what a checkpoint holds).
+    stats: BubbleStats,
 }
 
 impl BubbleLog {
@@ -62,7 +37,7 @@ impl BubbleLog {
         let mut file = std::io::BufWriter::new(std::fs::File::create(path)?);
         let centroid = ["cx", "cy", "cz"][..dim.min(3)].join(",");
         writeln!(file, "t,id,measure,equivalent_diameter,aspect_ratio,{centroid},origin,predecessors")?;
-        Ok(Self { file, tracker: Tracker::default(), threshold, min_nodes, bands: Vec::new(), outputs: 0 })
+        Ok(Self { file, threshold, min_nodes, stats: BubbleStats::default() })
     }
 
     /// Record the bubbles now; returns (count, mean measure, coalescences so far).
@@ -71,13 +46,13 @@ impl BubbleLog {
         let grid = gas.grid();
         let mut found = bubbles::find(grid, &gas.fields().solid_fraction_raw, self.threshold, self.min_nodes);
         let t = sim.time();
-        let events = self.tracker.update(grid, sim.gravity, t, &mut found);
+        let events = self.stats.tracker.update(grid, sim.gravity, t, &mut found);
         let h = sim.domain.size[D - 1];
-        if self.bands.is_empty() {
+        if self.stats.bands.is_empty() {
             let n = ((h / (BAND_HEIGHT * grid.lattice())).round() as usize).max(1);
-            self.bands = vec![Band::default(); n];
+            self.stats.bands = vec![Band::default(); n];
         }
-        let n = self.bands.len();
+        let n = self.stats.bands.len();
         let band = |z: f64| ((z.max(0.0) / h * n as f64) as usize).min(n - 1);
         for (b, origin) in found.iter().zip(&events.origin) {
             let cz = b.centroid[D - 1];
@@ -93,7 +68,7 @@ impl BubbleLog {
                 origin.name(),
                 origin.predecessors()
             )?;
-            let s = &mut self.bands[band(cz)];
+            let s = &mut self.stats.bands[band(cz)];
             s.bubbles += 1;
             s.measure += b.measure;
             s.diameter += b.equivalent_diameter;
@@ -106,12 +81,12 @@ impl BubbleLog {
             }
         }
         for &z in &events.vanished {
-            self.bands[band(z)].vanished += 1;
+            self.stats.bands[band(z)].vanished += 1;
         }
-        self.outputs += 1;
+        self.stats.outputs += 1;
         let mean =
             if found.is_empty() { 0.0 } else { found.iter().map(|b| b.measure).sum::<f64>() / found.len() as f64 };
-        Ok((found.len(), mean, self.tracker.coalescences))
+        Ok((found.len(), mean, self.stats.tracker.coalescences))
     }
 
     /// Reopen `path` for a resumed run: cut it to `len` bytes (what the checkpoint saw) and
@@ -121,14 +96,7 @@ impl BubbleLog {
         f.set_len(len)?;
         let mut f = f;
         std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0))?;
-        Ok(Self {
-            file: std::io::BufWriter::new(f),
-            tracker: Tracker::default(),
-            threshold,
-            min_nodes,
-            bands: Vec::new(),
-            outputs: 0,
-        })
+        Ok(Self { file: std::io::BufWriter::new(f), threshold, min_nodes, stats: BubbleStats::default() })
     }
 
     /// Flush and return the file length (for a checkpoint).
@@ -137,35 +105,30 @@ impl BubbleLog {
         Ok(self.file.get_ref().metadata()?.len())
     }
 
-    /// Checkpoint: tracker, band sums, output count.
+    /// Checkpoint: tracker, band sums, output count ([`BubbleStats`]).
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; tracker, bands, outputs);
+        crate::persist::Codec::encode(&self.stats, e);
     }
 
     pub(crate) fn load_state(
         &mut self,
         d: &mut crate::persist::Decoder<'_>,
     ) -> Result<(), crate::persist::DecodeError> {
-        crate::persist_fields!(load d, self; tracker, bands, outputs);
+        self.stats = d.get()?;
         Ok(())
     }
 
-    /// Decode (and so check) a state written by [`save_state`](Self::save_state) without
-    /// keeping it.
-    pub(crate) fn check_state(d: &mut crate::persist::Decoder<'_>) -> Result<(), crate::persist::DecodeError> {
-        let _: (Tracker, Vec<Band>, u64) = (d.get()?, d.get()?, d.get()?);
-        Ok(())
-    }
-
+    /// Flush `bubbles.csv`.
     pub fn finish(&mut self) -> std::io::Result<()> {
         self.file.flush()
     }
 
     /// Statistics for `summary.json`.
     pub fn summary(&self, height: f64) -> serde_json::Value {
-        let n = self.bands.len().max(1);
-        let outputs = self.outputs.max(1) as f64;
+        let n = self.stats.bands.len().max(1);
+        let outputs = self.stats.outputs.max(1) as f64;
         let bands: Vec<serde_json::Value> = self
+            .stats
             .bands
             .iter()
             .enumerate()
@@ -185,13 +148,13 @@ impl BubbleLog {
                 })
             })
             .collect();
-        let t = &self.tracker;
+        let t = &self.stats.tracker;
         let rise: Vec<f64> = t.rise_samples.iter().map(|s| s.1).collect();
         let mean_d = t.rise_samples.iter().map(|s| s.0).sum::<f64>() / rise.len().max(1) as f64;
         serde_json::json!({
             "threshold": self.threshold,
             "min_nodes": self.min_nodes,
-            "outputs": self.outputs,
+            "outputs": self.stats.outputs,
             "coalescences": t.coalescences,
             "rejoins": t.rejoins,
             "births": t.births,

@@ -6,7 +6,7 @@
 //! all of them before the new run writes, so nothing of the earlier run (frames, bubbles, VTK
 //! files, a checkpoint) mixes into the new one. Files the user put there are left alone.
 
-use super::checkpoint;
+use crate::checkpoint;
 use std::path::Path;
 
 /// Files and directories a run writes into its output directory.
@@ -30,11 +30,18 @@ pub const RUN_FILES: [&str; 12] = [
 pub enum GuardError {
     /// An earlier run is there (input error: exit status 2).
     #[error("output directory {dir} already holds a run ({file}); pass --force to overwrite it")]
-    Exists { dir: String, file: String },
+    Exists {
+        /// The directory.
+        dir: String,
+        /// The run's file found there.
+        file: String,
+    },
     /// The directory cannot be made or cleared (I/O failure: exit status 1).
     #[error("cannot use the output directory {path}: {source}")]
     Io {
+        /// The path that failed.
         path: String,
+        /// The I/O error.
         #[source]
         source: std::io::Error,
     },

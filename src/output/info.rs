@@ -1,14 +1,20 @@
 //! `grainflow info DIR`: what a run directory holds.
 
-use super::checkpoint;
+use crate::checkpoint;
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// A problem with the directory itself (exit status 2).
 #[derive(Debug, thiserror::Error)]
 pub enum InfoError {
+    /// Not a run directory.
     #[error("{dir} is not a grainflow run directory: {reason}")]
-    NotARun { dir: String, reason: String },
+    NotARun {
+        /// The directory.
+        dir: String,
+        /// Why.
+        reason: String,
+    },
 }
 
 fn count(dir: &Path, ext: &str) -> usize {

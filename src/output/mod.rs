@@ -4,23 +4,23 @@
 //! `grainflow info` ([`info`]).
 
 pub mod bubble_log;
-pub mod checkpoint;
 pub mod frames;
 pub mod guard;
 mod image;
 pub mod info;
 pub mod interrupt;
-#[warn(missing_docs)]
 mod outcome;
 pub mod plot;
 mod progress;
 mod records;
 pub mod resume;
-#[warn(missing_docs)]
 pub mod run;
 pub mod start;
-pub mod state;
 pub mod table;
 pub mod vtk;
 
 pub use run::{RunControl, RunOptions, RunOutcome, RunStatus, run, run_controlled};
+// the checkpoint format and the start from a state live below `scene` (which reads them);
+// their paths under `output` are kept
+pub use crate::checkpoint;
+pub use crate::scene::state;

@@ -9,8 +9,8 @@
 //! (the checkpoint at its last step and `summary.json` written) is left untouched.
 
 use super::bubble_log::BubbleLog;
-use super::checkpoint::{self, CheckpointError};
-use super::run::{Book, RunControl, RunError, RunOptions, RunOutcome, Writers, checkpoint_cadence, drive};
+use super::run::{RunControl, RunError, RunOptions, RunOutcome, Writers, checkpoint_cadence, drive};
+use crate::checkpoint::{self, Book, CheckpointError};
 use crate::persist::{DecodeError, Decoder};
 use crate::scene::{Built, SceneSpec};
 use std::path::{Path, PathBuf};
@@ -18,10 +18,13 @@ use std::path::{Path, PathBuf};
 /// What can stop a resume.
 #[derive(Debug, thiserror::Error)]
 pub enum ResumeError {
+    /// The checkpoint cannot be used.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
+    /// The scene it names cannot be rebuilt.
     #[error(transparent)]
     Scene(#[from] crate::scene::SceneError),
+    /// The continued run failed.
     #[error(transparent)]
     Run(#[from] RunError),
 }
@@ -32,7 +35,12 @@ pub enum Resumed {
     /// The run continued (to its end, an interrupt or an instability).
     Ran(RunOutcome),
     /// Nothing to do: the checkpoint is at the end of the run and its summary is written.
-    AlreadyComplete { t_end: f64, steps: u64 },
+    AlreadyComplete {
+        /// The run's end time.
+        t_end: f64,
+        /// Its steps.
+        steps: u64,
+    },
 }
 
 /// The state a checkpoint's body restores besides the simulation.
@@ -75,7 +83,7 @@ pub fn restore<const D: usize>(built: &mut Built<D>, loaded: &checkpoint::Loaded
     let with_bubbles = built.sim.gas.is_some() && built.spec.output.bubbles;
     let tracker = if with_bubbles {
         let at = d.position();
-        BubbleLog::check_state(&mut d).map_err(bad)?;
+        let _: crate::diagnostics::bubbles::BubbleStats = d.get().map_err(bad)?;
         Some(loaded.body[at..d.position()].to_vec())
     } else {
         None

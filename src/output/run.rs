@@ -8,10 +8,10 @@
 //! checkpoint saw and the continuation is byte-identical to an uninterrupted run.
 
 use super::bubble_log::BubbleLog;
-use super::checkpoint;
-use super::{interrupt, vtk};
+use super::interrupt;
+use crate::checkpoint::{self, Book};
 use crate::diagnostics::sedimentation;
-use crate::persist::{Codec, DecodeError, Decoder, Encoder};
+use crate::persist::{Codec, Encoder};
 use crate::scene::Built;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -29,34 +29,6 @@ use super::records::{front_on, front_record, series_header, series_row, write_ou
 /// [`super::guard`]).
 pub fn prepare_dir(out: &Path, force: bool) -> Result<(), RunError> {
     Ok(super::guard::claim(out, force)?)
-}
-
-/// The driver's bookkeeping between outputs; saved in checkpoints.
-#[derive(Clone, Debug, Default)]
-pub(crate) struct Book {
-    points: Vec<(f64, f64)>,
-    pub(super) series_len: u64,
-    pub(super) bubbles_len: u64,
-    /// Bytes of `front.csv` at the checkpoint (0 without `output.front`): a resume cuts the
-    /// file back to them, as it does `series.csv`.
-    pub(super) front_len: u64,
-    pub(super) grains_pvd: vtk::Collection,
-    pub(super) grid_pvd: vtk::Collection,
-    pub(super) wall_before: f64,
-    pub(super) checkpoint_every_steps: u64,
-}
-
-impl Codec for Book {
-    fn encode(&self, e: &mut Encoder) {
-        crate::persist_fields!(save e, self; points, series_len, bubbles_len, front_len, grains_pvd, grid_pvd,
-            wall_before, checkpoint_every_steps);
-    }
-    fn decode(d: &mut Decoder<'_>) -> Result<Self, DecodeError> {
-        let mut b = Book::default();
-        crate::persist_fields!(load d, b; points, series_len, bubbles_len, front_len, grains_pvd, grid_pvd,
-            wall_before, checkpoint_every_steps);
-        Ok(b)
-    }
 }
 
 /// Open output files of a run.

@@ -10,9 +10,9 @@
 //! the scene's grains become `init = "state"` on DIR ([`changed_keys`] decides which case;
 //! [`super::state`] reads the state).
 
-use super::checkpoint::{self, CheckpointError};
 use super::resume::{ResumeError, restore};
 use super::run::{RunControl, RunOptions, RunOutcome, drive, open_outputs};
+use crate::checkpoint::{self, CheckpointError};
 use crate::persist::Decoder;
 use crate::scene::Built;
 

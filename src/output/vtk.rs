@@ -35,20 +35,7 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::Path;
 
-/// A `.pvd` collection: `(time, file name relative to the .pvd)` per step.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct Collection {
-    pub entries: Vec<(f64, String)>,
-}
-
-impl crate::persist::Codec for Collection {
-    fn encode(&self, e: &mut crate::persist::Encoder) {
-        self.entries.encode(e);
-    }
-    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
-        Ok(Self { entries: d.get()? })
-    }
-}
+pub use crate::checkpoint::Collection;
 
 impl Collection {
     /// Write the collection (the whole file, replaced atomically by a rename).
@@ -90,6 +77,7 @@ pub enum Encoding {
 /// The layout of the VTK files of a run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Format {
+    /// How the arrays are written.
     pub encoding: Encoding,
     /// zlib-compress binary data (VTK's `vtkZLibDataCompressor`, blocks of 32 KiB).
     pub compress: bool,

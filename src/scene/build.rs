@@ -7,7 +7,7 @@ use super::collider::make_collider;
 use super::derived::{AdaptiveReport, Derived, froude, recommended_dt};
 use super::limits::{self, MemoryEstimate};
 use super::settle::settle_bed;
-use super::spec::{DtSpec, Extent, GrainsSpec, InitKind, Resting, SceneSpec};
+use super::spec::{DtSpec, Extent, GrainsSpec, InitKind, SceneSpec};
 use super::speed::speed_cause;
 use super::{SceneError, csv, gas, init, validate, warnings};
 use crate::domain::Domain;
@@ -103,6 +103,11 @@ pub fn build_for_restart<const D: usize>(spec: &SceneSpec, base_dir: &std::path:
 /// constant, box size.
 type SavedPressure = (Vec<f64>, f64, Vec<f64>);
 
+// without a collision backend no scene builds: what follows the collider is unreachable
+#[cfg_attr(
+    not(any(feature = "time-of-contact", feature = "soft-sphere")),
+    allow(unreachable_code, unused_variables, unused_mut, unused_assignments)
+)]
 fn build_inner<const D: usize>(
     spec: &SceneSpec,
     base_dir: &std::path::Path,
@@ -156,7 +161,7 @@ fn build_inner<const D: usize>(
     // under the adaptive dt, sleeping keeps the fixed run's rest speed (a dt-relative one would
     // let a bed at a larger dt fall asleep while it still compacts: docs/model.md §15)
     #[cfg(feature = "time-of-contact")]
-    let rest = (adaptive && spec.collisions.resting == Resting::ContactDynamics)
+    let rest = (adaptive && spec.collisions.resting == super::spec::Resting::ContactDynamics)
         .then_some(crate::collide::time_of_contact::sleep::REST_SPEED * gravity * dt);
     #[cfg(not(feature = "time-of-contact"))]
     let rest = None;
@@ -170,6 +175,7 @@ fn build_inner<const D: usize>(
     if let Some(a) = adaptive_report.as_mut() {
         // a soft-sphere step shorter than the contact sub-step would only shorten the sub-step
         #[cfg(feature = "soft-sphere")]
+        #[allow(irrefutable_let_patterns)] // the only variant when soft-sphere is the only backend
         if let crate::collide::Collider::SoftSphere(ss) = &sim.collider {
             if !sim.grains.is_empty() {
                 a.dt_min = ss.recommended_substep(&sim.grains).max(a.dt_min).min(a.dt_max);
@@ -335,7 +341,7 @@ fn initial_grains<const D: usize>(
             Ok((grains, None, None))
         }
         InitKind::State => {
-            let (grains, p, abs) = crate::output::state::grains_from_state::<D>(g, base_dir, domain)?;
+            let (grains, p, abs) = super::state::grains_from_state::<D>(g, base_dir, domain)?;
             *memory = memory.clone().with_grains(spec, grains.len());
             if let Some(gs) = spec.grains.as_mut() {
                 gs.state = Some(abs);

@@ -1,6 +1,6 @@
 //! The scene's collision backend (`[collisions]`) made from its resolved keys.
 
-use super::spec::{self, Backend, Law, Resting, SceneSpec};
+use super::spec::SceneSpec;
 use super::{SceneError, compiled_collision_backends};
 use crate::collide::Collider;
 
@@ -13,11 +13,12 @@ pub(crate) fn make_collider<const D: usize>(
     rest: Option<f64>,
 ) -> Result<Collider<D>, SceneError> {
     let c = &spec.collisions;
-    let _ = (speed, rest);
+    let _ = (skin, speed, rest);
     match c.backend {
         #[cfg(feature = "time-of-contact")]
-        Backend::TimeOfContact => {
-            let slabs = c.sweep_slabs.unwrap_or(spec::DEFAULT_SWEEP_SLABS) as usize;
+        super::spec::Backend::TimeOfContact => {
+            use super::spec::{DEFAULT_SWEEP_SLABS, Resting};
+            let slabs = c.sweep_slabs.unwrap_or(DEFAULT_SWEEP_SLABS) as usize;
             let mut toc = crate::collide::TimeOfContact::new(c.restitution, skin).with_sweep_slabs(slabs);
             if c.sleep {
                 // contact dynamics holds a bed at ½ g Δt: the rest speed follows dt; the elastic
@@ -49,7 +50,8 @@ pub(crate) fn make_collider<const D: usize>(
             Ok(Collider::TimeOfContact(toc))
         }
         #[cfg(feature = "soft-sphere")]
-        Backend::SoftSphere => {
+        super::spec::Backend::SoftSphere => {
+            use super::spec::Law;
             use crate::collide::{ContactLaw, Friction, SoftSphere, SoftSphereConfig};
             let mut cfg = SoftSphereConfig { restitution: c.restitution, skin, ..SoftSphereConfig::default() };
             if let Some(k) = c.stiffness {

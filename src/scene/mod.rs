@@ -6,7 +6,8 @@
 //! values (an `"auto"` box height, the dt and step counts, [`Derived`]) so that the resolved
 //! scene written to the output directory reproduces the run, and makes the
 //! [`Simulation`](crate::sim::Simulation) (`build.rs`: box, initial grains, steps, gas;
-//! `collider.rs`: the collision backend; `settle.rs`: an `init = "settled"` bed).
+//! `collider.rs`: the collision backend; `settle.rs`: an `init = "settled"` bed; [`state`]:
+//! an `init = "state"` start from another run's checkpoint).
 
 mod build;
 mod collider;
@@ -21,6 +22,7 @@ mod parse;
 mod settle;
 pub mod spec;
 mod speed;
+pub mod state;
 pub mod units;
 pub mod validate;
 pub mod warnings;

@@ -32,6 +32,8 @@ pub const SETTLE_WINDOW: f64 = 0.5;
 /// the window before; the bed is settled when `E_kin < SETTLE_KINETIC E_pot` and the mean
 /// height moved less than `SETTLE_HEIGHT` mean diameters. Not settled within `cap` τ: refused,
 /// naming both numbers.
+// without a collision backend no collider is made: what follows it is unreachable
+#[cfg_attr(not(any(feature = "time-of-contact", feature = "soft-sphere")), allow(unreachable_code, unused_variables))]
 fn settle_converged<const D: usize>(
     sim: &mut Simulation<D>,
     spec: &SceneSpec,

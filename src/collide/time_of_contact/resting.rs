@@ -120,6 +120,7 @@ pub struct RestingStats {
 /// Accumulated contact impulses and the solver's workspace.
 #[derive(Clone, Debug)]
 pub struct Resting {
+    /// Sweeps, margin and the position correction.
     pub cfg: RestingConfig,
     /// Impulse per Verlet pair of build `build`; [`ABSENT`] where the pair was no contact in
     /// the last step.
@@ -155,6 +156,7 @@ pub struct Resting {
 }
 
 impl Resting {
+    /// No contacts held yet.
     pub fn new(cfg: RestingConfig) -> Self {
         Self {
             cfg,
@@ -430,11 +432,12 @@ impl Resting {
         self.floor_impulse = floor_total;
     }
 
+    crate::persist::persisted!(held, floor_impulse);
+
     /// Checkpoint: the load-bearing contacts with their impulses (the dense arrays are rebuilt
     /// from them at the next step).
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
-        e.put(&self.held);
-        e.put(&self.floor_impulse);
+        self.save_fields(e);
     }
     /// Restore, checked against the scene: every held contact's grains below the grain count, a
     /// wall code that names a wall, impulses finite and ≥ 0.
@@ -442,11 +445,16 @@ impl Resting {
         &mut self,
         d: &mut crate::persist::Decoder<'_>,
     ) -> Result<(), crate::persist::DecodeError> {
-        use crate::persist::DecodeError;
         let n = d.grains("the resting contacts")?;
-        let held: Vec<Held> = d.get()?;
-        let floor_impulse: f64 = d.get()?;
-        for h in &held {
+        self.load_fields_checked(d, |s, _| s.check_held::<D>(n))?;
+        self.build = u64::MAX;
+        Ok(())
+    }
+
+    /// The restored contacts name grains and walls of the scene; impulses finite and ≥ 0.
+    fn check_held<const D: usize>(&self, n: usize) -> Result<(), crate::persist::DecodeError> {
+        use crate::persist::DecodeError;
+        for h in &self.held {
             let wall = h.j >= WALL_BASE;
             if h.i as usize >= n || (!wall && h.j as usize >= n) || (wall && h.j - WALL_BASE >= 2 * D as u32) {
                 return Err(DecodeError::Value {
@@ -461,11 +469,7 @@ impl Resting {
                 });
             }
         }
-        crate::persist::check_finite("the floor impulse", [&floor_impulse])?;
-        self.held = held;
-        self.floor_impulse = floor_impulse;
-        self.build = u64::MAX;
-        Ok(())
+        crate::persist::check_finite("the floor impulse", [&self.floor_impulse])
     }
 }
 

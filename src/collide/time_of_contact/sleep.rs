@@ -124,7 +124,9 @@ impl SleepConfig {
 /// Per-grain sleep state, in the grains' storage order.
 #[derive(Clone, Debug)]
 pub struct Sleep {
+    /// Rest and wake speeds, the slow window.
     pub cfg: SleepConfig,
+    /// 1 for a sleeping grain, per slot.
     pub asleep: Vec<u8>,
     slow: Vec<u32>,
     supported: Vec<u8>,
@@ -156,6 +158,7 @@ pub struct Sleep {
 }
 
 impl Sleep {
+    /// Every grain awake.
     pub fn new(cfg: SleepConfig) -> Self {
         Self {
             cfg,
@@ -189,6 +192,7 @@ impl Sleep {
         self.hits.resize(n, 0);
     }
 
+    /// Grain `i` sleeps.
     #[inline]
     pub fn is_asleep(&self, i: usize) -> bool {
         self.asleep[i] != 0
@@ -412,11 +416,13 @@ impl Sleep {
 }
 
 impl Sleep {
+    crate::persist::persisted!(asleep, slow, since_support, awake, sleepers, active_pairs, pairs_build, woken, dirty);
+
     /// Checkpoint: the sleep flags and slow-step counters.
     /// The lists are saved as they are (their order, which grows by appending between full
     /// refreshes, is the order of the contact sweeps, so a resumed run stays bit-identical).
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; asleep, slow, since_support, awake, sleepers, active_pairs, pairs_build, woken, dirty);
+        self.save_fields(e);
     }
     /// Restore, checked against the scene: per-grain arrays of the grain count, grain lists below
     /// it, candidate pairs below the Verlet list's `pairs`.
@@ -427,13 +433,14 @@ impl Sleep {
     ) -> Result<(), crate::persist::DecodeError> {
         use crate::persist::{check_indices, check_len};
         let n = d.grains("the sleep state")?;
-        crate::persist_fields!(load d, self; asleep, slow, since_support, awake, sleepers, active_pairs, pairs_build, woken, dirty);
-        check_len("the sleep flags", self.asleep.len(), n)?;
-        check_len("the slow-step counters", self.slow.len(), n)?;
-        check_indices("the awake grains", &self.awake, n)?;
-        check_indices("the sleeping grains", &self.sleepers, n)?;
-        check_indices("the woken grains", &self.woken, n)?;
-        check_indices("the sleepers' candidate pairs", &self.active_pairs, pairs)?;
+        self.load_fields_checked(d, |s, _| {
+            check_len("the sleep flags", s.asleep.len(), n)?;
+            check_len("the slow-step counters", s.slow.len(), n)?;
+            check_indices("the awake grains", &s.awake, n)?;
+            check_indices("the sleeping grains", &s.sleepers, n)?;
+            check_indices("the woken grains", &s.woken, n)?;
+            check_indices("the sleepers' candidate pairs", &s.active_pairs, pairs)
+        })?;
         self.csr_build = u64::MAX;
         self.supported.resize(self.asleep.len(), 0);
         self.hits.resize(self.asleep.len(), 0);

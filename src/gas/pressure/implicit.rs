@@ -20,6 +20,7 @@ use crate::decomp::exec;
 use crate::gas::GasError;
 use crate::gas::system::PressureSystem;
 
+/// The θ-scheme (M14) solved by PCG, warm-started from the extrapolated `P^n`.
 #[derive(Clone, Debug)]
 pub struct Implicit<const D: usize> {
     scheme: ThetaScheme,
@@ -33,6 +34,8 @@ pub struct Implicit<const D: usize> {
 }
 
 impl<const D: usize> Implicit<D> {
+    /// The backend for θ, the relative tolerance, the iteration cap and the preconditioner, on
+    /// the sparsity of `system`.
     pub fn try_new(
         theta: f64,
         tolerance: f64,
@@ -118,18 +121,22 @@ impl<const D: usize> PressureSolver<D> for Implicit<D> {
 }
 
 impl<const D: usize> Implicit<D> {
+    crate::persist::persisted!(p_prev, dt_prev, has_prev);
+
     /// Checkpoint: the previous level of the warm-start extrapolation. The matrix and
     /// preconditioner are rebuilt from the coefficients at the next step (same bits).
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; p_prev, dt_prev, has_prev);
+        self.save_fields(e);
     }
     pub(crate) fn load_state(
         &mut self,
         d: &mut crate::persist::Decoder<'_>,
     ) -> Result<(), crate::persist::DecodeError> {
-        d.into_same_len("the implicit warm start", &mut self.p_prev)?;
-        crate::persist::check_finite("the implicit warm start", self.p_prev.iter())?;
-        crate::persist_fields!(load d, self; dt_prev, has_prev);
+        let n = self.p_prev.len();
+        self.load_fields_checked(d, |s, _| {
+            crate::persist::check_len("the implicit warm start", s.p_prev.len(), n)?;
+            crate::persist::check_finite("the implicit warm start", s.p_prev.iter())
+        })?;
         self.scheme.assembled = None;
         Ok(())
     }

@@ -1,5 +1,9 @@
 //! Checkpoints: `DIR/checkpoint.bin`, written atomically, read back with every check a
-//! restart needs.
+//! restart needs; the run driver's bookkeeping the payload carries (`Book`, its `.pvd`
+//! [`Collection`]s).
+//!
+//! Below `scene` and `output` in the module graph: a scene started from a state
+//! (`init = "state"`, `scene::state`) reads a checkpoint, a run writes and resumes one.
 //!
 //! ## Format (version [`VERSION`])
 //! ```text
@@ -10,7 +14,8 @@
 //!   CRC-32 of the payload  u32 LE
 //! ```
 //! The payload starts with a [`Header`] (dimension, the resolved scene as TOML and its hash,
-//! the scene's base directory, time, steps, grain count), then the run driver's bookkeeping and
+//! the scene's base directory, time, steps, grain count), then the run driver's bookkeeping
+//! (`Book`), the bubble log's statistics (scenes with `output.bubbles`) and
 //! the simulation state ([`crate::sim::Simulation::snapshot`]), all in the explicit codec of
 //! `persist` (little-endian bit patterns: a restart is bit-identical). The random
 //! generator is not part of it: it is used only to make the initial state, which a resume
@@ -49,39 +54,103 @@ const PREFIX: usize = 8 + 4 + 8;
 /// What is wrong with a checkpoint (all are input errors: exit status 2).
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
+    /// No checkpoint file in the directory.
     #[error("no checkpoint in {dir}: {FILE} is missing (was the run started with --checkpoint-every, or interrupted?)")]
-    Missing { dir: String },
+    Missing {
+        /// The directory.
+        dir: String,
+    },
+    /// The file cannot be read.
     #[error("cannot read {path}: {reason}")]
-    Io { path: String, reason: String },
+    Io {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// Not a checkpoint (bad magic bytes).
     #[error("{path} is not a grainflow checkpoint (bad magic bytes)")]
-    NotACheckpoint { path: String },
+    NotACheckpoint {
+        /// The file.
+        path: String,
+    },
+    /// Another format version.
     #[error("{path} has checkpoint format version {found}; this grainflow reads version {supported} only")]
-    Version { path: String, found: u32, supported: u32 },
+    Version {
+        /// The file.
+        path: String,
+        /// Its version.
+        found: u32,
+        /// [`VERSION`].
+        supported: u32,
+    },
+    /// Shorter than its header announces.
     #[error("{path} is truncated: {got} bytes, the header announces {expected}")]
-    Truncated { path: String, got: u64, expected: u64 },
+    Truncated {
+        /// The file.
+        path: String,
+        /// Its bytes.
+        got: u64,
+        /// The bytes announced.
+        expected: u64,
+    },
+    /// The checksum does not match.
     #[error("{path} is corrupt: its checksum does not match (CRC-32 {stored:08x} stored, {computed:08x} computed)")]
-    Corrupt { path: String, stored: u32, computed: u32 },
+    Corrupt {
+        /// The file.
+        path: String,
+        /// The CRC-32 stored.
+        stored: u32,
+        /// The CRC-32 of the payload.
+        computed: u32,
+    },
+    /// The payload cannot be decoded.
     #[error("{path} cannot be decoded: {reason}")]
-    Decode { path: String, reason: String },
+    Decode {
+        /// The file.
+        path: String,
+        /// Why (the codec's refusal).
+        reason: String,
+    },
+    /// A restart with a scene changed beyond `run.duration`.
     #[error(
         "the scene in {scene} differs from the one the checkpoint was written with, in {keys}; \
          a restart must continue the same run (only run.duration may change, to extend it)"
     )]
-    SceneChanged { scene: String, keys: String },
+    SceneChanged {
+        /// The scene file.
+        scene: String,
+        /// The keys that differ.
+        keys: String,
+    },
+    /// An output file shorter than the checkpoint saw.
     #[error(
         "{path} is shorter than the checkpoint recorded ({found} bytes, the checkpoint saw {expected}): \
          it was truncated, or the checkpoint comes from another run; refusing to resume"
     )]
-    OutputShort { path: String, found: u64, expected: u64 },
+    OutputShort {
+        /// The output file.
+        path: String,
+        /// Its bytes.
+        found: u64,
+        /// The bytes the checkpoint recorded.
+        expected: u64,
+    },
+    /// A VTK file the `.pvd` collections list is missing.
     #[error("{path} is listed by the checkpoint's .pvd entries but is missing; refusing to resume")]
-    OutputMissing { path: String },
+    OutputMissing {
+        /// The missing file.
+        path: String,
+    },
+    /// The checkpoint does not fit the scene it is restored into.
     #[error("{0}")]
     Mismatch(String),
 }
 
 /// The first part of the payload: enough for `grainflow info` and the consistency checks.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Header {
+    /// The scene's dimension.
     pub dim: usize,
     /// The resolved scene (TOML) of the run.
     pub scene: String,
@@ -89,35 +158,86 @@ pub struct Header {
     pub scene_hash: u64,
     /// Directory the scene's relative paths (a grains CSV) resolve against.
     pub base_dir: String,
+    /// Simulated time at the checkpoint.
     pub time: f64,
+    /// Steps taken.
     pub step: u64,
+    /// Steps of the whole run.
     pub total_steps: u64,
+    /// Grains.
     pub grains: u64,
     /// `interrupted`, `periodic` or `final`.
     pub reason: String,
 }
 
+impl Header {
+    crate::persist::persisted!(dim, scene, scene_hash, base_dir, time, step, total_steps, grains, reason);
+}
+
 impl Codec for Header {
     fn encode(&self, e: &mut Encoder) {
-        crate::persist_fields!(save e, self; dim, scene, scene_hash, base_dir, time, step, total_steps, grains, reason);
+        self.save_fields(e);
     }
     fn decode(d: &mut Decoder<'_>) -> Result<Self, DecodeError> {
-        let mut h = Header {
-            dim: 0,
-            scene: String::new(),
-            scene_hash: 0,
-            base_dir: String::new(),
-            time: 0.0,
-            step: 0,
-            total_steps: 0,
-            grains: 0,
-            reason: String::new(),
-        };
-        crate::persist_fields!(load d, h; dim, scene, scene_hash, base_dir, time, step, total_steps, grains, reason);
+        let mut h = Header::default();
+        h.load_fields(d)?;
         if fnv1a(h.scene.as_bytes()) != h.scene_hash {
             return Err(DecodeError::Invalid("the stored scene does not match its hash".into()));
         }
         Ok(h)
+    }
+}
+
+/// The driver's bookkeeping between outputs; saved in checkpoints.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Book {
+    /// The records' settling points `(φs, v)` (gas scenes), combined in `summary.json`.
+    pub(crate) points: Vec<(f64, f64)>,
+    /// Bytes of `series.csv` at the checkpoint: a resume cuts the file back to them.
+    pub(crate) series_len: u64,
+    /// Bytes of `bubbles.csv` at the checkpoint (0 without `output.bubbles`).
+    pub(crate) bubbles_len: u64,
+    /// Bytes of `front.csv` at the checkpoint (0 without `output.front`): a resume cuts the
+    /// file back to them, as it does `series.csv`.
+    pub(crate) front_len: u64,
+    /// The grains' `.pvd` collection.
+    pub(crate) grains_pvd: Collection,
+    /// The lattice's `.pvd` collection.
+    pub(crate) grid_pvd: Collection,
+    /// Wall time of the run before this process (s).
+    pub(crate) wall_before: f64,
+    /// The checkpoint cadence (steps, or outputs under the adaptive dt).
+    pub(crate) checkpoint_every_steps: u64,
+}
+
+impl Book {
+    crate::persist::persisted!(
+        points,
+        series_len,
+        bubbles_len,
+        front_len,
+        grains_pvd,
+        grid_pvd,
+        wall_before,
+        checkpoint_every_steps
+    );
+}
+crate::persist::codec_by_fields!(Book);
+
+/// A `.pvd` collection: `(time, file name relative to the .pvd)` per step (written by
+/// `output::vtk`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Collection {
+    /// `(time, file name)` per output, in time order.
+    pub entries: Vec<(f64, String)>,
+}
+
+impl Codec for Collection {
+    fn encode(&self, e: &mut Encoder) {
+        self.entries.encode(e);
+    }
+    fn decode(d: &mut Decoder<'_>) -> Result<Self, DecodeError> {
+        Ok(Self { entries: d.get()? })
     }
 }
 
@@ -129,8 +249,11 @@ pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
 /// A checkpoint read from disk: the header and the rest of the payload.
 #[derive(Debug)]
 pub struct Loaded {
+    /// The file read.
     pub path: PathBuf,
+    /// Its size in bytes.
     pub size: u64,
+    /// Its header.
     pub header: Header,
     /// The payload after the header.
     pub body: Vec<u8>,

@@ -9,11 +9,11 @@
 //! step 0, with fresh collision lists: everything but the grains (and the pressure) comes from
 //! the new scene.
 
-use super::checkpoint::{self, Loaded};
-use super::run::Book;
+use super::{Extent, SceneError, SceneSpec};
+use crate::checkpoint::{self, Book, Loaded};
+use crate::diagnostics::bubbles::BubbleStats;
 use crate::grains::Grains;
 use crate::persist::{Bounds, DecodeError, Decoder};
-use crate::scene::{Extent, SceneError, SceneSpec};
 use std::path::{Path, PathBuf};
 
 /// What a start from a state takes from the checkpoint.
@@ -24,8 +24,9 @@ pub struct Saved<const D: usize> {
     pub grains: Grains<D>,
     /// The saved pressure per node, when asked for.
     pub pressure: Option<Vec<f64>>,
-    /// The saved run's time and its resolved scene.
+    /// The saved run's time.
     pub time: f64,
+    /// The saved run's resolved scene.
     pub scene: SceneSpec,
 }
 
@@ -71,7 +72,7 @@ pub fn saved<const D: usize>(key_value: &str, loaded: &Loaded, gas: bool) -> Res
     d.set_bounds(Bounds { grains: Some(grains_n), nodes: old_gas.as_ref().map(|g| g.grid().len()) });
     let _: Book = d.get().map_err(corrupt)?;
     if scene.gas.is_some() && scene.output.bubbles {
-        super::bubble_log::BubbleLog::check_state(&mut d).map_err(corrupt)?;
+        let _: BubbleStats = d.get().map_err(corrupt)?;
     }
     let _dt_gravity_froude: (f64, f64, f64) =
         (d.get().map_err(corrupt)?, d.get().map_err(corrupt)?, d.get().map_err(corrupt)?);
@@ -116,8 +117,8 @@ pub(crate) fn grains_from_state<const D: usize>(
     domain: &crate::domain::Domain<D>,
 ) -> Result<(Grains<D>, Option<(Vec<f64>, f64, Vec<f64>)>, String), SceneError> {
     let rel = g.state.clone().expect("validated");
-    let loaded = crate::output::state::read_checkpoint(&rel, &base_dir.join(&rel))?;
-    let saved = crate::output::state::saved::<D>(&rel, &loaded, g.state_gas == Some(true))?;
+    let loaded = read_checkpoint(&rel, &base_dir.join(&rel))?;
+    let saved = saved::<D>(&rel, &loaded, g.state_gas == Some(true))?;
     if let Some(n) = g.count.filter(|&n| n != saved.grains.len()) {
         return Err(SceneError::invalid(
             "grains.count",
