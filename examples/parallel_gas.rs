@@ -10,9 +10,11 @@
 //! `cargo run --release --example parallel_gas [steps] [rounds] [scene ...]`
 //! (default: 500 steps, 2 rounds, fluidized_bed_2d sedimentation_2d fluidized_bed_3d);
 //! `SET=key=value` adds one scene override (e.g. `SET=gas.block_nodes=1300`).
-use grainflow::collide::CollisionBackend;
+mod common;
+
+use common::{pool, timed_stages as timed};
 use grainflow::scene;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -70,34 +72,4 @@ fn study<const D: usize>(name: &str, text: &str, pre: &str, steps: u64, rounds: 
             );
         }
     }
-}
-
-fn pool(threads: usize) -> rayon::ThreadPool {
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap()
-}
-
-/// `steps` steps of `Simulation::advance`, stage by stage: the time of each stage and the PCG
-/// iterations.
-fn timed<const D: usize>(sim: &mut grainflow::sim::Simulation<D>, steps: u64) -> ([Duration; 4], usize) {
-    let mut t = [Duration::ZERO; 4];
-    let mut iterations = 0;
-    for _ in 0..steps {
-        let (time, dt, gravity, froude, step) = (sim.time(), sim.dt, sim.gravity, sim.froude, sim.step);
-        let gas = sim.gas.as_mut().unwrap();
-        let s = Instant::now();
-        gas.deposit(&sim.grains);
-        let s1 = Instant::now();
-        iterations += gas.try_step(time, dt).unwrap().iterations;
-        let s2 = Instant::now();
-        gas.grain_acceleration_deposited(&mut sim.grains, froude);
-        let s3 = Instant::now();
-        let stats = sim.collider.step(&mut sim.grains, &sim.domain, gravity, dt, step).unwrap();
-        let s4 = Instant::now();
-        sim.step += 1;
-        sim.tally.collisions += stats.collisions;
-        for (k, (a, b)) in [(s, s1), (s1, s2), (s2, s3), (s3, s4)].into_iter().enumerate() {
-            t[k] += b - a;
-        }
-    }
-    (t, iterations)
 }

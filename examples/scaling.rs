@@ -17,9 +17,8 @@
 //! (default 300 steps, 3 rounds, every case; cases: fb2_toc fb2_soft dry2_toc dry2_soft
 //! fb3_toc fb3_soft dry3_toc dry3_soft). Prints a CSV row per run, then the markdown tables.
 mod common;
-use grainflow::collide::CollisionBackend;
+use common::{pool, timed_stages as timed};
 use grainflow::scene;
-use std::time::{Duration, Instant};
 
 /// A case: name, scene file, overrides.
 const CASES: [(&str, &str, &[&str]); 8] = [
@@ -125,7 +124,7 @@ fn study<const D: usize>(case: &str, spec: &scene::SceneSpec, steps: u64, rounds
             // its last run, whose rebuild schedule would differ from the first's (a resume
             // builds the scene afresh); the cases carry no contact impulses that this drops
             b.sim.collider.invalidate();
-            let t = pool(threads).install(|| timed(&mut b.sim, steps));
+            let t = pool(threads).install(|| timed(&mut b.sim, steps).0);
             let end = b.sim.snapshot();
             match &reference {
                 None => reference = Some(end),
@@ -147,34 +146,4 @@ fn study<const D: usize>(case: &str, spec: &scene::SceneSpec, steps: u64, rounds
     let med =
         |v: &Vec<[f64; 4]>| std::array::from_fn(|k| common::median(&mut v.iter().map(|t| t[k]).collect::<Vec<_>>()));
     Result { grains: b.sim.grains.len(), one: med(&times[0]), two: med(&times[1]) }
-}
-
-fn pool(threads: usize) -> rayon::ThreadPool {
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap()
-}
-
-/// `steps` steps of `Simulation::advance`, stage by stage.
-fn timed<const D: usize>(sim: &mut grainflow::sim::Simulation<D>, steps: u64) -> [Duration; 4] {
-    let mut t = [Duration::ZERO; 4];
-    for _ in 0..steps {
-        let (time, dt, gravity, froude, step) = (sim.time(), sim.dt, sim.gravity, sim.froude, sim.step);
-        let s = Instant::now();
-        let (mut s1, mut s2, mut s3) = (s, s, s);
-        if let Some(gas) = sim.gas.as_mut() {
-            gas.deposit(&sim.grains);
-            s1 = Instant::now();
-            gas.try_step(time, dt).unwrap();
-            s2 = Instant::now();
-            gas.grain_acceleration_deposited(&mut sim.grains, froude);
-            s3 = Instant::now();
-        }
-        let stats = sim.collider.step(&mut sim.grains, &sim.domain, gravity, dt, step).unwrap();
-        let s4 = Instant::now();
-        sim.step += 1;
-        sim.tally.collisions += stats.collisions;
-        for (k, (a, b)) in [(s, s1), (s1, s2), (s2, s3), (s3, s4)].into_iter().enumerate() {
-            t[k] += b - a;
-        }
-    }
-    t
 }

@@ -13,8 +13,9 @@
 //! cargo run --release --example skip_unneeded
 //! ```
 
-#[path = "../tests/common/stability.rs"]
-mod harness;
+mod common;
+
+use common::stability as harness;
 
 use grainflow::collide::CollisionBackend;
 use grainflow::scene::{self, Built};

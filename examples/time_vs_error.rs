@@ -311,6 +311,13 @@ const DTS: [f64; 4] = [4e-3, 2e-3, 1e-3, 5e-4];
 const TOLS: [f64; 3] = [1e-4, 1e-6, 1e-10];
 const DT_REF: f64 = 1.25e-4;
 
+/// A collision column's reference run (direct pressure at `DT_REF`) and the errors of its floor
+/// (the reference rerun at PCG tolerance 1e-12): `[e_P early, e_P, e_obs]`.
+type Reference = (Scene, &'static str, Obs, [f64; 3]);
+
+/// A run of the dry settled bed: ladder, dt, sleep speed, result.
+type BedRow = (&'static str, f64, Option<f64>, BedRun);
+
 fn main() {
     if std::env::args().any(|a| a == "--adaptive") {
         if std::env::args().any(|a| a == "--plot-only") {
@@ -328,10 +335,33 @@ fn main() {
     let load0 = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     eprintln!("settling the fluidized bed once…");
     let bed = settled_bed();
+    let (rows, refs) = coupled_study(&bed);
+    let (bed_ref, bed_rows) = bed_study(&bed);
+    let load1 = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+
+    let csv = table(&rows, &refs, &bed_ref, &bed_rows, bed.len());
+    std::fs::create_dir_all("paper").unwrap();
+    std::fs::write("paper/time_vs_error.csv", &csv).unwrap();
+    figure(&Table::parse(&csv));
+
+    let mut md = String::new();
+    markdown_head(&mut md, t0.elapsed().as_secs_f64(), &load0, &load1);
+    markdown_runs(&mut md, &rows, &refs);
+    markdown_front(&mut md, &rows);
+    markdown_reading(&mut md, &rows);
+    markdown_sleep(&mut md, &bed_ref, &bed_rows, bed.len());
+    md.push_str(ADAPTIVE_SECTION);
+    std::fs::write("paper/time_vs_error.md", md).unwrap();
+    eprintln!("wrote paper/time_vs_error.{{csv,png,md}} in {:.0} s", t0.elapsed().as_secs_f64());
+}
+
+/// The coupled scenes (sedimentation, fluidized bed), per collision column: the reference, its
+/// floor, and the dt and tolerance ladders of every pressure backend.
+fn coupled_study(bed: &Grains<2>) -> (Vec<Row>, Vec<Reference>) {
     let mut rows: Vec<Row> = Vec::new();
     let mut refs = Vec::new();
     for scene in [Scene::Sedimentation, Scene::FluidizedBed] {
-        let bed = if scene == Scene::FluidizedBed { Some(&bed) } else { None };
+        let bed = if scene == Scene::FluidizedBed { Some(bed) } else { None };
         for collision in COLLISIONS {
             let rcfg = Cfg { collision, pressure: "direct", dt: DT_REF, tol: 0.0 };
             let reference = run(scene, rcfg, bed).expect("reference runs");
@@ -379,32 +409,37 @@ fn main() {
             refs.push((scene, collision, reference, [fe, fp, fs]));
         }
     }
-    // the dry settled bed, awake (dt ladder) and sleeping (sleep-speed ladder)
+    (rows, refs)
+}
+
+/// The dry settled bed, awake (dt ladder) and sleeping (sleep-speed ladder), and the
+/// soft-sphere backend on the same bed; against the awake reference at `DT_REF`.
+fn bed_study(bed: &Grains<2>) -> (BedRun, Vec<BedRow>) {
     let tc = "time_of_contact";
-    let bed_ref = run_bed(&bed, DT_REF, tc, "collisions", Rest::Awake);
-    let mut bed_rows: Vec<(&'static str, f64, Option<f64>, BedRun)> = Vec::new();
+    let bed_ref = run_bed(bed, DT_REF, tc, "collisions", Rest::Awake);
+    let mut bed_rows: Vec<BedRow> = Vec::new();
     for &dt in &BED_DTS {
-        bed_rows.push(("dt", dt, None, run_bed(&bed, dt, tc, "collisions", Rest::Awake)));
+        bed_rows.push(("dt", dt, None, run_bed(bed, dt, tc, "collisions", Rest::Awake)));
     }
     for &dt in &BED_DTS {
-        bed_rows.push(("contact dynamics dt", dt, None, run_bed(&bed, dt, tc, "contact_dynamics", Rest::Awake)));
+        bed_rows.push(("contact dynamics dt", dt, None, run_bed(bed, dt, tc, "contact_dynamics", Rest::Awake)));
     }
     for &dt in &BED_DTS {
-        let r = run_bed(&bed, dt, tc, "contact_dynamics", Rest::Sleep);
+        let r = run_bed(bed, dt, tc, "contact_dynamics", Rest::Sleep);
         bed_rows.push(("contact dynamics sleep dt", dt, None, r));
     }
     for &v in &SLEEP_SPEEDS {
-        let r = run_bed(&bed, SLEEP_DT, tc, "collisions", Rest::SleepSpeed(v));
+        let r = run_bed(bed, SLEEP_DT, tc, "collisions", Rest::SleepSpeed(v));
         bed_rows.push(("sleep", SLEEP_DT, Some(v), r));
     }
     for &dt in &BED_DTS {
         if dt != SLEEP_DT {
-            bed_rows.push(("sleep dt", dt, Some(0.1), run_bed(&bed, dt, tc, "collisions", Rest::SleepSpeed(0.1))));
+            bed_rows.push(("sleep dt", dt, Some(0.1), run_bed(bed, dt, tc, "collisions", Rest::SleepSpeed(0.1))));
         }
     }
     // the soft-sphere backend on the same bed (its own contact sub-step under the coupled dt)
     for &dt in &[1e-3, SLEEP_DT] {
-        bed_rows.push(("soft sphere dt", dt, None, run_bed(&bed, dt, "soft_sphere", "collisions", Rest::Awake)));
+        bed_rows.push(("soft sphere dt", dt, None, run_bed(bed, dt, "soft_sphere", "collisions", Rest::Awake)));
     }
     for (ladder, dt, v, r) in &bed_rows {
         eprintln!(
@@ -414,13 +449,16 @@ fn main() {
             100.0 * r.asleep
         );
     }
-    let load1 = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    (bed_ref, bed_rows)
+}
 
-    // ---------------------------------------------------------------- CSV
+/// `paper/time_vs_error.csv`: every run, the references and floors, the dry bed's runs
+/// (`grains`: the bed's grain count).
+fn table(rows: &[Row], refs: &[Reference], bed_ref: &BedRun, bed_rows: &[BedRow], grains: usize) -> String {
     let mut csv = String::from(
         "scene,collision,pressure,ladder,dt,tolerance,status,cpu_seconds,steps,ns_per_grain_step,rel_error_pressure_early,rel_error_pressure,rel_error_observable,observable,observable_reference,bubbles_mean,pcg_iterations_or_explicit_substeps\n",
     );
-    for r in &rows {
+    for r in rows {
         let reference = &refs.iter().find(|x| x.0 == r.scene && x.1 == r.cfg.collision).unwrap().2;
         let tol = if r.cfg.pressure == "implicit" { format!("{:e}", r.cfg.tol) } else { String::new() };
         match &r.result {
@@ -457,7 +495,7 @@ fn main() {
             }
         }
     }
-    for (scene, collision, reference, [fe, fp, fs]) in &refs {
+    for (scene, collision, reference, [fe, fp, fs]) in refs {
         let _ = writeln!(
             csv,
             "{},{collision},direct,reference,{DT_REF:e},,ok,{:.4},{},{:.1},0,0,0,{:.6},{:.6},{:.3},0",
@@ -477,7 +515,7 @@ fn main() {
         );
     }
     let bed_err = |r: &BedRun| ((r.observable - bed_ref.observable) / bed_ref.observable).abs();
-    for (ladder, dt, v, r) in &bed_rows {
+    for (ladder, dt, v, r) in bed_rows {
         let ladder = match v {
             Some(v) => format!("{ladder} {v}"),
             None => ladder.to_string(),
@@ -488,25 +526,24 @@ fn main() {
             if ladder.starts_with("soft sphere") { "soft_sphere" } else { "time_of_contact" },
             r.cpu,
             r.steps,
-            1e9 * r.cpu / (r.steps as f64 * bed.len() as f64),
+            1e9 * r.cpu / (r.steps as f64 * grains as f64),
             bed_err(r),
             r.observable,
             bed_ref.observable,
             r.collisions
         );
     }
-    std::fs::create_dir_all("paper").unwrap();
-    std::fs::write("paper/time_vs_error.csv", &csv).unwrap();
+    csv
+}
 
-    figure(&Table::parse(&csv));
-
-    // ---------------------------------------------------------------- summary markdown
-    let mut md = String::new();
+/// The summary's title, how it was generated (`wall` seconds, the load averages at start and
+/// end) and the scenes.
+fn markdown_head(md: &mut String, wall: f64, load0: &str, load1: &str) {
     let _ = writeln!(md, "# Run time against error, whole coupled model\n");
     let _ = writeln!(
         md,
         "Generated by `cargo run --release --example time_vs_error` in {:.0} s (load average {} at start, {} at the end; 2 shared cores, one thread per run; times are the CPU time of the stepping loop's thread, which the load changes far less than the wall time — cache and memory-bandwidth sharing still add some). Data: `time_vs_error.csv`; figure: `time_vs_error.png` (CPU time of the stepping loop against error, log-log; top row sedimentation, middle row fluidized bed, bottom row the dry settled bed awake and sleeping; left the pressure field at 0.2 and 0.4 τ, middle at 1, 2, … τ, right the scene's scalar observable).\n",
-        t0.elapsed().as_secs_f64(),
+        wall,
         load0.split_whitespace().take(3).collect::<Vec<_>>().join(" "),
         load1.split_whitespace().take(3).collect::<Vec<_>>().join(" ")
     );
@@ -515,12 +552,16 @@ fn main() {
         md,
         "Scenes (reduced from `scenes/sedimentation_2d.toml` and `scenes/fluidized_bed_2d.toml`, same physics): sedimentation, 2000 discs, 20 l wide, area fraction 0.47, open top, 3 τ; fluidized bed, 2000 discs settled in 20 l × 28 l, 0.4 U0 injected at the bottom (2× the paper's), equal removal at the closed top, 4 τ (the bed lifts and expands; voids are rare this early, see the bubbles column). Error: relative L2 of the pressure field averaged over t = 0.2 and 0.4 τ (e_P early, before perturbations have grown) and over t = 1 τ, 2 τ, … (e_P), and the relative error of the settling speed (mean vertical velocity over [1, 3] τ) or of the bed expansion (mean grain height over [1, 4] τ minus the initial), each against the reference of the same collision backend (direct pressure, dt = {DT_REF:e}). The floor is the reference against itself rerun with implicit pressure at tolerance 1e-12: the distance two runs that differ by round-off reach in the window (chaotic amplification); errors near the floor are not resolved.\n"
     );
+}
+
+/// The references, their floors and differences, and the table of every run.
+fn markdown_runs(md: &mut String, rows: &[Row], refs: &[Reference]) {
     let _ = writeln!(
         md,
         "| scene | collision | reference CPU s | reference observable | floor e_P(0.2, 0.4 τ) | floor e_P(1, 2, … τ) | floor e_obs |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|");
-    for (scene, collision, reference, [fe, fp, fs]) in &refs {
+    for (scene, collision, reference, [fe, fp, fs]) in refs {
         let _ = writeln!(
             md,
             "| {} | {collision} | {:.1} | {:.5} | {fe:.2e} | {fp:.2e} | {fs:.2e} |",
@@ -553,7 +594,7 @@ fn main() {
         "\n| scene | collision | pressure | dt | tol | CPU s | ns/grain-step | e_P(0.2, 0.4 τ) | e_P(1, 2, … τ) | e_obs | bubbles | PCG iterations / explicit sub-steps |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for r in &rows {
+    for r in rows {
         let tol = if r.cfg.pressure == "implicit" { format!("{:.0e}", r.cfg.tol) } else { "–".into() };
         match &r.result {
             Ok((o, [e0, ep, es])) => {
@@ -582,7 +623,10 @@ fn main() {
             }
         }
     }
-    // ---------------------------------------------------------------- the front
+}
+
+/// The front: the cheapest run reaching each early-pressure error threshold.
+fn markdown_front(md: &mut String, rows: &[Row]) {
     let _ = writeln!(md, "\n## The front\n");
     let _ = writeln!(
         md,
@@ -627,7 +671,10 @@ fn main() {
             }
         }
     }
-    // computed ratios for the reading below
+}
+
+/// The reading of the sweep, with the ratios it quotes computed from the rows.
+fn markdown_reading(md: &mut String, rows: &[Row]) {
     let find = |scene: Scene, collision: &str, pressure: &str, dt: f64, tol: f64| {
         rows.iter()
             .find(|r| {
@@ -682,6 +729,11 @@ fn main() {
 - **Time-of-contact in the dense bed is not chaotic over 4 τ here (floor 1e-13) but its error does not decrease monotonically with dt** (bed expansion 6.8e-4, 2.9e-3, 2.4e-3, 1.1e-3): the time-of-contact rule (elastic if a grain collided in this or the previous step) depends on dt itself, so in an enduring-contact bed the dissipation, and with it the model, changes with dt. The errors stay ≤ 0.3 % of the expansion.\n\
 - **Soft-sphere costs {slo:.1}–{shi:.1}× time-of-contact per run** at the same coupled dt and pressure backend (its DEM sub-step is set by the contact time, ≈ 2.4e-4 τ for the lightest pair) with the same errors; it is not on the front for these frictionless scenes.\n"
     );
+}
+
+/// Sleeping: the dry settled bed's table and its comparisons (`grains`: the bed's grain count).
+fn markdown_sleep(md: &mut String, bed_ref: &BedRun, bed_rows: &[BedRow], grains: usize) {
+    let bed_err = |r: &BedRun| ((r.observable - bed_ref.observable) / bed_ref.observable).abs();
     let _ = writeln!(
         md,
         "\n## Sleeping: the dry settled bed\n\n\
@@ -692,7 +744,7 @@ Awake runs take a dt ladder down to the dry scene's recommended dt (2.3e-4); sle
 | run | dt | CPU s | ns/grain-step | collisions per grain-step | asleep at 3 τ | e_obs (mean height) |\n|---|---|---|---|---|---|---|",
         bed_ref.observable
     );
-    for (ladder, dt, v, r) in &bed_rows {
+    for (ladder, dt, v, r) in bed_rows {
         let name = match (v, *ladder) {
             (Some(v), _) => format!("sleep, v = {v}"),
             (None, "contact dynamics sleep dt") => "contact dynamics + sleep (default thresholds)".into(),
@@ -703,8 +755,8 @@ Awake runs take a dt ladder down to the dry scene's recommended dt (2.3e-4); sle
             md,
             "| {name} | {dt:.1e} | {:.2} | {:.1} | {:.3} | {:.0} % | {:.2e} |",
             r.cpu,
-            1e9 * r.cpu / (r.steps as f64 * bed.len() as f64),
-            r.collisions as f64 / (r.steps as f64 * bed.len() as f64),
+            1e9 * r.cpu / (r.steps as f64 * grains as f64),
+            r.collisions as f64 / (r.steps as f64 * grains as f64),
             100.0 * r.asleep,
             bed_err(r)
         );
@@ -757,9 +809,6 @@ Awake runs take a dt ladder down to the dry scene's recommended dt (2.3e-4); sle
             );
         }
     }
-    md.push_str(ADAPTIVE_SECTION);
-    std::fs::write("paper/time_vs_error.md", md).unwrap();
-    eprintln!("wrote paper/time_vs_error.{{csv,png,md}} in {:.0} s", t0.elapsed().as_secs_f64());
 }
 
 /// `paper/time_vs_error.png` from the table `paper/time_vs_error.csv` holds: 3 × 3 panels,

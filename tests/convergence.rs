@@ -7,7 +7,8 @@
 //! - lattice: a frozen configuration of small grains with a smooth φs, deposited on lattices
 //!   h, h/2, h/4(, h/8): the steady pressure under bottom injection is second order in h.
 
-#[path = "common/convergence.rs"]
+// the harness the study `examples/convergence.rs` runs in full
+#[path = "../examples/common/convergence.rs"]
 mod harness;
 
 use harness::*;

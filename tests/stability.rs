@@ -3,7 +3,8 @@
 //! invariants held (no NaN, every grain in the box, overlaps ≤ 0.25 d, gas ledger ≤ 1e-10
 //! relative) or stops with a typed error naming the limit and a safe value.
 
-#[path = "common/stability.rs"]
+// the harness the full sweep `examples/stability_suite.rs` runs
+#[path = "../examples/common/stability.rs"]
 mod harness;
 
 use harness::{Limits, Outcome, Report, bed, fluidized, gas_only, run_case, run_inline, sets};

@@ -1,7 +1,12 @@
 //! Measurement code the studies share (`mod common;` in an example): the pressure drop across
 //! a gas-fluidized bed and the bed's solid fraction, the median of a sample, a strip of a
-//! run's frames.
+//! run's frames; the stability stress harness ([`stability`]) and the convergence harness
+//! ([`convergence`]), which the fast cases of `tests/stability.rs` and `tests/convergence.rs`
+//! share.
 #![allow(dead_code)]
+
+pub mod convergence;
+pub mod stability;
 
 use grainflow::diagnostics::sedimentation::profile;
 use grainflow::sim::Simulation;
@@ -75,4 +80,41 @@ pub fn montage(dir: &std::path::Path, records: &[usize], out: &std::path::Path) 
         x += i.width + gap;
     }
     m.write_png(out).unwrap();
+}
+
+/// A pool of `threads` workers (the scaling studies run one simulation on it).
+#[cfg(feature = "parallel")]
+pub fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap()
+}
+
+/// `steps` steps of `Simulation::advance`, stage by stage: the time of each stage (deposit =
+/// halo + fields + coefficients, pressure, acceleration = eq. 17, collisions; the gas stages
+/// zero in a dry scene) and the PCG iterations summed.
+pub fn timed_stages<const D: usize>(sim: &mut Simulation<D>, steps: u64) -> ([std::time::Duration; 4], usize) {
+    use grainflow::collide::CollisionBackend;
+    use std::time::{Duration, Instant};
+    let mut t = [Duration::ZERO; 4];
+    let mut iterations = 0;
+    for _ in 0..steps {
+        let (time, dt, gravity, froude, step) = (sim.time(), sim.dt, sim.gravity, sim.froude, sim.step);
+        let s = Instant::now();
+        let (mut s1, mut s2, mut s3) = (s, s, s);
+        if let Some(gas) = sim.gas.as_mut() {
+            gas.deposit(&sim.grains);
+            s1 = Instant::now();
+            iterations += gas.try_step(time, dt).unwrap().iterations;
+            s2 = Instant::now();
+            gas.grain_acceleration_deposited(&mut sim.grains, froude);
+            s3 = Instant::now();
+        }
+        let stats = sim.collider.step(&mut sim.grains, &sim.domain, gravity, dt, step).unwrap();
+        let s4 = Instant::now();
+        sim.step += 1;
+        sim.tally.collisions += stats.collisions;
+        for (k, (a, b)) in [(s, s1), (s1, s2), (s2, s3), (s3, s4)].into_iter().enumerate() {
+            t[k] += b - a;
+        }
+    }
+    (t, iterations)
 }
