@@ -149,21 +149,15 @@
 //! - [`decomp`] cuts the box into blocks of lattice nodes and grains for the parallel stages;
 //! - [`timestep`] is the adaptive time step (`collisions.dt = "adaptive"`, `docs/model.md` §15);
 
-// Every public item is documented (`missing_docs`), but for the modules marked
-// `allow(missing_docs)` below: their remaining items are issue 17's open work.
-#[allow(missing_docs)]
+// Every public item is documented (`missing_docs`), but for `collide::soft_sphere` (see there).
 pub mod checkpoint;
-#[allow(missing_docs)]
 pub mod collide;
 pub mod decomp;
-#[allow(missing_docs)]
 pub mod diagnostics;
 pub mod domain;
-#[allow(missing_docs)]
 pub mod gas;
 pub mod grains;
 pub mod neighbors;
-#[allow(missing_docs)]
 pub mod output;
 pub(crate) mod persist;
 #[cfg(feature = "soft-sphere")]
@@ -172,5 +166,4 @@ pub mod rng;
 pub mod scene;
 pub mod sim;
 pub mod space;
-#[allow(missing_docs)]
 pub mod timestep;

@@ -14,7 +14,9 @@ pub mod time_of_contact;
 #[cfg(feature = "time-of-contact")]
 pub use time_of_contact::{RestingConfig, RestingStats, SleepConfig, TimeOfContact};
 
+// its remaining undocumented items are left to the work on the soft-sphere kernels (issue 21)
 #[cfg(feature = "soft-sphere")]
+#[allow(missing_docs)]
 pub mod soft_sphere;
 #[cfg(feature = "soft-sphere")]
 pub use soft_sphere::{ContactLaw, Friction, SoftSphere, SoftSphereConfig, SoftSphereConfigError};
@@ -34,18 +36,42 @@ pub struct StepStats {
     pub floor_impulse: f64,
 }
 
+/// A step the collision backend refuses (an instability, exit status 3), naming the limit
+/// and a safe value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CollisionError {
+    /// Time-of-contact: the sweeps of one step did not settle (§8).
     #[error(
         "collision sweeps did not converge at step {step}: {collisions} collisions in {sweeps} sweeps \
          (limit {limit}); the grains move too far per step — reduce collisions.dt (at most {safe_dt:.3e})"
     )]
-    SweepsDidNotConverge { step: u64, sweeps: u64, collisions: u64, limit: u64, safe_dt: f64 },
+    SweepsDidNotConverge {
+        /// The step.
+        step: u64,
+        /// Sweeps taken.
+        sweeps: u64,
+        /// Collisions in them.
+        collisions: u64,
+        /// The collision cap.
+        limit: u64,
+        /// A dt that would do.
+        safe_dt: f64,
+    },
+    /// Two grains (or a grain and a wall) overlap by more than the limit.
     #[error(
         "overlap limit crossed at step {step}: overlap {overlap:.3} of a diameter exceeds {limit}; \
          reduce collisions.dt (at most {safe_dt:.3e})"
     )]
-    OverlapTooLarge { step: u64, overlap: f64, limit: f64, safe_dt: f64 },
+    OverlapTooLarge {
+        /// The step.
+        step: u64,
+        /// The overlap, in diameters.
+        overlap: f64,
+        /// The limit, in diameters.
+        limit: f64,
+        /// A dt that would do.
+        safe_dt: f64,
+    },
     /// Soft-sphere: the contacts are too soft for the grains' speeds (the sub-step follows the
     /// contact time, so a smaller dt does not help).
     #[error(
@@ -53,9 +79,28 @@ pub enum CollisionError {
          contacts are too soft for these speeds: raise collisions.stiffness = {stiffness} to at least \
          {safe_stiffness:.3e} (a smaller collisions.dt does not help: each contact is sub-stepped)"
     )]
-    SoftOverlap { step: u64, overlap: f64, limit: f64, stiffness: f64, safe_stiffness: f64 },
+    SoftOverlap {
+        /// The step.
+        step: u64,
+        /// The overlap, in diameters.
+        overlap: f64,
+        /// The limit, in diameters.
+        limit: f64,
+        /// The scene's `collisions.stiffness`.
+        stiffness: f64,
+        /// A stiffness that would do.
+        safe_stiffness: f64,
+    },
+    /// A grain's position or velocity is no longer finite.
     #[error("grain {grain} has a non-finite {field} at step {step}: the simulation went unstable")]
-    NonFinite { step: u64, grain: usize, field: &'static str },
+    NonFinite {
+        /// The step.
+        step: u64,
+        /// The grain's slot.
+        grain: usize,
+        /// `position` or `velocity`.
+        field: &'static str,
+    },
 }
 
 /// The contract every collision backend honours.
@@ -89,8 +134,10 @@ pub trait CollisionBackend<const D: usize> {
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Collider<const D: usize> {
+    /// Time-of-contact collisions (`docs/model.md` §8–§10).
     #[cfg(feature = "time-of-contact")]
     TimeOfContact(TimeOfContact<D>),
+    /// Soft-sphere DEM (`docs/model.md` §11).
     #[cfg(feature = "soft-sphere")]
     SoftSphere(SoftSphere<D>),
 }

@@ -71,6 +71,9 @@ struct Contact<const D: usize> {
     overlap: f64,
 }
 
+/// The time-of-contact backend (`docs/model.md` §8): free flight (M18), then the impacts of the
+/// step in time order with the paper's restitution rule (M19); optionally resting contacts by
+/// contact dynamics (§9) and sleeping (§10).
 #[derive(Clone, Debug)]
 pub struct TimeOfContact<const D: usize> {
     /// Coefficient of normal restitution `r ∈ [0, 1]`.

@@ -152,12 +152,15 @@ pub fn spectrum(h: &[f64]) -> Vec<f64> {
 /// Front statistics of one record.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct FrontStats {
+    /// Mean front height `⟨h⟩`.
     pub mean: f64,
+    /// Its r.m.s. width `W = ⟨(h − ⟨h⟩)²⟩^½`.
     pub rms: f64,
     /// `λ* = L / argmax P(k)` (NaN for a flat front).
     pub wavelength: f64,
     /// `λ̄ = L Σ P / Σ k P`.
     pub mean_wavelength: f64,
+    /// Fingers: the front's local maxima above its mean.
     pub fingers: usize,
 }
 
@@ -237,9 +240,13 @@ pub const CSV_HEADER: &str = "t,x,h,rho";
 /// A least-squares line `y = a + b x`: slope `b`, its standard error, intercept `a`, points.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Fit {
+    /// Slope `b`.
     pub slope: f64,
+    /// Standard error of the slope.
     pub stderr: f64,
+    /// Intercept `a`.
     pub intercept: f64,
+    /// Points fitted.
     pub points: usize,
 }
 
@@ -397,9 +404,13 @@ pub fn read_history(text: &str) -> History {
 /// A front history: record times, the front and the lateral density per record, the spacing.
 #[derive(Clone, Debug, Default)]
 pub struct History {
+    /// Record times.
     pub times: Vec<f64>,
+    /// The front height per column, per record.
     pub fronts: Vec<Vec<f64>>,
+    /// The lateral density per column, per record.
     pub density: Vec<Vec<f64>>,
+    /// The column spacing.
     pub l: f64,
 }
 

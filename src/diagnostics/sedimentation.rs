@@ -13,6 +13,7 @@ use crate::space::fraction_map;
 /// Horizontal averages per row of height `dz`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Profile {
+    /// Row height.
     pub dz: f64,
     /// Solid fraction φs per row (with the 2D 2/3 map).
     pub solid_fraction: Vec<f64>,

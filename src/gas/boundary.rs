@@ -34,9 +34,19 @@ pub enum NodeRegion {
     /// The top row of nodes.
     TopRow,
     /// Rows `from..to` (vertical node index, end exclusive).
-    Rows { from: usize, to: usize },
+    Rows {
+        /// First row.
+        from: usize,
+        /// One past the last row.
+        to: usize,
+    },
     /// The box `lo[d] <= k_d < hi[d]` (one entry per axis).
-    Box { lo: Vec<usize>, hi: Vec<usize> },
+    Box {
+        /// Lower node index per axis (inclusive).
+        lo: Vec<usize>,
+        /// Upper node index per axis (exclusive).
+        hi: Vec<usize>,
+    },
     /// An explicit list of linear node indices.
     Nodes(Vec<usize>),
 }
@@ -45,9 +55,13 @@ pub enum NodeRegion {
 /// volume, active during `[t_start, t_end)`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Source {
+    /// The nodes it is spread over.
     pub region: NodeRegion,
+    /// Volume at `P0` per unit time (negative: a sink).
     pub rate: f64,
+    /// Start of the active interval.
     pub t_start: f64,
+    /// End of the active interval (exclusive).
     pub t_end: f64,
 }
 

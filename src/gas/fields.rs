@@ -59,6 +59,7 @@ pub enum FaceMean {
 }
 
 impl FaceMean {
+    /// The face value of two node values `a`, `b`.
     #[inline]
     pub fn apply(self, a: f64, b: f64) -> f64 {
         match self {
@@ -128,10 +129,15 @@ pub fn carman_kozeny(phi_s: f64) -> f64 {
 /// Parameters of the field construction.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FieldConfig {
+    /// The cut `φmin` of (M8).
     pub phi_min: f64,
+    /// The cap `φs,max` of (M8).
     pub phi_s_max: f64,
+    /// Which `φ` stores gas in (M12).
     pub storage: StoragePorosity,
+    /// `∇P` on wall nodes.
     pub wall_gradient: WallGradient,
+    /// The gas flux law (`docs/model.md` §14).
     pub flux: GasFlux,
 }
 
@@ -164,6 +170,7 @@ pub struct Fields<const D: usize> {
 }
 
 impl<const D: usize> Fields<D> {
+    /// Zero fields on `n` nodes.
     pub fn new(n: usize) -> Self {
         Self {
             deposit_volume: vec![0.0; n],

@@ -21,6 +21,8 @@ use crate::space::Vector;
 /// Tolerance, relative to `l`, for "the box length is a multiple of the lattice constant".
 const LATTICE_FIT: f64 = 1e-9;
 
+/// The pressure lattice (`docs/model.md` §2): nodes `x_k = k l`, wall nodes on walled axes,
+/// control volumes `ΔV_k` (M3).
 #[derive(Clone, Debug)]
 pub struct Grid<const D: usize> {
     lattice: f64,
@@ -114,6 +116,7 @@ impl<const D: usize> Grid<D> {
         self.len
     }
 
+    /// No nodes.
     #[inline]
     pub fn is_empty(&self) -> bool {
         self.len == 0
@@ -137,6 +140,7 @@ impl<const D: usize> Grid<D> {
         self.cells
     }
 
+    /// Periodic axes.
     #[inline]
     pub fn periodic(&self) -> [bool; D] {
         self.periodic

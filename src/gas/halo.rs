@@ -167,6 +167,7 @@ pub struct Locator<const D: usize> {
 }
 
 impl<const D: usize> Locator<D> {
+    /// The locator of `grid` under the wall deposit `wall`.
     pub fn new(grid: &Grid<D>, wall: WallDeposit) -> Self {
         let cells = grid.cells();
         Self {

@@ -31,13 +31,17 @@ use crate::decomp::exec::{self, Rows};
 /// A face of the lattice: the two nodes it joins.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Face {
+    /// The node below (lower index).
     pub lower: u32,
+    /// The node above.
     pub upper: u32,
 }
 
 /// No face (past a wall).
 const NO_FACE: u32 = u32::MAX;
 
+/// Eq. 8 integrated over the control volumes, (M13): `C dP/dt = −A P + S`, with `C` the
+/// storage `c_k`, `A` the face transmissibilities `T_f` and `S` the sources.
 #[derive(Clone, Debug)]
 pub struct PressureSystem<const D: usize> {
     shape: [usize; D],
@@ -121,6 +125,7 @@ impl<const D: usize> PressureSystem<D> {
         self.storage.len()
     }
 
+    /// No nodes.
     #[inline]
     pub fn is_empty(&self) -> bool {
         self.storage.is_empty()

@@ -37,9 +37,11 @@ impl Overlay {
 /// How a frame is drawn.
 #[derive(Clone, Copy, Debug)]
 pub struct FrameStyle {
+    /// Pixels per lattice unit.
     pub pixels_per_length: f64,
     /// Stamp `t = … τ` in the upper left corner.
     pub time: Option<f64>,
+    /// The node field drawn behind the discs.
     pub overlay: Overlay,
 }
 

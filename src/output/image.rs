@@ -24,12 +24,16 @@ pub fn register_font() {
 /// An RGB image, rows top to bottom.
 #[derive(Clone, Debug)]
 pub struct Image {
+    /// Pixels per row.
     pub width: usize,
+    /// Rows.
     pub height: usize,
+    /// `3 · width · height` bytes, R G B per pixel.
     pub rgb: Vec<u8>,
 }
 
 impl Image {
+    /// A `width × height` image filled with `background`.
     pub fn new(width: usize, height: usize, background: [u8; 3]) -> Self {
         let mut rgb = Vec::with_capacity(width * height * 3);
         for _ in 0..width * height {
@@ -38,6 +42,7 @@ impl Image {
         Self { width, height, rgb }
     }
 
+    /// Set pixel `(x, y)` to `c` (outside the image: nothing).
     #[inline]
     pub fn put(&mut self, x: usize, y: usize, c: [u8; 3]) {
         if x < self.width && y < self.height {
@@ -130,6 +135,7 @@ impl Image {
         self.rgb.chunks(3).all(|p| p == &self.rgb[..3])
     }
 
+    /// Write the image as a PNG file.
     pub fn write_png(&self, path: &std::path::Path) -> std::io::Result<()> {
         let file = std::fs::File::create(path)?;
         let w = std::io::BufWriter::new(file);
@@ -159,6 +165,7 @@ impl Image {
         Ok(Image { width: w, height: h, rgb })
     }
 
+    /// The image's PNG bytes.
     pub fn encode_png(&self) -> Vec<u8> {
         let mut buf = Vec::new();
         {

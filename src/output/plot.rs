@@ -16,10 +16,15 @@ use std::path::Path;
 /// One data series.
 #[derive(Clone, Debug)]
 pub struct Series {
+    /// Its legend entry.
     pub label: String,
+    /// `(x, y)` points.
     pub points: Vec<(f64, f64)>,
+    /// RGB colour.
     pub color: [u8; 3],
+    /// Joined by a line.
     pub line: bool,
+    /// Drawn with markers.
     pub marker: bool,
 }
 
@@ -27,13 +32,21 @@ pub struct Series {
 /// draw with [`Plot::render`] or [`Plot::write`].
 #[derive(Clone, Debug)]
 pub struct Plot {
+    /// Title above the axes.
     pub title: String,
+    /// x-axis label.
     pub xlabel: String,
+    /// y-axis label.
     pub ylabel: String,
+    /// Logarithmic x axis.
     pub xlog: bool,
+    /// Logarithmic y axis.
     pub ylog: bool,
+    /// x range (`None`: the data's).
     pub xrange: Option<(f64, f64)>,
+    /// y range (`None`: the data's).
     pub yrange: Option<(f64, f64)>,
+    /// The series, in legend order.
     pub series: Vec<Series>,
 }
 
@@ -63,6 +76,7 @@ impl From<PlotError> for std::io::Error {
 }
 
 impl Plot {
+    /// An empty figure with linear axes.
     pub fn new(title: &str, xlabel: &str, ylabel: &str) -> Self {
         Self {
             title: title.into(),

@@ -6,17 +6,31 @@ use std::path::Path;
 /// A CSV file: header names and rows of fields (no quoting: the project's CSVs have none).
 #[derive(Clone, Debug, Default)]
 pub struct Table {
+    /// Column names.
     pub header: Vec<String>,
+    /// Fields per row.
     pub rows: Vec<Vec<String>>,
 }
 
 /// A table that cannot be read, or lacks a column.
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
+    /// The file cannot be read.
     #[error("cannot read {path}: {reason}")]
-    Io { path: String, reason: String },
+    Io {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
+    /// No column of that name.
     #[error("no column `{column}` (columns: {columns})")]
-    NoColumn { column: String, columns: String },
+    NoColumn {
+        /// The name asked for.
+        column: String,
+        /// The columns there are.
+        columns: String,
+    },
 }
 
 impl Table {

@@ -33,6 +33,7 @@ pub struct Coarse {
 }
 
 impl Coarse {
+    /// The coarse level over `blocks` blocks.
     pub fn new(blocks: usize) -> Self {
         Self {
             entries: vec![0.0; 2 * blocks],

@@ -18,6 +18,7 @@ use super::{PressureSolver, PressureStats};
 use crate::gas::GasError;
 use crate::gas::system::PressureSystem;
 
+/// Forward Euler in flux form with automatic sub-stepping under the stability limit (§6).
 #[derive(Clone, Debug)]
 pub struct Explicit<const D: usize> {
     max_substeps: usize,
@@ -26,6 +27,7 @@ pub struct Explicit<const D: usize> {
 }
 
 impl<const D: usize> Explicit<D> {
+    /// The backend, refusing a step that needs more than `max_substeps` sub-steps.
     pub fn try_new(max_substeps: usize, system: &PressureSystem<D>) -> Result<Self, GasError> {
         if max_substeps == 0 {
             return Err(GasError::InvalidParameter { name: "max_substeps", value: 0.0, reason: "must be at least 1" });

@@ -35,6 +35,8 @@ const MAX_STRIPS: usize = 16;
 #[repr(align(128))]
 struct Progress(AtomicUsize);
 
+/// The pipelined natural-order sweeps: each node layer cut into strips, strip `s` of layer
+/// `j` run after strip `s − 1` of layer `j` and strip `s` of layer `j − 1`.
 #[derive(Debug)]
 pub struct Wavefront {
     layer: usize,
@@ -138,6 +140,7 @@ unsafe impl Sync for SharedVec {}
 unsafe impl Send for SharedVec {}
 
 impl SharedVec {
+    /// A shared view of `v` (it must outlive every use).
     pub fn new(v: &mut [f64]) -> Self {
         Self(v.as_mut_ptr())
     }
