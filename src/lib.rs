@@ -166,4 +166,5 @@ pub mod rng;
 pub mod scene;
 pub mod sim;
 pub mod space;
+pub mod table;
 pub mod timestep;

@@ -374,7 +374,7 @@ pub fn roughness(fronts: &[Vec<f64>], l: f64) -> (Vec<f64>, Vec<f64>, Vec<Vec<f6
 /// A front history read back from `front.csv`: times and fronts (a time written twice, by a
 /// resumed run, keeps its last rows).
 pub fn read_history(text: &str) -> History {
-    let table = crate::output::table::Table::parse(text);
+    let table = crate::table::Table::parse(text);
     let (t, x, h) = match (table.column("t"), table.column("x"), table.column("h")) {
         (Ok(t), Ok(x), Ok(h)) => (t, x, h),
         _ => return History::default(),

@@ -16,7 +16,6 @@ mod records;
 pub mod resume;
 pub mod run;
 pub mod start;
-pub mod table;
 pub mod vtk;
 
 pub use run::{RunControl, RunOptions, RunOutcome, RunStatus, run, run_controlled};
@@ -24,3 +23,5 @@ pub use run::{RunControl, RunOptions, RunOutcome, RunStatus, run, run_controlled
 // their paths under `output` are kept
 pub use crate::checkpoint;
 pub use crate::scene::state;
+// the CSV reader sits at the bottom (diagnostics reads front.csv back with it)
+pub use crate::table;
