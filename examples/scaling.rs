@@ -18,6 +18,7 @@
 //! fb3_toc fb3_soft dry3_toc dry3_soft). Prints a CSV row per run, then the markdown tables.
 mod common;
 use common::{pool, timed_stages as timed};
+use grainflow::collide::CollisionBackend;
 use grainflow::scene;
 
 /// A case: name, scene file, overrides.
