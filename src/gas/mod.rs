@@ -52,10 +52,12 @@
 #![allow(clippy::needless_range_loop)] // index loops over nodes and axes read like the equations
 
 pub mod boundary;
+mod error;
 pub mod fields;
 pub mod grid;
 pub mod halo;
 pub mod pressure;
+mod step;
 pub mod system;
 
 use crate::decomp::Slabs;
@@ -66,6 +68,7 @@ use crate::grains::Grains;
 use crate::space::Vector;
 
 pub use boundary::{NodeRegion, Source, TopBoundary};
+pub use error::GasError;
 pub use fields::{FaceMean, FieldConfig, Fields, GasFlux, StoragePorosity, WallGradient};
 pub use grid::Grid;
 pub use halo::WallDeposit;
@@ -79,41 +82,6 @@ use boundary::ResolvedSource;
 /// waking the pool's workers costs, so two threads were slower than one on the 61 × 85
 /// lattice of Fig. 5 (`paper/scaling.md`). The blocks and sums are unchanged, so are the bits.
 pub const PRESSURE_FORK_MIN_NODES: usize = 16_384;
-
-/// Everything that can go wrong in the gas.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum GasError {
-    #[error("gas.{name} = {value}: {reason}")]
-    InvalidParameter { name: &'static str, value: f64, reason: &'static str },
-    #[error("box length {length} along axis {axis} is not a multiple of the lattice constant {lattice}")]
-    LatticeMismatch { axis: usize, length: f64, lattice: f64 },
-    #[error("periodic axis {axis} has {nodes} nodes; at least 3 are needed")]
-    PeriodicTooShort { axis: usize, nodes: usize },
-    #[error("bad node region: {0}")]
-    BadRegion(String),
-    #[error("gas.{what}[{index}]: {reason}")]
-    BadSource { what: &'static str, index: usize, reason: &'static str },
-    #[error(
-        "explicit pressure step dt = {dt:.3e} exceeds the stability limit {limit:.3e} (min φΔV/ΣT) and would need \
-         {needed} sub-steps, more than max_substeps = {cap}; shorten dt, raise max_substeps or use the implicit backend"
-    )]
-    ExplicitSubstepCap { dt: f64, limit: f64, needed: usize, cap: usize },
-    #[error(
-        "PCG did not converge: relative residual {residual:.3e} after {iterations} iterations (tolerance {tolerance:.1e})"
-    )]
-    NotConverged { iterations: usize, residual: f64, tolerance: f64 },
-    #[error("sparse Cholesky failed: {0}")]
-    Factorization(String),
-    #[error("the {backend} pressure backend needs the cargo feature `{feature}`")]
-    BackendDisabled { backend: &'static str, feature: &'static str },
-    /// A part of the gas step that runs in one process only was asked to run across ranks.
-    #[error("{what} cannot run across ranks (block_mic0 or jacobi with the implicit backend can)")]
-    NotDistributable { what: &'static str },
-    #[error("time step dt = {0} must be finite and positive")]
-    BadTimeStep(f64),
-    #[error("source field has {got} entries, the grid has {expected} nodes")]
-    SourceLength { got: usize, expected: usize },
-}
 
 /// Configuration of the gas.
 #[derive(Clone, Debug, PartialEq)]
@@ -435,88 +403,6 @@ impl<const D: usize> Gas<D> {
         self.try_step_team(&crate::decomp::team::Threads, t, dt, extra)
     }
 
-    fn try_step_team<T: Team>(
-        &mut self,
-        team: &T,
-        t: f64,
-        dt: f64,
-        extra: Option<&[f64]>,
-    ) -> Result<PressureStats, GasError> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(GasError::BadTimeStep(dt));
-        }
-        // S_k = -ΔV (∇·u)_k + sources (step means), block by block.
-        let starts = self.slabs.node_starts();
-        let (dirichlet, divergence) = (&self.system.dirichlet, &self.fields.divergence);
-        let displaced = team.sum(starts, &mut self.system.source[..], &|b, source: &mut [f64]| {
-            let mut sum = 0.0;
-            for (i, s) in source.iter_mut().enumerate() {
-                let k = starts[b] + i;
-                *s = if dirichlet[k] { 0.0 } else { -divergence[k] };
-                sum += *s;
-            }
-            sum
-        });
-        let mut injected = 0.0;
-        for src in &self.injection {
-            let amount = src.source.amount(t, dt);
-            for (&k, &w) in src.nodes.iter().zip(&src.share) {
-                self.system.source[k] += amount * w / dt;
-            }
-            injected += amount;
-        }
-        if let Some(q) = extra {
-            for k in 0..self.grid.len() {
-                if !self.system.dirichlet[k] {
-                    let s = q[k] * self.grid.control_volume(k);
-                    self.system.source[k] += s;
-                    injected += s * dt;
-                }
-            }
-        }
-        let mut removed = 0.0;
-        for src in &self.removal {
-            let amount = src.source.amount(t, dt);
-            for (&k, &w) in src.nodes.iter().zip(&src.share) {
-                self.system.source[k] -= amount * w / dt;
-            }
-            removed += amount;
-        }
-        self.previous.copy_from_slice(&self.pressure);
-        let stats = self.backend.try_advance_on(team, &self.system, &mut self.pressure, dt)?;
-        let (system, pressure, previous) = (&self.system, &self.pressure, &self.previous);
-        let [stored, turnover] = team.sums(starts, (), &|b, ()| {
-            let (mut stored, mut turnover) = (0.0, 0.0);
-            for k in starts[b]..starts[b + 1] {
-                if !system.dirichlet[k] {
-                    let ds = system.storage[k] * (pressure[k] - previous[k]);
-                    stored += ds;
-                    turnover += ds.abs() + dt * system.source[k].abs();
-                }
-            }
-            [stored, turnover]
-        });
-        let turnover = turnover + stats.outflow.abs();
-        let b = &mut self.balance;
-        b.stored += stored;
-        b.injected += injected;
-        b.removed += removed;
-        b.left += stats.outflow;
-        b.displaced += displaced * dt;
-        b.steps += 1;
-        b.turnover += turnover;
-        self.last = stats;
-        self.update_gradient();
-        if team.members() > 1 {
-            // eq. 17 reads the corners of a grain's cell: the layer above the owned blocks too
-            let (starts, layer) = (self.slabs.node_starts(), self.slabs.layer());
-            let drag =
-                if self.wall_pairs.is_empty() { &mut self.fields.gradient_over_solid } else { &mut self.drag_pooled };
-            team.halo(starts, layer, D, crate::space::flatten_mut(drag));
-        }
-        Ok(stats)
-    }
-
     fn update_gradient(&mut self) {
         self.fields.update_gradient(
             &self.grid,
@@ -577,6 +463,7 @@ impl<const D: usize> Gas<D> {
         &self.fields
     }
 
+    /// The lattice.
     pub fn grid(&self) -> &Grid<D> {
         &self.grid
     }
@@ -586,6 +473,7 @@ impl<const D: usize> Gas<D> {
         &self.system
     }
 
+    /// The configuration it was built with.
     pub fn config(&self) -> &GasConfig {
         &self.cfg
     }
@@ -617,22 +505,18 @@ fn check_positive(name: &'static str, v: f64) -> Result<(), GasError> {
     }
 }
 
-impl crate::persist::Codec for GasBalance {
-    fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; stored, injected, removed, left, displaced, turnover, steps);
-    }
-    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
-        let mut b = Self::default();
-        crate::persist_fields!(load d, b; stored, injected, removed, left, displaced, turnover, steps);
-        Ok(b)
-    }
+impl GasBalance {
+    crate::persist::persisted!(stored, injected, removed, left, displaced, turnover, steps);
 }
+crate::persist::codec_by_fields!(GasBalance);
 
 impl<const D: usize> Gas<D> {
+    crate::persist::persisted!(pressure, previous, balance);
+
     /// Checkpoint: pressure, the previous level, the ledger and the backend's warm start. The
     /// node fields are not written: every step deposits them afresh from the grains.
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; pressure, previous, balance);
+        self.save_fields(e);
         self.backend.save_state(e);
     }
     pub(crate) fn load_state(
@@ -640,12 +524,12 @@ impl<const D: usize> Gas<D> {
         d: &mut crate::persist::Decoder<'_>,
     ) -> Result<(), crate::persist::DecodeError> {
         let n = self.grid.len();
-        let pressure: Vec<f64> = d.expect_len("the pressure field", n)?;
-        let previous: Vec<f64> = d.expect_len("the previous pressure level", n)?;
-        crate::persist::check_finite("the pressure field", pressure.iter().chain(&previous))?;
-        let balance: GasBalance = d.get()?;
-        self.backend.load_state(d)?;
-        (self.pressure, self.previous, self.balance) = (pressure, previous, balance);
+        self.load_fields_checked(d, |g, d| {
+            crate::persist::check_len("the pressure field", g.pressure.len(), n)?;
+            crate::persist::check_len("the previous pressure level", g.previous.len(), n)?;
+            crate::persist::check_finite("the pressure field", g.pressure.iter().chain(&g.previous))?;
+            g.backend.load_state(d)
+        })?;
         self.update_gradient();
         Ok(())
     }

@@ -231,7 +231,7 @@ fn field_bits<const D: usize>(gas: &grainflow::gas::Gas<D>, dt: f64, nodes: std:
                 .map(f64::to_bits),
         );
         out.extend(f.velocity[k].iter().map(|x| x.to_bits()));
-        out.extend(m.val[m.row_ptr[k]..m.row_ptr[k + 1]].iter().map(|x| x.to_bits()));
+        out.extend(m.val()[m.row_ptr()[k]..m.row_ptr()[k + 1]].iter().map(|x| x.to_bits()));
     }
     out
 }
