@@ -152,9 +152,16 @@ impl<const D: usize> Simulation<D> {
     /// the state now (after the step's deposit; `docs/model.md` §15). Tells the collider when
     /// the length changes.
     fn plan_step(&mut self) -> f64 {
-        let Some(d_min) = self.clock.as_ref().map(|c| c.cfg.d_min) else { return self.dt };
-        let b = self.dt_bound(d_min);
         let Some(clock) = self.clock.as_mut() else { return self.dt };
+        let b = bound_of(
+            &self.grains,
+            &self.domain,
+            &self.collider,
+            self.gravity,
+            self.gas.as_ref(),
+            self.froude,
+            clock.cfg.d_min,
+        );
         let h = clock.plan(b.dt);
         if h.to_bits() != self.dt.to_bits() {
             self.collider.dt_changed(self.dt, h);
@@ -168,22 +175,7 @@ impl<const D: usize> Simulation<D> {
     /// built, the gas fields as last deposited. The controller follows it from
     /// [`Self::advance`], after the step's deposit.
     pub fn dt_bound(&self, d_min: f64) -> crate::timestep::Bound {
-        let neighbours = match &self.collider {
-            #[cfg(feature = "time-of-contact")]
-            Collider::TimeOfContact(toc) if toc.verlet().is_built_for(self.grains.len()) => {
-                Some(crate::timestep::Neighbours { pairs: toc.verlet().pairs(), skin: toc.verlet().skin })
-            }
-            _ => None,
-        };
-        crate::timestep::bound(
-            &self.grains,
-            &self.domain,
-            neighbours,
-            self.gravity,
-            self.gas.as_ref(),
-            self.froude,
-            d_min,
-        )
+        bound_of(&self.grains, &self.domain, &self.collider, self.gravity, self.gas.as_ref(), self.froude, d_min)
     }
 
     /// Advance one step: deposit → pressure step → pressure acceleration (eq. 17) → grain
@@ -248,6 +240,26 @@ impl<const D: usize> Simulation<D> {
     pub fn take_tally(&mut self) -> Tally {
         std::mem::take(&mut self.tally)
     }
+}
+
+/// [`Simulation::dt_bound`] of the parts (so that the controller, another part, can follow it).
+fn bound_of<const D: usize>(
+    grains: &Grains<D>,
+    domain: &Domain<D>,
+    collider: &Collider<D>,
+    gravity: f64,
+    gas: Option<&Gas<D>>,
+    froude: f64,
+    d_min: f64,
+) -> crate::timestep::Bound {
+    let neighbours = match collider {
+        #[cfg(feature = "time-of-contact")]
+        Collider::TimeOfContact(toc) if toc.verlet().is_built_for(grains.len()) => {
+            Some(crate::timestep::Neighbours { pairs: toc.verlet().pairs(), skin: toc.verlet().skin })
+        }
+        _ => None,
+    };
+    crate::timestep::bound(grains, domain, neighbours, gravity, gas, froude, d_min)
 }
 
 impl crate::persist::Codec for Tally {

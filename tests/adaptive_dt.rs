@@ -195,3 +195,25 @@ fn the_gas_bound_reads_a_settled_packing_at_most_at_close_packing() {
     }
     assert!(steps[0] < steps[1], "adaptive {} steps against the fixed dt's {}", steps[0], steps[1]);
 }
+
+/// The adaptive run starts from the packing the fixed run starts from: the settling runs at the
+/// settler's own fixed step, its sleeping's rest speed relative to that step under both, and
+/// the adaptive dt's absolute rest speed (the fixed run's `10 g Δt`) takes over at t = 0.
+/// (Before: the adaptive scene's collider settled with the absolute rest speed, and the
+/// Rayleigh–Taylor packings differed from the fixed run's by 1e-6 of their potential energy.)
+#[test]
+fn the_adaptive_run_starts_from_the_fixed_runs_settled_packing() {
+    let fixed = build::<2>(&common::rt_cell("rt_cell", 2, "[16.0, 20.0]", 670, 2.0));
+    let adaptive = build::<2>(&rt_cell());
+    assert!(adaptive.sim.clock.is_some() && fixed.sim.clock.is_none());
+    let (f, a) = (&fixed.sim.grains, &adaptive.sim.grains);
+    assert_eq!(f.id, a.id, "the same storage order");
+    let bits = |g: &grainflow::grains::Grains<2>| -> Vec<u64> {
+        g.pos.iter().chain(&g.vel).flat_map(|x| x.iter().map(|c| c.to_bits())).collect()
+    };
+    let differ = bits(f).iter().zip(&bits(a)).filter(|(x, y)| x != y).count();
+    assert_eq!(differ, 0, "{differ} coordinates of the settled packing differ between the fixed and the adaptive run");
+    // the packing hangs from the lid: it settled (the mirrored bed lies in the cell's upper half)
+    let z = f.pos.iter().map(|x| x[1]).sum::<f64>() / f.len() as f64;
+    assert!(z > 10.0, "mean height {z}");
+}

@@ -169,6 +169,16 @@ impl<const D: usize> TimeOfContact<D> {
         self
     }
 
+    /// Make sleeping's rest speed the absolute `speed` where its configuration left it
+    /// relative to the step ([`SleepConfig::speed`] unset); nothing without sleeping. The
+    /// adaptive dt's scene sets it after the settling, which runs at the settler's own fixed
+    /// step as under a fixed dt (`docs/model.md` §15).
+    pub fn fill_rest_speed(&mut self, speed: f64) {
+        if let Some(s) = self.sleep.as_mut() {
+            s.cfg.speed.get_or_insert(speed);
+        }
+    }
+
     /// True if grain `i` (storage order) sleeps.
     pub fn is_asleep(&self, i: usize) -> bool {
         self.sleep.as_ref().is_some_and(|s| i < s.asleep.len() && s.is_asleep(i))

@@ -154,18 +154,24 @@ fn build_inner<const D: usize>(
     let skin = spec.collisions.skin.unwrap_or(0.3) * 2.0 * grains.max_radius().max(1e-12);
 
     // under the adaptive dt, sleeping keeps the fixed run's rest speed (a dt-relative one would
-    // let a bed at a larger dt fall asleep while it still compacts: docs/model.md §15)
+    // let a bed at a larger dt fall asleep while it still compacts: docs/model.md §15) from
+    // the run's start: the settling runs at the settler's fixed step, with the rest speed
+    // relative to it as under a fixed dt, so both start from the same packing
     #[cfg(feature = "time-of-contact")]
     let rest = (adaptive && spec.collisions.resting == Resting::ContactDynamics)
         .then_some(crate::collide::time_of_contact::sleep::REST_SPEED * gravity * dt);
     #[cfg(not(feature = "time-of-contact"))]
     let rest = None;
-    let collider = make_collider::<D>(&spec, skin, char_speed, rest)?;
+    let collider = make_collider::<D>(&spec, skin, char_speed, None)?;
     let gas = make_gas(&spec, &domain, saved_pressure.as_ref())?;
     let mut sim = Simulation::new(grains, domain, collider, gravity, dt);
     sim.froude = fr;
     // the settling is dry: the gas joins after it
     let bed = settle_bed(&mut sim, &spec, skin, char_speed, rest, d_min, settle_grains)?;
+    #[cfg(feature = "time-of-contact")]
+    if let (Some(v), crate::collide::Collider::TimeOfContact(toc)) = (rest, &mut sim.collider) {
+        toc.fill_rest_speed(v);
+    }
     sim.gas = gas;
     if let Some(a) = adaptive_report.as_mut() {
         // a soft-sphere step shorter than the contact sub-step would only shorten the sub-step
