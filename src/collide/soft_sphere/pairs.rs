@@ -54,7 +54,38 @@ pub struct PairList<const D: usize> {
     pub wall_start: Vec<u32>,
     ref_pos: Vec<Vector<D>>,
     saved: Vec<(u64, Vector<D>)>,
+    /// Scratch of a build: the chunks' shares (not saved).
+    parts: Vec<Part>,
     pub builds: u64,
+}
+
+/// Grains per chunk of rows of a list build (the unit of its parallel work; fixed, so the
+/// list does not depend on the number of threads).
+const BUILD_CHUNK: usize = 1024;
+
+/// One chunk's share of a list build (scratch, not saved): per row its pair count, the pairs
+/// with their touch flags and dashpot prefactors, and the wall candidates.
+#[derive(Clone, Debug, Default)]
+struct Part {
+    len: Vec<u32>,
+    nbr: Vec<u32>,
+    touch: Vec<u8>,
+    damp: Vec<f64>,
+    walls: Vec<u32>,
+}
+
+/// `f(c, part_c)` for every chunk, in parallel with the `parallel` feature on a pool of
+/// several threads.
+fn each_part(parts: &mut [Part], f: impl Fn(usize, &mut Part) + Sync + Send) {
+    #[cfg(feature = "parallel")]
+    if rayon::current_num_threads() > 1 && parts.len() > 1 {
+        use rayon::prelude::*;
+        parts.par_iter_mut().enumerate().with_max_len(1).for_each(|(c, p)| f(c, p));
+        return;
+    }
+    for (c, p) in parts.iter_mut().enumerate() {
+        f(c, p);
+    }
 }
 
 /// The wall-candidate entry of grain `i` and the wall `(axis, side)`.
@@ -188,20 +219,101 @@ impl<const D: usize> PairList<D> {
         block_target: usize,
         prev: Option<&[u32]>,
         keep_damp: bool,
-        damp_of: impl Fn(usize, usize) -> f64,
+        damp_of: impl Fn(usize, usize) -> f64 + Sync,
     ) {
         let n = pos.len();
         std::mem::swap(&mut self.start, &mut self.old_start);
         std::mem::swap(&mut self.nbr, &mut self.old_nbr);
         std::mem::swap(&mut self.touch, &mut self.old_touch);
         std::mem::swap(&mut self.damp, &mut self.old_damp);
+        // The touch flags and the dashpot prefactors of the pairs already in the old list are
+        // carried over (the prefactor is a function of the two masses and the sub-step, so the
+        // copy has the bits a new evaluation would give; with `keep_damp` a contact's own is
+        // kept), the others computed.
+        let carry = self.old_start.len() == n + 1
+            && self.old_touch.len() == self.old_nbr.len()
+            && self.old_damp.len() == self.old_nbr.len();
+        // Rows in fixed chunks of BUILD_CHUNK grains (in parallel with the `parallel` feature),
+        // joined in chunk order: the list is the same for any number of threads.
+        let mut parts = std::mem::take(&mut self.parts);
+        parts.resize_with(n.div_ceil(BUILD_CHUNK), Part::default);
+        {
+            let this = &*self;
+            let rows = |c: usize| c * BUILD_CHUNK..((c + 1) * BUILD_CHUNK).min(n);
+            each_part(&mut parts, |c, part| {
+                this.search_rows(rows(c), domain, pos, radius, carry.then_some(prev), keep_damp, &damp_of, part)
+            });
+        }
         self.start.clear();
         self.nbr.clear();
+        self.touch.clear();
         self.damp.clear();
+        self.owner.clear();
+        self.walls.clear();
         self.start.push(0);
+        let mut i = 0u32;
+        for part in &parts {
+            for &len in &part.len {
+                self.start.push(self.start[i as usize] + len);
+                self.owner.extend(std::iter::repeat_n(i, len as usize));
+                i += 1;
+            }
+            self.nbr.extend_from_slice(&part.nbr);
+            self.touch.extend_from_slice(&part.touch);
+            self.damp.extend_from_slice(&part.damp);
+            self.walls.extend_from_slice(&part.walls);
+        }
+        self.parts = parts;
+        self.keep.clear();
+        self.keep.resize(self.nbr.len(), 0);
+        self.hist.clear();
+        if history {
+            self.hist.resize(self.nbr.len(), Vector::zeros());
+            if !self.saved.is_empty() {
+                for i in 0..n {
+                    for p in self.start[i] as usize..self.start[i + 1] as usize {
+                        let k = key(ids[i], ids[self.nbr[p] as usize]);
+                        if let Ok(s) = self.saved.binary_search_by_key(&k, |e| e.0) {
+                            self.hist[p] = self.saved[s].1;
+                        }
+                    }
+                }
+            }
+        }
+        self.make_blocks(n, block_target);
+        self.wall_start.clear();
+        for &b in &self.blocks {
+            self.wall_start.push(self.walls.partition_point(|&w| w >> 3 < b) as u32);
+        }
+        self.ref_pos.clear();
+        self.ref_pos.extend_from_slice(pos);
+        self.builds += 1;
+    }
+
+    /// The pairs, their carried-over touch flags and dashpot prefactors, and the wall
+    /// candidates of the grains `rows`, into `part` (row by row, as [`Self::build`] lists them).
+    /// `carry = Some(prev)`: the old list is there to carry from (`prev` as in `build`).
+    #[allow(clippy::too_many_arguments)]
+    fn search_rows(
+        &self,
+        rows: std::ops::Range<usize>,
+        domain: &Domain<D>,
+        pos: &[Vector<D>],
+        radius: &[f64],
+        carry: Option<Option<&[u32]>>,
+        keep_damp: bool,
+        damp_of: &(impl Fn(usize, usize) -> f64 + Sync),
+        part: &mut Part,
+    ) {
+        part.len.clear();
+        part.nbr.clear();
+        part.touch.clear();
+        part.damp.clear();
+        part.walls.clear();
         let skin = self.skin;
         // Offsets per axis: {-1, 0, 1}, or {0} when the axis has a single cell.
-        for i in 0..n {
+        for i in rows.clone() {
+            let before = part.nbr.len();
             let xi = &pos[i];
             let ri = radius[i];
             let ci = self.coord(xi);
@@ -230,84 +342,54 @@ impl<const D: usize> PairList<D> {
                     };
                 }
                 let c = self.linear(&nb);
-                for &j in &self.order[self.cell_start[c] as usize..self.cell_start[c + 1] as usize] {
+                let cell = &self.order[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
+                // a cell lists its grains in ascending order (a stable sort): the later ones
+                // are a tail
+                let later = cell.partition_point(|&j| j as usize <= i);
+                for &j in &cell[later..] {
                     let ju = j as usize;
-                    if ju <= i {
-                        continue;
-                    }
                     let reach = ri + radius[ju] + skin;
                     if domain.delta(xi, &pos[ju]).norm_squared() < reach * reach {
-                        self.nbr.push(j);
+                        part.nbr.push(j);
                     }
                 }
             }
-            self.start.push(self.nbr.len() as u32);
+            part.len.push((part.nbr.len() - before) as u32);
         }
-        self.fill_owner();
-        self.touch.clear();
-        self.touch.resize(self.nbr.len(), 0);
-        self.damp.clear();
-        // The touch flags and the dashpot prefactors of the pairs already in the old list are
-        // carried over (the prefactor is a function of the two masses and the sub-step, so the
-        // copy has the bits a new evaluation would give; with `keep_damp` a contact's own is
-        // kept), the others computed.
-        let carry = self.old_start.len() == n + 1
-            && self.old_touch.len() == self.old_nbr.len()
-            && self.old_damp.len() == self.old_nbr.len();
-        let old = |i: usize| prev.map_or(i, |q| q[i] as usize);
-        for i in 0..n {
-            let oi = old(i);
-            for p in self.start[i] as usize..self.start[i + 1] as usize {
-                let j = self.nbr[p] as usize;
-                let mut damp = None;
-                if carry {
-                    let oj = old(j);
+        let mut p = 0;
+        for (row, i) in rows.clone().enumerate() {
+            for _ in 0..part.len[row] {
+                let j = part.nbr[p] as usize;
+                p += 1;
+                let (mut touch, mut damp) = (0, None);
+                if let Some(prev) = carry {
+                    let old = |i: usize| prev.map_or(i, |q| q[i] as usize);
+                    let (oi, oj) = (old(i), old(j));
                     let (a, b) = if oi < oj { (oi, oj) } else { (oj, oi) };
                     let row = self.old_start[a] as usize..self.old_start[a + 1] as usize;
                     if let Some(q) = self.old_nbr[row.clone()].iter().position(|&x| x as usize == b) {
                         let q = row.start + q;
-                        self.touch[p] = self.old_touch[q];
-                        if !keep_damp || self.touch[p] != 0 {
+                        touch = self.old_touch[q];
+                        if !keep_damp || touch != 0 {
                             damp = Some(self.old_damp[q]);
                         }
                     }
                 }
-                self.damp.push(damp.unwrap_or_else(|| damp_of(i, j)));
+                part.touch.push(touch);
+                part.damp.push(damp.unwrap_or_else(|| damp_of(i, j)));
             }
         }
-        self.hist.clear();
-        if history {
-            self.hist.resize(self.nbr.len(), Vector::zeros());
-            if !self.saved.is_empty() {
-                for i in 0..n {
-                    for p in self.start[i] as usize..self.start[i + 1] as usize {
-                        let k = key(ids[i], ids[self.nbr[p] as usize]);
-                        if let Ok(s) = self.saved.binary_search_by_key(&k, |e| e.0) {
-                            self.hist[p] = self.saved[s].1;
-                        }
-                    }
-                }
-            }
-        }
-        self.walls.clear();
-        for (i, (x, &r)) in pos.iter().zip(radius).enumerate() {
+        for i in rows {
+            let (x, r) = (&pos[i], radius[i]);
             for k in (0..D).filter(|&k| !domain.periodic[k]) {
                 if x[k] - r < skin {
-                    self.walls.push(wall_entry(i, k, 0));
+                    part.walls.push(wall_entry(i, k, 0));
                 }
                 if domain.size[k] - x[k] - r < skin {
-                    self.walls.push(wall_entry(i, k, 1));
+                    part.walls.push(wall_entry(i, k, 1));
                 }
             }
         }
-        self.make_blocks(n, block_target);
-        self.wall_start.clear();
-        for &b in &self.blocks {
-            self.wall_start.push(self.walls.partition_point(|&w| w >> 3 < b) as u32);
-        }
-        self.ref_pos.clear();
-        self.ref_pos.extend_from_slice(pos);
-        self.builds += 1;
     }
 
     /// `owner` from `start`, and the scratch `keep` sized to the pairs.
