@@ -218,12 +218,13 @@ impl<const D: usize> Shared<'_, D> {
                 let (xi, xj) = (*pos_.add(i), *pos_.add(j));
                 let d = if P { dom.delta(&xi, &xj) } else { xj - xi };
                 let s = *radius_.add(i) + *radius_.add(j);
-                let now = d.norm_squared() < s * s;
-                *touch_new_.add(p) = now as u8;
-                let on = now | (*touch_.add(p) != 0);
+                let now = (d.norm_squared() < s * s) as u8;
+                *touch_new_.add(p) = now;
+                // the flags are 0 or 1 (checked when a checkpoint is loaded)
+                let on = now | *touch_.add(p);
                 *keep.add(m) = p as u32;
                 m += on as usize;
-                if FR && !on {
+                if FR && on == 0 {
                     *hist_.add(p) = Vector::zeros();
                 }
             }
@@ -253,10 +254,12 @@ impl<const D: usize> Shared<'_, D> {
                 }
                 // 1/|d| = |d| · (1/|d|²): the division runs beside the square root, not after it
                 let dist = d2.sqrt();
-                let n = if d2 > 0.0 { d * (dist * (1.0 / d2)) } else { unit::<D>(D - 1) };
+                // (coincident centres: a branch that is never taken, not a select on every contact)
+                let n = if d2 > 0.0 { d * (dist * (1.0 / d2)) } else { coincident::<D>() };
                 let ov = s - dist;
-                // max of δ / (2 min(r_i, r_j)), with the division only for a new maximum
-                let dmin = 2.0 * ri.min(rj);
+                // max of δ / (2 min(r_i, r_j)), with the division only for a new maximum (the
+                // radii are finite: a plain comparison, not `f64::min`'s NaN handling)
+                let dmin = 2.0 * if ri < rj { ri } else { rj };
                 if ov > max_ov * dmin {
                     max_ov = ov / dmin;
                 }
@@ -264,15 +267,13 @@ impl<const D: usize> Shared<'_, D> {
                 let vi = *vpred_.add(i);
                 let vr = *vpred_.add(j) - vi;
                 let u = -vr.dot(&n);
-                let (nf, damp) = self.normal::<L>(
-                    damp_.add(p),
-                    *touch_.add(p) == 0 && edge,
-                    ov,
-                    u,
-                    h,
-                    || s - (d - (*vel_.add(j) - *vel_.add(i)) * h).norm(),
-                    || *inv_mass_.add(i) + *inv_mass_.add(j),
-                );
+                // the hot path is the law's force; a contact's first evaluation (its start edge)
+                // is out of line
+                let mut damp = *damp_.add(p);
+                let mut nf = L::eval(self.k, damp, ov, u);
+                if edge && *touch_.add(p) == 0 {
+                    (nf, damp) = self.pair_start::<L>(p, i, j, &d, s, ov, u, h);
+                }
                 let mut f = n * nf.force; // on j
                 if FR {
                     // Lever arms to the contact point, r − δ/2 (they add up to |x_j − x_i|,
@@ -416,6 +417,36 @@ impl<const D: usize> Shared<'_, D> {
         tangential(hist, n, slip, slip_pred, nf.force, kt, gt, self.mu, h)
     }
 
+    /// The first evaluation of pair `p`'s contact ([`Self::normal`] with `start`; `d = x_j − x_i`,
+    /// overlap `ov`, approach speed `u`), out of the contact loop.
+    #[inline(never)]
+    #[cold]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn pair_start<L: NormalLaw>(
+        &self,
+        p: usize,
+        i: usize,
+        j: usize,
+        d: &Vector<D>,
+        s: f64,
+        ov: f64,
+        u: f64,
+        h: f64,
+    ) -> (law::NormalForce, f64) {
+        unsafe {
+            let (vel, inv_mass) = (self.vel, self.inv_mass);
+            self.normal::<L>(
+                self.damp.add(p),
+                true,
+                ov,
+                u,
+                h,
+                || s - (d - (*vel.add(j) - *vel.add(i)) * h).norm(),
+                || *inv_mass.add(i) + *inv_mass.add(j),
+            )
+        }
+    }
+
     /// The end-of-contact correction of pair `p` (`d = x_j − x_i`, `|d|² = d2 ≥ s²`), on `j`.
     #[inline(never)]
     #[cold]
@@ -524,6 +555,13 @@ impl<const D: usize> Shared<'_, D> {
         }
         BlockOut { far, speed2: s2, ..BlockOut::default() }
     }
+}
+
+/// The normal of two coincident centres (an arbitrary one: the last axis).
+#[inline(never)]
+#[cold]
+fn coincident<const D: usize>() -> Vector<D> {
+    unit::<D>(D - 1)
 }
 
 #[inline(always)]

@@ -502,6 +502,10 @@ impl<const D: usize> PairList<D> {
         }
         check_len("the soft-sphere pair dashpots", self.damp.len(), self.nbr.len())?;
         check_len("the soft-sphere pair contact flags", self.touch.len(), self.nbr.len())?;
+        // the candidate test adds them to a count of kept pairs
+        if self.touch.iter().any(|&t| t > 1) {
+            return value("the soft-sphere pair contact flags", "a flag is not 0 or 1");
+        }
         if !self.hist.is_empty() {
             check_len("the soft-sphere tangential history", self.hist.len(), self.nbr.len())?;
         }
