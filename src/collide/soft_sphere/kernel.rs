@@ -19,23 +19,26 @@ pub(super) struct BlockOut<const D: usize> {
     pub(super) wall: WallForces<D>,
     /// Some grain moved more than half a skin since the list build.
     pub(super) far: bool,
-    /// `Σ v²` after a kick without a drift (the end of a step): the finiteness probe.
-    pub(super) speed2: f64,
+    /// The sum of every velocity component after a kick without a drift (the end of a step):
+    /// the finiteness probe (a NaN or an infinity in any velocity makes it non-finite; finite
+    /// velocities overflow it only past ~1e304, where `Σ v²`, the probe before, overflowed
+    /// past ~1e154).
+    pub(super) probe: f64,
 }
 
 impl<const D: usize> BlockOut<D> {
-    /// Combine the motion results (the far flag and the Σ v²) of `m` into `self`.
+    /// Combine the motion results (the far flag and the finiteness probe) of `m` into `self`.
     #[inline]
     pub(super) fn merge_motion(mut self, m: BlockOut<D>) -> Self {
         self.far |= m.far;
-        self.speed2 += m.speed2;
+        self.probe += m.probe;
         self
     }
 }
 
 impl<const D: usize> Default for BlockOut<D> {
     fn default() -> Self {
-        Self { contacts: 0, max_overlap: 0.0, wall: [[Vector::zeros(); 2]; D], far: false, speed2: 0.0 }
+        Self { contacts: 0, max_overlap: 0.0, wall: [[Vector::zeros(); 2]; D], far: false, probe: 0.0 }
     }
 }
 
@@ -490,9 +493,9 @@ impl<const D: usize> Shared<'_, D> {
 
     /// Kick the grains of block `b` by `kick`; with `DRIFT` also predict the end-of-sub-step
     /// velocity `v + ½h a`, drift by `h`, zero their forces and flag a grain that has moved
-    /// half a skin since the list build. Without `DRIFT` (the end of a step) `speed2 = Σ v²`,
-    /// the finiteness probe of the whole step (a NaN or infinity anywhere in it reaches the
-    /// velocities by then).
+    /// half a skin since the list build. Without `DRIFT` (the end of a step) `probe` = the sum
+    /// of the velocity components, the finiteness probe of the whole step (a NaN or infinity
+    /// anywhere in it reaches the velocities by then).
     #[inline(always)]
     pub(super) unsafe fn motion<const FR: bool, const P: bool, const DRIFT: bool>(
         &self,
@@ -502,7 +505,7 @@ impl<const D: usize> Shared<'_, D> {
     ) -> BlockOut<D> {
         let (lo, hi) = (self.blocks[b] as usize, self.blocks[b + 1] as usize);
         let mut far = false;
-        let mut s2 = 0.0f64;
+        let mut sv = Vector::<D>::zeros();
         let dom = self.domain;
         let half = 0.5 * h;
         let lim2 = self.lim2;
@@ -525,7 +528,7 @@ impl<const D: usize> Shared<'_, D> {
                 let a = *f * *inv_mass_.add(i) + *accel_.add(i) + g;
                 *v += a * kick;
                 if !DRIFT {
-                    s2 += v.norm_squared();
+                    sv += *v;
                 }
                 if FR {
                     let t = &mut *torque_.add(i);
@@ -553,7 +556,7 @@ impl<const D: usize> Shared<'_, D> {
                 }
             }
         }
-        BlockOut { far, speed2: s2, ..BlockOut::default() }
+        BlockOut { far, probe: sv.sum(), ..BlockOut::default() }
     }
 }
 

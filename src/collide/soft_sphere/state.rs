@@ -94,13 +94,13 @@ impl<const D: usize> SoftSphere<D> {
 
 impl<const D: usize> crate::persist::Codec for BlockOut<D> {
     fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; contacts, max_overlap, wall, far, speed2);
+        crate::persist_fields!(save e, self; contacts, max_overlap, wall, far, probe);
         // the largest speed², no longer kept: its slot in the checkpoint format
         crate::persist::Codec::encode(&0.0f64, e);
     }
     fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
         let mut o = Self::default();
-        crate::persist_fields!(load d, o; contacts, max_overlap, wall, far, speed2);
+        crate::persist_fields!(load d, o; contacts, max_overlap, wall, far, probe);
         let _vmax2: f64 = d.get()?;
         Ok(o)
     }

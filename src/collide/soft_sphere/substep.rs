@@ -109,7 +109,7 @@ impl<const D: usize> SoftSphere<D> {
             if start.is_some() {
                 for o in &mut outs {
                     moved = moved.merge_motion(*o);
-                    (o.far, o.speed2) = (false, 0.0);
+                    (o.far, o.probe) = (false, 0.0);
                 }
             }
             self.outs = outs;
@@ -242,8 +242,8 @@ impl<const D: usize> SoftSphere<D> {
             }
             m = out;
         }
-        // the step's last kick has no drift: its Σ v² probes the whole step
-        if !m.speed2.is_finite() {
+        // the step's last kick has no drift: its sum of the velocities probes the whole step
+        if !m.probe.is_finite() {
             return Err(self.non_finite(grains, step));
         }
         Ok(StepStats { collisions: contacts, max_overlap, iterations: n_sub, floor_impulse })
