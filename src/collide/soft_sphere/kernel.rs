@@ -231,7 +231,12 @@ impl<const D: usize> Shared<'_, D> {
                     *hist_.add(p) = Vector::zeros();
                 }
             }
-            // 2. The contacts (and the contacts that ended during the drift), in list order.
+            // 2. The contacts under way, in list order. A contact's first evaluation (its start
+            // edge) and the contacts that ended during the drift need the velocities over the
+            // drift and (Hertz) set their own dashpot: they are set aside in `keep[..ns]` (the
+            // entries already read) for step 3, so that this loop makes no call (a call would
+            // make every live register be saved around it).
+            let mut ns = 0usize;
             for k in 0..m {
                 let p = *keep.add(k) as usize;
                 let i = *owner_.add(p) as usize;
@@ -242,17 +247,9 @@ impl<const D: usize> Shared<'_, D> {
                 let (ri, rj) = (*radius_.add(i), *radius_.add(j));
                 let s = ri + rj;
                 let d2 = d.norm_squared();
-                if d2 >= s * s {
-                    // The contact ended during the drift: add the edge impulses of
-                    // [t − 3h/2, t*] the last kicks got wrong.
-                    if FR {
-                        *hist_.add(p) = Vector::zeros();
-                    }
-                    if edge {
-                        let f = self.pair_end::<L>(p, i, j, &d, d2, s, h);
-                        *force_.add(i) -= f;
-                        *force_.add(j) += f;
-                    }
+                if d2 >= s * s || (edge && *touch_.add(p) == 0) {
+                    *keep.add(ns) = p as u32;
+                    ns += 1;
                     continue;
                 }
                 // 1/|d| = |d| · (1/|d|²): the division runs beside the square root, not after it
@@ -266,34 +263,23 @@ impl<const D: usize> Shared<'_, D> {
                 if ov > max_ov * dmin {
                     max_ov = ov / dmin;
                 }
-                contacts += 1;
                 let vi = *vpred_.add(i);
                 let vr = *vpred_.add(j) - vi;
                 let u = -vr.dot(&n);
-                // the hot path is the law's force; a contact's first evaluation (its start edge)
-                // is out of line
-                let mut damp = *damp_.add(p);
-                let mut nf = L::eval(self.k, damp, ov, u);
-                if edge && *touch_.add(p) == 0 {
-                    (nf, damp) = self.pair_start::<L>(p, i, j, &d, s, ov, u, h);
-                }
+                let damp = *damp_.add(p);
+                let nf = L::eval(self.k, damp, ov, u);
                 let mut f = n * nf.force; // on j
                 if FR {
-                    // Lever arms to the contact point, r − δ/2 (they add up to |x_j − x_i|,
-                    // so the pair's torques conserve angular momentum exactly).
-                    let (ai, aj) = (ri - 0.5 * ov, rj - 0.5 * ov);
-                    let arm = |w: &Spin, v: &Spin| w * ai + v * aj;
-                    let (wi, wj) = (*omega_.add(i), *omega_.add(j));
-                    let slip = *vel_.add(j) - *vel_.add(i) - spin_cross::<D>(&arm(&wi, &wj), &n);
-                    let (qi, qj) = (*wpred_.add(i), *wpred_.add(j));
-                    let slip_pred = vr - spin_cross::<D>(&arm(&qi, &qj), &n);
-                    let ft = self.friction(&mut *hist_.add(p), &n, &slip, &slip_pred, &nf, damp, h);
-                    f -= ft;
-                    *torque_.add(i) += moment::<D>(&(n * ai), &ft);
-                    *torque_.add(j) += moment::<D>(&(n * aj), &ft);
+                    f -= self.pair_friction(p, i, j, ri, rj, ov, &n, &vr, &nf, damp, h);
                 }
                 *force_.add(i) -= f;
                 *force_.add(j) += f;
+            }
+            contacts += (m - ns) as u64;
+            // 3. The contacts set aside, in list order.
+            for k in 0..ns {
+                let p = *keep.add(k) as usize;
+                contacts += self.pair_edge::<L, FR, P>(p, h, &mut max_ov) as u64;
             }
             // Walls: smooth (or frictional) planes of infinite mass; only the (grain, wall)
             // entries of the grains that were within a skin of that wall at the list build can
@@ -420,33 +406,100 @@ impl<const D: usize> Shared<'_, D> {
         tangential(hist, n, slip, slip_pred, nf.force, kt, gt, self.mu, h)
     }
 
-    /// The first evaluation of pair `p`'s contact ([`Self::normal`] with `start`; `d = x_j − x_i`,
-    /// overlap `ov`, approach speed `u`), out of the contact loop.
+    /// Pair `p` at an edge of its contact (step 3 of [`Self::pair_forces`]): ended during the
+    /// drift (the end correction), or evaluated for the first time (the start force; Hertz: its
+    /// dashpot set from the impact speed). Returns whether it is in contact.
     #[inline(never)]
     #[cold]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn pair_start<L: NormalLaw>(
+    unsafe fn pair_edge<L: NormalLaw, const FR: bool, const P: bool>(
         &self,
         p: usize,
-        i: usize,
-        j: usize,
-        d: &Vector<D>,
-        s: f64,
-        ov: f64,
-        u: f64,
         h: f64,
-    ) -> (law::NormalForce, f64) {
+        max_ov: &mut f64,
+    ) -> bool {
         unsafe {
-            let (vel, inv_mass) = (self.vel, self.inv_mass);
-            self.normal::<L>(
+            let edge = h > 0.0;
+            let i = *self.owner.add(p) as usize;
+            let j = *self.nbr.add(p) as usize;
+            let (xi, xj) = (*self.pos.add(i), *self.pos.add(j));
+            let d = if P { self.domain.delta(&xi, &xj) } else { xj - xi };
+            let (ri, rj) = (*self.radius.add(i), *self.radius.add(j));
+            let s = ri + rj;
+            let d2 = d.norm_squared();
+            let (force, vel, inv_mass) = (self.force, self.vel, self.inv_mass);
+            if d2 >= s * s {
+                // The contact ended during the drift: add the edge impulses of
+                // [t − 3h/2, t*] the last kicks got wrong.
+                if FR {
+                    *self.hist.add(p) = Vector::zeros();
+                }
+                if edge {
+                    let f = self.pair_end::<L>(p, i, j, &d, d2, s, h);
+                    *force.add(i) -= f;
+                    *force.add(j) += f;
+                }
+                return false;
+            }
+            let dist = d2.sqrt();
+            let n = if d2 > 0.0 { d * (dist * (1.0 / d2)) } else { coincident::<D>() };
+            let ov = s - dist;
+            let dmin = 2.0 * if ri < rj { ri } else { rj };
+            if ov > *max_ov * dmin {
+                *max_ov = ov / dmin;
+            }
+            let vi = *self.vpred.add(i);
+            let vr = *self.vpred.add(j) - vi;
+            let u = -vr.dot(&n);
+            let (nf, damp) = self.normal::<L>(
                 self.damp.add(p),
-                true,
+                *self.touch.add(p) == 0 && edge,
                 ov,
                 u,
                 h,
                 || s - (d - (*vel.add(j) - *vel.add(i)) * h).norm(),
                 || *inv_mass.add(i) + *inv_mass.add(j),
-            )
+            );
+            let mut f = n * nf.force; // on j
+            if FR {
+                f -= self.pair_friction(p, i, j, ri, rj, ov, &n, &vr, &nf, damp, h);
+            }
+            *force.add(i) -= f;
+            *force.add(j) += f;
+            true
+        }
+    }
+
+    /// The tangential force of pair `p`'s contact on `j` (normal `n`, overlap `ov`, relative
+    /// predicted velocity `vr`), with its torques applied to both grains.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn pair_friction(
+        &self,
+        p: usize,
+        i: usize,
+        j: usize,
+        ri: f64,
+        rj: f64,
+        ov: f64,
+        n: &Vector<D>,
+        vr: &Vector<D>,
+        nf: &law::NormalForce,
+        damp: f64,
+        h: f64,
+    ) -> Vector<D> {
+        unsafe {
+            // Lever arms to the contact point, r − δ/2 (they add up to |x_j − x_i|, so the
+            // pair's torques conserve angular momentum exactly).
+            let (ai, aj) = (ri - 0.5 * ov, rj - 0.5 * ov);
+            let arm = |w: &Spin, v: &Spin| w * ai + v * aj;
+            let (wi, wj) = (*self.omega.add(i), *self.omega.add(j));
+            let slip = *self.vel.add(j) - *self.vel.add(i) - spin_cross::<D>(&arm(&wi, &wj), n);
+            let (qi, qj) = (*self.wpred.add(i), *self.wpred.add(j));
+            let slip_pred = vr - spin_cross::<D>(&arm(&qi, &qj), n);
+            let ft = self.friction(&mut *self.hist.add(p), n, &slip, &slip_pred, nf, damp, h);
+            *self.torque.add(i) += moment::<D>(&(n * ai), &ft);
+            *self.torque.add(j) += moment::<D>(&(n * aj), &ft);
+            ft
         }
     }
 
