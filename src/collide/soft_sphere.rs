@@ -129,8 +129,6 @@ pub struct SoftSphere<const D: usize> {
     wall_impulse: WallForces<D>,
     wall_time: f64,
     reorders: u64,
-    /// No longer computed (always 0); kept because the checkpoint format has it.
-    band: f64,
 }
 
 impl<const D: usize> SoftSphere<D> {
@@ -212,7 +210,6 @@ impl<const D: usize> SoftSphere<D> {
             wall_impulse: [[Vector::zeros(); 2]; D],
             wall_time: 0.0,
             reorders: 0,
-            band: 0.0,
         })
     }
 

@@ -40,9 +40,10 @@ pub(crate) const TEMP: &str = ".checkpoint.bin.tmp";
 /// its contacts and impulses. 5: the driver's book keeps the length of `front.csv`. 6: the
 /// soft-sphere backend saves its wall dashpots (per contact with the Hertz law). 7: the run
 /// tally saves the interval's duration, the simulation the adaptive dt's controller (time,
-/// controller dt, steps since its last change, outputs landed; `docs/model.md` §15). An older
-/// checkpoint is refused with [`CheckpointError::Version`].
-pub const VERSION: u32 = 7;
+/// controller dt, steps since its last change, outputs landed; `docs/model.md` §15). 8: the
+/// soft-sphere backend no longer saves the unused `band` slot. An older checkpoint is refused
+/// with [`CheckpointError::Version`].
+pub const VERSION: u32 = 8;
 const MAGIC: &[u8; 8] = b"GFCKPT\r\n";
 const PREFIX: usize = 8 + 4 + 8;
 

@@ -13,7 +13,7 @@ impl<const D: usize> SoftSphere<D> {
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
         self.list.save_state(e);
         crate::persist_fields!(save e, self; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, wall_touch, wall_damp, ids,
-            ready, min_mass, max_radius, wall_impulse, wall_time, reorders, band);
+            ready, min_mass, max_radius, wall_impulse, wall_time, reorders);
     }
     /// Restore, checked against the scene's grain count (see [`crate::persist`]): the kernels
     /// read these arrays through raw pointers, so every length and every index of the list is
@@ -27,7 +27,7 @@ impl<const D: usize> SoftSphere<D> {
         let mut s = self.clone();
         s.list.load_state(d)?;
         crate::persist_fields!(load d, s; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, wall_touch, wall_damp, ids,
-            ready, min_mass, max_radius, wall_impulse, wall_time, reorders, band);
+            ready, min_mass, max_radius, wall_impulse, wall_time, reorders);
         let fr = s.friction_on();
         let per_grain = |what, len: usize, needed: bool| -> Result<(), DecodeError> {
             if needed || len != 0 { check_len(what, len, n) } else { Ok(()) }
