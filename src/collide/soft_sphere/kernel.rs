@@ -19,23 +19,26 @@ pub(super) struct BlockOut<const D: usize> {
     pub(super) wall: WallForces<D>,
     /// Some grain moved more than half a skin since the list build.
     pub(super) far: bool,
-    /// `Σ v²` after a kick without a drift (the end of a step): the finiteness probe.
-    pub(super) speed2: f64,
+    /// The sum of every velocity component after a kick without a drift (the end of a step):
+    /// the finiteness probe (a NaN or an infinity in any velocity makes it non-finite; finite
+    /// velocities overflow it only past ~1e304, where `Σ v²`, the probe before, overflowed
+    /// past ~1e154).
+    pub(super) probe: f64,
 }
 
 impl<const D: usize> BlockOut<D> {
-    /// Combine the motion results (the far flag and the Σ v²) of `m` into `self`.
+    /// Combine the motion results (the far flag and the finiteness probe) of `m` into `self`.
     #[inline]
     pub(super) fn merge_motion(mut self, m: BlockOut<D>) -> Self {
         self.far |= m.far;
-        self.speed2 += m.speed2;
+        self.probe += m.probe;
         self
     }
 }
 
 impl<const D: usize> Default for BlockOut<D> {
     fn default() -> Self {
-        Self { contacts: 0, max_overlap: 0.0, wall: [[Vector::zeros(); 2]; D], far: false, speed2: 0.0 }
+        Self { contacts: 0, max_overlap: 0.0, wall: [[Vector::zeros(); 2]; D], far: false, probe: 0.0 }
     }
 }
 
@@ -218,16 +221,22 @@ impl<const D: usize> Shared<'_, D> {
                 let (xi, xj) = (*pos_.add(i), *pos_.add(j));
                 let d = if P { dom.delta(&xi, &xj) } else { xj - xi };
                 let s = *radius_.add(i) + *radius_.add(j);
-                let now = d.norm_squared() < s * s;
-                *touch_new_.add(p) = now as u8;
-                let on = now | (*touch_.add(p) != 0);
+                let now = (d.norm_squared() < s * s) as u8;
+                *touch_new_.add(p) = now;
+                // the flags are 0 or 1 (checked when a checkpoint is loaded)
+                let on = now | *touch_.add(p);
                 *keep.add(m) = p as u32;
                 m += on as usize;
-                if FR && !on {
+                if FR && on == 0 {
                     *hist_.add(p) = Vector::zeros();
                 }
             }
-            // 2. The contacts (and the contacts that ended during the drift), in list order.
+            // 2. The contacts under way, in list order. A contact's first evaluation (its start
+            // edge) and the contacts that ended during the drift need the velocities over the
+            // drift and (Hertz) set their own dashpot: they are set aside in `keep[..ns]` (the
+            // entries already read) for step 3, so that this loop makes no call (a call would
+            // make every live register be saved around it).
+            let mut ns = 0usize;
             for k in 0..m {
                 let p = *keep.add(k) as usize;
                 let i = *owner_.add(p) as usize;
@@ -238,58 +247,39 @@ impl<const D: usize> Shared<'_, D> {
                 let (ri, rj) = (*radius_.add(i), *radius_.add(j));
                 let s = ri + rj;
                 let d2 = d.norm_squared();
-                if d2 >= s * s {
-                    // The contact ended during the drift: add the edge impulses of
-                    // [t − 3h/2, t*] the last kicks got wrong.
-                    if FR {
-                        *hist_.add(p) = Vector::zeros();
-                    }
-                    if edge {
-                        let f = self.pair_end::<L>(p, i, j, &d, d2, s, h);
-                        *force_.add(i) -= f;
-                        *force_.add(j) += f;
-                    }
+                if d2 >= s * s || (edge && *touch_.add(p) == 0) {
+                    *keep.add(ns) = p as u32;
+                    ns += 1;
                     continue;
                 }
                 // 1/|d| = |d| · (1/|d|²): the division runs beside the square root, not after it
                 let dist = d2.sqrt();
-                let n = if d2 > 0.0 { d * (dist * (1.0 / d2)) } else { unit::<D>(D - 1) };
+                // (coincident centres: a branch that is never taken, not a select on every contact)
+                let n = if d2 > 0.0 { d * (dist * (1.0 / d2)) } else { coincident::<D>() };
                 let ov = s - dist;
-                // max of δ / (2 min(r_i, r_j)), with the division only for a new maximum
-                let dmin = 2.0 * ri.min(rj);
+                // max of δ / (2 min(r_i, r_j)), with the division only for a new maximum (the
+                // radii are finite: a plain comparison, not `f64::min`'s NaN handling)
+                let dmin = 2.0 * if ri < rj { ri } else { rj };
                 if ov > max_ov * dmin {
                     max_ov = ov / dmin;
                 }
-                contacts += 1;
                 let vi = *vpred_.add(i);
                 let vr = *vpred_.add(j) - vi;
                 let u = -vr.dot(&n);
-                let (nf, damp) = self.normal::<L>(
-                    damp_.add(p),
-                    *touch_.add(p) == 0 && edge,
-                    ov,
-                    u,
-                    h,
-                    || s - (d - (*vel_.add(j) - *vel_.add(i)) * h).norm(),
-                    || *inv_mass_.add(i) + *inv_mass_.add(j),
-                );
+                let damp = *damp_.add(p);
+                let nf = L::eval(self.k, damp, ov, u);
                 let mut f = n * nf.force; // on j
                 if FR {
-                    // Lever arms to the contact point, r − δ/2 (they add up to |x_j − x_i|,
-                    // so the pair's torques conserve angular momentum exactly).
-                    let (ai, aj) = (ri - 0.5 * ov, rj - 0.5 * ov);
-                    let arm = |w: &Spin, v: &Spin| w * ai + v * aj;
-                    let (wi, wj) = (*omega_.add(i), *omega_.add(j));
-                    let slip = *vel_.add(j) - *vel_.add(i) - spin_cross::<D>(&arm(&wi, &wj), &n);
-                    let (qi, qj) = (*wpred_.add(i), *wpred_.add(j));
-                    let slip_pred = vr - spin_cross::<D>(&arm(&qi, &qj), &n);
-                    let ft = self.friction(&mut *hist_.add(p), &n, &slip, &slip_pred, &nf, damp, h);
-                    f -= ft;
-                    *torque_.add(i) += moment::<D>(&(n * ai), &ft);
-                    *torque_.add(j) += moment::<D>(&(n * aj), &ft);
+                    f -= self.pair_friction(p, i, j, ri, rj, ov, &n, &vr, &nf, damp, h);
                 }
                 *force_.add(i) -= f;
                 *force_.add(j) += f;
+            }
+            contacts += (m - ns) as u64;
+            // 3. The contacts set aside, in list order.
+            for k in 0..ns {
+                let p = *keep.add(k) as usize;
+                contacts += self.pair_edge::<L, FR, P>(p, h, &mut max_ov) as u64;
             }
             // Walls: smooth (or frictional) planes of infinite mass; only the (grain, wall)
             // entries of the grains that were within a skin of that wall at the list build can
@@ -416,6 +406,103 @@ impl<const D: usize> Shared<'_, D> {
         tangential(hist, n, slip, slip_pred, nf.force, kt, gt, self.mu, h)
     }
 
+    /// Pair `p` at an edge of its contact (step 3 of [`Self::pair_forces`]): ended during the
+    /// drift (the end correction), or evaluated for the first time (the start force; Hertz: its
+    /// dashpot set from the impact speed). Returns whether it is in contact.
+    #[inline(never)]
+    #[cold]
+    unsafe fn pair_edge<L: NormalLaw, const FR: bool, const P: bool>(
+        &self,
+        p: usize,
+        h: f64,
+        max_ov: &mut f64,
+    ) -> bool {
+        unsafe {
+            let edge = h > 0.0;
+            let i = *self.owner.add(p) as usize;
+            let j = *self.nbr.add(p) as usize;
+            let (xi, xj) = (*self.pos.add(i), *self.pos.add(j));
+            let d = if P { self.domain.delta(&xi, &xj) } else { xj - xi };
+            let (ri, rj) = (*self.radius.add(i), *self.radius.add(j));
+            let s = ri + rj;
+            let d2 = d.norm_squared();
+            let (force, vel, inv_mass) = (self.force, self.vel, self.inv_mass);
+            if d2 >= s * s {
+                // The contact ended during the drift: add the edge impulses of
+                // [t − 3h/2, t*] the last kicks got wrong.
+                if FR {
+                    *self.hist.add(p) = Vector::zeros();
+                }
+                if edge {
+                    let f = self.pair_end::<L>(p, i, j, &d, d2, s, h);
+                    *force.add(i) -= f;
+                    *force.add(j) += f;
+                }
+                return false;
+            }
+            let dist = d2.sqrt();
+            let n = if d2 > 0.0 { d * (dist * (1.0 / d2)) } else { coincident::<D>() };
+            let ov = s - dist;
+            let dmin = 2.0 * if ri < rj { ri } else { rj };
+            if ov > *max_ov * dmin {
+                *max_ov = ov / dmin;
+            }
+            let vi = *self.vpred.add(i);
+            let vr = *self.vpred.add(j) - vi;
+            let u = -vr.dot(&n);
+            let (nf, damp) = self.normal::<L>(
+                self.damp.add(p),
+                *self.touch.add(p) == 0 && edge,
+                ov,
+                u,
+                h,
+                || s - (d - (*vel.add(j) - *vel.add(i)) * h).norm(),
+                || *inv_mass.add(i) + *inv_mass.add(j),
+            );
+            let mut f = n * nf.force; // on j
+            if FR {
+                f -= self.pair_friction(p, i, j, ri, rj, ov, &n, &vr, &nf, damp, h);
+            }
+            *force.add(i) -= f;
+            *force.add(j) += f;
+            true
+        }
+    }
+
+    /// The tangential force of pair `p`'s contact on `j` (normal `n`, overlap `ov`, relative
+    /// predicted velocity `vr`), with its torques applied to both grains.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn pair_friction(
+        &self,
+        p: usize,
+        i: usize,
+        j: usize,
+        ri: f64,
+        rj: f64,
+        ov: f64,
+        n: &Vector<D>,
+        vr: &Vector<D>,
+        nf: &law::NormalForce,
+        damp: f64,
+        h: f64,
+    ) -> Vector<D> {
+        unsafe {
+            // Lever arms to the contact point, r − δ/2 (they add up to |x_j − x_i|, so the
+            // pair's torques conserve angular momentum exactly).
+            let (ai, aj) = (ri - 0.5 * ov, rj - 0.5 * ov);
+            let arm = |w: &Spin, v: &Spin| w * ai + v * aj;
+            let (wi, wj) = (*self.omega.add(i), *self.omega.add(j));
+            let slip = *self.vel.add(j) - *self.vel.add(i) - spin_cross::<D>(&arm(&wi, &wj), n);
+            let (qi, qj) = (*self.wpred.add(i), *self.wpred.add(j));
+            let slip_pred = vr - spin_cross::<D>(&arm(&qi, &qj), n);
+            let ft = self.friction(&mut *self.hist.add(p), n, &slip, &slip_pred, nf, damp, h);
+            *self.torque.add(i) += moment::<D>(&(n * ai), &ft);
+            *self.torque.add(j) += moment::<D>(&(n * aj), &ft);
+            ft
+        }
+    }
+
     /// The end-of-contact correction of pair `p` (`d = x_j − x_i`, `|d|² = d2 ≥ s²`), on `j`.
     #[inline(never)]
     #[cold]
@@ -459,9 +546,9 @@ impl<const D: usize> Shared<'_, D> {
 
     /// Kick the grains of block `b` by `kick`; with `DRIFT` also predict the end-of-sub-step
     /// velocity `v + ½h a`, drift by `h`, zero their forces and flag a grain that has moved
-    /// half a skin since the list build. Without `DRIFT` (the end of a step) `speed2 = Σ v²`,
-    /// the finiteness probe of the whole step (a NaN or infinity anywhere in it reaches the
-    /// velocities by then).
+    /// half a skin since the list build. Without `DRIFT` (the end of a step) `probe` = the sum
+    /// of the velocity components, the finiteness probe of the whole step (a NaN or infinity
+    /// anywhere in it reaches the velocities by then).
     #[inline(always)]
     pub(super) unsafe fn motion<const FR: bool, const P: bool, const DRIFT: bool>(
         &self,
@@ -471,7 +558,7 @@ impl<const D: usize> Shared<'_, D> {
     ) -> BlockOut<D> {
         let (lo, hi) = (self.blocks[b] as usize, self.blocks[b + 1] as usize);
         let mut far = false;
-        let mut s2 = 0.0f64;
+        let mut sv = Vector::<D>::zeros();
         let dom = self.domain;
         let half = 0.5 * h;
         let lim2 = self.lim2;
@@ -494,7 +581,7 @@ impl<const D: usize> Shared<'_, D> {
                 let a = *f * *inv_mass_.add(i) + *accel_.add(i) + g;
                 *v += a * kick;
                 if !DRIFT {
-                    s2 += v.norm_squared();
+                    sv += *v;
                 }
                 if FR {
                     let t = &mut *torque_.add(i);
@@ -522,8 +609,15 @@ impl<const D: usize> Shared<'_, D> {
                 }
             }
         }
-        BlockOut { far, speed2: s2, ..BlockOut::default() }
+        BlockOut { far, probe: sv.sum(), ..BlockOut::default() }
     }
+}
+
+/// The normal of two coincident centres (an arbitrary one: the last axis).
+#[inline(never)]
+#[cold]
+fn coincident<const D: usize>() -> Vector<D> {
+    unit::<D>(D - 1)
 }
 
 #[inline(always)]
