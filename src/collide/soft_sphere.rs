@@ -59,6 +59,7 @@
 //! fork–joins): the first half-kick and drift run inside the even pass, the last half-kick
 //! inside the odd pass (`substep.rs`); frictional kernels keep a motion pass of their own.
 
+mod blocks;
 mod config;
 mod kernel;
 pub mod law;

@@ -23,6 +23,8 @@ pub mod coarse;
 pub mod direct;
 pub mod explicit;
 #[cfg(feature = "implicit-cg")]
+mod factor;
+#[cfg(feature = "implicit-cg")]
 pub mod implicit;
 #[cfg(any(feature = "implicit-cg", feature = "direct"))]
 pub mod matrix;
