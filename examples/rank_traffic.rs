@@ -17,9 +17,7 @@ use grainflow::scene::{self, AnyBuilt};
 
 fn by_id<const D: usize>(g: &Grains<D>) -> Grains<D> {
     let mut g = g.clone();
-    let mut perm: Vec<u32> = (0..g.len() as u32).collect();
-    perm.sort_by_key(|&i| g.id[i as usize]);
-    g.permute(&perm, &mut PermuteWork::default());
+    g.sort_by_id(&mut Vec::new(), &mut PermuteWork::default());
     g
 }
 

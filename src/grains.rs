@@ -152,6 +152,15 @@ impl<const D: usize> Grains<D> {
         permute_into(&mut self.collisions, perm, &mut work.counts);
     }
 
+    /// Put the slots in ascending id (`perm`, `work`: the caller's scratch).
+    pub fn sort_by_id(&mut self, perm: &mut Vec<u32>, work: &mut PermuteWork<D>) {
+        perm.clear();
+        perm.extend(0..self.len() as u32);
+        let id = &self.id;
+        perm.sort_unstable_by_key(|&i| id[i as usize]);
+        self.permute(perm, work);
+    }
+
     /// Check every number is finite; the name of the first bad field otherwise.
     pub fn first_non_finite(&self) -> Option<(usize, &'static str)> {
         for i in 0..self.len() {

@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::ranks::{check_exchanges_on, slabs, trajectory};
+use common::ranks::{POUR_2D, check_exchanges_on, slabs, trajectory};
 use grainflow::comm::Comm;
 use grainflow::comm::mpi::MpiComm;
 
@@ -36,25 +36,6 @@ fn launched(name: &str, ranks: usize) -> bool {
     assert_eq!(text.matches("test result: ok. 1 passed").count(), ranks, "{name} on {ranks} ranks:\n{text}");
     true
 }
-
-const POUR_2D: &str = r#"
-dim = 2
-seed = 3
-[domain]
-size = [12.0, 16.0]
-[grains]
-init = "random"
-count = 400
-diameter = [0.35, 0.5]
-[collisions]
-backend = "soft_sphere"
-restitution = 0.8
-[physics]
-froude = 1.0
-[run]
-duration = 1.0
-output_every = 1.0
-"#;
 
 fn pour_on_mpi_ranks() {
     let universe = mpi::initialize().expect("MPI initialises once");

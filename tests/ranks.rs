@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::ranks::{check_exchanges_on, slabs, trajectory};
+use common::ranks::{POUR_2D, check_exchanges_on, slabs, trajectory};
 use grainflow::comm::exchange::{self, Exchange, Local, centre_height};
 use grainflow::comm::local::LocalComm;
 use grainflow::comm::{Comm, CommError, RankSlabs};
@@ -24,26 +24,6 @@ fn check_exchanges<const D: usize>(
     let slabs = slabs(states, height, ranks);
     LocalComm::run(ranks, |comm| check_exchanges_on(&comm, states, &slabs, range))
 }
-
-/// A dry pour: the packer's random grains falling under gravity onto the floor.
-const POUR_2D: &str = r#"
-dim = 2
-seed = 3
-[domain]
-size = [12.0, 16.0]
-[grains]
-init = "random"
-count = 400
-diameter = [0.35, 0.5]
-[collisions]
-backend = "soft_sphere"
-restitution = 0.8
-[physics]
-froude = 1.0
-[run]
-duration = 1.0
-output_every = 1.0
-"#;
 
 #[test]
 fn a_pour_migrates_through_the_faces_and_the_ghosts_follow_2d() {

@@ -116,11 +116,7 @@ pub fn migrate<const D: usize>(
     record::extend(g, &x.from_below, rank.wrapping_sub(1))?;
     record::extend(g, &x.from_above, rank + 1)?;
     // ascending id again (the arrivals are interleaved with the stayers by id)
-    x.perm.clear();
-    x.perm.extend(0..g.len() as u32);
-    let ids = &g.id;
-    x.perm.sort_unstable_by_key(|&i| ids[i as usize]);
-    g.permute(&x.perm, &mut x.work);
+    g.sort_by_id(&mut x.perm, &mut x.work);
     local.owned = g.len();
     Ok(Traffic { grains: sent, bytes: [x.down.len(), x.up.len()] })
 }
@@ -177,8 +173,6 @@ pub fn gather<const D: usize>(comm: &impl Comm, local: &Local<D>) -> Result<Opti
     for (from, part) in parts.iter().enumerate() {
         record::extend(&mut all, part, from)?;
     }
-    let mut perm: Vec<u32> = (0..all.len() as u32).collect();
-    perm.sort_unstable_by_key(|&i| all.id[i as usize]);
-    all.permute(&perm, &mut PermuteWork::default());
+    all.sort_by_id(&mut Vec::new(), &mut PermuteWork::default());
     Ok(Some(all))
 }

@@ -11,9 +11,7 @@ pub fn trajectory<const D: usize>(text: &str, every: f64, duration: f64) -> (Vec
     let mut built = super::build::<D>(text);
     let by_id = |g: &Grains<D>| {
         let mut g = g.clone();
-        let mut perm: Vec<u32> = (0..g.len() as u32).collect();
-        perm.sort_by_key(|&i| g.id[i as usize]);
-        g.permute(&perm, &mut PermuteWork::default());
+        g.sort_by_id(&mut Vec::new(), &mut PermuteWork::default());
         g
     };
     let mut states = vec![by_id(&built.sim.grains)];
@@ -240,10 +238,7 @@ fn field_bits<const D: usize>(gas: &grainflow::gas::Gas<D>, dt: f64, nodes: std:
 fn bed_by_id<const D: usize>(text: &str, steps: u64) -> grainflow::scene::Built<D> {
     let mut built = super::build::<D>(text);
     built.sim.advance_steps(steps).expect("the coupled run steps");
-    let g = &mut built.sim.grains;
-    let mut perm: Vec<u32> = (0..g.len() as u32).collect();
-    perm.sort_by_key(|&i| g.id[i as usize]);
-    g.permute(&perm, &mut PermuteWork::default());
+    built.sim.grains.sort_by_id(&mut Vec::new(), &mut PermuteWork::default());
     built
 }
 
@@ -266,23 +261,34 @@ pub fn deposit_in_one_process_on<const D: usize>(
     field_bits(gas, dt, nodes.unwrap_or(0..n))
 }
 
-/// The deposit on the blocks of `comm`'s rank, from its owned grains and ghosts: the field
-/// bits of its nodes, and those nodes.
-pub fn deposit_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64) -> (Vec<u64>, std::ops::Range<usize>) {
-    use grainflow::comm::RankTeam;
-    let mut built = bed_by_id::<D>(text, steps);
-    let (dt, height) = (built.sim.dt, built.sim.domain.size[D - 1]);
+/// The rank team over the gas blocks of `built` and this rank's grains: its own (by the
+/// lattice cell of their halo point, eq. 13: the ranks own lattice cells) and the ghosts of
+/// the cell row below and of the interaction range.
+fn gas_ranks<'c, const D: usize, C: Comm>(
+    comm: &'c C,
+    built: &mut grainflow::scene::Built<D>,
+    height: f64,
+) -> (grainflow::comm::RankTeam<'c, C>, Local<D>) {
     let reach = 2.0 * built.sim.grains.max_radius() * 1.1;
-    let gas = built.sim.gas.as_mut().expect("a scene with gas");
-    let team = RankTeam::try_new(comm, gas.slabs().len()).expect("a block per rank");
+    let gas = built.sim.gas.as_ref().expect("a scene with gas");
+    let team = grainflow::comm::RankTeam::try_new(comm, gas.slabs().len()).expect("a block per rank");
     let cell = gas.grid().lattice();
     let slabs = team.slabs(gas.slabs(), cell, height);
-    // the ranks own lattice cells: a grain is where its halo point is (eq. 13)
     let locator = grainflow::gas::halo::Locator::new(gas.grid(), gas.config().wall_deposit);
     let halo_height = |g: &Grains<D>, i: usize| locator.halo_point(&g.pos[i], g.radius[i])[D - 1];
     let mut local = Local::scatter(&built.sim.grains, &slabs, comm.rank(), &halo_height);
-    let mut x = Exchange::default();
-    exchange::ghosts(comm, &slabs, &mut local, reach.max(cell), &halo_height, &mut x).expect("ghosts");
+    exchange::ghosts(comm, &slabs, &mut local, reach.max(cell), &halo_height, &mut Exchange::default())
+        .expect("ghosts");
+    (team, local)
+}
+
+/// The deposit on the blocks of `comm`'s rank, from its owned grains and ghosts: the field
+/// bits of its nodes, and those nodes.
+pub fn deposit_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64) -> (Vec<u64>, std::ops::Range<usize>) {
+    let mut built = bed_by_id::<D>(text, steps);
+    let (dt, height) = (built.sim.dt, built.sim.domain.size[D - 1]);
+    let (team, local) = gas_ranks(comm, &mut built, height);
+    let gas = built.sim.gas.as_mut().expect("a scene with gas");
     gas.deposit_on(&team, &local.grains);
     let own = team.owned();
     let starts = gas.slabs().node_starts();
@@ -345,19 +351,10 @@ pub fn gas_step_in_one_process<const D: usize>(
 /// [`gas_step_in_one_process`] on `comm`'s rank: its nodes' pressure, its grains'
 /// accelerations, and the nodes it owns.
 pub fn gas_step_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64) -> (GasStep, std::ops::Range<usize>) {
-    use grainflow::comm::RankTeam;
     let mut built = bed_by_id::<D>(text, steps);
     let (t, dt, froude, height) = (built.sim.time(), built.sim.dt, built.sim.froude, built.sim.domain.size[D - 1]);
-    let reach = 2.0 * built.sim.grains.max_radius() * 1.1;
+    let (team, mut local) = gas_ranks(comm, &mut built, height);
     let gas = built.sim.gas.as_mut().expect("a scene with gas");
-    let team = RankTeam::try_new(comm, gas.slabs().len()).expect("a block per rank");
-    let cell = gas.grid().lattice();
-    let slabs = team.slabs(gas.slabs(), cell, height);
-    let locator = grainflow::gas::halo::Locator::new(gas.grid(), gas.config().wall_deposit);
-    let halo_height = |g: &Grains<D>, i: usize| locator.halo_point(&g.pos[i], g.radius[i])[D - 1];
-    let mut local = Local::scatter(&built.sim.grains, &slabs, comm.rank(), &halo_height);
-    exchange::ghosts(comm, &slabs, &mut local, reach.max(cell), &halo_height, &mut Exchange::default())
-        .expect("ghosts");
     gas.deposit_on(&team, &local.grains);
     let stats = gas.try_step_on(&team, t, dt).expect("the pressure step");
     gas.grain_acceleration_deposited(&mut local.grains, froude);
@@ -372,3 +369,23 @@ pub fn gas_step_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64
     };
     (step, nodes)
 }
+
+/// A dry pour: the packer's random grains falling under gravity onto the floor.
+pub const POUR_2D: &str = r#"
+dim = 2
+seed = 3
+[domain]
+size = [12.0, 16.0]
+[grains]
+init = "random"
+count = 400
+diameter = [0.35, 0.5]
+[collisions]
+backend = "soft_sphere"
+restitution = 0.8
+[physics]
+froude = 1.0
+[run]
+duration = 1.0
+output_every = 1.0
+"#;
