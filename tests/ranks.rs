@@ -221,3 +221,111 @@ fn a_gas_step_is_the_same_on_any_number_of_ranks_2d() {
 fn a_gas_step_is_the_same_on_any_number_of_ranks_3d() {
     gas_step_same_on_any_ranks::<3>(&common::ranks::sedimenting(3, 72), 3);
 }
+
+// ---- the soft-sphere step across ranks (`comm::dem`) ----
+
+use common::dem_ranks::{DemCase, bed_3d, dem_case, dem_on_rank, pour_2d, state_bits};
+use grainflow::comm::dem::{RankDem, RankDemError};
+
+/// `steps` steps of `case` on 1 rank and on 2..=`max_ranks` ranks: the same statistics every
+/// step and the same final state, bit for bit; returns the one-rank run's contacts.
+fn dem_same_on_any_ranks<const D: usize>(case: &DemCase<D>, steps: u64, max_ranks: usize, rebuilds: bool) -> u64 {
+    let one = LocalComm::run(1, |c| dem_on_rank(&c, case, steps).expect("one rank steps")).remove(0).unwrap();
+    for ranks in 2..=max_ranks {
+        let mut out = LocalComm::run(ranks, |c| dem_on_rank(&c, case, steps).expect("the ranks step"));
+        assert!(out[1..].iter().all(Option::is_none), "only rank 0 gathers");
+        let k = out.remove(0).unwrap();
+        for (s, (a, b)) in one.stats.iter().zip(&k.stats).enumerate() {
+            assert_eq!(a, b, "{ranks} ranks, step {s}: (contacts, overlap, floor impulse, sub-steps) as bits");
+        }
+        assert_eq!(k.last.len(), case.all.len(), "{ranks} ranks: every grain gathered");
+        let (a, b) = (state_bits(&one.last), state_bits(&k.last));
+        let first = a.iter().zip(&b).position(|(x, y)| x != y);
+        assert!(first.is_none(), "{ranks} ranks: the final state differs from one rank's at word {first:?}");
+        assert!(k.traffic.ghosts_sent[1] > 0 && (k.traffic.builds > 1 || !rebuilds), "{ranks} ranks: {:?}", k.traffic);
+    }
+    one.stats.iter().map(|s| s[0]).sum()
+}
+
+#[test]
+fn a_soft_sphere_pour_is_the_same_on_any_number_of_ranks_2d() {
+    for law in ["linear", "hertz"] {
+        let case = dem_case::<2>(&pour_2d(law));
+        let before: f64 = case.all.pos.iter().map(|x| x[1]).sum();
+        let steps = (1.0 / case.dt).ceil() as u64;
+        let contacts = dem_same_on_any_ranks(&case, steps, 4, true);
+        assert!(contacts > 0, "{law}: the pour makes contacts");
+        let one = LocalComm::run(1, |c| dem_on_rank(&c, &case, steps).unwrap()).remove(0).unwrap();
+        let after: f64 = one.last.pos.iter().map(|x| x[1]).sum();
+        assert!(after < before - 0.1 * case.all.len() as f64, "{law}: the grains fell ({before} → {after})");
+        let migrants = LocalComm::run(3, |c| {
+            let slabs = common::dem_ranks::dem_slabs(&case, 3);
+            let mut dem = RankDem::try_new(&c, &case.all, slabs, case.cfg, &case.domain).unwrap();
+            for s in 0..steps {
+                dem.step(&c, &case.domain, case.gravity, case.dt, s).unwrap();
+            }
+            dem.traffic().migrants
+        });
+        assert!(migrants.iter().sum::<u64>() > 10, "{law}: grains crossed the faces: {migrants:?}");
+    }
+}
+
+#[test]
+fn the_settlers_soft_sphere_bed_is_the_same_on_any_number_of_ranks_3d() {
+    for law in ["linear", "hertz"] {
+        let case = dem_case::<3>(&bed_3d(law));
+        let contacts = dem_same_on_any_ranks(&case, 200, 3, false);
+        assert!(contacts > 200 * case.all.len() as u64, "{law}: a bed in contact ({contacts} contacts over 200 steps)");
+    }
+}
+
+#[test]
+fn the_soft_sphere_ranks_match_the_one_process_backend_to_round_off() {
+    // one step from the settler's bed, where every grain has several contacts: the two-sided
+    // sums add the same terms in another order
+    let text = bed_3d("linear");
+    let mut case = dem_case::<3>(&text);
+    let mut built = common::build::<3>(&text);
+    // a fresh backend (the settler's carries the contact flags and forces of its last step)
+    built.sim.collider =
+        grainflow::collide::Collider::SoftSphere(grainflow::collide::SoftSphere::try_new(case.cfg).unwrap());
+    built.sim.advance().expect("the one-process step");
+    // the length of the step taken (the scene's dt, or the adaptive clock's first)
+    case.dt = built.sim.dt;
+    let mut shared = built.sim.grains.clone();
+    shared.sort_by_id(&mut Vec::new(), &mut grainflow::grains::PermuteWork::default());
+    let ranked = LocalComm::run(2, |c| dem_on_rank(&c, &case, 1).unwrap()).remove(0).unwrap().last;
+    let (mut dx, mut dv, mut moved) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..shared.len() {
+        dx = dx.max((shared.pos[i] - ranked.pos[i]).amax());
+        dv = dv.max((shared.vel[i] - ranked.vel[i]).amax());
+        moved = moved.max((shared.vel[i] - case.all.vel[i]).amax());
+    }
+    assert!(moved > 1e-6, "the step changed the velocities ({moved})");
+    eprintln!(
+        "one step, shared-memory backend against two ranks: max abs dx {dx:e}, dv {dv:e}, velocity change {moved:e}"
+    );
+    eprintln!(
+        "one step, shared-memory backend against two ranks: max |dx| {dx:e}, |dv| {dv:e}, velocity change {moved:e}"
+    );
+    assert!(dx <= 1e-14 && dv <= 1e-13 * moved, "round-off only: |Δx| {dx:e}, |Δv| {dv:e}");
+}
+
+#[test]
+fn the_soft_sphere_ranks_refuse_friction_and_agree_on_an_overlap() {
+    let mut case = dem_case::<2>(&pour_2d("linear"));
+    case.cfg.friction = Some(grainflow::collide::Friction::new(0.5));
+    let err = LocalComm::run(2, |c| {
+        let slabs = common::dem_ranks::dem_slabs(&case, 2);
+        RankDem::try_new(&c, &case.all, slabs, case.cfg, &case.domain).map(|_| ()).unwrap_err().to_string()
+    });
+    assert!(err.iter().all(|e| e.contains("friction is not carried across ranks")), "{err:?}");
+    // too soft a contact for the pour: every rank stops at the same step with the same limit
+    let mut case = dem_case::<2>(&pour_2d("linear"));
+    case.cfg.stiffness *= 1e-4;
+    let out = LocalComm::run(3, |c| match dem_on_rank(&c, &case, 2000) {
+        Err(RankDemError::Collision(e)) => e.to_string(),
+        other => panic!("expected an overlap refusal, got {:?}", other.map(|_| ())),
+    });
+    assert!(out[0].contains("overlap") && out.iter().all(|e| *e == out[0]), "{out:?}");
+}

@@ -67,6 +67,7 @@ pub mod pairs;
 pub mod spin;
 mod state;
 mod substep;
+pub mod two_sided;
 
 pub use config::{ContactLaw, Friction, SoftSphereConfig, SoftSphereConfigError, WallForces};
 use kernel::BlockOut;

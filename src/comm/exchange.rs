@@ -43,6 +43,24 @@ pub struct Exchange<const D: usize> {
     from_above: Vec<u8>,
     perm: Vec<u32>,
     work: PermuteWork<D>,
+    /// The owned slots the last [`ghosts`] sent down and up, in the order they were sent.
+    sent: [Vec<u32>; 2],
+    /// The ghosts the last [`ghosts`] received from below and from above.
+    got: [usize; 2],
+}
+
+impl<const D: usize> Exchange<D> {
+    /// The owned slots the last ghost exchange sent down and up (in the order sent: the order
+    /// of the neighbour's ghosts), for refreshing the ghosts' state without rebuilding them.
+    pub fn ghost_sends(&self) -> (&[u32], &[u32]) {
+        (&self.sent[0], &self.sent[1])
+    }
+
+    /// Ghosts received by the last exchange from below and from above (they follow the owned
+    /// grains in that order).
+    pub fn ghost_counts(&self) -> [usize; 2] {
+        self.got
+    }
 }
 
 /// What one exchange moved, in grains and bytes sent by this rank.
@@ -143,22 +161,26 @@ pub fn ghosts<const D: usize>(
     let g = &mut local.grains;
     x.down.clear();
     x.up.clear();
-    let mut sent = [0, 0];
+    x.sent[0].clear();
+    x.sent[1].clear();
     for i in 0..local.owned {
         let z = key(g, i);
         if rank > 0 && z < lo + range {
             record::push(g, i, &mut x.down);
-            sent[0] += 1;
+            x.sent[0].push(i as u32);
         }
         if rank + 1 < comm.size() && z >= hi - range {
             record::push(g, i, &mut x.up);
-            sent[1] += 1;
+            x.sent[1].push(i as u32);
         }
     }
     comm.shift(&x.down, &x.up, &mut x.from_below, &mut x.from_above)?;
+    let before = g.len();
     record::extend(g, &x.from_below, rank.wrapping_sub(1))?;
+    let below = g.len() - before;
     record::extend(g, &x.from_above, rank + 1)?;
-    Ok(Traffic { grains: sent, bytes: [x.down.len(), x.up.len()] })
+    x.got = [below, g.len() - before - below];
+    Ok(Traffic { grains: [x.sent[0].len(), x.sent[1].len()], bytes: [x.down.len(), x.up.len()] })
 }
 
 /// Every rank's owned grains gathered at rank 0 in ascending id (`None` on the other ranks):

@@ -18,6 +18,8 @@
 //! as threads of one process, for tests and studies without an MPI library) and, with the `mpi`
 //! feature, `mpi::MpiComm` (one rank per MPI process, `mpirun -n K`).
 
+#[cfg(feature = "soft-sphere")]
+pub mod dem;
 pub mod exchange;
 pub mod local;
 #[cfg(feature = "mpi")]

@@ -1,6 +1,7 @@
 #![allow(dead_code)]
 use grainflow::scene::{self, Built};
 
+pub mod dem_ranks;
 pub mod ranks;
 
 /// Build a scene from TOML text (paths relative to the crate root).

@@ -67,6 +67,9 @@ impl Default for SoftSphereConfig {
 pub enum SoftSphereConfigError {
     #[error("soft_sphere.{field} = {value}: must be {expected}")]
     Invalid { field: &'static str, value: f64, expected: &'static str },
+    /// A feature the soft-sphere contacts do not carry across ranks yet.
+    #[error("soft_sphere: {what} is not carried across ranks yet (run it in one process)")]
+    NotAcrossRanks { what: &'static str },
 }
 
 /// Wall faces as `[axis][side]` (`side 0`: the wall at 0, `side 1`: the wall at `L`).

@@ -1,0 +1,257 @@
+//! The soft-sphere step across ranks (`docs/model.md` §16.4): each rank owns the grains whose
+//! centres are in its slab, holds ghosts of its neighbours' grains within a row's reach of the
+//! faces, and computes the contact forces on its owned grains only, each pair evaluated from
+//! both sides ([`TwoSided`]). The same seed gives the same bits on any number of ranks.
+//!
+//! As in LAMMPS, the grains migrate and the ghosts are rebuilt only when the rows are (some
+//! grain moved half a skin since the last build, decided by every rank together); between
+//! builds a grain may stand up to half a skin outside its slab, and each sub-step only
+//! refreshes the ghosts' positions, velocities and predicted velocities. A grain that migrates
+//! takes its contact state along (its row, its walls, its predicted velocity).
+
+use super::exchange::{self, Exchange, Local, centre_height};
+use super::{Comm, CommError, RankSlabs, get_f64s, put_f64s};
+use crate::collide::soft_sphere::two_sided::TwoSided;
+use crate::collide::soft_sphere::{SoftSphereConfig, SoftSphereConfigError};
+use crate::collide::{CollisionError, StepStats};
+use crate::domain::Domain;
+use crate::grains::Grains;
+use crate::space::Vector;
+
+/// Why a step across ranks stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RankDemError {
+    /// The exchanges refused or failed.
+    #[error(transparent)]
+    Comm(#[from] CommError),
+    /// The collisions refused the step (an overlap over the limit, a non-finite state).
+    #[error(transparent)]
+    Collision(#[from] CollisionError),
+    /// The configuration is not one the ranks run.
+    #[error(transparent)]
+    Config(#[from] SoftSphereConfigError),
+}
+
+/// What the exchanges of the steps so far moved, as seen by this rank.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct DemTraffic {
+    /// Row builds (each a migration and a ghost exchange).
+    pub builds: u64,
+    /// Grains this rank sent away by migration.
+    pub migrants: u64,
+    /// Ghosts this rank sent at the last build (down and up).
+    pub ghosts_sent: [usize; 2],
+    /// Bytes sent by the ghost refreshes of every sub-step.
+    pub refresh_bytes: u64,
+    /// Bytes sent by the builds (grain records and contact states).
+    pub build_bytes: u64,
+}
+
+/// One rank's share of a dry soft-sphere run.
+#[derive(Clone, Debug)]
+pub struct RankDem<const D: usize> {
+    local: Local<D>,
+    slabs: RankSlabs,
+    contacts: TwoSided<D>,
+    x: Exchange<D>,
+    /// Message buffers: down, up, from below, from above.
+    bufs: [Vec<u8>; 4],
+    stats: Vec<u8>,
+    traffic: DemTraffic,
+}
+
+/// Numbers per ghost in a refresh: position, velocity, predicted velocity.
+const REFRESH: usize = 3;
+
+impl<const D: usize> RankDem<D> {
+    /// Rank `comm.rank()`'s share of `all` (the whole initial state, the same on every rank)
+    /// under `slabs`, with the soft-sphere contacts `cfg`. Friction, and a periodic vertical
+    /// axis on more than one rank, are refused.
+    pub fn try_new(
+        comm: &impl Comm,
+        all: &Grains<D>,
+        slabs: RankSlabs,
+        cfg: SoftSphereConfig,
+        domain: &Domain<D>,
+    ) -> Result<Self, RankDemError> {
+        if comm.size() > 1 && domain.periodic[D - 1] {
+            return Err(SoftSphereConfigError::NotAcrossRanks { what: "a periodic vertical axis" }.into());
+        }
+        let min_mass = all.mass.iter().copied().fold(f64::INFINITY, f64::min);
+        let contacts = TwoSided::try_new(cfg, min_mass, all.max_radius())?;
+        let local = Local::scatter(all, &slabs, comm.rank(), &centre_height);
+        Ok(Self {
+            local,
+            slabs,
+            contacts,
+            x: Exchange::default(),
+            bufs: Default::default(),
+            stats: Vec::new(),
+            traffic: DemTraffic::default(),
+        })
+    }
+
+    /// This rank's grains: the owned ones first (ascending id), then the ghosts.
+    pub fn local(&self) -> &Local<D> {
+        &self.local
+    }
+
+    /// The exchanges so far.
+    pub fn traffic(&self) -> DemTraffic {
+        self.traffic
+    }
+
+    /// Every rank's owned grains at rank 0, in ascending id (`None` elsewhere).
+    pub fn gather(&self, comm: &impl Comm) -> Result<Option<Grains<D>>, CommError> {
+        exchange::gather(comm, &self.local)
+    }
+
+    /// One step `dt` (step number `step`): the sub-steps of [`TwoSided::substeps`], each a
+    /// ghost refresh (and, when due, a migration and build), a force pass on the owned grains
+    /// and the kicks (`docs/model.md` §11). The statistics are agreed by every rank: contacts
+    /// summed, the overlap the largest, the floor's impulse summed in rank order (only the
+    /// lowest slab touches the floor).
+    pub fn step(
+        &mut self,
+        comm: &impl Comm,
+        domain: &Domain<D>,
+        gravity: f64,
+        dt: f64,
+        step: u64,
+    ) -> Result<StepStats, RankDemError> {
+        let (n_sub, h) = self.contacts.substeps(dt);
+        self.contacts.set_substep(&self.local.grains, h);
+        if !self.contacts.is_built() {
+            // the contact forces at the initial state, for the first half-kick
+            self.contacts.predict_at_rest(&self.local.grains);
+            self.build(comm, domain)?;
+            self.refresh(comm)?;
+            self.contacts.forces(&self.local.grains, self.local.owned, domain, 0.0);
+        }
+        let owned = self.local.owned;
+        let mut m = self.contacts.motion(&mut self.local.grains, owned, domain, gravity, 0.5 * h, h);
+        let (mut contacts, mut max_overlap, mut floor) = (0u64, 0.0f64, 0.0f64);
+        for s in 0..n_sub {
+            // every rank learns whether some grain moved half a skin
+            if comm.max(if m.far { 1.0 } else { 0.0 })? > 0.0 {
+                self.build(comm, domain)?;
+            }
+            self.refresh(comm)?;
+            let owned = self.local.owned;
+            let out = self.contacts.forces(&self.local.grains, owned, domain, h);
+            floor -= out.floor_force * h;
+            contacts = out.contacts;
+            max_overlap = max_overlap.max(out.max_overlap);
+            let (kick, drift) = if s + 1 == n_sub { (0.5 * h, 0.0) } else { (h, h) };
+            m = self.contacts.motion(&mut self.local.grains, owned, domain, gravity, kick, drift);
+        }
+        // the step's verdicts and statistics, in rank order on every rank
+        self.stats.clear();
+        let bad = if m.probe.is_finite() { 0.0 } else { 1.0 };
+        put_f64s(&[contacts as f64, max_overlap, floor, bad], &mut self.stats);
+        let parts = comm.all_gather(&self.stats)?;
+        let (mut all_contacts, mut all_overlap, mut all_floor, mut any_bad) = (0u64, 0.0f64, 0.0f64, false);
+        let mut v = [0.0; 4];
+        for (from, p) in parts.iter().enumerate() {
+            if !get_f64s(p, &mut v) {
+                return Err(CommError::Malformed { from, what: "step statistics" }.into());
+            }
+            all_contacts += v[0] as u64;
+            all_overlap = all_overlap.max(v[1]);
+            all_floor += v[2];
+            any_bad |= v[3] != 0.0;
+        }
+        if any_bad {
+            let g = &self.local.grains;
+            return Err(match (bad != 0.0).then(|| g.first_non_finite()).flatten() {
+                Some((grain, field)) => CollisionError::NonFinite { step, grain, field }.into(),
+                None => CommError::Elsewhere { rank: comm.rank() }.into(),
+            });
+        }
+        if all_overlap > self.contacts.overlap_limit() {
+            return Err(self.contacts.overlap_error(step, all_overlap).into());
+        }
+        Ok(StepStats {
+            collisions: all_contacts,
+            max_overlap: all_overlap,
+            iterations: n_sub,
+            floor_impulse: all_floor,
+        })
+    }
+
+    /// Migrate the grains that left the slab with their contact state, exchange the ghosts
+    /// and build the rows.
+    fn build(&mut self, comm: &impl Comm, domain: &Domain<D>) -> Result<(), RankDemError> {
+        let rank = comm.rank();
+        let [down, up, from_below, from_above] = &mut self.bufs;
+        down.clear();
+        up.clear();
+        let g = &self.local.grains;
+        for i in 0..self.local.owned {
+            let to = self.slabs.owner(centre_height(g, i));
+            if to + 1 == rank {
+                self.contacts.pack(g, i, down);
+            } else if to == rank + 1 {
+                self.contacts.pack(g, i, up);
+            }
+        }
+        self.contacts.hold(g);
+        let moved = exchange::migrate(comm, &self.slabs, &mut self.local, &centre_height, &mut self.x)?;
+        comm.shift(down, up, from_below, from_above)?;
+        for (bytes, from) in [(&*from_below, rank.wrapping_sub(1)), (&*from_above, rank + 1)] {
+            if !self.contacts.arrive(bytes) {
+                return Err(CommError::Malformed { from, what: "a contact state" }.into());
+            }
+        }
+        let ghosts =
+            exchange::ghosts(comm, &self.slabs, &mut self.local, self.contacts.range(), &centre_height, &mut self.x)?;
+        self.contacts.build(&self.local.grains, self.local.owned, domain);
+        let t = &mut self.traffic;
+        t.builds += 1;
+        t.migrants += (moved.grains[0] + moved.grains[1]) as u64;
+        t.ghosts_sent = ghosts.grains;
+        t.build_bytes +=
+            (moved.bytes[0] + moved.bytes[1] + down.len() + up.len() + ghosts.bytes[0] + ghosts.bytes[1]) as u64;
+        Ok(())
+    }
+
+    /// Send the owned grains' positions, velocities and predicted velocities to the ranks that
+    /// hold them as ghosts, and take the neighbours' into this rank's ghosts.
+    fn refresh(&mut self, comm: &impl Comm) -> Result<(), CommError> {
+        let rank = comm.rank();
+        let [down, up, from_below, from_above] = &mut self.bufs;
+        let (to_below, to_above) = self.x.ghost_sends();
+        let g = &mut self.local.grains;
+        let vpred = self.contacts.vpred_mut();
+        for (list, out) in [(to_below, &mut *down), (to_above, &mut *up)] {
+            out.clear();
+            for &i in list {
+                let i = i as usize;
+                for v in [&g.pos[i], &g.vel[i], &vpred[i]] {
+                    put_f64s(v.as_slice(), out);
+                }
+            }
+        }
+        comm.shift(down, up, from_below, from_above)?;
+        self.traffic.refresh_bytes += (down.len() + up.len()) as u64;
+        let [below, above] = self.x.ghost_counts();
+        let owned = self.local.owned;
+        let per = REFRESH * D * 8;
+        let mut vals = [Vector::<D>::zeros(); REFRESH];
+        for (bytes, first, count, from) in
+            [(&*from_below, owned, below, rank.wrapping_sub(1)), (&*from_above, owned + below, above, rank + 1)]
+        {
+            if bytes.len() != count * per {
+                return Err(CommError::Malformed { from, what: "a ghost refresh of the wrong length" });
+            }
+            for (k, rec) in bytes.chunks_exact(per).enumerate() {
+                for (v, b) in vals.iter_mut().zip(rec.chunks_exact(D * 8)) {
+                    get_f64s(b, v.as_mut_slice());
+                }
+                let s = first + k;
+                (g.pos[s], g.vel[s], vpred[s]) = (vals[0], vals[1], vals[2]);
+            }
+        }
+        Ok(())
+    }
+}

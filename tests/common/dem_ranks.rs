@@ -1,0 +1,123 @@
+//! The soft-sphere step across ranks (`grainflow::comm::dem`), shared by `tests/ranks.rs`
+//! (ranks as threads) and `tests/mpi_ranks.rs` (ranks as MPI processes).
+#![allow(dead_code)]
+
+use grainflow::collide::{Collider, SoftSphereConfig};
+use grainflow::comm::dem::{DemTraffic, RankDem, RankDemError};
+use grainflow::comm::{Comm, RankSlabs};
+use grainflow::domain::Domain;
+use grainflow::grains::Grains;
+
+/// A dry soft-sphere scene's initial state, as every rank builds it.
+pub struct DemCase<const D: usize> {
+    pub all: Grains<D>,
+    pub domain: Domain<D>,
+    pub cfg: SoftSphereConfig,
+    pub gravity: f64,
+    pub dt: f64,
+}
+
+/// Build `text` (a dry soft-sphere scene): its grains after the packer (and the settler).
+pub fn dem_case<const D: usize>(text: &str) -> DemCase<D> {
+    let built = super::build::<D>(text);
+    let sim = built.sim;
+    let cfg = match &sim.collider {
+        Collider::SoftSphere(s) => *s.config(),
+        #[allow(unreachable_patterns)]
+        _ => panic!("the scene is a soft-sphere one"),
+    };
+    DemCase { all: sim.grains, domain: sim.domain, cfg, gravity: sim.gravity, dt: sim.dt }
+}
+
+/// The slabs of `ranks` ranks over `case`, balanced by grain counts on cells of 1 l.
+pub fn dem_slabs<const D: usize>(case: &DemCase<D>, ranks: usize) -> RankSlabs {
+    let height = case.domain.size[D - 1];
+    let counts = RankSlabs::layer_counts(case.all.pos.iter().map(|x| x[D - 1]), height, 1.0);
+    RankSlabs::try_balanced(&counts, 1.0, ranks).expect("the box splits")
+}
+
+/// What a run across ranks gave, at rank 0: every step's statistics as bits (contacts,
+/// largest overlap, floor impulse, sub-steps) and the final state gathered by id.
+pub struct DemRun<const D: usize> {
+    pub stats: Vec<[u64; 4]>,
+    pub last: Grains<D>,
+    pub traffic: DemTraffic,
+}
+
+/// Run `steps` steps of `case` as rank `comm.rank()`; `Some` at rank 0.
+pub fn dem_on_rank<const D: usize>(
+    comm: &impl Comm,
+    case: &DemCase<D>,
+    steps: u64,
+) -> Result<Option<DemRun<D>>, RankDemError> {
+    let slabs = dem_slabs(case, comm.size());
+    let mut dem = RankDem::try_new(comm, &case.all, slabs, case.cfg, &case.domain)?;
+    let mut stats = Vec::new();
+    for step in 0..steps {
+        let s = dem.step(comm, &case.domain, case.gravity, case.dt, step)?;
+        stats.push([s.collisions, s.max_overlap.to_bits(), s.floor_impulse.to_bits(), s.iterations]);
+    }
+    let traffic = dem.traffic();
+    Ok(dem.gather(comm)?.map(|last| DemRun { stats, last, traffic }))
+}
+
+/// The bits of every grain's position and velocity, in id order.
+pub fn state_bits<const D: usize>(g: &Grains<D>) -> Vec<u64> {
+    let mut b = Vec::with_capacity(g.len() * 2 * D + g.len());
+    for i in 0..g.len() {
+        b.push(g.id[i] as u64);
+        b.extend(g.pos[i].iter().chain(g.vel[i].iter()).map(|x| x.to_bits()));
+    }
+    b
+}
+
+/// A dry pour of 400 discs from the packer through the slab faces (soft spheres, `law`).
+pub fn pour_2d(law: &str) -> String {
+    format!(
+        r#"
+dim = 2
+seed = 3
+[domain]
+size = [12.0, 16.0]
+[grains]
+init = "random"
+count = 400
+diameter = [0.35, 0.5]
+[collisions]
+backend = "soft_sphere"
+restitution = 0.8
+law = "{law}"
+[physics]
+froude = 1.0
+[run]
+duration = 1.0
+output_every = 1.0
+"#
+    )
+}
+
+/// The settler's bed of 600 spheres (soft spheres, `law`), at rest on the floor across the
+/// slab faces: every grain in contact, the contact state carried through every build.
+pub fn bed_3d(law: &str) -> String {
+    format!(
+        r#"
+dim = 3
+seed = 2
+[domain]
+size = [3.0, 3.0, 8.0]
+[grains]
+init = "settled"
+count = 600
+diameter = [0.4, 0.5]
+[collisions]
+backend = "soft_sphere"
+restitution = 0.5
+law = "{law}"
+[physics]
+froude = 1.0
+[run]
+duration = 1.0
+output_every = 1.0
+"#
+    )
+}
