@@ -143,3 +143,44 @@ fn gas_step_on_2_ranks() {
         gas_step_on_mpi_ranks();
     }
 }
+
+/// The soft-sphere step on MPI ranks: a pour (through the faces) and the settler's bed, each
+/// against the same run on one rank (computed by every rank in its own process), bit for bit.
+fn dem_on_mpi_ranks() {
+    use common::dem_ranks::{bed_3d, dem_case, dem_on_rank, pour_2d, state_bits};
+    use grainflow::comm::local::LocalComm;
+    let universe = mpi::initialize().expect("MPI initialises once");
+    let comm = MpiComm::new(&universe);
+    let case = dem_case::<2>(&pour_2d("hertz"));
+    let steps = (1.0 / case.dt).ceil() as u64;
+    let run = dem_on_rank(&comm, &case, steps).expect("the MPI ranks step");
+    let bed = dem_case::<3>(&bed_3d("linear"));
+    let bed_run = dem_on_rank(&comm, &bed, 100).expect("the MPI ranks step the bed");
+    if comm.rank() == 0 {
+        let one = LocalComm::run(1, |c| dem_on_rank(&c, &case, steps).unwrap()).remove(0).unwrap();
+        let p = run.expect("rank 0 gathers the pour");
+        assert_eq!(p.stats, one.stats, "the pour's statistics, every step");
+        assert!(state_bits(&p.last) == state_bits(&one.last), "the pour's final state");
+        println!("rank 0 of {}: the pour's {steps} steps as on one rank, {:?}", comm.size(), p.traffic);
+        let one = LocalComm::run(1, |c| dem_on_rank(&c, &bed, 100).unwrap()).remove(0).unwrap();
+        let b = bed_run.expect("rank 0 gathers the bed");
+        assert_eq!(b.stats, one.stats, "the bed's statistics, every step");
+        assert!(state_bits(&b.last) == state_bits(&one.last), "the bed's final state");
+    } else {
+        assert!(run.is_none() && bed_run.is_none());
+    }
+}
+
+#[test]
+fn soft_sphere_on_2_ranks() {
+    if !launched("soft_sphere_on_2_ranks", 2) {
+        dem_on_mpi_ranks();
+    }
+}
+
+#[test]
+fn soft_sphere_on_3_ranks() {
+    if !launched("soft_sphere_on_3_ranks", 3) {
+        dem_on_mpi_ranks();
+    }
+}
