@@ -17,6 +17,7 @@ use crate::collide::{CollisionError, StepStats};
 use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::space::Vector;
+use std::time::Instant;
 
 /// Why a step across ranks stopped.
 #[derive(Debug, thiserror::Error)]
@@ -47,6 +48,17 @@ pub struct DemTraffic {
     pub build_bytes: u64,
 }
 
+/// Where this rank's time went, in seconds: the steps in all, and the computation in them (the
+/// force and motion passes and the row builds); the rest is the exchanges and the waits for
+/// the other ranks.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DemTimes {
+    /// Wall time inside [`RankDem::step`].
+    pub steps: f64,
+    /// Of which computing.
+    pub compute: f64,
+}
+
 /// One rank's share of a dry soft-sphere run.
 #[derive(Clone, Debug)]
 pub struct RankDem<const D: usize> {
@@ -58,6 +70,7 @@ pub struct RankDem<const D: usize> {
     bufs: [Vec<u8>; 4],
     stats: Vec<u8>,
     traffic: DemTraffic,
+    times: DemTimes,
 }
 
 /// Numbers per ghost in a refresh: position, velocity, predicted velocity.
@@ -88,6 +101,7 @@ impl<const D: usize> RankDem<D> {
             bufs: Default::default(),
             stats: Vec::new(),
             traffic: DemTraffic::default(),
+            times: DemTimes::default(),
         })
     }
 
@@ -99,6 +113,11 @@ impl<const D: usize> RankDem<D> {
     /// The exchanges so far.
     pub fn traffic(&self) -> DemTraffic {
         self.traffic
+    }
+
+    /// Where the time of the steps so far went.
+    pub fn times(&self) -> DemTimes {
+        self.times
     }
 
     /// Every rank's owned grains at rank 0, in ascending id (`None` elsewhere).
@@ -119,6 +138,20 @@ impl<const D: usize> RankDem<D> {
         dt: f64,
         step: u64,
     ) -> Result<StepStats, RankDemError> {
+        let t0 = Instant::now();
+        let result = self.step_timed(comm, domain, gravity, dt, step);
+        self.times.steps += t0.elapsed().as_secs_f64();
+        result
+    }
+
+    fn step_timed(
+        &mut self,
+        comm: &impl Comm,
+        domain: &Domain<D>,
+        gravity: f64,
+        dt: f64,
+        step: u64,
+    ) -> Result<StepStats, RankDemError> {
         let (n_sub, h) = self.contacts.substeps(dt);
         self.contacts.set_substep(&self.local.grains, h);
         if !self.contacts.is_built() {
@@ -129,7 +162,9 @@ impl<const D: usize> RankDem<D> {
             self.contacts.forces(&self.local.grains, self.local.owned, domain, 0.0);
         }
         let owned = self.local.owned;
+        let t = Instant::now();
         let mut m = self.contacts.motion(&mut self.local.grains, owned, domain, gravity, 0.5 * h, h);
+        self.times.compute += t.elapsed().as_secs_f64();
         let (mut contacts, mut max_overlap, mut floor) = (0u64, 0.0f64, 0.0f64);
         for s in 0..n_sub {
             // every rank learns whether some grain moved half a skin
@@ -138,12 +173,14 @@ impl<const D: usize> RankDem<D> {
             }
             self.refresh(comm)?;
             let owned = self.local.owned;
+            let t = Instant::now();
             let out = self.contacts.forces(&self.local.grains, owned, domain, h);
             floor -= out.floor_force * h;
             contacts = out.contacts;
             max_overlap = max_overlap.max(out.max_overlap);
             let (kick, drift) = if s + 1 == n_sub { (0.5 * h, 0.0) } else { (h, h) };
             m = self.contacts.motion(&mut self.local.grains, owned, domain, gravity, kick, drift);
+            self.times.compute += t.elapsed().as_secs_f64();
         }
         // the step's verdicts and statistics, in rank order on every rank
         self.stats.clear();
@@ -205,7 +242,9 @@ impl<const D: usize> RankDem<D> {
         }
         let ghosts =
             exchange::ghosts(comm, &self.slabs, &mut self.local, self.contacts.range(), &centre_height, &mut self.x)?;
+        let t = Instant::now();
         self.contacts.build(&self.local.grains, self.local.owned, domain);
+        self.times.compute += t.elapsed().as_secs_f64();
         let t = &mut self.traffic;
         t.builds += 1;
         t.migrants += (moved.grains[0] + moved.grains[1]) as u64;

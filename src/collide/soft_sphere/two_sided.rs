@@ -97,6 +97,12 @@ pub struct TwoSided<const D: usize> {
     cells: CellList<D>,
     pairs: Vec<[u32; 2]>,
     next: Vec<u32>,
+    /// Per owned grain (CSR over `wall_start`): the walls `2 axis + side` it was within a skin
+    /// of at the build, the only ones it can touch before the next.
+    walls: Vec<u8>,
+    wall_start: Vec<u32>,
+    /// The entries of a row kept by the candidate test (scratch of the force pass).
+    keep: Vec<u32>,
 }
 
 impl<const D: usize> TwoSided<D> {
@@ -137,6 +143,9 @@ impl<const D: usize> TwoSided<D> {
             cells: CellList::new(),
             pairs: Vec::new(),
             next: Vec::new(),
+            walls: Vec::new(),
+            wall_start: vec![0],
+            keep: Vec::new(),
         })
     }
 
@@ -410,6 +419,24 @@ impl<const D: usize> TwoSided<D> {
                 self.damp[e] = if hertz && touch != 0 { kept } else { self.prefactor(me) };
             }
         }
+        // the wall candidates
+        self.walls.clear();
+        self.wall_start.clear();
+        self.wall_start.push(0);
+        for i in 0..owned {
+            let (x, r) = (g.pos[i], g.radius[i]);
+            for ax in (0..D).filter(|&ax| !domain.periodic[ax]) {
+                if x[ax] - r < skin {
+                    self.walls.push((2 * ax) as u8);
+                }
+                if domain.size[ax] - x[ax] - r < skin {
+                    self.walls.push((2 * ax + 1) as u8);
+                }
+            }
+            self.wall_start.push(self.walls.len() as u32);
+        }
+        let longest = (0..owned).map(|i| self.start[i + 1] - self.start[i]).max().unwrap_or(0);
+        self.keep.resize(longest as usize, 0);
         self.held.clear();
         self.arrived.clear();
         self.built = true;

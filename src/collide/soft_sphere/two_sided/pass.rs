@@ -23,8 +23,23 @@ impl<const D: usize> TwoSided<D> {
         let mut max_ov = 0.0f64;
         for i in 0..owned {
             let id_i = g.id[i];
+            let (xi, ri) = (g.pos[i], g.radius[i]);
             let mut f_i = Vector::<D>::zeros();
-            for e in self.start[i] as usize..self.start[i + 1] as usize {
+            // 1. the candidate test, branch-free over the row: keep the entries that overlap or
+            // touched at the last pass (the distance does not depend on the orientation)
+            let (e0, e1) = (self.start[i] as usize, self.start[i + 1] as usize);
+            let mut kept = 0usize;
+            for e in e0..e1 {
+                let j = self.nbr[e] as usize;
+                let d = if P { domain.delta(&xi, &g.pos[j]) } else { g.pos[j] - xi };
+                let s = ri + g.radius[j];
+                let on = (d.norm_squared() < s * s) as u8 | self.touch[e];
+                self.keep[kept] = e as u32;
+                kept += on as usize;
+            }
+            // 2. the kept entries, in row order (ascending partner id)
+            for q in 0..kept {
+                let e = self.keep[q] as usize;
                 let j = self.nbr[e] as usize;
                 // the canonical orientation: a the lower id, b the higher; `f` is the force on b
                 let lower = id_i < g.id[j];
@@ -79,12 +94,14 @@ impl<const D: usize> TwoSided<D> {
                     f_i += f;
                 }
             }
-            // the walls: smooth planes of infinite mass, in axis then side order
-            let (x, r) = (g.pos[i], g.radius[i]);
+            // the walls it was near at the build: smooth planes of infinite mass, in axis then
+            // side order
             let old = self.wall_touch[i];
             let mut now = 0u8;
-            for ax in (0..D).filter(|&ax| !domain.periodic[ax]) {
-                for side in 0..2 {
+            for w in self.wall_start[i] as usize..self.wall_start[i + 1] as usize {
+                let (ax, side) = ((self.walls[w] >> 1) as usize, (self.walls[w] & 1) as usize);
+                let (x, r) = (xi, ri);
+                {
                     let ov = if side == 0 { r - x[ax] } else { x[ax] + r - domain.size[ax] };
                     let bit = 1u8 << (2 * ax + side);
                     let mut n = Vector::<D>::zeros();
