@@ -57,6 +57,11 @@ enum Command {
         /// scene but for run.duration), writing a new run into --out.
         #[arg(long, value_name = "RUN")]
         from: Option<PathBuf>,
+        /// Split the run over K ranks run as threads of this process (the soft-sphere step
+        /// across ranks; the same files for any K). Started by `mpirun -n K` (a build with the
+        /// `mpi` feature), the run is split over the MPI processes instead.
+        #[arg(long, value_name = "K")]
+        ranks: Option<usize>,
     },
     /// Continue an interrupted or killed run from DIR/checkpoint.bin, to the end of the scene
     /// in DIR/scene.toml (which may differ from the checkpoint's only in run.duration).
@@ -85,6 +90,9 @@ enum Command {
         set: Vec<String>,
     },
 }
+
+#[path = "main/ranks.rs"]
+mod ranks;
 
 enum Failure {
     Input(String),
@@ -119,16 +127,24 @@ fn main() -> ExitCode {
             let opts = RunOptions { out, force: false, progress: Some(std::io::stderr().is_terminal()) };
             run(spec, Path::new("."), opts, None)
         }
-        Some(Command::Run { scene: path, out, set, force, quiet, checkpoint_every, from }) => load(&path, &set)
+        Some(Command::Run { scene: path, out, set, force, quiet, checkpoint_every, from, ranks }) => load(&path, &set)
             .and_then(|spec| {
                 positive_time(checkpoint_every)?;
                 output::interrupt::install();
                 let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
                 let out = out.unwrap_or_else(|| PathBuf::from("out").join(&spec.name));
                 let opts = RunOptions { out, force, progress };
-                match from {
-                    Some(dir) => start_from(spec, base_dir(&path), opts, checkpoint_every, &dir),
-                    None => run(spec, base_dir(&path), opts, checkpoint_every),
+                let launch = ranks::launch(ranks)?;
+                if launch != ranks::Launch::OneProcess && (from.is_some() || checkpoint_every.is_some()) {
+                    return Err(Failure::Input(
+                        "--from and --checkpoint-every: a run across ranks neither starts from nor writes checkpoints yet"
+                            .into(),
+                    ));
+                }
+                match (from, launch) {
+                    (Some(dir), _) => start_from(spec, base_dir(&path), opts, checkpoint_every, &dir),
+                    (None, ranks::Launch::OneProcess) => run(spec, base_dir(&path), opts, checkpoint_every),
+                    (None, launch) => ranks::run(spec, base_dir(&path), opts, launch),
                 }
             }),
         Some(Command::Scenes { write, force }) => scenes(write.as_deref(), force),

@@ -213,6 +213,13 @@ impl<const D: usize> Simulation<D> {
         Ok(s)
     }
 
+    /// Count a step of length `dt` that was taken outside [`Self::advance`] (a run across
+    /// ranks steps the grains itself): the step number and the tally, as `advance` counts them.
+    pub fn count_step(&mut self, s: &StepStats, dt: f64) {
+        self.step += 1;
+        self.tally.add(s, dt);
+    }
+
     /// Advance `n` steps.
     pub fn advance_steps(&mut self, n: u64) -> Result<(), SimError> {
         for _ in 0..n {

@@ -24,6 +24,9 @@ fn launched(name: &str, ranks: usize) -> bool {
     let exe = std::env::current_exe().expect("the test binary's path");
     let out = std::process::Command::new(&launcher)
         .args(["--allow-run-as-root", "--oversubscribe", "-n", &ranks.to_string()])
+        // each rank's lines forwarded whole and tagged with the rank (untagged, the ranks'
+        // outputs can interleave within a line)
+        .arg("--tag-output")
         .args(["-x", CHILD])
         .arg(&exe)
         .args(["--exact", name, "--nocapture", "--test-threads", "1"])
@@ -33,8 +36,42 @@ fn launched(name: &str, ranks: usize) -> bool {
     let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "{name} on {ranks} ranks failed:\n{text}");
     // every rank ran the test body and passed it
-    assert_eq!(text.matches("test result: ok. 1 passed").count(), ranks, "{name} on {ranks} ranks:\n{text}");
+    let streams = per_rank(&String::from_utf8_lossy(&out.stdout), ranks);
+    for (r, s) in streams.iter().enumerate() {
+        assert!(s.contains("test result: ok. 1 passed"), "{name}: rank {r} of {ranks}:\n{s}\nall:\n{text}");
+    }
     true
+}
+
+/// Each rank's stdout, from `mpirun --tag-output`'s chunks `[job,rank]<stdout>:text`.
+fn per_rank(tagged: &str, ranks: usize) -> Vec<String> {
+    let mut out = vec![String::new(); ranks];
+    let mut rest = tagged;
+    let mut rank = None;
+    while !rest.is_empty() {
+        // the next tag: '[' digits ',' digits "]<stdout>:"
+        let next = rest.match_indices('[').map(|(i, _)| i).find(|&i| {
+            let t = &rest[i + 1..];
+            let Some(close) = t.find("]<stdout>:") else { return false };
+            let inner = &t[..close];
+            inner.split_once(',').is_some_and(|(a, b)| {
+                !a.is_empty()
+                    && !b.is_empty()
+                    && a.bytes().all(|c| c.is_ascii_digit())
+                    && b.bytes().all(|c| c.is_ascii_digit())
+            })
+        });
+        let end = next.unwrap_or(rest.len());
+        if let Some(r) = rank.filter(|&r: &usize| r < ranks) {
+            out[r].push_str(&rest[..end]);
+        }
+        let Some(i) = next else { break };
+        let t = &rest[i + 1..];
+        let close = t.find("]<stdout>:").expect("found above");
+        rank = t[..close].split_once(',').and_then(|(_, b)| b.parse().ok());
+        rest = &t[close + "]<stdout>:".len()..];
+    }
+    out
 }
 
 fn pour_on_mpi_ranks() {
@@ -183,4 +220,42 @@ fn soft_sphere_on_3_ranks() {
     if !launched("soft_sphere_on_3_ranks", 3) {
         dem_on_mpi_ranks();
     }
+}
+
+/// `mpirun -n 2 grainflow run`: the files of `grainflow run --ranks 1`, bit for bit.
+#[test]
+fn grainflow_run_under_mpirun_leaves_the_files_of_one_rank() {
+    if std::env::var_os(CHILD).is_some() {
+        return;
+    }
+    let dir = common::tempdir("mpi_rank_run");
+    let scene = dir.join("pour.toml");
+    std::fs::write(&scene, common::dem_ranks::pour_2d("linear").replace("[run]", "[output]\nvtk = true\n[run]"))
+        .unwrap();
+    let exe = env!("CARGO_BIN_EXE_grainflow");
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    let (code, _, err) =
+        common::grainflow(&["run", scene.to_str().unwrap(), "--out", one.to_str().unwrap(), "--ranks", "1", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let launcher = std::env::var("GRAINFLOW_MPIRUN").unwrap_or_else(|_| "mpirun".into());
+    let out = std::process::Command::new(&launcher)
+        .args(["--allow-run-as-root", "--oversubscribe", "-n", "2", exe, "run"])
+        .args([scene.to_str().unwrap(), "--out", two.to_str().unwrap(), "--quiet"])
+        .output()
+        .expect("mpirun starts");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for f in ["series.csv", "scene.toml", "grains.pvd"] {
+        assert!(std::fs::read(one.join(f)).unwrap() == std::fs::read(two.join(f)).unwrap(), "{f} differs");
+    }
+    let names: Vec<_> = std::fs::read_dir(one.join("vtk")).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert!(names.len() > 2);
+    for n in names {
+        assert!(
+            std::fs::read(one.join("vtk").join(&n)).unwrap() == std::fs::read(two.join("vtk").join(&n)).unwrap(),
+            "{n:?}"
+        );
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(two.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["ranks"].as_u64(), Some(2));
 }

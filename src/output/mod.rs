@@ -12,6 +12,8 @@ pub mod interrupt;
 mod outcome;
 pub mod plot;
 mod progress;
+#[cfg(feature = "soft-sphere")]
+pub mod ranked;
 mod records;
 pub mod resume;
 pub mod run;

@@ -31,12 +31,18 @@ pub enum RunError {
         /// The I/O error.
         reason: String,
     },
+    /// The scene is not one that runs across ranks (exit status 2).
+    #[error("ranks: {0}")]
+    NotAcrossRanks(String),
+    /// The ranks could not exchange (exit status 1).
+    #[error(transparent)]
+    Comm(#[from] crate::comm::CommError),
 }
 
 impl RunError {
     /// Bad input (an occupied output directory) rather than an I/O failure.
     pub fn is_input(&self) -> bool {
-        matches!(self, RunError::Guard(GuardError::Exists { .. }))
+        matches!(self, RunError::Guard(GuardError::Exists { .. }) | RunError::NotAcrossRanks(_))
     }
 }
 
@@ -84,6 +90,8 @@ pub struct RunOutcome {
     pub wall_seconds: f64,
     /// The run's settling point `(φs, v)`: the records' points combined (gas scenes).
     pub settling: Option<(f64, f64)>,
+    /// Ranks the run was split over (1: one process).
+    pub ranks: usize,
 }
 
 pub(super) fn io_err(path: &Path, e: std::io::Error) -> RunError {

@@ -194,6 +194,7 @@ pub(super) fn write_summary<const D: usize>(
         "ns_per_grain_step": ns,
         "collision_backend": built.sim.collider.name(),
         "threads": crate::decomp::exec::threads(),
+        "ranks": o.ranks,
         "status": o.status,
         "message": o.message,
     });

@@ -61,7 +61,7 @@ pub(super) fn output_index<const D: usize>(built: &Built<D>) -> u64 {
 }
 
 /// The output the last step ended on, if it ended on one.
-fn landed_output<const D: usize>(built: &Built<D>) -> Option<u64> {
+pub(super) fn landed_output<const D: usize>(built: &Built<D>) -> Option<u64> {
     match &built.sim.clock {
         Some(c) => c.on_output().then(|| c.outputs_landed()),
         None => {
@@ -72,7 +72,7 @@ fn landed_output<const D: usize>(built: &Built<D>) -> Option<u64> {
 }
 
 /// The run has reached its end.
-fn finished<const D: usize>(built: &Built<D>) -> bool {
+pub(super) fn finished<const D: usize>(built: &Built<D>) -> bool {
     built.derived.at_end(built.sim.step, built.sim.time(), built.spec.run.output_every)
 }
 
@@ -156,6 +156,10 @@ impl Writers {
     fn line(&mut self, text: &str) -> Result<(), RunError> {
         writeln!(self.series, "{text}").map_err(|e| io_err(&self.series_path, e))
     }
+
+    pub(super) fn flush(&mut self) -> Result<(), RunError> {
+        self.series.flush().map_err(|e| io_err(&self.series_path, e))
+    }
 }
 
 impl RunError {
@@ -173,7 +177,7 @@ pub(super) fn save_checkpoint<const D: usize>(
     wall: f64,
     reason: &str,
 ) -> Result<u64, RunError> {
-    w.series.flush().map_err(|e| io_err(&w.series_path, e))?;
+    w.flush()?;
     book.series_len = w.series.get_ref().metadata().map_err(|e| io_err(&w.series_path, e))?.len();
     if let Some(log) = w.bubbles.as_mut() {
         book.bubbles_len = log.flushed_len().map_err(|e| io_err(out, e))?;
@@ -205,6 +209,28 @@ pub(super) fn save_checkpoint<const D: usize>(
         reason: reason.into(),
     };
     checkpoint::write(out, &header, &e.buf).map_err(|e| io_err(&out.join(checkpoint::FILE), e))
+}
+
+/// Output `k`'s record of the state as it stands: its `series.csv` row (the tally since the
+/// last record; bubbles and fronts where the scene logs them) and its frames and VTK files.
+pub(super) fn write_record<const D: usize>(
+    out: &Path,
+    built: &mut Built<D>,
+    w: &mut Writers,
+    book: &mut Book,
+    k: u64,
+) -> Result<(), RunError> {
+    let sim = &mut built.sim;
+    let tally = sim.take_tally();
+    let (mut row, point) = series_row(sim, &tally);
+    book.points.extend(point);
+    if let Some(log) = w.bubbles.as_mut() {
+        let (n, mean, coal) = log.record(sim).map_err(|e| io_err(out, e))?;
+        row.push_str(&format!(",{n},{mean:.5},{coal}"));
+    }
+    row.push_str(&front_record(out, built)?);
+    w.line(&row)?;
+    write_outputs(out, built, [&mut book.grains_pvd, &mut book.grid_pvd], k)
 }
 
 /// The time loop from wherever the simulation stands to the end of the run.
@@ -254,16 +280,7 @@ pub(super) fn drive<const D: usize>(
                 message = Some(e.to_string());
                 break;
             }
-            let tally = sim.take_tally();
-            let (mut row, point) = series_row(sim, &tally);
-            book.points.extend(point);
-            if let Some(log) = w.bubbles.as_mut() {
-                let (n, mean, coal) = log.record(sim).map_err(|e| io_err(out, e))?;
-                row.push_str(&format!(",{n},{mean:.5},{coal}"));
-            }
-            row.push_str(&front_record(out, built)?);
-            w.line(&row)?;
-            write_outputs(out, built, [&mut book.grains_pvd, &mut book.grid_pvd], k)?;
+            write_record(out, built, &mut w, &mut book, k)?;
             report_progress(&bar, opts.progress, k, outputs, built.sim.time(), start.elapsed().as_secs_f64());
         }
         let due = match (&built.sim.clock, landed) {
@@ -293,7 +310,7 @@ pub(super) fn drive<const D: usize>(
         let reason = if status == RunStatus::Interrupted { "interrupted" } else { "final" };
         save_checkpoint(out, built, ctl, &mut book, &mut w, wall(), reason)?;
     }
-    w.series.flush().map_err(|e| io_err(&w.series_path, e))?;
+    w.flush()?;
     let bubble_summary = match w.bubbles.as_mut() {
         Some(log) => {
             log.finish().map_err(|e| io_err(out, e))?;
@@ -308,6 +325,7 @@ pub(super) fn drive<const D: usize>(
         t_end: built.sim.time(),
         wall_seconds: wall(),
         settling: sedimentation::combine(&book.points),
+        ranks: 1,
     };
     write_summary(out, built, &outcome, bubble_summary)?;
     Ok(outcome)

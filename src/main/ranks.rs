@@ -1,0 +1,103 @@
+//! `grainflow run` across ranks (`docs/model.md` §16.5): `--ranks K` splits the run over K
+//! ranks run as threads of this process; started by `mpirun -n K` (a build with the `mpi`
+//! feature), it is split over the MPI processes. Either way rank 0 writes the run's files.
+
+use super::{Failure, input};
+#[cfg(feature = "soft-sphere")]
+use super::{report, run_failure, warn};
+use grainflow::output::{self, RunOptions};
+use grainflow::scene::{self, SceneSpec};
+use std::path::Path;
+
+/// How a run is launched.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Launch {
+    /// One process, the shared-memory step (no `--ranks`, no `mpirun`).
+    OneProcess,
+    /// K ranks as threads of this process (`--ranks K`).
+    Threads(usize),
+    /// One rank per MPI process (`mpirun -n K`).
+    Mpi,
+}
+
+/// The number of processes `mpirun` started, if it started this one (Open MPI, or a PMI
+/// launcher).
+fn mpi_world() -> Option<usize> {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"].iter().find_map(|k| std::env::var(k).ok()?.parse().ok())
+}
+
+/// The launch `--ranks` and the environment ask for.
+pub fn launch(ranks: Option<usize>) -> Result<Launch, Failure> {
+    if ranks == Some(0) {
+        return Err(Failure::Input("--ranks = 0: must be at least 1".into()));
+    }
+    match mpi_world() {
+        Some(k) if cfg!(feature = "mpi") => match ranks {
+            Some(r) if r != k => Err(Failure::Input(format!(
+                "--ranks = {r}, but mpirun started {k} processes: under mpirun the ranks are its processes (leave --ranks out)"
+            ))),
+            _ => Ok(Launch::Mpi),
+        },
+        Some(k) if k > 1 => Err(Failure::Input(format!(
+            "started by mpirun as one of {k} processes, but this grainflow was built without the `mpi` feature: each \
+             process would run the whole scene into the same directory (build it with `cargo build --release --features \
+             mpi`, or run one process with --ranks {k})"
+        ))),
+        _ => Ok(ranks.map_or(Launch::OneProcess, Launch::Threads)),
+    }
+}
+
+/// Run `spec` across the ranks of `launch`.
+pub fn run(spec: SceneSpec, base: &Path, opts: RunOptions, launch: Launch) -> Result<(), Failure> {
+    scene::validate(&spec).map_err(input)?;
+    output::state::precheck(&spec, base).map_err(input)?;
+    match spec.dim {
+        2 => run_dim::<2>(spec, base, opts, launch),
+        _ => run_dim::<3>(spec, base, opts, launch),
+    }
+}
+
+#[cfg(not(feature = "soft-sphere"))]
+fn run_dim<const D: usize>(_: SceneSpec, _: &Path, _: RunOptions, _: Launch) -> Result<(), Failure> {
+    Err(Failure::Input(
+        "--ranks: a run across ranks needs the soft-sphere backend, not compiled into this grainflow".into(),
+    ))
+}
+
+#[cfg(feature = "soft-sphere")]
+fn run_dim<const D: usize>(spec: SceneSpec, base: &Path, opts: RunOptions, launch: Launch) -> Result<(), Failure> {
+    match launch {
+        Launch::Threads(k) => {
+            if opts.progress.is_some() {
+                eprintln!("grainflow: building the scene `{}` ({k} ranks as threads)", spec.name);
+            }
+            let built = scene::build::<D>(&spec, base).map_err(input)?;
+            warn(&built.derived.warnings);
+            let (built, outcome) = output::ranked::run_on_threads(built, base, &opts, k).map_err(run_failure)?;
+            report(&opts, &built.sim, &outcome)
+        }
+        Launch::Mpi => run_mpi::<D>(spec, base, opts),
+        Launch::OneProcess => unreachable!("a one-process run does not come here"),
+    }
+}
+
+#[cfg(all(feature = "mpi", feature = "soft-sphere"))]
+fn run_mpi<const D: usize>(spec: SceneSpec, base: &Path, opts: RunOptions) -> Result<(), Failure> {
+    use grainflow::comm::Comm;
+    let universe = mpi::initialize().ok_or_else(|| Failure::Io("MPI could not be initialised".into()))?;
+    let comm = grainflow::comm::mpi::MpiComm::new(&universe);
+    let rank = comm.rank();
+    let mut built = scene::build::<D>(&spec, base).map_err(input)?;
+    if rank == 0 {
+        warn(&built.derived.warnings);
+    }
+    let o = if rank == 0 { opts.clone() } else { RunOptions { progress: None, ..opts.clone() } };
+    let outcome = output::ranked::run_ranked(&comm, &mut built, &o).map_err(run_failure)?;
+    // rank 0 speaks for the run (mpirun's exit status is the worst of the ranks')
+    if rank == 0 { report(&opts, &built.sim, &outcome) } else { Ok(()) }
+}
+
+#[cfg(all(not(feature = "mpi"), feature = "soft-sphere"))]
+fn run_mpi<const D: usize>(_: SceneSpec, _: &Path, _: RunOptions) -> Result<(), Failure> {
+    unreachable!("launch() asks for MPI only in a build with the mpi feature")
+}
