@@ -14,14 +14,34 @@ struct Meeting {
     parts: Mutex<Vec<Vec<u8>>>,
 }
 
+/// The sending end of a link to a neighbour: messages go out in buffers the neighbour sent back.
+struct Out {
+    data: Sender<Vec<u8>>,
+    spare: Receiver<Vec<u8>>,
+}
+
+/// The receiving end: each message is swapped into the caller's buffer, whose old allocation
+/// goes back to the sender — once the buffers have grown, a shift allocates nothing.
+struct In {
+    data: Receiver<Vec<u8>>,
+    back: Sender<Vec<u8>>,
+}
+
+/// One link direction: its two ends.
+fn link() -> (Out, In) {
+    let (data_tx, data_rx) = channel();
+    let (back_tx, back_rx) = channel();
+    (Out { data: data_tx, spare: back_rx }, In { data: data_rx, back: back_tx })
+}
+
 /// One rank of [`LocalComm::run`].
 pub struct LocalComm {
     rank: usize,
     size: usize,
-    to_below: Option<Sender<Vec<u8>>>,
-    to_above: Option<Sender<Vec<u8>>>,
-    from_below: Option<Receiver<Vec<u8>>>,
-    from_above: Option<Receiver<Vec<u8>>>,
+    to_below: Option<Out>,
+    to_above: Option<Out>,
+    from_below: Option<In>,
+    from_above: Option<In>,
     meeting: Arc<Meeting>,
 }
 
@@ -36,9 +56,9 @@ impl LocalComm {
         });
         // face r sits between ranks r and r + 1: one channel each way
         let (mut up_tx, mut up_rx): (Vec<_>, Vec<_>) =
-            (0..ranks - 1).map(|_| channel()).map(|(t, r)| (Some(t), Some(r))).unzip();
+            (0..ranks - 1).map(|_| link()).map(|(t, r)| (Some(t), Some(r))).unzip();
         let (mut down_tx, mut down_rx): (Vec<_>, Vec<_>) =
-            (0..ranks - 1).map(|_| channel()).map(|(t, r)| (Some(t), Some(r))).unzip();
+            (0..ranks - 1).map(|_| link()).map(|(t, r)| (Some(t), Some(r))).unzip();
         let comms: Vec<LocalComm> = (0..ranks)
             .map(|r| LocalComm {
                 rank: r,
@@ -57,10 +77,23 @@ impl LocalComm {
     }
 }
 
-fn recv(rx: &Option<Receiver<Vec<u8>>>, into: &mut Vec<u8>, peer: usize) -> Result<(), CommError> {
+fn send(to: &Option<Out>, bytes: &[u8], peer: usize) -> Result<(), CommError> {
+    if let Some(out) = to {
+        let mut v = out.spare.try_recv().unwrap_or_default();
+        v.clear();
+        v.extend_from_slice(bytes);
+        out.data.send(v).map_err(|_| CommError::Disconnected { peer })?;
+    }
+    Ok(())
+}
+
+fn recv(from: &Option<In>, into: &mut Vec<u8>, peer: usize) -> Result<(), CommError> {
     into.clear();
-    if let Some(rx) = rx {
-        *into = rx.recv().map_err(|_| CommError::Disconnected { peer })?;
+    if let Some(inp) = from {
+        let mut v = inp.data.recv().map_err(|_| CommError::Disconnected { peer })?;
+        std::mem::swap(into, &mut v);
+        // the sender's next message goes out in this allocation (a sender gone: nothing to do)
+        let _ = inp.back.send(v);
     }
     Ok(())
 }
@@ -79,12 +112,8 @@ impl Comm for LocalComm {
         from_below: &mut Vec<u8>,
         from_above: &mut Vec<u8>,
     ) -> Result<(), CommError> {
-        if let Some(tx) = &self.to_below {
-            tx.send(down.to_vec()).map_err(|_| CommError::Disconnected { peer: self.rank - 1 })?;
-        }
-        if let Some(tx) = &self.to_above {
-            tx.send(up.to_vec()).map_err(|_| CommError::Disconnected { peer: self.rank + 1 })?;
-        }
+        send(&self.to_below, down, self.rank.wrapping_sub(1))?;
+        send(&self.to_above, up, self.rank + 1)?;
         recv(&self.from_below, from_below, self.rank.wrapping_sub(1))?;
         recv(&self.from_above, from_above, self.rank + 1)
     }

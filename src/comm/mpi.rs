@@ -26,11 +26,18 @@ impl MpiComm {
     /// Exchange with the rank above (`up` to it, its message to `from_above`) or below.
     fn pair(&self, other: usize, send: &[u8], into: &mut Vec<u8>, send_first: bool) {
         let p = self.world.process_at_rank(other as i32);
+        // into the caller's buffer: probe the length, grow it if need be (no allocation once
+        // it has grown), receive the matched message
+        let receive = |into: &mut Vec<u8>| {
+            let (msg, status) = p.matched_probe();
+            into.resize(status.count(u8::equivalent_datatype()) as usize, 0);
+            msg.matched_receive_into(&mut into[..]);
+        };
         if send_first {
             p.send(send);
-            *into = p.receive_vec::<u8>().0;
+            receive(into);
         } else {
-            *into = p.receive_vec::<u8>().0;
+            receive(into);
             p.send(send);
         }
     }

@@ -1,6 +1,6 @@
 //! Soft-sphere contacts evaluated from both sides of every pair (`docs/model.md` §16.4): the
 //! contact forces on the grains a rank owns, from its owned grains and its ghosts, with the
-//! same law, edges and sub-step as [`SoftSphere`](super::SoftSphere), in an order that does not
+//! same law, edges and sub-step as [`SoftSphere`], in an order that does not
 //! depend on how the grains are split between ranks.
 //!
 //! Each owned grain `i` has a row: every grain `j` (owned or ghost) within `r_i + r_j + skin`
