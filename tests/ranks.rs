@@ -329,3 +329,26 @@ fn the_soft_sphere_ranks_refuse_friction_and_agree_on_an_overlap() {
     });
     assert!(out[0].contains("overlap") && out.iter().all(|e| *e == out[0]), "{out:?}");
 }
+
+#[test]
+fn soft_spheres_under_gas_are_the_same_on_any_number_of_ranks() {
+    use common::dem_ranks::{dem_gas, dem_gas_on_rank};
+    fn check<const D: usize>(text: &str, steps: u64, max_ranks: usize) {
+        let (one, its) = LocalComm::run(1, |c| dem_gas_on_rank::<D>(&c, text, steps)).remove(0).unwrap();
+        assert!(its.iter().all(|&k| k > 0), "{D}D: the pressure steps iterate");
+        let moved = one.last.vel.iter().map(|v| v.amax()).fold(0.0, f64::max);
+        assert!(moved > 1e-3, "{D}D: the suspension moves ({moved})");
+        for ranks in 2..=max_ranks {
+            let (k, k_its) = LocalComm::run(ranks, |c| dem_gas_on_rank::<D>(&c, text, steps)).remove(0).unwrap();
+            assert_eq!(its, k_its, "{D}D, {ranks} ranks: the pressure steps' iterations");
+            assert_eq!(one.stats, k.stats, "{D}D, {ranks} ranks: the statistics, every step");
+            let (a, b) = (state_bits(&one.last), state_bits(&k.last));
+            let first = a.iter().zip(&b).position(|(x, y)| x != y);
+            assert!(first.is_none(), "{D}D, {ranks} ranks: the final state differs at word {first:?}");
+            assert!(k.traffic.ghosts_sent[1] > 0, "{D}D, {ranks} ranks: ghosts across the faces");
+        }
+    }
+    check::<2>(&dem_gas(2, 64), 60, 3);
+    // blocks of one node layer (36 nodes): the top one all Dirichlet under the open top
+    check::<3>(&dem_gas(3, 36), 40, 3);
+}

@@ -9,7 +9,7 @@
 //! refreshes the ghosts' positions, velocities and predicted velocities. A grain that migrates
 //! takes its contact state along (its row, its walls, its predicted velocity).
 
-use super::exchange::{self, Exchange, Local, centre_height};
+use super::exchange::{self, Exchange, Local};
 use super::{Comm, CommError, RankSlabs, get_f64s, put_f64s};
 use crate::collide::soft_sphere::two_sided::TwoSided;
 use crate::collide::soft_sphere::{SoftSphereConfig, SoftSphereConfigError};
@@ -59,7 +59,27 @@ pub struct DemTimes {
     pub compute: f64,
 }
 
-/// One rank's share of a dry soft-sphere run.
+/// Where the slabs look for a grain (`comm::exchange::Key`).
+#[derive(Clone, Copy, Debug)]
+pub enum RankKey<const D: usize> {
+    /// Its centre's height: a dry run.
+    Centre,
+    /// The height of its halo point (eq. 13): with the gas, the ranks own the lattice cells the
+    /// grains deposit into (`docs/model.md` §16).
+    Halo(crate::gas::halo::Locator<D>),
+}
+
+impl<const D: usize> RankKey<D> {
+    /// The key height of grain slot `i`.
+    pub fn height(&self, g: &Grains<D>, i: usize) -> f64 {
+        match self {
+            RankKey::Centre => g.pos[i][D - 1],
+            RankKey::Halo(l) => l.halo_point(&g.pos[i], g.radius[i])[D - 1],
+        }
+    }
+}
+
+/// One rank's share of a soft-sphere run.
 #[derive(Clone, Debug)]
 pub struct RankDem<const D: usize> {
     local: Local<D>,
@@ -71,6 +91,9 @@ pub struct RankDem<const D: usize> {
     stats: Vec<u8>,
     traffic: DemTraffic,
     times: DemTimes,
+    key: RankKey<D>,
+    /// The ghosts' reach from each face, in key heights.
+    range: f64,
 }
 
 /// Numbers per ghost in a refresh: position, velocity, predicted velocity.
@@ -87,12 +110,36 @@ impl<const D: usize> RankDem<D> {
         cfg: SoftSphereConfig,
         domain: &Domain<D>,
     ) -> Result<Self, RankDemError> {
+        Self::try_new_keyed(comm, all, slabs, cfg, domain, RankKey::Centre, 0.0)
+    }
+
+    /// [`Self::try_new`] with the grains owned by `key`, the ghosts reaching at least
+    /// `min_range` (in key heights) from each face: with the gas, the halo point's height and
+    /// the deposit's reach of one lattice cell plus a skin (a grain moves less than half a skin
+    /// between two builds).
+    pub fn try_new_keyed(
+        comm: &impl Comm,
+        all: &Grains<D>,
+        slabs: RankSlabs,
+        cfg: SoftSphereConfig,
+        domain: &Domain<D>,
+        key: RankKey<D>,
+        min_range: f64,
+    ) -> Result<Self, RankDemError> {
         if comm.size() > 1 && domain.periodic[D - 1] {
             return Err(SoftSphereConfigError::NotAcrossRanks { what: "a periodic vertical axis" }.into());
         }
         let min_mass = all.mass.iter().copied().fold(f64::INFINITY, f64::min);
-        let contacts = TwoSided::try_new(cfg, min_mass, all.max_radius())?;
-        let local = Local::scatter(all, &slabs, comm.rank(), &centre_height);
+        let r_max = all.max_radius();
+        let contacts = TwoSided::try_new(cfg, min_mass, r_max)?;
+        // two grains whose centres are within a row's reach have halo heights within it, their
+        // radii's difference and the map's stretch L/(L − 2r) ≤ 1 + 4r/L of each other
+        let height = domain.size[D - 1];
+        let reach = match key {
+            RankKey::Centre => contacts.range(),
+            RankKey::Halo(_) => (contacts.range() + 2.0 * r_max) * (1.0 + 4.0 * r_max / height),
+        };
+        let local = Local::scatter(all, &slabs, comm.rank(), &|g: &Grains<D>, i: usize| key.height(g, i));
         Ok(Self {
             local,
             slabs,
@@ -102,7 +149,43 @@ impl<const D: usize> RankDem<D> {
             stats: Vec::new(),
             traffic: DemTraffic::default(),
             times: DemTimes::default(),
+            key,
+            range: reach.max(min_range),
         })
+    }
+
+    /// The grains' fields, to write the owned grains' gas accelerations (the slots, and what
+    /// the rows read — positions, velocities, radii, ids — must be left as they are).
+    pub fn grains_mut(&mut self) -> &mut Grains<D> {
+        &mut self.local.grains
+    }
+
+    /// Before a gas step's deposit: every grain owned by the rank whose slab holds its key
+    /// (a migration and a build if some grain left its slab, decided by every rank together),
+    /// and the ghosts' positions and velocities those of their owners now. The first call sets
+    /// up the rows for steps of `dt`.
+    pub fn exchange_for_gas(&mut self, comm: &impl Comm, domain: &Domain<D>, dt: f64) -> Result<(), RankDemError> {
+        if !self.contacts.is_built() {
+            return self.start(comm, domain, dt);
+        }
+        let rank = comm.rank();
+        let g = &self.local.grains;
+        let left = (0..self.local.owned).any(|i| self.slabs.owner(self.key.height(g, i)) != rank);
+        if comm.max(if left { 1.0 } else { 0.0 })? > 0.0 {
+            self.build(comm, domain)?;
+        }
+        Ok(self.refresh(comm)?)
+    }
+
+    /// The rows at the initial state and its contact forces, for the first half-kick.
+    fn start(&mut self, comm: &impl Comm, domain: &Domain<D>, dt: f64) -> Result<(), RankDemError> {
+        let (_, h) = self.contacts.substeps(dt);
+        self.contacts.set_substep(&self.local.grains, h);
+        self.contacts.predict_at_rest(&self.local.grains);
+        self.build(comm, domain)?;
+        self.refresh(comm)?;
+        self.contacts.forces(&self.local.grains, self.local.owned, domain, 0.0);
+        Ok(())
     }
 
     /// This rank's grains: the owned ones first (ascending id), then the ghosts.
@@ -153,14 +236,10 @@ impl<const D: usize> RankDem<D> {
         step: u64,
     ) -> Result<StepStats, RankDemError> {
         let (n_sub, h) = self.contacts.substeps(dt);
-        self.contacts.set_substep(&self.local.grains, h);
         if !self.contacts.is_built() {
-            // the contact forces at the initial state, for the first half-kick
-            self.contacts.predict_at_rest(&self.local.grains);
-            self.build(comm, domain)?;
-            self.refresh(comm)?;
-            self.contacts.forces(&self.local.grains, self.local.owned, domain, 0.0);
+            self.start(comm, domain, dt)?;
         }
+        self.contacts.set_substep(&self.local.grains, h);
         let owned = self.local.owned;
         let t = Instant::now();
         let mut m = self.contacts.motion(&mut self.local.grains, owned, domain, gravity, 0.5 * h, h);
@@ -224,8 +303,10 @@ impl<const D: usize> RankDem<D> {
         down.clear();
         up.clear();
         let g = &self.local.grains;
+        let key = self.key;
+        let key = |g: &Grains<D>, i: usize| key.height(g, i);
         for i in 0..self.local.owned {
-            let to = self.slabs.owner(centre_height(g, i));
+            let to = self.slabs.owner(key(g, i));
             if to + 1 == rank {
                 self.contacts.pack(g, i, down);
             } else if to == rank + 1 {
@@ -233,15 +314,14 @@ impl<const D: usize> RankDem<D> {
             }
         }
         self.contacts.hold(g);
-        let moved = exchange::migrate(comm, &self.slabs, &mut self.local, &centre_height, &mut self.x)?;
+        let moved = exchange::migrate(comm, &self.slabs, &mut self.local, &key, &mut self.x)?;
         comm.shift(down, up, from_below, from_above)?;
         for (bytes, from) in [(&*from_below, rank.wrapping_sub(1)), (&*from_above, rank + 1)] {
             if !self.contacts.arrive(bytes) {
                 return Err(CommError::Malformed { from, what: "a contact state" }.into());
             }
         }
-        let ghosts =
-            exchange::ghosts(comm, &self.slabs, &mut self.local, self.contacts.range(), &centre_height, &mut self.x)?;
+        let ghosts = exchange::ghosts(comm, &self.slabs, &mut self.local, self.range, &key, &mut self.x)?;
         let t = Instant::now();
         self.contacts.build(&self.local.grains, self.local.owned, domain);
         self.times.compute += t.elapsed().as_secs_f64();

@@ -121,3 +121,56 @@ output_every = 1.0
 "#
     )
 }
+
+/// A suspension of soft spheres settling under gas (the sedimenting scene of the gas-step
+/// checks, open top, with soft spheres): `block_nodes` nodes per lattice block.
+pub fn dem_gas(dim: usize, block_nodes: usize) -> String {
+    super::ranks::sedimenting(dim, block_nodes).replace("backend = \"time_of_contact\"", "backend = \"soft_sphere\"")
+}
+
+/// `steps` coupled steps of `text` (soft spheres under gas) as rank `comm.rank()`: each step
+/// the exchange for the deposit (grains owned by their halo cell), the deposit, the pressure
+/// step and the accelerations on the rank team of the gas blocks, then the soft-sphere step;
+/// `Some` at rank 0, with every step's statistics and pressure-step iterations.
+pub fn dem_gas_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64) -> Option<(DemRun<D>, Vec<u64>)> {
+    use grainflow::comm::RankTeam;
+    use grainflow::comm::dem::RankKey;
+    let built = super::build::<D>(text);
+    let mut sim = built.sim;
+    let cfg = match &sim.collider {
+        Collider::SoftSphere(s) => *s.config(),
+        #[allow(unreachable_patterns)]
+        _ => panic!("a soft-sphere scene"),
+    };
+    let mut gas = sim.gas.take().expect("a scene with gas");
+    let (cell, height, dt) = (gas.grid().lattice(), sim.domain.size[D - 1], sim.dt);
+    let key = RankKey::Halo(grainflow::gas::halo::Locator::new(gas.grid(), gas.config().wall_deposit));
+    // the blocks' runs balanced by their grains (a count per block, the same on every rank)
+    let blocks = gas.slabs();
+    let mut weights = vec![0u64; blocks.len()];
+    for i in 0..sim.grains.len() {
+        let j = ((key.height(&sim.grains, i) / cell).max(0.0) as usize).min(gas.grid().cells()[D - 1] - 1);
+        weights[blocks.block_of_layer(j)] += 1;
+    }
+    let team = RankTeam::try_balanced(comm, &weights).expect("a block per rank");
+    let slabs = team.slabs(blocks, cell, height);
+    let mut dem = RankDem::try_new_keyed(comm, &sim.grains, slabs, cfg, &sim.domain, key, cell + cfg.skin)
+        .expect("a rank's share");
+    let (mut stats, mut iterations) = (Vec::new(), Vec::new());
+    for step in 0..steps {
+        dem.exchange_for_gas(comm, &sim.domain, dt).expect("the exchange");
+        gas.deposit_on(&team, &dem.local().grains);
+        let g = &dem.local().grains;
+        let vmax = g.vel.iter().map(|v| v.amax()).fold(0.0, f64::max);
+        let amax = g.accel.iter().map(|v| v.amax()).fold(0.0, f64::max);
+        let p = gas.try_step_on(&team, step as f64 * dt, dt).unwrap_or_else(|e| {
+            panic!("the pressure step {step}: {e} (|v| ≤ {vmax}, |a| ≤ {amax}, {} grains)", g.len())
+        });
+        iterations.push(p.iterations as u64);
+        gas.grain_acceleration_deposited(dem.grains_mut(), sim.froude);
+        let s = dem.step(comm, &sim.domain, sim.gravity, dt, step).expect("the step");
+        stats.push([s.collisions, s.max_overlap.to_bits(), s.floor_impulse.to_bits(), s.iterations]);
+    }
+    let traffic = dem.traffic();
+    dem.gather(comm).expect("gather").map(|last| (DemRun { stats, last, traffic }, iterations))
+}

@@ -50,7 +50,11 @@ impl Coarse {
         let mut e_prev = 0.0;
         for b in 0..self.inv.len() {
             let (diag, up) = (self.entries[2 * b], self.entries[2 * b + 1]);
-            let inv = 1.0 / (diag - e_prev * c_prev);
+            // A block of Dirichlet nodes only (a one-layer block under an open top) has no
+            // coarse unknown: its row and couplings are zero, and so is its correction (its
+            // pivot would be 0 and the Thomas sweep would divide by it).
+            let pivot = diag - e_prev * c_prev;
+            let inv = if pivot != 0.0 { 1.0 / pivot } else { 0.0 };
             self.inv[b] = inv;
             self.c[b] = up * inv;
             c_prev = self.c[b];
@@ -91,5 +95,20 @@ mod tests {
             assert!((x - want).abs() < 1e-14, "{x} vs {want}");
         }
         assert!((rx - (2.0 + 2.0 + 33.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_block_without_unknowns_gets_no_correction() {
+        // the last block holds Dirichlet nodes only (one layer under an open top): its row is
+        // zero; the others solve as before, [[4, -1], [-1, 4]] x = [2, 7] → x = [1, 2]
+        let mut c = Coarse::new(3);
+        c.entries = vec![4.0, -1.0, 4.0, 0.0, 0.0, 0.0];
+        c.factor();
+        c.residual = vec![2.0, 7.0, 0.0];
+        let rx = c.solve();
+        assert!(rx.is_finite() && c.correction.iter().all(|x| x.is_finite()), "{:?}", c.correction);
+        for (x, want) in c.correction.iter().zip([1.0, 2.0, 0.0]) {
+            assert!((x - want).abs() < 1e-14, "{x} vs {want}");
+        }
     }
 }
