@@ -259,3 +259,29 @@ fn grainflow_run_under_mpirun_leaves_the_files_of_one_rank() {
         serde_json::from_str(&std::fs::read_to_string(two.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["ranks"].as_u64(), Some(2));
 }
+
+/// Soft spheres under gas on MPI ranks (the coupled step of `tests/ranks.rs`), against one rank.
+fn dem_gas_on_mpi_ranks() {
+    use common::dem_ranks::{dem_gas, dem_gas_on_rank, state_bits};
+    use grainflow::comm::local::LocalComm;
+    let universe = mpi::initialize().expect("MPI initialises once");
+    let comm = MpiComm::new(&universe);
+    let text = dem_gas(3, 36);
+    let run = dem_gas_on_rank::<3>(&comm, &text, 30);
+    if comm.rank() == 0 {
+        let (k, k_its) = run.expect("rank 0 gathers");
+        let (one, its) = LocalComm::run(1, |c| dem_gas_on_rank::<3>(&c, &text, 30)).remove(0).unwrap();
+        assert_eq!((&one.stats, &its), (&k.stats, &k_its), "statistics and pressure iterations, every step");
+        assert!(state_bits(&one.last) == state_bits(&k.last), "the final state");
+        println!("rank 0 of {}: 30 coupled steps as on one rank", comm.size());
+    } else {
+        assert!(run.is_none());
+    }
+}
+
+#[test]
+fn soft_spheres_under_gas_on_2_ranks() {
+    if !launched("soft_spheres_under_gas_on_2_ranks", 2) {
+        dem_gas_on_mpi_ranks();
+    }
+}
