@@ -160,7 +160,7 @@ impl<const D: usize> Simulation<D> {
             self.gravity,
             self.gas.as_ref(),
             self.froude,
-            clock.cfg.d_min,
+            (clock.cfg.d_min, clock.cfg.factor),
         );
         let h = clock.plan(b.dt);
         if h.to_bits() != self.dt.to_bits() {
@@ -172,10 +172,13 @@ impl<const D: usize> Simulation<D> {
 
     /// The adaptive dt's bound (M25)–(M27) of the state now (`docs/model.md` §15), `d_min` the
     /// smallest grain diameter: the time-of-contact backend's Verlet pairs when its list is
-    /// built, the gas fields as last deposited. The controller follows it from
+    /// built (with the gap share `1 − 1/f` of the controller's factor `f`, none without a
+    /// controller), the gas fields as last deposited. The controller follows it from
     /// [`Self::advance`], after the step's deposit.
     pub fn dt_bound(&self, d_min: f64) -> crate::timestep::Bound {
-        bound_of(&self.grains, &self.domain, &self.collider, self.gravity, self.gas.as_ref(), self.froude, d_min)
+        let factor = self.clock.as_ref().map_or(1.0, |c| c.cfg.factor);
+        let (grains, domain, collider) = (&self.grains, &self.domain, &self.collider);
+        bound_of(grains, domain, collider, self.gravity, self.gas.as_ref(), self.froude, (d_min, factor))
     }
 
     /// Advance one step: deposit → pressure step → pressure acceleration (eq. 17) → grain
@@ -250,13 +253,15 @@ fn bound_of<const D: usize>(
     gravity: f64,
     gas: Option<&Gas<D>>,
     froude: f64,
-    d_min: f64,
+    (d_min, factor): (f64, f64),
 ) -> crate::timestep::Bound {
     let neighbours = match collider {
         #[cfg(feature = "time-of-contact")]
-        Collider::TimeOfContact(toc) if toc.verlet().is_built_for(grains.len()) => {
-            Some(crate::timestep::Neighbours { pairs: toc.verlet().pairs(), skin: toc.verlet().skin })
-        }
+        Collider::TimeOfContact(toc) if toc.verlet().is_built_for(grains.len()) => Some(crate::timestep::Neighbours {
+            pairs: toc.verlet().pairs(),
+            skin: toc.verlet().skin,
+            gap_share: crate::timestep::gap_share(factor),
+        }),
         _ => None,
     };
     crate::timestep::bound(grains, domain, neighbours, gravity, gas, froude, d_min)

@@ -83,10 +83,30 @@ pub struct Neighbours<'a> {
     pub pairs: &'a [[u32; 2]],
     /// The Verlet skin `s` of (M25).
     pub skin: f64,
+    /// The share `c` of a pair's (or wall's) gap its closing in one step may spend on top of
+    /// `δ` (M25): `1 − 1/f` for a controller that falls by at most `f` per step (the most it can
+    /// follow, [`gap_share`]); 0 gives the rule without gaps.
+    pub gap_share: f64,
+}
+
+/// The share `c = 1 − 1/f` of a gap that (M25) lets one step spend, `f` the controller's largest
+/// change per step (`collisions.dt_factor`).
+///
+/// A pair closing at `u` under the bound `Δt_k = (δ + c g_k)/u` keeps the gap
+/// `g_{k+1} = g_k − u Δt_k ≥ (1 − c) g_k − δ`, so its bound falls to no less than `(1 − c) Δt_k`
+/// per step: at `c = 1 − 1/f` exactly as fast as the controller may fall, and the step on which
+/// the pair meets closes it by at most `δ` past contact.
+pub fn gap_share(factor: f64) -> f64 {
+    if factor > 1.0 { 1.0 - 1.0 / factor } else { 0.0 }
 }
 
 /// The bound (M25)–(M27) of the state now: (M25) from the grains, (M26) and (M27) from the gas
 /// (after the step's deposit, whose fields and coefficients are the state's).
+///
+/// (M25) with a neighbour list: the least over its pairs and the walls within the skin of the
+/// root of `u_ij Δt + a Δt² = δ + c g_ij⁺` (`u_ij` the approach speed, `g_ij` the gap,
+/// `c = Neighbours::gap_share`), and `Δt ≤ s / (4 max_i |v_i|)`; without it the root of
+/// `v Δt + a Δt² = δ` at the fastest grain speed `v`.
 pub fn bound<const D: usize>(
     grains: &Grains<D>,
     domain: &Domain<D>,
@@ -108,21 +128,33 @@ pub fn bound<const D: usize>(
     }
     let (v, a) = (v2.sqrt(), a2.sqrt());
     let delta = MOTION_FRACTION * d_min;
-    // (M25): u dt + a dt² = δ, the positive root written without cancellation
-    let root = |u: f64| {
-        let w = u + (u * u + 4.0 * a * delta).sqrt();
-        if w > 0.0 { 2.0 * delta / w } else { f64::INFINITY }
+    // (M25): u dt + a dt² = reach, the positive root written without cancellation
+    let root = |u: f64, reach: f64| {
+        if a == 0.0 {
+            return if u > 0.0 { reach / u } else { f64::INFINITY };
+        }
+        let w = u + (u * u + 4.0 * a * reach).sqrt();
+        if w > 0.0 { 2.0 * reach / w } else { f64::INFINITY }
+    };
+    // the least of `t` and `root(u, reach)`; the root is taken only where it can be less
+    // (`u t + a t² ≥ reach` within round-off), so the least is exact and the pass over the
+    // pairs mostly free of square roots
+    let lower = |t: f64, u: f64, reach: f64| {
+        if !t.is_finite() || u * t + a * t * t >= reach * (1.0 - 1e-12) { t.min(root(u, reach)) } else { t }
     };
     let (approach, motion) = match neighbours {
         Some(nb) => {
             let (pos, vel, r) = (&grains.pos, &grains.vel, &grains.radius);
-            let mut u = 0.0f64;
+            let c = nb.gap_share;
+            let (mut u, mut t) = (0.0f64, f64::INFINITY);
             for &[i, j] in nb.pairs {
                 let (i, j) = (i as usize, j as usize);
                 let d = domain.delta(&pos[i], &pos[j]);
                 let dist = d.norm();
                 if dist > 0.0 {
-                    u = u.max(-(vel[j] - vel[i]).dot(&d) / dist);
+                    let un = (-(vel[j] - vel[i]).dot(&d) / dist).max(0.0);
+                    u = u.max(un);
+                    t = lower(t, un, delta + c * (dist - r[i] - r[j]).max(0.0));
                 }
             }
             for i in 0..grains.len() {
@@ -130,20 +162,25 @@ pub fn bound<const D: usize>(
                     if domain.periodic[k] {
                         continue;
                     }
-                    if pos[i][k] - r[i] < nb.skin {
-                        u = u.max(-vel[i][k]);
+                    let (low, high) = (pos[i][k] - r[i], domain.size[k] - pos[i][k] - r[i]);
+                    if low < nb.skin {
+                        let un = (-vel[i][k]).max(0.0);
+                        u = u.max(un);
+                        t = lower(t, un, delta + c * low.max(0.0));
                     }
-                    if domain.size[k] - pos[i][k] - r[i] < nb.skin {
-                        u = u.max(vel[i][k]);
+                    if high < nb.skin {
+                        let un = vel[i][k].max(0.0);
+                        u = u.max(un);
+                        t = lower(t, un, delta + c * high.max(0.0));
                     }
                 }
             }
             // a pair outside the list is farther apart than the skin less the grains'
             // displacements since its build: no grain moves more than a quarter skin per step
             let skin = if v > 0.0 { SKIN_FRACTION * nb.skin / v } else { f64::INFINITY };
-            (u, root(u).min(skin))
+            (u, t.min(skin))
         }
-        None => (v, root(v)),
+        None => (v, root(v, delta)),
     };
     let mut b = Bound { dt: motion, limit: Limit::Motion, speed: v, approach, accel: a };
     if let Some(gas) = gas {
@@ -374,8 +411,48 @@ mod tests {
         let b0 = bound(&g, &domain, None, 0.0, None, 1.0, 0.5);
         assert!((b0.dt - delta / 2.0).abs() < 1e-15);
         // alone in the middle of the box with an (empty) list: the skin bound
-        let nb = Neighbours { pairs: &[], skin: 0.1 };
+        let nb = Neighbours { pairs: &[], skin: 0.1, gap_share: 0.2 };
         let b1 = bound(&g, &domain, Some(nb), 0.0, None, 1.0, 0.5);
         assert!((b1.dt - SKIN_FRACTION * 0.1 / 2.0).abs() < 1e-15, "{b1:?}");
+    }
+
+    /// Two grains closing head-on at a constant speed under the controller following (M25)
+    /// with the gap share `1 − 1/f`: the step on which they meet closes them by at most `δ`
+    /// past contact, in fewer steps than the rule without gaps; a larger share overshoots it
+    /// (the controller cannot fall as fast as its bound).
+    #[test]
+    fn a_closing_pair_meets_within_delta_under_the_gap_share() {
+        use crate::space::Vector;
+        let (skin, d, gap0, speed) = (0.15, 0.5, 0.14, 1.0);
+        let domain = Domain::new(Vector::<2>::new(20.0, 20.0), [false; 2]);
+        let delta = MOTION_FRACTION * d;
+        let approach = |share: f64| {
+            let mut g = Grains::<2>::with_capacity(2);
+            g.push(Vector::<2>::new(10.0 - 0.5 * (d + gap0), 10.0), Vector::<2>::new(speed, 0.0), 0.5 * d, 0);
+            g.push(Vector::<2>::new(10.0 + 0.5 * (d + gap0), 10.0), Vector::<2>::new(-speed, 0.0), 0.5 * d, 0);
+            let mut c = AdaptiveDt::new(AdaptiveConfig { d_min: d, dt_max: 1.0, output_every: 100.0, ..cfg() });
+            for step in 1.. {
+                let nb = Neighbours { pairs: &[[0, 1]], skin, gap_share: share };
+                let b = bound(&g, &domain, Some(nb), 0.0, None, 1.0, d);
+                let h = c.plan(b.dt);
+                for i in 0..2 {
+                    let v = g.vel[i];
+                    g.pos[i] += v * h;
+                }
+                c.finish(h);
+                let gap = (g.pos[1] - g.pos[0]).norm() - d;
+                if gap < 0.0 {
+                    return (step, -gap);
+                }
+            }
+            unreachable!()
+        };
+        let f = cfg().factor;
+        let (steps0, past0) = approach(0.0);
+        let (steps, past) = approach(gap_share(f));
+        assert!(past0 <= delta * (1.0 + 1e-9) && past <= delta * (1.0 + 1e-9), "{past0} {past} past δ = {delta}");
+        assert!(steps < steps0, "{steps} steps with the gap share, {steps0} without");
+        let (_, over) = approach(0.9);
+        assert!(over > delta, "a share 0.9 > 1 − 1/f closes {over} past contact, δ = {delta}");
     }
 }
