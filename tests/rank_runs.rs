@@ -7,29 +7,12 @@ mod common;
 
 use common::{grainflow, tempdir};
 
-/// A pour of 400 discs from the packer, 2 τ, outputs every 0.25 τ with VTK files.
-const POUR: &str = r#"
-name = "pour_ranks"
-dim = 2
-seed = 3
-[domain]
-size = [12.0, 16.0]
-[grains]
-init = "random"
-count = 400
-diameter = [0.35, 0.5]
-[collisions]
-backend = "soft_sphere"
-restitution = 0.8
-law = "hertz"
-[physics]
-froude = 1.0
-[run]
-duration = 2.0
-output_every = 0.25
-[output]
-vtk = true
-"#;
+/// The pour of 400 discs from the packer (Hertz), 2 τ, outputs every 0.25 τ with VTK files.
+fn pour() -> String {
+    let text = common::dem_ranks::pour_2d("hertz");
+    let text = text.replace("duration = 1.0", "duration = 2.0").replace("output_every = 1.0", "output_every = 0.25");
+    format!("name = \"pour_ranks\"\n{text}\n[output]\nvtk = true\n")
+}
 
 fn files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
     let mut out = Vec::new();
@@ -61,7 +44,7 @@ fn summary(dir: &std::path::Path) -> serde_json::Value {
 fn a_rank_run_leaves_the_same_files_on_one_and_three_ranks() {
     let dir = tempdir("rank_runs_same");
     let scene = dir.join("pour.toml");
-    std::fs::write(&scene, POUR).unwrap();
+    std::fs::write(&scene, pour()).unwrap();
     let mut runs = Vec::new();
     for k in [1, 3] {
         let out = dir.join(format!("k{k}"));
@@ -100,19 +83,20 @@ fn a_rank_run_leaves_the_same_files_on_one_and_three_ranks() {
 #[test]
 fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
     let dir = tempdir("rank_runs_refused");
+    let pour = pour();
     let cases = [
         (
-            POUR.replace("backend = \"soft_sphere\"", "backend = \"time_of_contact\""),
+            pour.replace("backend = \"soft_sphere\"", "backend = \"time_of_contact\""),
             vec!["--ranks", "2"],
             "collisions.backend",
         ),
         (
-            POUR.replace("law = \"hertz\"", "law = \"hertz\"\nfriction = 0.5"),
+            pour.replace("law = \"hertz\"", "law = \"hertz\"\nfriction = 0.5"),
             vec!["--ranks", "2"],
             "collisions.friction",
         ),
-        (POUR.to_string(), vec!["--ranks", "0"], "--ranks = 0"),
-        (POUR.to_string(), vec!["--ranks", "2", "--checkpoint-every", "0.5"], "--checkpoint-every"),
+        (pour.clone(), vec!["--ranks", "0"], "--ranks = 0"),
+        (pour.clone(), vec!["--ranks", "2", "--checkpoint-every", "0.5"], "--checkpoint-every"),
     ];
     for (k, (text, args, key)) in cases.iter().enumerate() {
         let scene = dir.join(format!("s{k}.toml"));

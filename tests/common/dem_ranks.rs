@@ -71,29 +71,10 @@ pub fn state_bits<const D: usize>(g: &Grains<D>) -> Vec<u64> {
     b
 }
 
-/// A dry pour of 400 discs from the packer through the slab faces (soft spheres, `law`).
+/// A dry pour of 400 discs from the packer through the slab faces (soft spheres, `law`): the
+/// pour of the exchange checks ([`super::ranks::POUR_2D`]) with its contact law named.
 pub fn pour_2d(law: &str) -> String {
-    format!(
-        r#"
-dim = 2
-seed = 3
-[domain]
-size = [12.0, 16.0]
-[grains]
-init = "random"
-count = 400
-diameter = [0.35, 0.5]
-[collisions]
-backend = "soft_sphere"
-restitution = 0.8
-law = "{law}"
-[physics]
-froude = 1.0
-[run]
-duration = 1.0
-output_every = 1.0
-"#
-    )
+    super::ranks::POUR_2D.replace("restitution = 0.8", &format!("restitution = 0.8\nlaw = \"{law}\""))
 }
 
 /// The settler's bed of 600 spheres (soft spheres, `law`), at rest on the floor across the
