@@ -253,6 +253,7 @@ impl<const D: usize> Simulation<D> {
 }
 
 /// [`Simulation::dt_bound`] of the parts (so that the controller, another part, can follow it).
+#[cfg_attr(not(feature = "time-of-contact"), allow(unused_variables))]
 fn bound_of<const D: usize>(
     grains: &Grains<D>,
     domain: &Domain<D>,

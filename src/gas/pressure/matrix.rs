@@ -258,6 +258,7 @@ impl ThetaScheme {
 
     /// Finish the step: the conservation shift of `p = P^{n+1}` (`docs/model.md` (M15)).
     /// Returns `(δ, outflow volume of the step)`.
+    #[cfg_attr(not(feature = "direct"), allow(dead_code))]
     pub(crate) fn conserve<const D: usize>(&self, system: &PressureSystem<D>, p: &mut [f64], dt: f64) -> (f64, f64) {
         super::conserve(system, &self.p_old, p, dt, self.theta)
     }

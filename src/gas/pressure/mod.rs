@@ -236,7 +236,7 @@ impl<const D: usize> PressureSolver<D> for PressureBackend<D> {
 /// into the Dirichlet nodes. Shifting every unknown by `δ` changes the left side by
 /// `δ (Σ c + Δt θ Σ_{boundary} T)`; `δ` is chosen to cancel the discrepancy left by the linear
 /// solver. Returns `(δ, outflow volume of the step)`.
-#[cfg_attr(not(any(feature = "implicit-cg", feature = "direct")), allow(dead_code))]
+#[cfg_attr(not(feature = "direct"), allow(dead_code))]
 pub(crate) fn conserve<const D: usize>(
     system: &PressureSystem<D>,
     p_old: &[f64],
