@@ -154,10 +154,10 @@ impl<const D: usize> RankDem<D> {
         })
     }
 
-    /// The grains' fields, to write the owned grains' gas accelerations (the slots, and what
-    /// the rows read — positions, velocities, radii, ids — must be left as they are).
-    pub fn grains_mut(&mut self) -> &mut Grains<D> {
-        &mut self.local.grains
+    /// The owned grains' accelerations from the gas (eq. 17) after its step on this rank's
+    /// blocks, read through the cells of the deposit that step followed.
+    pub fn gas_accelerations(&mut self, gas: &crate::gas::Gas<D>, froude: f64) {
+        gas.grain_acceleration_deposited(&mut self.local.grains, froude);
     }
 
     /// Before a gas step's deposit: every grain owned by the rank whose slab holds its key

@@ -15,7 +15,7 @@ use super::interrupt;
 use super::run::{
     RunControl, RunError, RunOptions, RunOutcome, RunStatus, finished, landed_output, open_outputs, write_record,
 };
-use crate::collide::Collider;
+use crate::collide::{Collider, SoftSphereConfig};
 use crate::comm::dem::{RankDem, RankDemError};
 use crate::comm::{Comm, CommError, RankSlabs};
 use crate::scene::Built;
@@ -24,32 +24,36 @@ use std::time::Instant;
 /// Steps between two agreements on an interrupt request.
 const INTERRUPT_EVERY: u64 = 64;
 
-/// Why `built` cannot run across ranks, if it cannot.
-pub fn refusal<const D: usize>(built: &Built<D>) -> Option<String> {
+/// The contacts `built` runs with across ranks, or why it cannot run across ranks (the key and
+/// what is allowed).
+pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<SoftSphereConfig, RunError> {
+    let refuse = |why: String| Err(RunError::NotAcrossRanks(why));
     let sim = &built.sim;
     #[allow(unreachable_patterns)]
-    match &sim.collider {
-        Collider::SoftSphere(s) if s.config().friction.is_some() => {
-            return Some("collisions.friction: friction is not carried across ranks yet".into());
-        }
-        Collider::SoftSphere(_) => {}
+    let cfg = match &sim.collider {
+        Collider::SoftSphere(s) => *s.config(),
         other => {
-            return Some(format!(
+            return refuse(format!(
                 "collisions.backend = \"{}\": only \"soft_sphere\" runs across ranks yet",
                 crate::collide::CollisionBackend::name(other)
             ));
         }
+    };
+    if cfg.friction.is_some() {
+        return refuse("collisions.friction: friction is not carried across ranks yet".into());
     }
     if sim.gas.is_some() {
-        return Some("[gas]: the gas step runs on ranks (comm::team) but is not coupled to a rank run yet".into());
+        return refuse("[gas]: the gas step runs on ranks (comm::team) but is not coupled to a rank run yet".into());
     }
     if sim.clock.is_some() {
-        return Some("collisions.dt = \"adaptive\": a rank run takes a fixed dt (give collisions.dt a number)".into());
+        return refuse(
+            "collisions.dt = \"adaptive\": a rank run takes a fixed dt (give collisions.dt a number)".into(),
+        );
     }
     if built.spec.output.checkpoint_every.is_some() {
-        return Some("output.checkpoint_every: a rank run writes no checkpoints yet".into());
+        return refuse("output.checkpoint_every: a rank run writes no checkpoints yet".into());
     }
-    None
+    Ok(cfg)
 }
 
 /// Run `built` (the same scene on every rank) to its end across the ranks of `comm`, writing
@@ -59,12 +63,7 @@ pub fn run_ranked<const D: usize>(
     built: &mut Built<D>,
     opts: &RunOptions,
 ) -> Result<RunOutcome, RunError> {
-    if let Some(why) = refusal(built) {
-        return Err(RunError::NotAcrossRanks(why));
-    }
-    #[allow(irrefutable_let_patterns)]
-    let Collider::SoftSphere(s) = &built.sim.collider else { unreachable!("refused above") };
-    let cfg = *s.config();
+    let cfg = rank_contacts(built)?;
     let rank = comm.rank();
     // rank 0 claims the directory and writes the headers; every rank learns whether it could
     let mut opened = (rank == 0).then(|| open_outputs(built, opts, &RunControl::default()));
@@ -155,9 +154,7 @@ pub fn run_on_threads<const D: usize>(
     opts: &RunOptions,
     ranks: usize,
 ) -> Result<(Built<D>, RunOutcome), RunError> {
-    if let Some(why) = refusal(&built) {
-        return Err(RunError::NotAcrossRanks(why));
-    }
+    rank_contacts(&built)?;
     let spec = built.spec.clone();
     let first = std::sync::Mutex::new(Some(built));
     let mut results = crate::comm::local::LocalComm::run(ranks, |comm| {

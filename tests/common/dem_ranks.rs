@@ -148,7 +148,7 @@ pub fn dem_gas_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64)
             panic!("the pressure step {step}: {e} (|v| ≤ {vmax}, |a| ≤ {amax}, {} grains)", g.len())
         });
         iterations.push(p.iterations as u64);
-        gas.grain_acceleration_deposited(dem.grains_mut(), sim.froude);
+        dem.gas_accelerations(&gas, sim.froude);
         let s = dem.step(comm, &sim.domain, sim.gravity, dt, step).expect("the step");
         stats.push([s.collisions, s.max_overlap.to_bits(), s.floor_impulse.to_bits(), s.iterations]);
     }

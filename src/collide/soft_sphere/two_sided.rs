@@ -207,7 +207,7 @@ impl<const D: usize> TwoSided<D> {
                     self.damp[e] = self.pair_damp(g.mass[i], g.mass[j]);
                 }
             }
-            let w = self.wall_prefactor(g.mass[i]);
+            let w = self.prefactor(g.mass[i]);
             for (ax, d) in self.wall_damp[i].iter_mut().enumerate() {
                 if !(hertz && self.wall_touch[i] & (3 << (2 * ax)) != 0) {
                     *d = w;
@@ -216,16 +216,12 @@ impl<const D: usize> TwoSided<D> {
         }
     }
 
+    /// The pair's prefactor: [`Self::prefactor`] at `m* = m_i m_j/(m_i + m_j)`.
     fn pair_damp(&self, mi: f64, mj: f64) -> f64 {
-        let me = mi * mj / (mi + mj);
-        self.prefactor(me)
+        self.prefactor(mi * mj / (mi + mj))
     }
 
-    fn wall_prefactor(&self, m: f64) -> f64 {
-        self.prefactor(m)
-    }
-
-    /// `c(θ) √(m* k)` at the current sub-step.
+    /// `c(θ) √(m* k)` at the current sub-step (a wall: `m* = m_i`).
     fn prefactor(&self, me: f64) -> f64 {
         let b = &self.base;
         let k = b.cfg.stiffness;
@@ -390,7 +386,7 @@ impl<const D: usize> TwoSided<D> {
             } else {
                 (None, &self.pool)
             };
-            let w = self.wall_prefactor(g.mass[i]);
+            let w = self.prefactor(g.mass[i]);
             self.wall_damp[i] = [w; D];
             let mut old: &[Entry] = &[];
             if let Some(h) = src {
@@ -415,8 +411,7 @@ impl<const D: usize> TwoSided<D> {
                     _ => (0, f64::NAN),
                 };
                 self.touch[e] = touch;
-                let me = g.mass[i] * g.mass[j] / (g.mass[i] + g.mass[j]);
-                self.damp[e] = if hertz && touch != 0 { kept } else { self.prefactor(me) };
+                self.damp[e] = if hertz && touch != 0 { kept } else { self.pair_damp(g.mass[i], g.mass[j]) };
             }
         }
         // the wall candidates
