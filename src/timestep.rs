@@ -23,6 +23,10 @@ use crate::space::random_close_packing;
 /// the fastest approach speed (the recommended dt's rule, [`crate::scene::recommended_dt`],
 /// applied to the approach speeds now; it keeps overlaps under 1 % of a diameter).
 pub const MOTION_FRACTION: f64 = 0.005;
+/// The share of the closing per step `δ = MOTION_FRACTION · d_min` to which the adaptive dt's
+/// time-of-contact rule relieves the overlaps the impacts leave (M29): a contact held pressed
+/// keeps at most `δ/2`, and a step's flight closes it by the rest of `δ` before the next relief.
+pub const RELIEF_FRACTION: f64 = 0.5;
 /// The fraction of the Verlet skin a grain moves per step at most (M25).
 pub const SKIN_FRACTION: f64 = 0.25;
 /// The fraction of the shortest drag relaxation time `Fr (κ φs)_min` a step may last (M26).

@@ -217,3 +217,63 @@ fn the_adaptive_run_starts_from_the_fixed_runs_settled_packing() {
     let z = f.pos.iter().map(|x| x[1]).sum::<f64>() / f.len() as f64;
     assert!(z > 10.0, "mean height {z}");
 }
+
+/// A bed at rest on the floor under the paper's rule alone (no resting solver), made by
+/// grainflow's settler (200 grains, 8 l × 8 l, settled to convergence): the shape of the 0.8 U0
+/// fluidized bed's layer pressed against the lid by the gas, where the adaptive run's largest
+/// overlap crept from 0.5 % to 1.76 % of a diameter over 71–80 τ (`paper/adaptive_scenes.md`).
+const REST_BED: &str = r#"name = "rest_bed"
+dim = 2
+seed = 3
+[domain]
+size = [8.0, 8.0]
+[grains]
+init = "settled"
+count = 200
+diameter = [0.35, 0.5]
+settle = "converged"
+[collisions]
+restitution = 0.8
+dt = "adaptive"
+[run]
+duration = 20.0
+output_every = 0.5
+[output]
+frames = false
+"#;
+
+/// A held load does not sink into its wall under the adaptive dt: under the paper's rule the
+/// collisions that carry a bed's weight turn inelastic whenever a grain passes a step without
+/// one, and each dissipates at the overlapped positions, so the bed sinks into the floor by
+/// O(g Δt²) per step, at a rate proportional to Δt (on this bed, before (M29): the largest
+/// overlap 0.60 % at 11.5 τ, 1.8 % at 19.5 τ under the adaptive dt at its ceiling, the same
+/// under a fixed dt of that ceiling; 0.15 % at 19.5 τ under the fixed recommended dt). With the
+/// overlap relief (M29) the largest overlap stays under the closing δ = 0.5 % of d_min per step
+/// of (M25), the relief acts, and a fixed dt does not get it (its bits are the paper's rule's).
+#[test]
+fn a_bed_at_rest_does_not_sink_into_the_floor_under_the_adaptive_dt() {
+    use grainflow::collide::Collider;
+    use grainflow::timestep::{MOTION_FRACTION, RELIEF_FRACTION};
+    let mut built = build::<2>(REST_BED);
+    let sim = &mut built.sim;
+    let d_min = sim.clock.as_ref().unwrap().cfg.d_min;
+    let Collider::TimeOfContact(toc) = &sim.collider else { panic!("a time-of-contact scene") };
+    assert_eq!(toc.overlap_relief(), Some(RELIEF_FRACTION * MOTION_FRACTION * d_min));
+    let (mut worst, mut late) = (0.0f64, 0.0f64);
+    while sim.time() < 20.0 {
+        let s = sim.advance().unwrap();
+        worst = worst.max(s.max_overlap);
+        if sim.time() > 15.0 {
+            late = late.max(s.max_overlap);
+        }
+    }
+    let Collider::TimeOfContact(toc) = &sim.collider else { unreachable!() };
+    eprintln!("{} steps, largest overlap {worst}, in 15–20 τ {late}, {} contacts relieved", sim.step, toc.relieved());
+    assert!(toc.relieved() > 0, "the relief never acted: nothing held this bed's overlaps");
+    assert!(worst <= MOTION_FRACTION, "largest overlap {worst} of a diameter, above δ/d_min = {MOTION_FRACTION}");
+    assert!(late <= MOTION_FRACTION, "largest overlap in 15–20 τ {late}: the bed sinks into the floor");
+    // the fixed dt keeps the paper's rule alone
+    let fixed = build::<2>(&REST_BED.replace("dt = \"adaptive\"", "dt = 4e-4"));
+    let Collider::TimeOfContact(toc) = &fixed.sim.collider else { unreachable!() };
+    assert_eq!(toc.overlap_relief(), None);
+}

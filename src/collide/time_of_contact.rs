@@ -101,6 +101,12 @@ pub struct TimeOfContact<const D: usize> {
     /// Collisions per contact a step may make before it is refused
     /// ([`collision_cap_per_contact`]; 0: not yet computed for these grains).
     cap_per_contact: u64,
+    /// The overlap relief's depth (a length; `None`: off, the paper's rule alone): after the
+    /// impacts, a contact overlapping deeper is pushed back to it, positions only
+    /// ([`Self::set_overlap_relief`]; `docs/model.md` §15, (M29)).
+    relief: Option<f64>,
+    /// Contacts relieved so far (a diagnostic; not in checkpoints).
+    relieved: u64,
 }
 
 /// Collisions per contact a step may make before it is refused as not converging (the grains
@@ -134,6 +140,8 @@ impl<const D: usize> TimeOfContact<D> {
             resting: None,
             search: search::ChunkLists::default(),
             cap_per_contact: 0,
+            relief: None,
+            relieved: 0,
         }
     }
 
@@ -164,6 +172,33 @@ impl<const D: usize> TimeOfContact<D> {
     /// The resting-contact solver, if on (to switch on its diagnostics).
     pub fn resting_mut(&mut self) -> Option<&mut Resting> {
         self.resting.as_mut()
+    }
+
+    /// Relieve overlaps deeper than `depth` (a length) after each step's impacts, positions
+    /// only (`docs/model.md` §15, (M29)); `None` (the default): the paper's rule alone. Without
+    /// the resting solver only (its position correction holds the load-bearing contacts).
+    ///
+    /// The paper's rule keeps an overlap a step made until the grains part; under a load held
+    /// against a wall or a bed (a packing at rest on the floor, or pressed against the lid by
+    /// the gas) the collisions that carry it turn inelastic whenever a grain passes a step
+    /// without one, each dissipating at the overlapped positions, and the overlap grows by
+    /// O(a Δt²) per step for as long as the load stays: at a rate proportional to Δt per unit
+    /// time, under any dt. The adaptive dt, whose steps are long where nothing approaches,
+    /// switches it on (at half the closing δ one step of (M25) may make,
+    /// [`crate::timestep::RELIEF_FRACTION`]).
+    pub fn set_overlap_relief(&mut self, depth: Option<f64>) {
+        self.relief = depth.filter(|d| d.is_finite() && *d >= 0.0);
+    }
+
+    /// The overlap relief's depth, if on ([`Self::set_overlap_relief`]).
+    pub fn overlap_relief(&self) -> Option<f64> {
+        self.relief
+    }
+
+    /// Contacts relieved so far ([`Self::set_overlap_relief`]; counted since this collider was
+    /// made or restored, not kept in checkpoints).
+    pub fn relieved(&self) -> u64 {
+        self.relieved
     }
 
     /// Let grains at rest in a supported bed sleep (see [`sleep`]).
@@ -324,6 +359,53 @@ impl<const D: usize> TimeOfContact<D> {
         max_ov
     }
 
+    /// The overlap relief (M29): every contact of the step, in the sweeps' (geometric, thread
+    /// independent) order, its overlap read from the positions now, pushed back to `depth` if
+    /// deeper — a pair by the excess shared in inverse proportion to the masses (momentum's
+    /// centre kept), a grain at a wall or at a sleeper (immovable) by all of it. Velocities are
+    /// not touched. Returns the contacts relieved.
+    fn relieve(&self, depth: f64, grains: &mut Grains<D>, domain: &Domain<D>) -> u64 {
+        let sleep = self.sleep.as_ref();
+        let asleep = |i: usize| sleep.is_some_and(|s| s.is_asleep(i));
+        let mut relieved = 0;
+        for k in &self.contacts {
+            let i = k.i as usize;
+            if k.j >= WALL_BASE {
+                let axis = ((k.j - WALL_BASE) / 2) as usize;
+                let high = (k.j - WALL_BASE) % 2 == 1;
+                let (x, r) = (grains.pos[i][axis], grains.radius[i]);
+                let overlap = if high { x + r - domain.size[axis] } else { r - x };
+                if overlap > depth && !asleep(i) {
+                    grains.pos[i] -= k.n * (overlap - depth);
+                    relieved += 1;
+                }
+                continue;
+            }
+            let j = k.j as usize;
+            let d = domain.delta(&grains.pos[i], &grains.pos[j]);
+            let dist = d.norm();
+            let overlap = grains.radius[i] + grains.radius[j] - dist;
+            if overlap <= depth || dist == 0.0 {
+                continue;
+            }
+            let n = d / dist;
+            let excess = overlap - depth;
+            let (mi, mj) = (grains.mass[i], grains.mass[j]);
+            let (si, sj) = match (asleep(i), asleep(j)) {
+                (false, false) => (excess * mj / (mi + mj), excess * mi / (mi + mj)),
+                (false, true) => (excess, 0.0),
+                (true, false) => (0.0, excess),
+                (true, true) => continue,
+            };
+            grains.pos[i] -= n * si;
+            domain.wrap(&mut grains.pos[i]);
+            grains.pos[j] += n * sj;
+            domain.wrap(&mut grains.pos[j]);
+            relieved += 1;
+        }
+        relieved
+    }
+
     /// Sort the contacts by owner slab ([`colour`]) and build the grain → contact adjacency.
     fn order_and_index(&mut self, grains: &Grains<D>, domain: &Domain<D>) {
         let n = grains.len();
@@ -476,6 +558,9 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
             rest.finish(&self.contacts, grains, domain);
             sweeps += rest.stats.sweeps;
             floor_impulse += rest.floor_impulse;
+        } else if let Some(depth) = self.relief {
+            // the overlap relief (M29), after the impacts, before sleeping reads the state
+            self.relieved += self.relieve(depth, grains, domain);
         }
         if let Some(s) = self.sleep.as_mut() {
             floor_impulse += s.end_step(grains, domain, &self.verlet, gravity, dt);

@@ -177,6 +177,16 @@ fn build_inner<const D: usize>(
     if let (Some(v), crate::collide::Collider::TimeOfContact(toc)) = (rest, &mut sim.collider) {
         toc.fill_rest_speed(v);
     }
+    // under the adaptive dt, the time-of-contact rule without the resting solver relieves the
+    // overlaps the impacts leave to half the closing δ one step of (M25) may make, from t = 0
+    // (the settling, at the settler's own fixed step, is the fixed dt's): docs/model.md §15, (M29)
+    #[cfg(feature = "time-of-contact")]
+    if let (true, crate::collide::Collider::TimeOfContact(toc)) = (adaptive, &mut sim.collider) {
+        if toc.resting().is_none() && !sim.grains.is_empty() {
+            let depth = crate::timestep::RELIEF_FRACTION * crate::timestep::MOTION_FRACTION * d_min;
+            toc.set_overlap_relief(Some(depth));
+        }
+    }
     sim.gas = gas;
     if let Some(a) = adaptive_report.as_mut() {
         // a soft-sphere step shorter than the contact sub-step would only shorten the sub-step
