@@ -46,7 +46,48 @@ fn main() {
     let mut prev_count: Vec<u64> = Vec::new();
     while now(sim) < t_end - 1e-9 {
         let b = sim.dt_bound(d_min);
+        let before = sim.grains.clone();
         let s = sim.advance().unwrap();
+        if s.max_overlap > 0.005 {
+            // the pair (or wall) that crossed δ: the flight from the state before the step
+            let (g0, g1, dom, h) = (&before, &sim.grains, &sim.domain, sim.dt);
+            let fly = |i: usize| {
+                let mut acc = g1.accel[i];
+                acc[1] -= sim.gravity;
+                g0.pos[i] + g0.vel[i] * h + acc * (0.5 * h * h)
+            };
+            let Collider::TimeOfContact(toc) = &sim.collider else { panic!() };
+            for &[i, j] in toc.verlet().pairs() {
+                let (i, j) = (i as usize, j as usize);
+                // slots are unchanged unless the step reordered the grains
+                if g0.id[i] != g1.id[i] || g0.id[j] != g1.id[j] {
+                    continue;
+                }
+                let (xi, xj) = (fly(i), fly(j));
+                let dm = 2.0 * g0.radius[i].min(g0.radius[j]);
+                let ov = (g0.radius[i] + g0.radius[j] - dom.delta(&xi, &xj).norm()) / dm;
+                if ov > 0.005 {
+                    let d0 = dom.delta(&g0.pos[i], &g0.pos[j]);
+                    let gap0 = d0.norm() - g0.radius[i] - g0.radius[j];
+                    let n = d0 / d0.norm();
+                    let u = -(g0.vel[j] - g0.vel[i]).dot(&n);
+                    println!(
+                        "X t {:.4} step {} h {:.4e} bound {:.4e} {:?} ov {:.4} % gap0/d {:+.5} u {:+.4e} u*h/d {:.5} ids {} {}",
+                        sim.time(),
+                        sim.step,
+                        h,
+                        b.dt,
+                        b.limit,
+                        100.0 * ov,
+                        gap0 / dm,
+                        u,
+                        u * h / dm,
+                        g0.id[i],
+                        g0.id[j]
+                    );
+                }
+            }
+        }
         let g = &sim.grains;
         let n = g.len();
         let mut slot = vec![0usize; n];

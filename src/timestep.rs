@@ -108,8 +108,9 @@ pub fn gap_share(factor: f64) -> f64 {
 /// (after the step's deposit, whose fields and coefficients are the state's).
 ///
 /// (M25) with a neighbour list: the least over its pairs and the walls within the skin of the
-/// root of `u_ij Δt + a Δt² = δ + c g_ij⁺` (`u_ij` the approach speed, `g_ij` the gap,
-/// `c = Neighbours::gap_share`), and `Δt ≤ s / (4 max_i |v_i|)`; without it the root of
+/// root of `u_ij Δt + a Δt² = δ + c g_ij` for a gap `g_ij ≥ 0`, `= max(δ − ξ_ij, ρ)` for an
+/// overlap `ξ_ij = −g_ij` (`u_ij` the approach speed, `c = Neighbours::gap_share`,
+/// `ρ = RELIEF_FRACTION δ`), and `Δt ≤ s / (4 max_i |v_i|)`; without it the root of
 /// `v Δt + a Δt² = δ` at the fastest grain speed `v`.
 pub fn bound<const D: usize>(
     grains: &Grains<D>,
@@ -150,6 +151,12 @@ pub fn bound<const D: usize>(
         Some(nb) => {
             let (pos, vel, r) = (&grains.pos, &grains.vel, &grains.radius);
             let c = nb.gap_share;
+            // the closing a step may make: δ and the share c of a gap, or δ less an overlap the
+            // contact already has (at least ρ = RELIEF_FRACTION δ, to which the relief (M29)
+            // brings it back: a deeper one is held by the relief or the resting solver)
+            let reach = |gap: f64| {
+                if gap >= 0.0 { delta + c * gap } else { (delta + gap).max(RELIEF_FRACTION * delta) }
+            };
             let (mut u, mut t) = (0.0f64, f64::INFINITY);
             for &[i, j] in nb.pairs {
                 let (i, j) = (i as usize, j as usize);
@@ -158,7 +165,7 @@ pub fn bound<const D: usize>(
                 if dist > 0.0 {
                     let un = (-(vel[j] - vel[i]).dot(&d) / dist).max(0.0);
                     u = u.max(un);
-                    t = lower(t, un, delta + c * (dist - r[i] - r[j]).max(0.0));
+                    t = lower(t, un, reach(dist - r[i] - r[j]));
                 }
             }
             for i in 0..grains.len() {
@@ -170,12 +177,12 @@ pub fn bound<const D: usize>(
                     if low < nb.skin {
                         let un = (-vel[i][k]).max(0.0);
                         u = u.max(un);
-                        t = lower(t, un, delta + c * low.max(0.0));
+                        t = lower(t, un, reach(low));
                     }
                     if high < nb.skin {
                         let un = vel[i][k].max(0.0);
                         u = u.max(un);
-                        t = lower(t, un, delta + c * high.max(0.0));
+                        t = lower(t, un, reach(high));
                     }
                 }
             }
@@ -418,6 +425,30 @@ mod tests {
         let nb = Neighbours { pairs: &[], skin: 0.1, gap_share: 0.2 };
         let b1 = bound(&g, &domain, Some(nb), 0.0, None, 1.0, 0.5);
         assert!((b1.dt - SKIN_FRACTION * 0.1 / 2.0).abs() < 1e-15, "{b1:?}");
+    }
+
+    /// A pair already overlapping and approaching (a relief or a resting contact pushed it in):
+    /// its closing counts against what is left of `δ`, so the step leaves at most `δ`; the rule
+    /// with the full `δ` (session 10) would leave `δ` plus the overlap it had.
+    #[test]
+    fn an_overlapping_pair_closes_only_what_is_left_of_delta() {
+        use crate::space::Vector;
+        let (d, speed) = (0.5, 2.0);
+        let delta = MOTION_FRACTION * d;
+        let domain = Domain::new(Vector::<2>::new(20.0, 20.0), [false; 2]);
+        for overlap in [0.2 * delta, 0.4 * delta, 0.8 * delta] {
+            let mut g = Grains::<2>::with_capacity(2);
+            g.push(Vector::<2>::new(10.0 - 0.5 * (d - overlap), 10.0), Vector::<2>::new(speed, 0.0), 0.5 * d, 0);
+            g.push(Vector::<2>::new(10.0 + 0.5 * (d - overlap), 10.0), Vector::<2>::new(-speed, 0.0), 0.5 * d, 0);
+            let nb = Neighbours { pairs: &[[0, 1]], skin: 0.15, gap_share: gap_share(1.25) };
+            let b = bound(&g, &domain, Some(nb), 0.0, None, 1.0, d);
+            let after = overlap + 2.0 * speed * b.dt;
+            let reach = (delta - overlap).max(RELIEF_FRACTION * delta);
+            assert!((2.0 * speed * b.dt - reach).abs() <= 1e-12 * reach, "{b:?} overlap {overlap}");
+            // at most δ where the overlap is within the relief's ρ, δ/2 more than it otherwise
+            let most = if overlap <= RELIEF_FRACTION * delta { delta } else { overlap + RELIEF_FRACTION * delta };
+            assert!(after <= most * (1.0 + 1e-12), "overlap {overlap} → {after} past {most}");
+        }
     }
 
     /// Two grains closing head-on at a constant speed under the controller following (M25)
