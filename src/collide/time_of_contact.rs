@@ -361,8 +361,8 @@ impl<const D: usize> TimeOfContact<D> {
 
     /// The overlap relief (M29): every contact of the step, in the sweeps' (geometric, thread
     /// independent) order, its overlap read from the positions now, pushed back to `depth` if
-    /// deeper — a pair by the excess shared in inverse proportion to the masses (momentum's
-    /// centre kept), a grain at a wall or at a sleeper (immovable) by all of it. Velocities are
+    /// deeper — a pair by the excess shared in inverse proportion to the masses (the centre of
+    /// mass kept), a grain at a wall or at a sleeper (immovable) by all of it. Velocities are
     /// not touched. Returns the contacts relieved.
     fn relieve(&self, depth: f64, grains: &mut Grains<D>, domain: &Domain<D>) -> u64 {
         let sleep = self.sleep.as_ref();
