@@ -222,16 +222,11 @@ fn soft_sphere_on_3_ranks() {
     }
 }
 
-/// `mpirun -n 2 grainflow run`: the files of `grainflow run --ranks 1`, bit for bit.
-#[test]
-fn grainflow_run_under_mpirun_leaves_the_files_of_one_rank() {
-    if std::env::var_os(CHILD).is_some() {
-        return;
-    }
-    let dir = common::tempdir("mpi_rank_run");
-    let scene = dir.join("pour.toml");
-    std::fs::write(&scene, common::dem_ranks::pour_2d("linear").replace("[run]", "[output]\nvtk = true\n[run]"))
-        .unwrap();
+/// `mpirun -n 2 grainflow run` of `text`: the files of `grainflow run --ranks 1`, bit for bit.
+fn mpirun_leaves_the_files_of_one_rank(name: &str, text: &str) {
+    let dir = common::tempdir(name);
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, text).unwrap();
     let exe = env!("CARGO_BIN_EXE_grainflow");
     let (one, two) = (dir.join("one"), dir.join("two"));
     let (code, _, err) =
@@ -258,6 +253,29 @@ fn grainflow_run_under_mpirun_leaves_the_files_of_one_rank() {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(two.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["ranks"].as_u64(), Some(2));
+}
+
+/// A dry soft-sphere pour.
+#[test]
+fn grainflow_run_under_mpirun_leaves_the_files_of_one_rank() {
+    if std::env::var_os(CHILD).is_some() {
+        return;
+    }
+    let text = common::dem_ranks::pour_2d("linear").replace("[run]", "[output]\nvtk = true\n[run]");
+    mpirun_leaves_the_files_of_one_rank("mpi_rank_run", &text);
+}
+
+/// The settler's soft spheres under the injected gas: the series' gas columns and the grid's
+/// VTK files read the gas rank 0 assembled from both ranks' nodes.
+#[test]
+fn grainflow_run_under_gas_under_mpirun_leaves_the_files_of_one_rank() {
+    if std::env::var_os(CHILD).is_some() {
+        return;
+    }
+    let text = common::dem_ranks::dem_gas_bed()
+        .replace("duration = 1.0", "duration = 0.3")
+        .replace("output_every = 1.0", "output_every = 0.1");
+    mpirun_leaves_the_files_of_one_rank("mpi_rank_run_gas", &format!("{text}\n[output]\nvtk = true\nbubbles = true\n"));
 }
 
 /// Soft spheres under gas on MPI ranks (the coupled step of `tests/ranks.rs`), against one rank.

@@ -110,3 +110,78 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
         assert!(!out.join("series.csv").exists(), "{args:?}: nothing written");
     }
 }
+
+/// A small fluidized bed of soft spheres: 900 grains from the settler under a closed top, gas
+/// injected at the bottom row and removed at the top, the implicit pressure step with the
+/// block preconditioner on blocks of 64 nodes; outputs every 0.1 τ with VTK files and the
+/// bubble log.
+fn bed_under_gas() -> String {
+    let text = common::dem_ranks::dem_gas_bed()
+        .replace("duration = 1.0", "duration = 0.6")
+        .replace("output_every = 1.0", "output_every = 0.1");
+    format!("name = \"bed_ranks\"\n{text}\n[output]\nvtk = true\nbubbles = true\n")
+}
+
+fn run_ranks(scene: &std::path::Path, out: &std::path::Path, k: usize) -> serde_json::Value {
+    let (code, _, err) = grainflow(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--ranks",
+        &k.to_string(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "--ranks {k}: {err}");
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn a_rank_run_under_gas_leaves_the_same_files_on_one_and_three_ranks() {
+    let dir = tempdir("rank_runs_gas");
+    let scene = dir.join("bed.toml");
+    std::fs::write(&scene, bed_under_gas()).unwrap();
+    let runs: Vec<_> = [1, 3].iter().map(|&k| (dir.join(format!("k{k}")), k)).collect();
+    for (out, k) in &runs {
+        let s = run_ranks(&scene, out, *k);
+        assert_eq!((s["ranks"].as_u64(), s["status"].as_str()), (Some(*k as u64), Some("completed")), "--ranks {k}");
+    }
+    let (a, b) = (files(&runs[0].0), files(&runs[1].0));
+    assert_eq!(a.iter().map(|f| &f.0).collect::<Vec<_>>(), b.iter().map(|f| &f.0).collect::<Vec<_>>());
+    // the grid's VTK pieces (P and the node fields rank 0 assembled) and the grains'
+    let grids = a.iter().filter(|f| f.0.starts_with("vtk/") && f.0.ends_with(".vti")).count();
+    assert_eq!(grids, 7, "a grid file per output: {:?}", a.iter().map(|f| &f.0).collect::<Vec<_>>());
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{name} differs between 1 and 3 ranks");
+    }
+    assert_eq!(summary(&runs[0].0), summary(&runs[1].0), "summary.json but for wall times and ranks");
+    // the gas acted: a pressure under the bed, the ledger closed, the pressure step iterated
+    let series = String::from_utf8(a.iter().find(|f| f.0 == "series.csv").unwrap().1.clone()).unwrap();
+    let header: Vec<&str> = series.lines().next().unwrap().trim_start_matches('#').split(',').collect();
+    let col = |name: &str| header.iter().position(|h| h.trim() == name).unwrap_or_else(|| panic!("{name}: {header:?}"));
+    let last: Vec<f64> = series.lines().last().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    assert!(last[col("pressure_max")] > 1e-3, "the injected gas raised the pressure: {series}");
+    assert!(last[col("pressure_iterations")] >= 1.0, "{series}");
+    assert!(last[col("gas_balance_residual")].abs() < 1e-9 * last[col("gas_injected")].max(1.0), "{series}");
+}
+
+#[test]
+fn a_gas_the_ranks_cannot_step_is_refused_before_anything_is_written() {
+    let dir = tempdir("rank_runs_gas_refused");
+    let bed = bed_under_gas();
+    let cases = [
+        (bed.replace("preconditioner = \"block_mic0\"", "preconditioner = \"mic0\""), "gas.preconditioner = \"mic0\""),
+        (bed.replace("solver = \"implicit\"", "solver = \"explicit\""), "gas.solver = \"explicit\""),
+        (bed.replace("block_nodes = 64", "block_nodes = 100000"), "gas.block_nodes = 100000"),
+    ];
+    for (k, (text, key)) in cases.iter().enumerate() {
+        let scene = dir.join(format!("s{k}.toml"));
+        std::fs::write(&scene, text).unwrap();
+        let out = dir.join(format!("out{k}"));
+        let (code, _, err) =
+            grainflow(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--ranks", "2"]);
+        assert_eq!(code, 2, "{key}: {err}");
+        assert!(err.contains(key) && !err.contains("panicked"), "{key}: {err}");
+        assert!(!out.join("series.csv").exists(), "{key}: nothing written");
+    }
+}

@@ -349,6 +349,10 @@ fn soft_spheres_under_gas_are_the_same_on_any_number_of_ranks() {
         }
     }
     check::<2>(&dem_gas(2, 64), 60, 3);
+    // the settler's bed under the injected gas: grains migrate at the exchange before a gas
+    // step's deposit, between two steps, and take their contact force to the next half-kick
+    // (a build there that dropped it made 2 ranks differ from step 64 on)
+    check::<2>(&common::dem_ranks::dem_gas_bed(), 160, 3);
     // blocks of one node layer (36 nodes): the top one all Dirichlet under the open top
     check::<3>(&dem_gas(3, 36), 40, 3);
 }

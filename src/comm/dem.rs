@@ -79,6 +79,20 @@ impl<const D: usize> RankKey<D> {
     }
 }
 
+/// Grains per block of `gas`'s lattice decomposition, each grain counted in the block that
+/// owns the lattice cell of its `key` height: the weights [`super::RankTeam::try_balanced`]
+/// shares the blocks by (the same on every rank for the same state).
+pub fn block_weights<const D: usize>(gas: &crate::gas::Gas<D>, grains: &Grains<D>, key: &RankKey<D>) -> Vec<u64> {
+    let (blocks, cell) = (gas.slabs(), gas.grid().lattice());
+    let top = gas.grid().cells()[D - 1] - 1;
+    let mut weights = vec![0u64; blocks.len()];
+    for i in 0..grains.len() {
+        let j = ((key.height(grains, i) / cell).max(0.0) as usize).min(top);
+        weights[blocks.block_of_layer(j)] += 1;
+    }
+    weights
+}
+
 /// One rank's share of a soft-sphere run.
 #[derive(Clone, Debug)]
 pub struct RankDem<const D: usize> {

@@ -73,6 +73,38 @@ impl<'c, C: Comm> RankTeam<'c, C> {
     pub fn owned_by(&self, r: usize) -> Range<usize> {
         self.first[r]..self.first[r + 1]
     }
+
+    /// Assemble at rank 0, in `whole`, the gas every rank stepped on its blocks: each rank's
+    /// owned nodes (`P` and the node fields), the ledger as it is on every rank. `whole` is
+    /// needed at rank 0 only (a gas on the same lattice; its own state is overwritten).
+    /// `buf` is the caller's message buffer.
+    pub fn gather_gas<const D: usize>(
+        &self,
+        gas: &crate::gas::Gas<D>,
+        whole: Option<&mut crate::gas::Gas<D>>,
+        buf: &mut (Vec<f64>, Vec<u8>),
+    ) -> Result<(), CommError> {
+        let starts = gas.slabs().node_starts();
+        let nodes = |r: usize| {
+            let b = self.owned_by(r);
+            starts[b.start]..starts[b.end]
+        };
+        let (values, bytes) = buf;
+        values.clear();
+        gas.put_nodes(nodes(self.comm.rank()), values);
+        bytes.clear();
+        put_f64s(values, bytes);
+        let Some(parts) = self.comm.gather(bytes)? else { return Ok(()) };
+        let Some(whole) = whole else { return Ok(()) };
+        for (r, part) in parts.iter().enumerate() {
+            values.resize(part.len() / 8, 0.0);
+            if part.len() % 8 != 0 || !get_f64s(part, values) || !whole.set_nodes(nodes(r), values) {
+                return Err(CommError::Malformed { from: r, what: "a gas's node values" });
+            }
+        }
+        whole.copy_ledger(gas);
+        Ok(())
+    }
 }
 
 /// A failed exchange inside a solver is another rank's failure showing here (a rank that

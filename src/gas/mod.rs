@@ -56,6 +56,7 @@ mod error;
 pub mod fields;
 pub mod grid;
 pub mod halo;
+mod nodes;
 pub mod pressure;
 mod step;
 pub mod system;

@@ -5,8 +5,11 @@
 //! but for the wall times, on any number of ranks; they differ from a one-process run of the
 //! same scene by the round-off of the summation order (`comm::dem`).
 //!
-//! What runs across ranks today: dry soft-sphere scenes without friction, at a fixed dt, with
-//! no checkpoints; anything else is refused before any file is written
+//! What runs across ranks today: soft-sphere scenes without friction, dry or under the gas
+//! (the implicit pressure step with a block preconditioner, `gas.preconditioner =
+//! "block_mic0"` or `"jacobi"`; rank 0's outputs read the gas assembled from every rank's
+//! nodes), at a fixed dt, with no checkpoints; anything else is refused before any file is
+//! written
 //! ([`RunError::NotAcrossRanks`], exit status 2). Every rank agrees on each verdict (an
 //! unusable output directory, an interrupt, an unstable step) before acting on it, so no rank is
 //! left waiting for the others.
@@ -16,9 +19,13 @@ use super::run::{
     RunControl, RunError, RunOptions, RunOutcome, RunStatus, finished, landed_output, open_outputs, write_record,
 };
 use crate::collide::{Collider, SoftSphereConfig};
-use crate::comm::dem::{RankDem, RankDemError};
-use crate::comm::{Comm, CommError, RankSlabs};
+use crate::comm::dem::{RankDem, RankDemError, RankKey, block_weights};
+use crate::comm::{Comm, CommError, RankSlabs, RankTeam};
+use crate::domain::Domain;
+use crate::gas::Gas;
+use crate::gas::halo::Locator;
 use crate::scene::Built;
+use crate::scene::spec::{GasSpec, PreconditionerKind, Solver};
 use std::time::Instant;
 
 /// Steps between two agreements on an interrupt request.
@@ -42,8 +49,8 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<SoftSphereConfi
     if cfg.friction.is_some() {
         return refuse("collisions.friction: friction is not carried across ranks yet".into());
     }
-    if sim.gas.is_some() {
-        return refuse("[gas]: the gas step runs on ranks (comm::team) but is not coupled to a rank run yet".into());
+    if let Some(why) = built.spec.gas.as_ref().and_then(|g| gas_refusal(g, sim.grains.is_empty())) {
+        return refuse(why);
     }
     if sim.clock.is_some() {
         return refuse(
@@ -56,8 +63,120 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<SoftSphereConfi
     Ok(cfg)
 }
 
+/// Why the scene's gas cannot be stepped on ranks: the pressure step is distributed for the
+/// implicit backend with a preconditioner that acts block by block (`docs/model.md` §16.3),
+/// and takes it on any number of ranks, one included, so that the files do not depend on it.
+fn gas_refusal(gas: &GasSpec, grainless: bool) -> Option<String> {
+    if grainless {
+        return Some("grains.count = 0: a gas-only scene runs in one process".into());
+    }
+    let blocked = "\"block_mic0\" or \"jacobi\"";
+    match (gas.solver, gas.preconditioner) {
+        (Solver::Implicit, PreconditionerKind::BlockMic0 | PreconditionerKind::Jacobi) => None,
+        (Solver::Implicit, p) => Some(format!(
+            "gas.preconditioner = \"{p}\": across ranks the pressure step needs a preconditioner that acts block by \
+             block, {blocked}"
+        )),
+        (s, _) => Some(format!(
+            "gas.solver = \"{s}\": across ranks the pressure step runs \"implicit\" only (with gas.preconditioner = \
+             {blocked})"
+        )),
+    }
+}
+
+/// The gas stage of a rank run: the gas stepped on this rank's blocks, and at rank 0 the whole
+/// copy the outputs read, assembled from every rank's owned nodes at each output.
+struct RankGas<'c, C: Comm, const D: usize> {
+    gas: Gas<D>,
+    team: RankTeam<'c, C>,
+    whole: Option<Gas<D>>,
+    buf: (Vec<f64>, Vec<u8>),
+}
+
+impl<C: Comm, const D: usize> RankGas<'_, C, D> {
+    /// The coupled step's gas stage before the grains' step (`docs/model.md` §12): the grains
+    /// owned by their halo cell, the deposit, the pressure step from `t` and the pressure
+    /// accelerations. `Err(message)` if the pressure step failed on some rank.
+    fn step(
+        &mut self,
+        comm: &C,
+        dem: &mut RankDem<D>,
+        domain: &Domain<D>,
+        (t, dt, froude): (f64, f64, f64),
+    ) -> Result<Result<(), String>, RunError> {
+        if let Err(e) = dem.exchange_for_gas(comm, domain, dt) {
+            return stopped(e).map(Err);
+        }
+        self.gas.deposit_on(&self.team, &dem.local().grains);
+        let step = self.gas.try_step_on(&self.team, t, dt);
+        if agree(comm, step.is_err())? {
+            return Ok(Err(match step {
+                Err(e) => e.to_string(),
+                Ok(_) => "the pressure step failed on another rank".into(),
+            }));
+        }
+        dem.gas_accelerations(&self.gas, froude);
+        Ok(Ok(()))
+    }
+
+    /// Rank 0's whole gas, assembled now (`None` on the other ranks).
+    fn gather(&mut self) -> Result<Option<Gas<D>>, RunError> {
+        self.team.gather_gas(&self.gas, self.whole.as_mut(), &mut self.buf)?;
+        Ok(self.whole.take())
+    }
+}
+
+/// The message of a step that stopped the run as unstable, or the failure that ends it.
+fn stopped(e: RankDemError) -> Result<String, RunError> {
+    match e {
+        RankDemError::Collision(e) => Ok(e.to_string()),
+        RankDemError::Comm(CommError::Elsewhere { .. }) => Ok("another rank found a non-finite state".into()),
+        RankDemError::Comm(e) => Err(e.into()),
+        e => Err(RunError::NotAcrossRanks(e.to_string())),
+    }
+}
+
+/// This rank's share of the grains and, with the gas, of the lattice: dry, slabs of equal
+/// grain counts; with the gas, the lattice's blocks shared by their grains and the grains
+/// owned by the rank whose blocks hold their halo cell (eq. 13), the ghosts reaching a lattice
+/// cell and a skin beyond the faces.
+fn decompose<'c, C: Comm, const D: usize>(
+    comm: &'c C,
+    sim: &crate::sim::Simulation<D>,
+    cfg: SoftSphereConfig,
+) -> Result<(RankDem<D>, Option<RankTeam<'c, C>>), RunError> {
+    let not_across = |e: RankDemError| match e {
+        RankDemError::Comm(e) => RunError::Comm(e),
+        e => RunError::NotAcrossRanks(e.to_string()),
+    };
+    let height = sim.domain.size[D - 1];
+    let Some(gas) = &sim.gas else {
+        let counts = RankSlabs::layer_counts(sim.grains.pos.iter().map(|x| x[D - 1]), height, 1.0);
+        let slabs = RankSlabs::try_balanced(&counts, 1.0, comm.size())?;
+        let dem = RankDem::try_new(comm, &sim.grains, slabs, cfg, &sim.domain).map_err(not_across)?;
+        return Ok((dem, None));
+    };
+    let cell = gas.grid().lattice();
+    let key = RankKey::Halo(Locator::new(gas.grid(), gas.config().wall_deposit));
+    let weights = block_weights(gas, &sim.grains, &key);
+    let team = RankTeam::try_balanced(comm, &weights).map_err(|e| match e {
+        CommError::TooFewBlocks { ranks, blocks } => RunError::NotAcrossRanks(format!(
+            "gas.block_nodes = {}: the lattice has {blocks} blocks, fewer than the {ranks} ranks (each rank owns at \
+             least one block; give a smaller gas.block_nodes)",
+            gas.config().block_nodes
+        )),
+        e => e.into(),
+    })?;
+    let slabs = team.slabs(gas.slabs(), cell, height);
+    let dem =
+        RankDem::try_new_keyed(comm, &sim.grains, slabs, cfg, &sim.domain, key, cell + cfg.skin).map_err(not_across)?;
+    Ok((dem, Some(team)))
+}
+
 /// Run `built` (the same scene on every rank) to its end across the ranks of `comm`, writing
-/// the outputs from rank 0 into `opts.out`. Every rank returns the outcome.
+/// the outputs from rank 0 into `opts.out`. Every rank returns the outcome; rank 0's `built`
+/// holds the final state (the grains gathered in id order, the gas assembled from the ranks'
+/// nodes).
 pub fn run_ranked<const D: usize>(
     comm: &impl Comm,
     built: &mut Built<D>,
@@ -65,6 +184,7 @@ pub fn run_ranked<const D: usize>(
 ) -> Result<RunOutcome, RunError> {
     let cfg = rank_contacts(built)?;
     let rank = comm.rank();
+    let (mut dem, team) = decompose(comm, &built.sim, cfg)?;
     // rank 0 claims the directory and writes the headers; every rank learns whether it could
     let mut opened = (rank == 0).then(|| open_outputs(built, opts, &RunControl::default()));
     if agree(comm, matches!(opened, Some(Err(_))))? {
@@ -74,15 +194,19 @@ pub fn run_ranked<const D: usize>(
         });
     }
     let _scope = interrupt::RunScope::enter();
-    let (dt, gravity) = (built.sim.dt, built.sim.gravity);
+    let (dt, gravity, froude) = (built.sim.dt, built.sim.gravity, built.sim.froude);
     let domain = built.sim.domain.clone();
-    let height = domain.size[D - 1];
-    let counts = RankSlabs::layer_counts(built.sim.grains.pos.iter().map(|x| x[D - 1]), height, 1.0);
-    let slabs = RankSlabs::try_balanced(&counts, 1.0, comm.size())?;
-    let mut dem = RankDem::try_new(comm, &built.sim.grains, slabs, cfg, &domain).map_err(|e| match e {
-        RankDemError::Comm(e) => RunError::Comm(e),
-        e => RunError::NotAcrossRanks(e.to_string()),
-    })?;
+    // the gas stepped on this rank's blocks; rank 0's outputs read a whole copy
+    let mut gas = match (team, built.sim.gas.take()) {
+        (Some(team), Some(gas)) => {
+            let whole = match rank {
+                0 => Some(Gas::try_new(&domain, gas.config()).map_err(|e| RunError::NotAcrossRanks(e.to_string()))?),
+                _ => None,
+            };
+            Some(RankGas { gas, team, whole, buf: Default::default() })
+        }
+        _ => None,
+    };
     let start = Instant::now();
     let (mut status, mut message) = (RunStatus::Completed, None);
     while !finished(built) {
@@ -95,35 +219,35 @@ pub fn run_ranked<const D: usize>(
             ));
             break;
         }
+        if let Some(g) = gas.as_mut() {
+            if let Err(m) = g.step(comm, &mut dem, &domain, (built.sim.time(), dt, froude))? {
+                (status, message) = (RunStatus::Unstable, Some(m));
+                break;
+            }
+        }
         match dem.step(comm, &domain, gravity, dt, built.sim.step) {
             Ok(s) => built.sim.count_step(&s, dt),
-            Err(RankDemError::Collision(e)) => {
-                (status, message) = (RunStatus::Unstable, Some(e.to_string()));
+            Err(e) => {
+                (status, message) = (RunStatus::Unstable, Some(stopped(e)?));
                 break;
             }
-            Err(RankDemError::Comm(CommError::Elsewhere { .. })) => {
-                (status, message) = (RunStatus::Unstable, Some("another rank found a non-finite state".into()));
-                break;
-            }
-            Err(RankDemError::Comm(e)) => return Err(e.into()),
-            Err(e) => return Err(RunError::NotAcrossRanks(e.to_string())),
         }
         if let Some(k) = landed_output(built) {
-            let gathered = dem.gather(comm)?;
+            gather(comm, &dem, gas.as_mut(), built)?;
             let mut failed = None;
-            if let (Some(g), Some(Ok((w, book)))) = (gathered, opened.as_mut()) {
-                built.sim.grains = g;
+            if let Some(Ok((w, book))) = opened.as_mut() {
                 failed = write_record(&opts.out, built, w, book, k).err();
+            }
+            if let (Some(g), Some(whole)) = (gas.as_mut(), built.sim.gas.take()) {
+                g.whole = Some(whole);
             }
             if agree(comm, failed.is_some())? {
                 return Err(failed.unwrap_or(CommError::Elsewhere { rank }.into()));
             }
         }
     }
-    // the final state on rank 0 (the others keep their built scene as it was)
-    if let Some(g) = dem.gather(comm)? {
-        built.sim.grains = g;
-    }
+    // the final state on rank 0 (the others keep their built scene as it was, without the gas)
+    gather(comm, &dem, gas.as_mut(), built)?;
     let outcome = RunOutcome {
         status,
         message,
@@ -138,6 +262,23 @@ pub fn run_ranked<const D: usize>(
         super::records::write_summary(&opts.out, built, &outcome, None)?;
     }
     Ok(outcome)
+}
+
+/// The state now at rank 0, in `built`: every rank's owned grains in id order and, with the
+/// gas, the whole gas (to be handed back to `gas` after use).
+fn gather<C: Comm, const D: usize>(
+    comm: &C,
+    dem: &RankDem<D>,
+    gas: Option<&mut RankGas<'_, C, D>>,
+    built: &mut Built<D>,
+) -> Result<(), RunError> {
+    if let Some(g) = dem.gather(comm)? {
+        built.sim.grains = g;
+    }
+    if let Some(g) = gas {
+        built.sim.gas = g.gather()?;
+    }
+    Ok(())
 }
 
 /// Whether `flag` is set on some rank (every rank learns it).

@@ -109,6 +109,14 @@ pub fn dem_gas(dim: usize, block_nodes: usize) -> String {
     super::ranks::sedimenting(dim, block_nodes).replace("backend = \"time_of_contact\"", "backend = \"soft_sphere\"")
 }
 
+/// The settler's 900 soft spheres under the gas injected at the bottom row and removed at the
+/// top row (closed top, blocks of 64 nodes): the bed lifts and grains cross the ranks' faces.
+pub fn dem_gas_bed() -> String {
+    super::ranks::gas_bed(2, 64)
+        .replace("backend = \"time_of_contact\"", "backend = \"soft_sphere\"")
+        .replace("[run]", "[[gas.removal]]\nregion = \"top\"\nvolume = 20.0\nstart = 0.0\nend = 1.0\n[run]")
+}
+
 /// `steps` coupled steps of `text` (soft spheres under gas) as rank `comm.rank()`: each step
 /// the exchange for the deposit (grains owned by their halo cell), the deposit, the pressure
 /// step and the accelerations on the rank team of the gas blocks, then the soft-sphere step;
@@ -127,14 +135,9 @@ pub fn dem_gas_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64)
     let (cell, height, dt) = (gas.grid().lattice(), sim.domain.size[D - 1], sim.dt);
     let key = RankKey::Halo(grainflow::gas::halo::Locator::new(gas.grid(), gas.config().wall_deposit));
     // the blocks' runs balanced by their grains (a count per block, the same on every rank)
-    let blocks = gas.slabs();
-    let mut weights = vec![0u64; blocks.len()];
-    for i in 0..sim.grains.len() {
-        let j = ((key.height(&sim.grains, i) / cell).max(0.0) as usize).min(gas.grid().cells()[D - 1] - 1);
-        weights[blocks.block_of_layer(j)] += 1;
-    }
+    let weights = grainflow::comm::dem::block_weights(&gas, &sim.grains, &key);
     let team = RankTeam::try_balanced(comm, &weights).expect("a block per rank");
-    let slabs = team.slabs(blocks, cell, height);
+    let slabs = team.slabs(gas.slabs(), cell, height);
     let mut dem = RankDem::try_new_keyed(comm, &sim.grains, slabs, cfg, &sim.domain, key, cell + cfg.skin)
         .expect("a rank's share");
     let (mut stats, mut iterations) = (Vec::new(), Vec::new());

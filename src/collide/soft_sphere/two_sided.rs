@@ -61,6 +61,9 @@ struct Entry {
 struct Held<const D: usize> {
     id: u32,
     vpred: Vector<D>,
+    /// The contact force of the last force pass: nonzero between two steps (the next step's
+    /// first half-kick reads it), zero between a drift and a force pass.
+    force: Vector<D>,
     wall_touch: u8,
     wall_damp: [f64; D],
     entries: (u32, u32),
@@ -229,10 +232,10 @@ impl<const D: usize> TwoSided<D> {
     }
 
     /// Append the state of owned grain `i` (about to migrate): its id, predicted velocity,
-    /// wall state and row, little-endian.
+    /// contact force, wall state and row, little-endian.
     pub fn pack(&self, g: &Grains<D>, i: usize, out: &mut Vec<u8>) {
         out.extend_from_slice(&g.id[i].to_le_bytes());
-        for x in self.vpred[i].iter() {
+        for x in self.vpred[i].iter().chain(self.force[i].iter()) {
             out.extend_from_slice(&x.to_le_bytes());
         }
         out.push(self.wall_touch[i]);
@@ -265,6 +268,7 @@ impl<const D: usize> TwoSided<D> {
             self.held.push(Held {
                 id: g.id[i],
                 vpred: self.vpred[i],
+                force: self.force[i],
                 wall_touch: self.wall_touch[i],
                 wall_damp: self.wall_damp[i],
                 entries: (e0, self.pool.len() as u32),
@@ -280,8 +284,8 @@ impl<const D: usize> TwoSided<D> {
         let u32_of = |s: &[u8]| u32::from_le_bytes(s.try_into().expect("4 bytes"));
         while !c.0.is_empty() {
             let Some(id) = c.take(4).map(u32_of) else { return false };
-            let mut vpred = Vector::<D>::zeros();
-            for x in vpred.iter_mut() {
+            let (mut vpred, mut force) = (Vector::<D>::zeros(), Vector::<D>::zeros());
+            for x in vpred.iter_mut().chain(force.iter_mut()) {
                 let Some(s) = c.take(8) else { return false };
                 *x = f64_of(s);
             }
@@ -300,15 +304,23 @@ impl<const D: usize> TwoSided<D> {
                 };
                 self.arrived_pool.push(Entry { id: pid, touch, damp: d });
             }
-            self.arrived.push(Held { id, vpred, wall_touch, wall_damp, entries: (e0, self.arrived_pool.len() as u32) });
+            self.arrived.push(Held {
+                id,
+                vpred,
+                force,
+                wall_touch,
+                wall_damp,
+                entries: (e0, self.arrived_pool.len() as u32),
+            });
         }
         self.arrived.sort_unstable_by_key(|h| h.id);
         true
     }
 
     /// Build the rows of `g[..owned]` from the local grains (owned and ghosts), carrying each
-    /// pair's and wall's state over by id from [`Self::hold`] and [`Self::arrive`]; reset the
-    /// reference positions. Forces must be zero (they are, between a drift and a force pass).
+    /// grain's, pair's and wall's state over by id from [`Self::hold`] and [`Self::arrive`] —
+    /// its contact force too, for a build between two steps (before the gas step's deposit),
+    /// where the next step's first half-kick reads it; reset the reference positions.
     pub fn build(&mut self, g: &Grains<D>, owned: usize, domain: &Domain<D>) {
         let n = g.len();
         let skin = self.base.cfg.skin;
@@ -391,6 +403,7 @@ impl<const D: usize> TwoSided<D> {
             let mut old: &[Entry] = &[];
             if let Some(h) = src {
                 self.vpred[i] = h.vpred;
+                self.force[i] = h.force;
                 self.wall_touch[i] = h.wall_touch;
                 for ax in 0..D {
                     if hertz && h.wall_touch & (3 << (2 * ax)) != 0 {
