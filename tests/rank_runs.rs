@@ -163,6 +163,10 @@ fn a_rank_run_under_gas_leaves_the_same_files_on_one_and_three_ranks() {
     assert!(last[col("pressure_max")] > 1e-3, "the injected gas raised the pressure: {series}");
     assert!(last[col("pressure_iterations")] >= 1.0, "{series}");
     assert!(last[col("gas_balance_residual")].abs() < 1e-9 * last[col("gas_injected")].max(1.0), "{series}");
+    // and a bubble formed, found in the solid fraction rank 0 assembled
+    assert!(last[col("bubbles")] >= 1.0, "{series}");
+    let log = String::from_utf8(a.iter().find(|f| f.0 == "bubbles.csv").unwrap().1.clone()).unwrap();
+    assert!(log.lines().count() > 1, "{log}");
 }
 
 #[test]

@@ -16,7 +16,8 @@
 
 use super::interrupt;
 use super::run::{
-    RunControl, RunError, RunOptions, RunOutcome, RunStatus, finished, landed_output, open_outputs, write_record,
+    RunControl, RunError, RunOptions, RunOutcome, RunStatus, close_outputs, finished, landed_output, open_outputs,
+    write_record,
 };
 use crate::collide::{Collider, SoftSphereConfig};
 use crate::comm::dem::{RankDem, RankDemError, RankKey, block_weights};
@@ -248,7 +249,7 @@ pub fn run_ranked<const D: usize>(
     }
     // the final state on rank 0 (the others keep their built scene as it was, without the gas)
     gather(comm, &dem, gas.as_mut(), built)?;
-    let outcome = RunOutcome {
+    let mut outcome = RunOutcome {
         status,
         message,
         steps: built.sim.step,
@@ -257,9 +258,8 @@ pub fn run_ranked<const D: usize>(
         settling: None,
         ranks: comm.size(),
     };
-    if let Some(Ok((mut w, _book))) = opened {
-        w.flush()?;
-        super::records::write_summary(&opts.out, built, &outcome, None)?;
+    if let Some(Ok((w, book))) = opened {
+        close_outputs(&opts.out, built, w, &book, &mut outcome)?;
     }
     Ok(outcome)
 }

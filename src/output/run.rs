@@ -310,6 +310,28 @@ pub(super) fn drive<const D: usize>(
         let reason = if status == RunStatus::Interrupted { "interrupted" } else { "final" };
         save_checkpoint(out, built, ctl, &mut book, &mut w, wall(), reason)?;
     }
+    let mut outcome = RunOutcome {
+        status,
+        message,
+        steps: built.sim.step,
+        t_end: built.sim.time(),
+        wall_seconds: wall(),
+        settling: None,
+        ranks: 1,
+    };
+    close_outputs(out, built, w, &book, &mut outcome)?;
+    Ok(outcome)
+}
+
+/// What a run writes after its last step: the series flushed, the bubble log closed, the
+/// settling speed of the records (into `outcome`) and `summary.json`.
+pub(super) fn close_outputs<const D: usize>(
+    out: &Path,
+    built: &Built<D>,
+    mut w: Writers,
+    book: &Book,
+    outcome: &mut RunOutcome,
+) -> Result<(), RunError> {
     w.flush()?;
     let bubble_summary = match w.bubbles.as_mut() {
         Some(log) => {
@@ -318,15 +340,6 @@ pub(super) fn drive<const D: usize>(
         }
         None => None,
     };
-    let outcome = RunOutcome {
-        status,
-        message,
-        steps: built.sim.step,
-        t_end: built.sim.time(),
-        wall_seconds: wall(),
-        settling: sedimentation::combine(&book.points),
-        ranks: 1,
-    };
-    write_summary(out, built, &outcome, bubble_summary)?;
-    Ok(outcome)
+    outcome.settling = sedimentation::combine(&book.points);
+    write_summary(out, built, outcome, bubble_summary)
 }

@@ -110,11 +110,13 @@ pub fn dem_gas(dim: usize, block_nodes: usize) -> String {
 }
 
 /// The settler's 900 soft spheres under the gas injected at the bottom row and removed at the
-/// top row (closed top, blocks of 64 nodes): the bed lifts and grains cross the ranks' faces.
+/// top row, 150 l² in 1 τ (closed top, blocks of 64 nodes): the bed lifts, grains cross the
+/// ranks' faces and a bubble forms by 0.3 τ.
 pub fn dem_gas_bed() -> String {
     super::ranks::gas_bed(2, 64)
         .replace("backend = \"time_of_contact\"", "backend = \"soft_sphere\"")
-        .replace("[run]", "[[gas.removal]]\nregion = \"top\"\nvolume = 20.0\nstart = 0.0\nend = 1.0\n[run]")
+        .replace("volume = 20.0", "volume = 150.0")
+        .replace("[run]", "[[gas.removal]]\nregion = \"top\"\nvolume = 150.0\nstart = 0.0\nend = 1.0\n[run]")
 }
 
 /// `steps` coupled steps of `text` (soft spheres under gas) as rank `comm.rank()`: each step
