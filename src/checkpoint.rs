@@ -46,9 +46,10 @@ pub(crate) const TEMP: &str = ".checkpoint.bin.tmp";
 /// soft-sphere backend saves its wall dashpots (per contact with the Hertz law). 7: the run
 /// tally saves the interval's duration, the simulation the adaptive dt's controller (time,
 /// controller dt, steps since its last change, outputs landed; `docs/model.md` §15). 8: the
-/// soft-sphere backend no longer saves the unused `band` slot. An older checkpoint is refused
-/// with [`CheckpointError::Version`].
-pub const VERSION: u32 = 8;
+/// soft-sphere backend no longer saves the unused `band` slot. 9: the header names the ranks of a
+/// run across ranks, whose contact state follows the simulation's. An older checkpoint is
+/// refused with [`CheckpointError::Version`].
+pub const VERSION: u32 = 9;
 const MAGIC: &[u8; 8] = b"GFCKPT\r\n";
 const PREFIX: usize = 8 + 4 + 8;
 
@@ -169,10 +170,14 @@ pub struct Header {
     pub grains: u64,
     /// `interrupted`, `periodic` or `final`.
     pub reason: String,
+    /// The ranks of a run across ranks (`output::ranked`), 0 for one process. A rank run's
+    /// state follows the simulation's: the contact state of every grain keyed by id
+    /// (`comm::dem::RankDem::contact_records`), which resumes on any number of ranks.
+    pub ranks: u64,
 }
 
 impl Header {
-    crate::persist::persisted!(dim, scene, scene_hash, base_dir, time, step, total_steps, grains, reason);
+    crate::persist::persisted!(dim, scene, scene_hash, base_dir, time, step, total_steps, grains, reason, ranks);
 }
 
 impl Codec for Header {

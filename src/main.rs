@@ -72,6 +72,10 @@ enum Command {
         /// Change the checkpoint cadence (default: the one the run was started with).
         #[arg(long, value_name = "T")]
         checkpoint_every: Option<f64>,
+        /// Continue a run across ranks on K ranks run as threads of this process (any K: the
+        /// checkpoint is of the whole state); under mpirun the ranks are its processes.
+        #[arg(long, value_name = "K")]
+        ranks: Option<usize>,
     },
     /// Print what a run directory holds: scene, progress, status, checkpoint, outputs.
     Info { dir: PathBuf },
@@ -135,24 +139,27 @@ fn main() -> ExitCode {
                 let out = out.unwrap_or_else(|| PathBuf::from("out").join(&spec.name));
                 let opts = RunOptions { out, force, progress };
                 let launch = ranks::launch(ranks)?;
-                if launch != ranks::Launch::OneProcess && (from.is_some() || checkpoint_every.is_some()) {
+                if launch != ranks::Launch::OneProcess && from.is_some() {
                     return Err(Failure::Input(
-                        "--from and --checkpoint-every: a run across ranks neither starts from nor writes checkpoints yet"
+                        "--from: a run across ranks does not start from another run's state yet (resume a run across \
+                         ranks with `grainflow resume DIR --ranks K`)"
                             .into(),
                     ));
                 }
                 match (from, launch) {
                     (Some(dir), _) => start_from(spec, base_dir(&path), opts, checkpoint_every, &dir),
                     (None, ranks::Launch::OneProcess) => run(spec, base_dir(&path), opts, checkpoint_every),
-                    (None, launch) => ranks::run(spec, base_dir(&path), opts, launch),
+                    (None, launch) => ranks::run(spec, base_dir(&path), opts, checkpoint_every, launch),
                 }
             }),
         Some(Command::Scenes { write, force }) => scenes(write.as_deref(), force),
-        Some(Command::Resume { dir, quiet, checkpoint_every }) => positive_time(checkpoint_every).and_then(|()| {
-            output::interrupt::install();
-            let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
-            resume(RunOptions { out: dir, force: true, progress }, checkpoint_every)
-        }),
+        Some(Command::Resume { dir, quiet, checkpoint_every, ranks }) => {
+            positive_time(checkpoint_every).and_then(|()| {
+                output::interrupt::install();
+                let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
+                resume(RunOptions { out: dir, force: true, progress }, checkpoint_every, ranks::launch(ranks)?)
+            })
+        }
         Some(Command::Info { dir }) => match output::info::describe(&dir) {
             Ok(text) => stdout(&text),
             Err(e) => Err(Failure::Input(e.to_string())),
@@ -279,27 +286,30 @@ fn positive_time(t: Option<f64>) -> Result<(), Failure> {
     }
 }
 
-fn resume(opts: RunOptions, checkpoint_every: Option<f64>) -> Result<(), Failure> {
+fn resume(opts: RunOptions, checkpoint_every: Option<f64>, launch: ranks::Launch) -> Result<(), Failure> {
     let loaded = output::checkpoint::read(&opts.out).map_err(|e| Failure::Input(e.to_string()))?;
+    if launch != ranks::Launch::OneProcess {
+        return ranks::resume(opts, &loaded, checkpoint_every, launch);
+    }
     match loaded.header.dim {
-        2 => resume_dim::<2>(opts, &loaded, checkpoint_every),
-        3 => resume_dim::<3>(opts, &loaded, checkpoint_every),
+        2 => resumed::<2>(&opts, output::resume::resume::<2>(&opts, &loaded, checkpoint_every)),
+        3 => resumed::<3>(&opts, output::resume::resume::<3>(&opts, &loaded, checkpoint_every)),
         d => Err(Failure::Input(format!("the checkpoint has dimension {d}"))),
     }
 }
 
-fn resume_dim<const D: usize>(
-    opts: RunOptions,
-    loaded: &output::checkpoint::Loaded,
-    checkpoint_every: Option<f64>,
+/// How a resume ended, told as `grainflow` tells it (the exit status of [`Failure`]).
+fn resumed<const D: usize>(
+    opts: &RunOptions,
+    result: Result<(grainflow::scene::Built<D>, output::resume::Resumed), output::resume::ResumeError>,
 ) -> Result<(), Failure> {
     use output::resume::{ResumeError, Resumed};
-    let (built, resumed) = output::resume::resume::<D>(&opts, loaded, checkpoint_every).map_err(|e| match e {
+    let (built, resumed) = result.map_err(|e| match e {
         ResumeError::Run(e) => run_failure(e),
         e => Failure::Input(e.to_string()),
     })?;
     match resumed {
-        Resumed::Ran(outcome) => report(&opts, &built.sim, &outcome),
+        Resumed::Ran(outcome) => report(opts, &built.sim, &outcome),
         Resumed::AlreadyComplete { t_end, steps } => {
             eprintln!(
                 "nothing to do: the run in {} is complete (t = {t_end:.6}, {steps} steps); raise run.duration in its \

@@ -303,3 +303,54 @@ fn soft_spheres_under_gas_on_2_ranks() {
         dem_gas_on_mpi_ranks();
     }
 }
+
+/// `mpirun -n 2 grainflow resume` of a run checkpointed on 3 ranks (as threads): the files of
+/// the uninterrupted run on one rank.
+#[test]
+fn a_checkpoint_of_three_ranks_resumes_under_mpirun_with_the_files_of_the_uninterrupted_run() {
+    if std::env::var_os(CHILD).is_some() {
+        return;
+    }
+    let dir = common::tempdir("mpi_rank_resume");
+    let text = common::dem_ranks::dem_gas_bed()
+        .replace("duration = 1.0", "duration = 0.3")
+        .replace("output_every = 1.0", "output_every = 0.1");
+    let (whole, half) = (dir.join("whole.toml"), dir.join("half.toml"));
+    std::fs::write(&whole, format!("{text}\n[output]\nvtk = true\n")).unwrap();
+    std::fs::write(&half, format!("{}\n[output]\nvtk = true\n", text.replace("duration = 0.3", "duration = 0.2")))
+        .unwrap();
+    let (one, split) = (dir.join("one"), dir.join("split"));
+    for (scene, out, k) in [(&whole, &one, "1"), (&half, &split, "3")] {
+        let (code, _, err) = common::grainflow(&[
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--ranks",
+            k,
+            "--checkpoint-every",
+            "0.1",
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    let p = split.join("scene.toml");
+    std::fs::write(&p, std::fs::read_to_string(&p).unwrap().replace("duration = 0.2", "duration = 0.3")).unwrap();
+    let launcher = std::env::var("GRAINFLOW_MPIRUN").unwrap_or_else(|_| "mpirun".into());
+    let out = std::process::Command::new(&launcher)
+        .args(["--allow-run-as-root", "--oversubscribe", "-n", "2", env!("CARGO_BIN_EXE_grainflow"), "resume"])
+        .args([split.to_str().unwrap(), "--quiet"])
+        .output()
+        .expect("mpirun starts");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut names: Vec<_> = std::fs::read_dir(one.join("vtk")).unwrap().map(|e| e.unwrap().file_name()).collect();
+    names.sort();
+    assert!(names.len() > 4);
+    for f in ["series.csv", "grains.pvd", "grid.pvd"]
+        .map(std::path::PathBuf::from)
+        .into_iter()
+        .chain(names.iter().map(|n| std::path::Path::new("vtk").join(n)))
+    {
+        assert!(std::fs::read(one.join(&f)).unwrap() == std::fs::read(split.join(&f)).unwrap(), "{f:?} differs");
+    }
+}

@@ -1,7 +1,9 @@
 //! `grainflow run --ranks K` (`output::ranked`): a dry soft-sphere pour through the slab faces
-//! leaves the same files on 1 and 3 ranks — `series.csv`, every VTK file, the frames and
-//! `summary.json` but for its wall times and rank count — and what a rank run cannot do yet is
-//! refused before anything is written (exit status 2, the key named).
+//! and the settler's bed under gas leave the same files on 1 and 3 ranks — `series.csv`, every
+//! VTK file, the frames, the bubble log and `summary.json` but for its wall times and rank count;
+//! a run checkpointed on 3 ranks and resumed on 2 leaves the files of the uninterrupted run; and
+//! what a rank run cannot do yet is refused before anything is written (exit status 2, the key
+//! named).
 
 mod common;
 
@@ -96,7 +98,7 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
             "collisions.friction",
         ),
         (pour.clone(), vec!["--ranks", "0"], "--ranks = 0"),
-        (pour.clone(), vec!["--ranks", "2", "--checkpoint-every", "0.5"], "--checkpoint-every"),
+        (pour.clone(), vec!["--ranks", "2", "--from", "elsewhere"], "--from"),
     ];
     for (k, (text, args, key)) in cases.iter().enumerate() {
         let scene = dir.join(format!("s{k}.toml"));
@@ -188,4 +190,70 @@ fn a_gas_the_ranks_cannot_step_is_refused_before_anything_is_written() {
         assert!(err.contains(key) && !err.contains("panicked"), "{key}: {err}");
         assert!(!out.join("series.csv").exists(), "{key}: nothing written");
     }
+}
+
+/// Every file of `dir` but the checkpoint (its header names the ranks that wrote it) and
+/// `summary.json`, with `summary.json` but for its volatile fields.
+fn run_files(dir: &std::path::Path) -> (Vec<(String, Vec<u8>)>, serde_json::Value) {
+    (files(dir).into_iter().filter(|f| f.0 != "checkpoint.bin").collect(), summary(dir))
+}
+
+#[test]
+fn a_rank_run_checkpointed_on_three_ranks_resumes_on_two_with_the_files_of_the_uninterrupted_run() {
+    let dir = tempdir("rank_runs_resume");
+    let scene = dir.join("bed.toml");
+    std::fs::write(&scene, bed_under_gas()).unwrap();
+    let half = dir.join("half.toml");
+    std::fs::write(&half, bed_under_gas().replace("duration = 0.6", "duration = 0.3")).unwrap();
+    // the whole run on one rank, checkpoints every 0.1 τ
+    let whole = dir.join("whole");
+    let args = |s: &std::path::Path, out: &std::path::Path, k: &str| {
+        let v = ["run", s.to_str().unwrap(), "--out", out.to_str().unwrap(), "--ranks", k, "--quiet"];
+        let mut v: Vec<String> = v.iter().map(|x| x.to_string()).collect();
+        v.extend(["--checkpoint-every".into(), "0.1".into()]);
+        v
+    };
+    let run = |a: Vec<String>| {
+        let a: Vec<&str> = a.iter().map(|x| x.as_str()).collect();
+        let (code, _, err) = grainflow(&a);
+        assert_eq!(code, 0, "{a:?}: {err}");
+    };
+    run(args(&scene, &whole, "1"));
+    // half of it on three ranks, extended and resumed on two
+    let split = dir.join("split");
+    run(args(&half, &split, "3"));
+    let text = std::fs::read_to_string(split.join("scene.toml")).unwrap();
+    std::fs::write(split.join("scene.toml"), text.replace("duration = 0.3", "duration = 0.6")).unwrap();
+    let (code, _, err) = grainflow(&["resume", split.to_str().unwrap(), "--ranks", "2", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let (a, mut sa) = run_files(&whole);
+    let (b, sb) = run_files(&split);
+    // a resume rebuilds the scene without settling it: its summary has no record of the
+    // settled bed (as a one-process resume's)
+    assert!(sa["bed"].is_object() && sb["bed"].is_null(), "{sa} {sb}");
+    sa.as_object_mut().unwrap().remove("bed");
+    assert_eq!(a.iter().map(|f| &f.0).collect::<Vec<_>>(), b.iter().map(|f| &f.0).collect::<Vec<_>>());
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{name}: the resumed run differs from the uninterrupted one");
+    }
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    let differ: Vec<_> = keys(&sa).into_iter().filter(|k| sa[k] != sb[k]).collect();
+    assert!(differ.is_empty() && keys(&sa) == keys(&sb), "summary.json differs at {differ:?}: {sa} against {sb}");
+    assert!(a.iter().filter(|f| f.0.starts_with("vtk/grid_")).count() >= 7, "the grid's files after the resume");
+    // a rank run's checkpoint does not resume in one process, and a one-process one not on ranks
+    let (code, _, err) = grainflow(&["resume", split.to_str().unwrap(), "--quiet"]);
+    assert!(code == 2 && err.contains("--ranks") && !err.contains("panicked"), "{code}: {err}");
+    let one = dir.join("one");
+    let (code, _, err) = grainflow(&[
+        "run",
+        half.to_str().unwrap(),
+        "--out",
+        one.to_str().unwrap(),
+        "--quiet",
+        "--checkpoint-every",
+        "0.1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = grainflow(&["resume", one.to_str().unwrap(), "--ranks", "2", "--quiet"]);
+    assert!(code == 2 && err.contains("one-process") && !err.contains("panicked"), "{code}: {err}");
 }

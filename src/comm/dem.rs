@@ -108,6 +108,9 @@ pub struct RankDem<const D: usize> {
     key: RankKey<D>,
     /// The ghosts' reach from each face, in key heights.
     range: f64,
+    /// Every grain's contact state from a checkpoint ([`Self::resume_from`]), for the first
+    /// build in place of the initial force pass.
+    resumed: Option<Vec<u8>>,
 }
 
 /// Numbers per ghost in a refresh: position, velocity, predicted velocity.
@@ -165,7 +168,29 @@ impl<const D: usize> RankDem<D> {
             times: DemTimes::default(),
             key,
             range: reach.max(min_range),
+            resumed: None,
         })
+    }
+
+    /// Every owned grain's contact state (its predicted velocity, its last contact force, its
+    /// wall state and its row, keyed by ids: [`TwoSided::pack`]) gathered at rank 0, in rank
+    /// order (`None` elsewhere): between two steps, with the grains, all a checkpoint needs to
+    /// continue on any number of ranks.
+    pub fn contact_records(&self, comm: &impl Comm) -> Result<Option<Vec<u8>>, CommError> {
+        let mut mine = Vec::new();
+        if self.contacts.is_built() {
+            for i in 0..self.local.owned {
+                self.contacts.pack(&self.local.grains, i, &mut mine);
+            }
+        }
+        Ok(comm.gather(&mine)?.map(|parts| parts.concat()))
+    }
+
+    /// Continue from a checkpoint: `records` are [`Self::contact_records`] of the state this
+    /// share was made from (every grain's, the same on every rank). The first step builds the
+    /// rows from them instead of starting from rest.
+    pub fn resume_from(&mut self, records: Vec<u8>) {
+        self.resumed = Some(records);
     }
 
     /// The owned grains' accelerations from the gas (eq. 17) after its step on this rank's
@@ -191,10 +216,26 @@ impl<const D: usize> RankDem<D> {
         Ok(self.refresh(comm)?)
     }
 
-    /// The rows at the initial state and its contact forces, for the first half-kick.
+    /// The rows at the initial state and its contact forces, for the first half-kick; after
+    /// [`Self::resume_from`], the rows with the checkpoint's contact state and forces.
     fn start(&mut self, comm: &impl Comm, domain: &Domain<D>, dt: f64) -> Result<(), RankDemError> {
         let (_, h) = self.contacts.substeps(dt);
         self.contacts.set_substep(&self.local.grains, h);
+        if let Some(records) = self.resumed.take() {
+            // every grain is in its slab (the share was scattered by key): no migration, the
+            // owned grains' states found by id among all the records
+            self.contacts.hold(&self.local.grains);
+            if !self.contacts.arrive(&records) {
+                return Err(CommError::Malformed { from: comm.rank(), what: "a checkpoint's contact states" }.into());
+            }
+            let key = self.key;
+            let key = |g: &Grains<D>, i: usize| key.height(g, i);
+            exchange::ghosts(comm, &self.slabs, &mut self.local, self.range, &key, &mut self.x)?;
+            self.contacts.build(&self.local.grains, self.local.owned, domain);
+            self.traffic.builds += 1;
+            self.refresh(comm)?;
+            return Ok(());
+        }
         self.contacts.predict_at_rest(&self.local.grains);
         self.build(comm, domain)?;
         self.refresh(comm)?;

@@ -1,16 +1,18 @@
 //! The node values the outputs read, as numbers: a gas stepped on a team's blocks is current
 //! only on the nodes its member owns (and one layer beyond), so the member that writes the
-//! outputs assembles a whole copy from every member's owned nodes (`comm::team`,
-//! `docs/model.md` §16.5). The order is fixed: `P`, then the fields of the last deposit.
+//! outputs and the checkpoints assembles a whole copy from every member's owned nodes
+//! (`comm::team`, `docs/model.md` §16.5). The order is fixed: `P`, the fields of the last
+//! deposit, the previous level and the backend's warm start.
 
 use super::Gas;
 use crate::space::Vector;
 use std::ops::Range;
 
-/// Numbers per node: `P`, the deposit's volume and momentum, the uncut and cut `φs`, `φ`,
-/// `κ/κ0`, `u`, `∇·u`, `∇P` and `∇P/φs`.
-pub(crate) const fn node_numbers(d: usize) -> usize {
-    7 + 4 * d
+/// Numbers per node of a gas whose backend carries `warm` numbers per node: `P`, the
+/// deposit's volume and momentum, the uncut and cut `φs`, `φ`, `κ/κ0`, `u`, `∇·u`, `∇P`,
+/// `∇P/φs`, the previous `P` and the warm start.
+const fn node_numbers(d: usize, warm: usize) -> usize {
+    8 + 4 * d + warm
 }
 
 /// The scalar and vector node fields of `gas`, in the codec's order.
@@ -28,6 +30,7 @@ macro_rules! node_fields {
         $scalar!(g.fields.divergence);
         $vector!(g.fields.pressure_gradient);
         $vector!(g.fields.gradient_over_solid);
+        $scalar!(g.previous);
     }};
 }
 
@@ -46,12 +49,21 @@ impl<const D: usize> Gas<D> {
             };
         }
         node_fields!(self, scalar, vector);
+        let warm = self.backend.warm_start();
+        if !warm.is_empty() {
+            out.extend_from_slice(&warm[nodes]);
+        }
+    }
+
+    /// Numbers per node of [`Self::put_nodes`].
+    fn numbers_per_node(&self) -> usize {
+        node_numbers(D, usize::from(!self.backend.warm_start().is_empty()))
     }
 
     /// Overwrite nodes `nodes` from the values [`Self::put_nodes`] wrote for them; `false`
     /// (nothing written) if `values` is not of their length.
     pub fn set_nodes(&mut self, nodes: Range<usize>, values: &[f64]) -> bool {
-        if values.len() != nodes.len() * node_numbers(D) || nodes.end > self.grid.len() {
+        if values.len() != nodes.len() * self.numbers_per_node() || nodes.end > self.grid.len() {
             return false;
         }
         let mut rest = values;
@@ -72,15 +84,19 @@ impl<const D: usize> Gas<D> {
             }};
         }
         node_fields!(&mut *self, scalar, vector);
-        debug_assert!(rest.is_empty(), "every value read");
+        let warm = self.backend.warm_start_mut();
+        if !warm.is_empty() {
+            warm[nodes].copy_from_slice(rest);
+        }
         true
     }
 
-    /// Take the ledger and the last step's statistics of `other` (the same on every member of
-    /// a team).
+    /// Take the ledger, the last step's statistics and the warm start's scalars of `other`
+    /// (the same on every member of a team).
     pub fn copy_ledger(&mut self, other: &Gas<D>) {
         self.balance = other.balance;
         self.last = other.last;
+        self.backend.copy_warm_scalars(&other.backend);
     }
 }
 
@@ -107,7 +123,7 @@ mod tests {
         let (mut lo, mut hi) = (Vec::new(), Vec::new());
         a.put_nodes(0..n / 3, &mut lo);
         a.put_nodes(n / 3..n, &mut hi);
-        assert_eq!(lo.len() + hi.len(), n * super::node_numbers(2));
+        assert_eq!(lo.len() + hi.len(), n * a.numbers_per_node());
         assert!(b.set_nodes(n / 3..n, &hi) && b.set_nodes(0..n / 3, &lo));
         assert!(!b.set_nodes(0..n / 3, &hi), "a range of another length is refused");
         let (fa, fb) = (a.fields(), b.fields());

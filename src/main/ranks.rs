@@ -4,8 +4,9 @@
 
 use super::{Failure, input};
 #[cfg(feature = "soft-sphere")]
-use super::{report, run_failure, warn};
-use grainflow::output::{self, RunOptions};
+use super::{report, resumed, run_failure, warn};
+use grainflow::output::checkpoint::Loaded;
+use grainflow::output::{self, RunControl, RunOptions};
 use grainflow::scene::{self, SceneSpec};
 use std::path::Path;
 
@@ -47,57 +48,119 @@ pub fn launch(ranks: Option<usize>) -> Result<Launch, Failure> {
     }
 }
 
-/// Run `spec` across the ranks of `launch`.
-pub fn run(spec: SceneSpec, base: &Path, opts: RunOptions, launch: Launch) -> Result<(), Failure> {
+/// Run `spec` across the ranks of `launch` (checkpoints every `checkpoint_every`, or at the
+/// scene's cadence).
+pub fn run(
+    spec: SceneSpec,
+    base: &Path,
+    opts: RunOptions,
+    checkpoint_every: Option<f64>,
+    launch: Launch,
+) -> Result<(), Failure> {
     scene::validate(&spec).map_err(input)?;
     output::state::precheck(&spec, base).map_err(input)?;
+    let ctl = RunControl { checkpoint_every, base_dir: base.to_path_buf() };
     match spec.dim {
-        2 => run_dim::<2>(spec, base, opts, launch),
-        _ => run_dim::<3>(spec, base, opts, launch),
+        2 => run_dim::<2>(spec, opts, ctl, launch),
+        _ => run_dim::<3>(spec, opts, ctl, launch),
+    }
+}
+
+/// Continue the run across ranks of the checkpoint `loaded` across the ranks of `launch`.
+pub fn resume(opts: RunOptions, loaded: &Loaded, checkpoint_every: Option<f64>, launch: Launch) -> Result<(), Failure> {
+    match loaded.header.dim {
+        2 => resume_dim::<2>(opts, loaded, checkpoint_every, launch),
+        3 => resume_dim::<3>(opts, loaded, checkpoint_every, launch),
+        d => Err(Failure::Input(format!("the checkpoint has dimension {d}"))),
     }
 }
 
 #[cfg(not(feature = "soft-sphere"))]
-fn run_dim<const D: usize>(_: SceneSpec, _: &Path, _: RunOptions, _: Launch) -> Result<(), Failure> {
+fn run_dim<const D: usize>(_: SceneSpec, _: RunOptions, _: RunControl, _: Launch) -> Result<(), Failure> {
+    Err(Failure::Input(
+        "--ranks: a run across ranks needs the soft-sphere backend, not compiled into this grainflow".into(),
+    ))
+}
+
+#[cfg(not(feature = "soft-sphere"))]
+fn resume_dim<const D: usize>(_: RunOptions, _: &Loaded, _: Option<f64>, _: Launch) -> Result<(), Failure> {
     Err(Failure::Input(
         "--ranks: a run across ranks needs the soft-sphere backend, not compiled into this grainflow".into(),
     ))
 }
 
 #[cfg(feature = "soft-sphere")]
-fn run_dim<const D: usize>(spec: SceneSpec, base: &Path, opts: RunOptions, launch: Launch) -> Result<(), Failure> {
+fn run_dim<const D: usize>(spec: SceneSpec, opts: RunOptions, ctl: RunControl, launch: Launch) -> Result<(), Failure> {
     match launch {
         Launch::Threads(k) => {
             if opts.progress.is_some() {
                 eprintln!("grainflow: building the scene `{}` ({k} ranks as threads)", spec.name);
             }
-            let built = scene::build::<D>(&spec, base).map_err(input)?;
+            let built = scene::build::<D>(&spec, &ctl.base_dir).map_err(input)?;
             warn(&built.derived.warnings);
-            let (built, outcome) = output::ranked::run_on_threads(built, base, &opts, k).map_err(run_failure)?;
+            let (built, outcome) = output::ranked::run_on_threads(built, &opts, &ctl, k).map_err(run_failure)?;
             report(&opts, &built.sim, &outcome)
         }
-        Launch::Mpi => run_mpi::<D>(spec, base, opts),
+        Launch::Mpi => run_mpi::<D>(spec, opts, ctl),
         Launch::OneProcess => unreachable!("a one-process run does not come here"),
     }
 }
 
+#[cfg(feature = "soft-sphere")]
+fn resume_dim<const D: usize>(
+    opts: RunOptions,
+    loaded: &Loaded,
+    checkpoint_every: Option<f64>,
+    launch: Launch,
+) -> Result<(), Failure> {
+    match launch {
+        Launch::Threads(k) => {
+            resumed::<D>(&opts, output::ranked::resume_on_threads::<D>(&opts, loaded, checkpoint_every, k))
+        }
+        Launch::Mpi => resume_mpi::<D>(opts, loaded, checkpoint_every),
+        Launch::OneProcess => unreachable!("a one-process resume does not come here"),
+    }
+}
+
 #[cfg(all(feature = "mpi", feature = "soft-sphere"))]
-fn run_mpi<const D: usize>(spec: SceneSpec, base: &Path, opts: RunOptions) -> Result<(), Failure> {
+fn run_mpi<const D: usize>(spec: SceneSpec, opts: RunOptions, ctl: RunControl) -> Result<(), Failure> {
     use grainflow::comm::Comm;
     let universe = mpi::initialize().ok_or_else(|| Failure::Io("MPI could not be initialised".into()))?;
     let comm = grainflow::comm::mpi::MpiComm::new(&universe);
     let rank = comm.rank();
-    let mut built = scene::build::<D>(&spec, base).map_err(input)?;
+    let mut built = scene::build::<D>(&spec, &ctl.base_dir).map_err(input)?;
     if rank == 0 {
         warn(&built.derived.warnings);
     }
     let o = if rank == 0 { opts.clone() } else { RunOptions { progress: None, ..opts.clone() } };
-    let outcome = output::ranked::run_ranked(&comm, &mut built, &o).map_err(run_failure)?;
+    let outcome = output::ranked::run_ranked(&comm, &mut built, &o, &ctl).map_err(run_failure)?;
     // rank 0 speaks for the run (mpirun's exit status is the worst of the ranks')
     if rank == 0 { report(&opts, &built.sim, &outcome) } else { Ok(()) }
 }
 
+#[cfg(all(feature = "mpi", feature = "soft-sphere"))]
+fn resume_mpi<const D: usize>(opts: RunOptions, loaded: &Loaded, checkpoint_every: Option<f64>) -> Result<(), Failure> {
+    use grainflow::comm::Comm;
+    let universe = mpi::initialize().ok_or_else(|| Failure::Io("MPI could not be initialised".into()))?;
+    let comm = grainflow::comm::mpi::MpiComm::new(&universe);
+    let rank = comm.rank();
+    let o = if rank == 0 { opts.clone() } else { RunOptions { progress: None, ..opts.clone() } };
+    let result = output::ranked::resume_ranked::<D>(&comm, &o, loaded, checkpoint_every);
+    // rank 0 speaks for the run
+    match (rank, result) {
+        (0, result) => resumed::<D>(&opts, result),
+        (_, Ok(_)) => Ok(()),
+        (_, Err(output::resume::ResumeError::Run(e))) => Err(run_failure(e)),
+        (_, Err(e)) => Err(Failure::Input(e.to_string())),
+    }
+}
+
 #[cfg(all(not(feature = "mpi"), feature = "soft-sphere"))]
-fn run_mpi<const D: usize>(_: SceneSpec, _: &Path, _: RunOptions) -> Result<(), Failure> {
+fn run_mpi<const D: usize>(_: SceneSpec, _: RunOptions, _: RunControl) -> Result<(), Failure> {
+    unreachable!("launch() asks for MPI only in a build with the mpi feature")
+}
+
+#[cfg(all(not(feature = "mpi"), feature = "soft-sphere"))]
+fn resume_mpi<const D: usize>(_: RunOptions, _: &Loaded, _: Option<f64>) -> Result<(), Failure> {
     unreachable!("launch() asks for MPI only in a build with the mpi feature")
 }

@@ -14,11 +14,15 @@
 //! unusable output directory, an interrupt, an unstable step) before acting on it, so no rank is
 //! left waiting for the others.
 
+mod resume;
+pub use resume::{resume_on_threads, resume_ranked};
+
 use super::interrupt;
 use super::run::{
-    RunControl, RunError, RunOptions, RunOutcome, RunStatus, close_outputs, finished, landed_output, open_outputs,
-    write_record,
+    RunControl, RunError, RunOptions, RunOutcome, RunStatus, Writers, checkpoint_cadence, close_outputs, finished,
+    landed_output, open_outputs, save_checkpoint, write_record,
 };
+use crate::checkpoint::Book;
 use crate::collide::{Collider, SoftSphereConfig};
 use crate::comm::dem::{RankDem, RankDemError, RankKey, block_weights};
 use crate::comm::{Comm, CommError, RankSlabs, RankTeam};
@@ -57,9 +61,6 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<SoftSphereConfi
         return refuse(
             "collisions.dt = \"adaptive\": a rank run takes a fixed dt (give collisions.dt a number)".into(),
         );
-    }
-    if built.spec.output.checkpoint_every.is_some() {
-        return refuse("output.checkpoint_every: a rank run writes no checkpoints yet".into());
     }
     Ok(cfg)
 }
@@ -175,26 +176,47 @@ fn decompose<'c, C: Comm, const D: usize>(
 }
 
 /// Run `built` (the same scene on every rank) to its end across the ranks of `comm`, writing
-/// the outputs from rank 0 into `opts.out`. Every rank returns the outcome; rank 0's `built`
-/// holds the final state (the grains gathered in id order, the gas assembled from the ranks'
-/// nodes).
+/// the outputs from rank 0 into `opts.out` (checkpoints at `ctl`'s cadence, or the scene's).
+/// Every rank returns the outcome; rank 0's `built` holds the final state (the grains gathered
+/// in id order, the gas assembled from the ranks' nodes).
 pub fn run_ranked<const D: usize>(
     comm: &impl Comm,
     built: &mut Built<D>,
     opts: &RunOptions,
+    ctl: &RunControl,
 ) -> Result<RunOutcome, RunError> {
     let cfg = rank_contacts(built)?;
     let rank = comm.rank();
-    let (mut dem, team) = decompose(comm, &built.sim, cfg)?;
+    let (dem, team) = decompose(comm, &built.sim, cfg)?;
     // rank 0 claims the directory and writes the headers; every rank learns whether it could
-    let mut opened = (rank == 0).then(|| open_outputs(built, opts, &RunControl::default()));
+    let opened = (rank == 0).then(|| open_outputs(built, opts, ctl));
     if agree(comm, matches!(opened, Some(Err(_))))? {
         return Err(match opened {
             Some(Err(e)) => e,
             _ => CommError::Elsewhere { rank }.into(),
         });
     }
+    let files = opened.transpose()?;
+    let every = checkpoint_cadence(ctl.checkpoint_every.or(built.spec.output.checkpoint_every), built);
+    drive_ranked(comm, built, opts, ctl, (dem, team), files, every)
+}
+
+/// The time loop of a run across ranks from wherever `built` stands (a new run, or one
+/// restored from a checkpoint) to its end, with rank 0's open output `files` and checkpoints
+/// every `every` steps (0: none but an interrupt's and, if there was one, the final one).
+pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
+    comm: &'c C,
+    built: &mut Built<D>,
+    opts: &RunOptions,
+    ctl: &RunControl,
+    (mut dem, team): (RankDem<D>, Option<RankTeam<'c, C>>),
+    mut files: Option<(Writers, Book)>,
+    every: u64,
+) -> Result<RunOutcome, RunError> {
+    let rank = comm.rank();
     let _scope = interrupt::RunScope::enter();
+    // the scene's own collider never steps here: its state, in the checkpoints, is the unprepared one
+    crate::collide::CollisionBackend::invalidate(&mut built.sim.collider);
     let (dt, gravity, froude) = (built.sim.dt, built.sim.gravity, built.sim.froude);
     let domain = built.sim.domain.clone();
     // the gas stepped on this rank's blocks; rank 0's outputs read a whole copy
@@ -209,15 +231,12 @@ pub fn run_ranked<const D: usize>(
         _ => None,
     };
     let start = Instant::now();
+    let wall0 = files.as_ref().map_or(0.0, |f| f.1.wall_before);
+    let wall = || wall0 + start.elapsed().as_secs_f64();
     let (mut status, mut message) = (RunStatus::Completed, None);
     while !finished(built) {
         if built.sim.step.is_multiple_of(INTERRUPT_EVERY) && agree(comm, interrupt::requested())? {
             status = RunStatus::Interrupted;
-            message = Some(format!(
-                "interrupted at t = {:.6} (step {}); a rank run writes no checkpoint: run it again",
-                built.sim.time(),
-                built.sim.step
-            ));
             break;
         }
         if let Some(g) = gas.as_mut() {
@@ -234,49 +253,98 @@ pub fn run_ranked<const D: usize>(
             }
         }
         if let Some(k) = landed_output(built) {
-            gather(comm, &dem, gas.as_mut(), built)?;
-            let mut failed = None;
-            if let Some(Ok((w, book))) = opened.as_mut() {
-                failed = write_record(&opts.out, built, w, book, k).err();
-            }
-            if let (Some(g), Some(whole)) = (gas.as_mut(), built.sim.gas.take()) {
-                g.whole = Some(whole);
-            }
+            let failed = at_rank_0(comm, &dem, gas.as_mut(), built, |built| match files.as_mut() {
+                Some((w, book)) => write_record(&opts.out, built, w, book, k).err(),
+                None => None,
+            })?;
             if agree(comm, failed.is_some())? {
                 return Err(failed.unwrap_or(CommError::Elsewhere { rank }.into()));
             }
         }
+        if every > 0 && built.sim.step.is_multiple_of(every) && !finished(built) {
+            checkpoint(&opts.out, comm, &dem, gas.as_mut(), built, ctl, files.as_mut(), wall(), "periodic")?;
+        }
+    }
+    if status == RunStatus::Interrupted {
+        message = Some(format!(
+            "interrupted at t = {:.6} (step {}); continue with `grainflow resume {} --ranks K` (or under mpirun), on \
+             any number of ranks",
+            built.sim.time(),
+            built.sim.step,
+            opts.out.display()
+        ));
+    }
+    // as in one process: a completed run leaves a final checkpoint whenever it has one at all
+    let had_checkpoint = agree(comm, rank == 0 && opts.out.join(crate::checkpoint::FILE).exists())?;
+    if status == RunStatus::Interrupted || (status == RunStatus::Completed && (every > 0 || had_checkpoint)) {
+        let reason = if status == RunStatus::Interrupted { "interrupted" } else { "final" };
+        checkpoint(&opts.out, comm, &dem, gas.as_mut(), built, ctl, files.as_mut(), wall(), reason)?;
     }
     // the final state on rank 0 (the others keep their built scene as it was, without the gas)
-    gather(comm, &dem, gas.as_mut(), built)?;
+    if let Some(g) = dem.gather(comm)? {
+        built.sim.grains = g;
+    }
+    if let Some(g) = gas.as_mut() {
+        built.sim.gas = g.gather()?;
+    }
     let mut outcome = RunOutcome {
         status,
         message,
         steps: built.sim.step,
         t_end: built.sim.time(),
-        wall_seconds: start.elapsed().as_secs_f64(),
+        wall_seconds: wall(),
         settling: None,
         ranks: comm.size(),
     };
-    if let Some(Ok((w, book))) = opened {
+    if let Some((w, book)) = files {
         close_outputs(&opts.out, built, w, &book, &mut outcome)?;
     }
     Ok(outcome)
 }
 
-/// The state now at rank 0, in `built`: every rank's owned grains in id order and, with the
-/// gas, the whole gas (to be handed back to `gas` after use).
-fn gather<C: Comm, const D: usize>(
+/// `f` on `built` holding, at rank 0, the state now: every rank's owned grains in id order
+/// and, with the gas, the whole gas, handed back to `gas` afterwards (on the other ranks `f`
+/// sees the built scene as it was).
+fn at_rank_0<C: Comm, const D: usize, R>(
     comm: &C,
     dem: &RankDem<D>,
     gas: Option<&mut RankGas<'_, C, D>>,
     built: &mut Built<D>,
-) -> Result<(), RunError> {
+    f: impl FnOnce(&mut Built<D>) -> R,
+) -> Result<R, RunError> {
     if let Some(g) = dem.gather(comm)? {
         built.sim.grains = g;
     }
-    if let Some(g) = gas {
-        built.sim.gas = g.gather()?;
+    let Some(g) = gas else { return Ok(f(built)) };
+    built.sim.gas = g.gather()?;
+    let r = f(built);
+    g.whole = built.sim.gas.take();
+    Ok(r)
+}
+
+/// Write `checkpoint.bin` from rank 0: the state gathered there and every grain's contact
+/// state keyed by id ([`RankDem::contact_records`]), so that the run resumes on any number of
+/// ranks. Every rank takes part and learns whether it was written.
+#[allow(clippy::too_many_arguments)]
+fn checkpoint<C: Comm, const D: usize>(
+    out: &std::path::Path,
+    comm: &C,
+    dem: &RankDem<D>,
+    gas: Option<&mut RankGas<'_, C, D>>,
+    built: &mut Built<D>,
+    ctl: &RunControl,
+    files: Option<&mut (Writers, Book)>,
+    wall: f64,
+    reason: &str,
+) -> Result<(), RunError> {
+    let records = dem.contact_records(comm)?;
+    let ranks = comm.size();
+    let failed = at_rank_0(comm, dem, gas, built, |built| match (files, &records) {
+        (Some((w, book)), Some(r)) => save_checkpoint(out, built, ctl, book, w, wall, reason, Some((ranks, r))).err(),
+        _ => None,
+    })?;
+    if agree(comm, failed.is_some())? {
+        return Err(failed.unwrap_or(CommError::Elsewhere { rank: comm.rank() }.into()));
     }
     Ok(())
 }
@@ -288,14 +356,16 @@ fn agree(comm: &impl Comm, flag: bool) -> Result<bool, CommError> {
 
 /// `grainflow run --ranks K`: `built` across `ranks` ranks run as threads of this process
 /// ([`LocalComm`](crate::comm::local::LocalComm)), the other ranks building the same resolved
-/// scene (from `base`). Returns rank 0's scene, holding the final state, and its outcome.
+/// scene (from `ctl.base_dir`). Returns rank 0's scene, holding the final state, and its
+/// outcome.
 pub fn run_on_threads<const D: usize>(
     built: Built<D>,
-    base: &std::path::Path,
     opts: &RunOptions,
+    ctl: &RunControl,
     ranks: usize,
 ) -> Result<(Built<D>, RunOutcome), RunError> {
     rank_contacts(&built)?;
+    let base = ctl.base_dir.as_path();
     let spec = built.spec.clone();
     let first = std::sync::Mutex::new(Some(built));
     let mut results = crate::comm::local::LocalComm::run(ranks, |comm| {
@@ -307,7 +377,7 @@ pub fn run_on_threads<const D: usize>(
             None => crate::scene::build::<D>(&spec, base).map_err(|e| RunError::NotAcrossRanks(e.to_string()))?,
         };
         let o = if rank == 0 { opts.clone() } else { RunOptions { progress: None, ..opts.clone() } };
-        let outcome = run_ranked(&comm, &mut b, &o)?;
+        let outcome = run_ranked(&comm, &mut b, &o, ctl)?;
         Ok::<_, RunError>((rank == 0).then_some((b, outcome)))
     });
     match results.remove(0)? {

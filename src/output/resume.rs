@@ -47,6 +47,9 @@ pub enum Resumed {
 pub struct Restored {
     pub(super) book: Book,
     pub(super) tracker: Option<Vec<u8>>,
+    /// A run across ranks: every grain's contact state keyed by id
+    /// (`comm::dem::RankDem::resume_from`).
+    pub(super) records: Option<Vec<u8>>,
 }
 
 /// Decode a checkpoint's body (`loaded`, already read and verified by [`checkpoint::read`]) into
@@ -89,6 +92,7 @@ pub fn restore<const D: usize>(built: &mut Built<D>, loaded: &checkpoint::Loaded
         None
     };
     built.sim.load_state(&mut d).map_err(bad)?;
+    let records = if h.ranks > 0 { Some(d.get::<Vec<u8>>().map_err(bad)?) } else { None };
     if d.remaining() != 0 {
         return Err(bad(DecodeError::Invalid(format!("{} bytes left over after the state", d.remaining()))));
     }
@@ -98,7 +102,7 @@ pub fn restore<const D: usize>(built: &mut Built<D>, loaded: &checkpoint::Loaded
             reason: format!("the state is at step {}, the header says {}", built.sim.step, h.step),
         }));
     }
-    Ok(Restored { book, tracker })
+    Ok(Restored { book, tracker, records })
 }
 
 fn check_book(b: &Book) -> Result<(), DecodeError> {
@@ -131,13 +135,40 @@ fn check_book(b: &Book) -> Result<(), DecodeError> {
 }
 
 /// Continue the run in `out` from its checkpoint (already read and checked by the caller with
-/// [`checkpoint::read`]); see the module docs.
+/// [`checkpoint::read`]); see the module docs. A checkpoint of a run across ranks is refused
+/// (it resumes across ranks: `output::ranked::resume_ranked`).
 pub fn resume<const D: usize>(
     opts: &RunOptions,
     loaded: &checkpoint::Loaded,
     checkpoint_every: Option<f64>,
 ) -> Result<(Built<D>, Resumed), ResumeError> {
-    let out = &opts.out;
+    if loaded.header.ranks > 0 {
+        return Err(CheckpointError::Mismatch(format!(
+            "{} is the checkpoint of a run across {} ranks: resume it across ranks (`grainflow resume {} --ranks K`, \
+             or under mpirun), on any number of them",
+            loaded.path.display(),
+            loaded.header.ranks,
+            opts.out.display()
+        ))
+        .into());
+    }
+    let (mut built, restored, base) = rebuild::<D>(&opts.out, loaded)?;
+    let (w, book) = match reopen(opts, &built, restored, loaded, checkpoint_every)? {
+        Reopened::Ready(files) => *files,
+        Reopened::AlreadyComplete { t_end, steps } => return Ok((built, Resumed::AlreadyComplete { t_end, steps })),
+    };
+    let ctl = RunControl { checkpoint_every: None, base_dir: base };
+    let outcome = crate::decomp::exec::install(|| drive(&mut built, opts, &ctl, w, book))?;
+    Ok((built, Resumed::Ran(outcome)))
+}
+
+/// The scene of the checkpoint in `out` rebuilt from `out/scene.toml` (which may differ from
+/// the checkpoint's only in `run.duration`) and the state restored into it; the scene's base
+/// directory.
+pub(super) fn rebuild<const D: usize>(
+    out: &Path,
+    loaded: &checkpoint::Loaded,
+) -> Result<(Built<D>, Restored, PathBuf), ResumeError> {
     let h = &loaded.header;
     let scene_path = out.join("scene.toml");
     let now_text = std::fs::read_to_string(&scene_path)
@@ -154,7 +185,34 @@ pub fn resume<const D: usize>(
         ))
         .into());
     }
-    let Restored { mut book, tracker } = restore(&mut built, loaded)?;
+    let restored = restore(&mut built, loaded)?;
+    Ok((built, restored, base))
+}
+
+/// What [`reopen`] found.
+pub(super) enum Reopened {
+    /// The output files cut back to the checkpoint and open for appending, and the book.
+    Ready(Box<(Writers, Book)>),
+    /// The checkpoint is at the end of the run and its summary is written.
+    AlreadyComplete {
+        /// The run's end time.
+        t_end: f64,
+        /// Its steps.
+        steps: u64,
+    },
+}
+
+/// The output files of `opts.out` against what the checkpoint saw, then cut back to it and
+/// opened for appending (the bubble log restored), unless the run is already complete.
+pub(super) fn reopen<const D: usize>(
+    opts: &RunOptions,
+    built: &Built<D>,
+    restored: Restored,
+    loaded: &checkpoint::Loaded,
+    checkpoint_every: Option<f64>,
+) -> Result<Reopened, ResumeError> {
+    let (out, h) = (&opts.out, &loaded.header);
+    let Restored { mut book, tracker, .. } = restored;
     // the files must hold at least what the checkpoint saw
     let series_path = out.join("series.csv");
     check_output(&series_path, book.series_len)?;
@@ -175,7 +233,7 @@ pub fn resume<const D: usize>(
         }
     }
     if built.derived.at_end(h.step, h.time, built.spec.run.output_every) && summary_complete(out) {
-        return Ok((built, Resumed::AlreadyComplete { t_end: h.time, steps: h.step }));
+        return Ok(Reopened::AlreadyComplete { t_end: h.time, steps: h.step });
     }
     // from here on the files change: a Ctrl-C stops the run cleanly instead of exiting
     super::interrupt::arm();
@@ -195,7 +253,7 @@ pub fn resume<const D: usize>(
         None => None,
     };
     if let Some(t) = checkpoint_every {
-        book.checkpoint_every_steps = checkpoint_cadence(Some(t), &built);
+        book.checkpoint_every_steps = checkpoint_cadence(Some(t), built);
     }
     let f =
         std::fs::OpenOptions::new().write(true).open(&series_path).map_err(|e| RunError::from_io(&series_path, e))?;
@@ -208,10 +266,7 @@ pub fn resume<const D: usize>(
     }
     let mut f = f;
     std::io::Seek::seek(&mut f, std::io::SeekFrom::End(0)).map_err(|e| RunError::from_io(&series_path, e))?;
-    let w = Writers { series_path, series: std::io::BufWriter::new(f), bubbles };
-    let ctl = RunControl { checkpoint_every: None, base_dir: base };
-    let outcome = crate::decomp::exec::install(|| drive(&mut built, opts, &ctl, w, book))?;
-    Ok((built, Resumed::Ran(outcome)))
+    Ok(Reopened::Ready(Box::new((Writers { series_path, series: std::io::BufWriter::new(f), bubbles }, book))))
 }
 
 /// `summary.json` is there and says the run completed.

@@ -168,6 +168,10 @@ impl RunError {
     }
 }
 
+/// Write `out/checkpoint.bin` of the state in `built` (and the driver's `book`): in a run
+/// across ranks, `ranked` holds the ranks and their contact records, which follow the
+/// simulation's state (`checkpoint::Header::ranks`).
+#[allow(clippy::too_many_arguments)]
 pub(super) fn save_checkpoint<const D: usize>(
     out: &Path,
     built: &Built<D>,
@@ -176,6 +180,7 @@ pub(super) fn save_checkpoint<const D: usize>(
     w: &mut Writers,
     wall: f64,
     reason: &str,
+    ranked: Option<(usize, &Vec<u8>)>,
 ) -> Result<u64, RunError> {
     w.flush()?;
     book.series_len = w.series.get_ref().metadata().map_err(|e| io_err(&w.series_path, e))?.len();
@@ -194,6 +199,9 @@ pub(super) fn save_checkpoint<const D: usize>(
         log.save_state(&mut e);
     }
     built.sim.save_state(&mut e);
+    if let Some((_, records)) = ranked {
+        e.put(records);
+    }
     let scene = toml::to_string_pretty(&built.spec)
         .map_err(|e| RunError::Io { path: out.display().to_string(), reason: e.to_string() })?;
     let base = std::fs::canonicalize(&ctl.base_dir).unwrap_or_else(|_| ctl.base_dir.clone());
@@ -207,6 +215,7 @@ pub(super) fn save_checkpoint<const D: usize>(
         total_steps: built.derived.steps,
         grains: built.sim.grains.len() as u64,
         reason: reason.into(),
+        ranks: ranked.map_or(0, |r| r.0 as u64),
     };
     checkpoint::write(out, &header, &e.buf).map_err(|e| io_err(&out.join(checkpoint::FILE), e))
 }
@@ -289,7 +298,7 @@ pub(super) fn drive<const D: usize>(
             (None, _) => built.sim.step.is_multiple_of(every.max(1)),
         };
         if every > 0 && due && !finished(built) {
-            save_checkpoint(out, built, ctl, &mut book, &mut w, wall(), "periodic")?;
+            save_checkpoint(out, built, ctl, &mut book, &mut w, wall(), "periodic", None)?;
         }
     }
     if let Some(b) = bar {
@@ -308,7 +317,7 @@ pub(super) fn drive<const D: usize>(
     let had_checkpoint = out.join(checkpoint::FILE).exists();
     if status == RunStatus::Interrupted || (status == RunStatus::Completed && (every > 0 || had_checkpoint)) {
         let reason = if status == RunStatus::Interrupted { "interrupted" } else { "final" };
-        save_checkpoint(out, built, ctl, &mut book, &mut w, wall(), reason)?;
+        save_checkpoint(out, built, ctl, &mut book, &mut w, wall(), reason, None)?;
     }
     let mut outcome = RunOutcome {
         status,

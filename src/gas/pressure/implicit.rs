@@ -27,9 +27,9 @@ pub struct Implicit<const D: usize> {
     tolerance: f64,
     max_iterations: usize,
     pcg: Pcg,
-    p_prev: Vec<f64>,
-    dt_prev: f64,
-    has_prev: bool,
+    pub(super) p_prev: Vec<f64>,
+    pub(super) dt_prev: f64,
+    pub(super) has_prev: bool,
     _dim: PhantomData<[(); D]>,
 }
 

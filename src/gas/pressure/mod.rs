@@ -292,6 +292,38 @@ pub(crate) fn conserve_on<const D: usize, T: crate::decomp::team::Team>(
 impl<const D: usize> PressureBackend<D> {
     /// Checkpoint: the backend's state carried between steps (only the implicit backend has
     /// any: its warm start; the direct factor and the explicit tendency are recomputed).
+    /// The node values the backend carries from step to step (the implicit warm start's
+    /// previous level; nothing for the others): with [`Self::warm_start_mut`] and
+    /// [`Self::copy_warm_scalars`], what a copy assembled from a team's nodes needs to step on
+    /// as this backend would (`gas::nodes`).
+    pub(crate) fn warm_start(&self) -> &[f64] {
+        match self {
+            #[cfg(feature = "implicit-cg")]
+            Self::Implicit(s) => &s.p_prev,
+            _ => &[],
+        }
+    }
+
+    /// [`Self::warm_start`], to be overwritten.
+    pub(crate) fn warm_start_mut(&mut self) -> &mut [f64] {
+        match self {
+            #[cfg(feature = "implicit-cg")]
+            Self::Implicit(s) => &mut s.p_prev,
+            _ => &mut [],
+        }
+    }
+
+    /// Take the warm start's numbers that are not per node (the last step's length, whether
+    /// there was one) from `other`, the same backend.
+    pub(crate) fn copy_warm_scalars(&mut self, other: &Self) {
+        #[cfg(feature = "implicit-cg")]
+        if let (Self::Implicit(a), Self::Implicit(b)) = (self, other) {
+            (a.dt_prev, a.has_prev) = (b.dt_prev, b.has_prev);
+        }
+        #[cfg(not(feature = "implicit-cg"))]
+        let _ = (self, other);
+    }
+
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
         e.put(&PressureSolver::<D>::name(self).to_string());
         match self {
