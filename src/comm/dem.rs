@@ -102,7 +102,8 @@ pub struct RankDem<const D: usize> {
     x: Exchange<D>,
     /// Message buffers: down, up, from below, from above.
     bufs: [Vec<u8>; 4],
-    stats: Vec<u8>,
+    /// The step's statistics: this rank's, and every rank's gathered with their ends.
+    stats: (Vec<u8>, Vec<u8>, Vec<usize>),
     traffic: DemTraffic,
     times: DemTimes,
     key: RankKey<D>,
@@ -163,7 +164,7 @@ impl<const D: usize> RankDem<D> {
             contacts,
             x: Exchange::default(),
             bufs: Default::default(),
-            stats: Vec::new(),
+            stats: Default::default(),
             traffic: DemTraffic::default(),
             times: DemTimes::default(),
             key,
@@ -317,13 +318,14 @@ impl<const D: usize> RankDem<D> {
             self.times.compute += t.elapsed().as_secs_f64();
         }
         // the step's verdicts and statistics, in rank order on every rank
-        self.stats.clear();
+        let (mine, all, ends) = &mut self.stats;
+        mine.clear();
         let bad = if m.probe.is_finite() { 0.0 } else { 1.0 };
-        put_f64s(&[contacts as f64, max_overlap, floor, bad], &mut self.stats);
-        let parts = comm.all_gather(&self.stats)?;
+        put_f64s(&[contacts as f64, max_overlap, floor, bad], mine);
+        comm.all_gather_into(mine, all, ends)?;
         let (mut all_contacts, mut all_overlap, mut all_floor, mut any_bad) = (0u64, 0.0f64, 0.0f64, false);
         let mut v = [0.0; 4];
-        for (from, p) in parts.iter().enumerate() {
+        for (from, p) in super::parts(all, ends).enumerate() {
             if !get_f64s(p, &mut v) {
                 return Err(CommError::Malformed { from, what: "step statistics" }.into());
             }

@@ -143,12 +143,22 @@ impl Comm for LocalComm {
         m.barrier.wait();
         Ok(out)
     }
-    fn all_gather(&self, bytes: &[u8]) -> Result<Vec<Vec<u8>>, CommError> {
+    fn all_gather_into(&self, bytes: &[u8], out: &mut Vec<u8>, ends: &mut Vec<usize>) -> Result<(), CommError> {
         let m = &self.meeting;
-        m.parts.lock().expect("no rank panics holding the slots")[self.rank] = bytes.to_vec();
+        {
+            // each rank's slot keeps its buffer from one call to the next
+            let mut parts = m.parts.lock().expect("no rank panics holding the slots");
+            parts[self.rank].clear();
+            parts[self.rank].extend_from_slice(bytes);
+        }
         m.barrier.wait();
-        let out = m.parts.lock().expect("no rank panics holding the slots").clone();
+        out.clear();
+        ends.clear();
+        for p in m.parts.lock().expect("no rank panics holding the slots").iter() {
+            out.extend_from_slice(p);
+            ends.push(out.len());
+        }
         m.barrier.wait();
-        Ok(out)
+        Ok(())
     }
 }

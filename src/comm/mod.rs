@@ -123,8 +123,23 @@ pub trait Comm {
     fn max(&self, x: f64) -> Result<f64, CommError>;
     /// Every rank's `bytes`, in rank order, at rank 0 (`None` on the others).
     fn gather(&self, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>>>, CommError>;
-    /// Every rank's `bytes`, in rank order, on every rank.
-    fn all_gather(&self, bytes: &[u8]) -> Result<Vec<Vec<u8>>, CommError>;
+    /// Every rank's `bytes`, in rank order, on every rank, into `out` (cleared first): rank
+    /// `r`'s part is `out[ends[r] - len..ends[r]]`, from the previous end (`ends` cleared and
+    /// filled with one end per rank). No allocation once the buffers have grown: the
+    /// collectives of a step (its statistics, the solver's sums) go through it.
+    fn all_gather_into(&self, bytes: &[u8], out: &mut Vec<u8>, ends: &mut Vec<usize>) -> Result<(), CommError>;
+    /// Every rank's `bytes`, in rank order, on every rank (allocating each part; see
+    /// [`Self::all_gather_into`]).
+    fn all_gather(&self, bytes: &[u8]) -> Result<Vec<Vec<u8>>, CommError> {
+        let (mut out, mut ends) = (Vec::new(), Vec::new());
+        self.all_gather_into(bytes, &mut out, &mut ends)?;
+        Ok(parts(&out, &ends).map(<[u8]>::to_vec).collect())
+    }
+}
+
+/// The parts of an [`Comm::all_gather_into`], in rank order.
+pub fn parts<'a>(out: &'a [u8], ends: &'a [usize]) -> impl Iterator<Item = &'a [u8]> + 'a {
+    ends.iter().scan(0, move |from, &end| Some(&out[std::mem::replace(from, end)..end]))
 }
 
 /// `values` as little-endian bytes, appended to `out`.
@@ -167,7 +182,11 @@ impl Comm for Single {
     fn gather(&self, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>>>, CommError> {
         Ok(Some(vec![bytes.to_vec()]))
     }
-    fn all_gather(&self, bytes: &[u8]) -> Result<Vec<Vec<u8>>, CommError> {
-        Ok(vec![bytes.to_vec()])
+    fn all_gather_into(&self, bytes: &[u8], out: &mut Vec<u8>, ends: &mut Vec<usize>) -> Result<(), CommError> {
+        out.clear();
+        out.extend_from_slice(bytes);
+        ends.clear();
+        ends.push(out.len());
+        Ok(())
     }
 }

@@ -12,13 +12,15 @@ use super::{Comm, CommError};
 /// The world communicator of an initialised MPI [`mpi::environment::Universe`].
 pub struct MpiComm {
     world: SimpleCommunicator,
+    /// The counts and displacements of the variable all-gather (grown once).
+    varcount: std::cell::RefCell<(Vec<i32>, Vec<i32>)>,
 }
 
 impl MpiComm {
     /// The world of `universe` (keep the universe alive while this is used: dropping it
     /// finalises MPI).
     pub fn new(universe: &mpi::environment::Universe) -> Self {
-        Self { world: universe.world() }
+        Self { world: universe.world(), varcount: Default::default() }
     }
 }
 
@@ -86,18 +88,23 @@ impl Comm for MpiComm {
         }
         Ok(Some(parts))
     }
-    fn all_gather(&self, bytes: &[u8]) -> Result<Vec<Vec<u8>>, CommError> {
+    fn all_gather_into(&self, bytes: &[u8], out: &mut Vec<u8>, ends: &mut Vec<usize>) -> Result<(), CommError> {
         let k = self.size();
         let mine = bytes.len() as i32;
-        let mut counts = vec![0i32; k];
+        let mut w = self.varcount.borrow_mut();
+        let (counts, displs) = &mut *w;
+        counts.resize(k, 0);
         self.world.all_gather_into(&mine, &mut counts[..]);
-        let displs: Vec<i32> = counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c))).collect();
-        let total = counts.iter().sum::<i32>() as usize;
-        let mut all = vec![0u8; total];
+        displs.clear();
+        displs.extend(counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c))));
+        out.clear();
+        out.resize(counts.iter().sum::<i32>() as usize, 0);
         {
-            let mut partition = mpi::datatype::PartitionMut::new(&mut all[..], &counts[..], &displs[..]);
+            let mut partition = mpi::datatype::PartitionMut::new(&mut out[..], &counts[..], &displs[..]);
             self.world.all_gather_varcount_into(bytes, &mut partition);
         }
-        Ok((0..k).map(|r| all[displs[r] as usize..(displs[r] + counts[r]) as usize].to_vec()).collect())
+        ends.clear();
+        ends.extend((0..k).map(|r| (displs[r] + counts[r]) as usize));
+        Ok(())
     }
 }

@@ -17,6 +17,8 @@ pub struct RankTeam<'c, C: Comm> {
     first: Vec<usize>,
     leaves: RefCell<Vec<f64>>,
     buf: RefCell<[Vec<u8>; 4]>,
+    /// The all-gathers' bytes and part ends (grown once).
+    gathered: RefCell<(Vec<u8>, Vec<usize>)>,
 }
 
 impl<'c, C: Comm> RankTeam<'c, C> {
@@ -27,7 +29,7 @@ impl<'c, C: Comm> RankTeam<'c, C> {
             return Err(CommError::TooFewBlocks { ranks: k, blocks });
         }
         let first = (0..=k).map(|r| r * blocks / k).collect();
-        Ok(Self { comm, first, leaves: RefCell::default(), buf: RefCell::default() })
+        Ok(Self { comm, first, leaves: RefCell::default(), buf: RefCell::default(), gathered: RefCell::default() })
     }
 
     /// The ranks of `comm` over blocks of work `weights[b]` (grains per block, say): each rank
@@ -49,7 +51,7 @@ impl<'c, C: Comm> RankTeam<'c, C> {
             }
         }
         first.push(blocks);
-        Ok(Self { comm, first, leaves: RefCell::default(), buf: RefCell::default() })
+        Ok(Self { comm, first, leaves: RefCell::default(), buf: RefCell::default(), gathered: RefCell::default() })
     }
 
     /// The blocks this rank owns.
@@ -114,22 +116,29 @@ fn lost(e: CommError) -> ! {
 }
 
 impl<C: Comm> RankTeam<'_, C> {
-    /// Every rank's `x`, in rank order.
-    fn everyone(&self, x: f64) -> Vec<f64> {
-        let mut mine = Vec::with_capacity(8);
-        put_f64s(&[x], &mut mine);
-        let parts = self.comm.all_gather(&mine).unwrap_or_else(|e| lost(e));
-        parts
-            .iter()
-            .enumerate()
-            .map(|(r, p)| {
-                let mut v = [0.0];
-                if !get_f64s(p, &mut v) {
-                    lost(CommError::Malformed { from: r, what: "a number of the wrong length" });
-                }
-                v[0]
-            })
-            .collect()
+    /// Rank `r`'s `x` (`Some(r)`), or the smallest over the ranks (`None`), every rank's
+    /// gathered in rank order.
+    fn everyone(&self, x: f64, of: Option<usize>) -> f64 {
+        let mut buf = self.buf.borrow_mut();
+        let mine = &mut buf[0];
+        mine.clear();
+        put_f64s(&[x], mine);
+        let mut g = self.gathered.borrow_mut();
+        let (all, ends) = &mut *g;
+        self.comm.all_gather_into(mine, all, ends).unwrap_or_else(|e| lost(e));
+        let mut least = f64::INFINITY;
+        for (r, p) in super::parts(all, ends).enumerate() {
+            let mut v = [0.0];
+            if !get_f64s(p, &mut v) {
+                lost(CommError::Malformed { from: r, what: "a number of the wrong length" });
+            }
+            match of {
+                Some(o) if o == r => return v[0],
+                Some(_) => {}
+                None => least = least.min(v[0]),
+            }
+        }
+        least
     }
 }
 
@@ -147,12 +156,12 @@ impl<C: Comm> Team for RankTeam<'_, C> {
     }
 
     fn min(&self, x: f64) -> f64 {
-        self.everyone(x).into_iter().fold(f64::INFINITY, f64::min)
+        self.everyone(x, None)
     }
 
     fn owners_value(&self, b: usize, x: f64) -> f64 {
         let owner = (0..self.comm.size()).find(|&r| self.owned_by(r).contains(&b)).expect("every block has an owner");
-        self.everyone(x)[owner]
+        self.everyone(x, Some(owner))
     }
 
     fn sums<S: Split, const N: usize>(
@@ -184,8 +193,10 @@ impl<C: Comm> Team for RankTeam<'_, C> {
         mine.clear();
         let own = self.owned();
         put_f64s(&per_block[own.start * stride..own.end * stride], mine);
-        let parts = self.comm.all_gather(mine).unwrap_or_else(|e| lost(e));
-        for (r, part) in parts.iter().enumerate() {
+        let mut g = self.gathered.borrow_mut();
+        let (all, ends) = &mut *g;
+        self.comm.all_gather_into(mine, all, ends).unwrap_or_else(|e| lost(e));
+        for (r, part) in super::parts(all, ends).enumerate() {
             let theirs = self.owned_by(r);
             if !get_f64s(part, &mut per_block[theirs.start * stride..theirs.end * stride]) {
                 lost(CommError::Malformed { from: r, what: "a block share of the wrong length" });
