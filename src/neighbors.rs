@@ -6,14 +6,31 @@
 use crate::domain::Domain;
 use crate::space::{Vector, stencil_len};
 
+/// How [`CellList`] puts a coordinate into a cell of side `ℓ = L / n` (`n` cells over the box
+/// length `L`): `⌊x / ℓ⌋` or `⌊x · (n / L)⌋`. Both are cell lists of that side, but the two
+/// quotients can differ in their last bit, and so put a grain lying on a cell face into
+/// different cells: the order of the grains, and so of the pairs and of a reordering by cell,
+/// depend on it. Each backend keeps the one its outputs were made with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Binning {
+    /// `⌊x / ℓ⌋` (the time-of-contact lists).
+    #[default]
+    Length,
+    /// `⌊x · (n / L)⌋`, one multiplication (the soft-sphere pair list).
+    Inverse,
+}
+
 /// Grains sorted into cells of side ≥ `cutoff`.
 #[derive(Clone, Debug)]
 pub struct CellList<const D: usize> {
     dims: [usize; D],
-    cell_len: [f64; D],
+    /// Per axis: the cell length `ℓ` ([`Binning::Length`]) or its inverse `n / L`
+    /// ([`Binning::Inverse`]).
+    bin: [f64; D],
+    binning: Binning,
     /// `start[c]..start[c+1]` indexes `order` for the grains in cell `c`.
     start: Vec<u32>,
-    /// Grain indices sorted by cell.
+    /// Grain indices sorted by cell (ascending within a cell: the sort is stable).
     order: Vec<u32>,
     cell_of: Vec<u32>,
     /// Linear offsets of the half stencil (self excluded), resolved per cell at query time.
@@ -31,7 +48,8 @@ impl<const D: usize> CellList<D> {
     pub fn new() -> Self {
         Self {
             dims: [1; D],
-            cell_len: [1.0; D],
+            bin: [1.0; D],
+            binning: Binning::Length,
             start: Vec::new(),
             order: Vec::new(),
             cell_of: Vec::new(),
@@ -39,8 +57,15 @@ impl<const D: usize> CellList<D> {
         }
     }
 
-    /// Sort `pos` into cells of side at least `cutoff`.
+    /// Sort `pos` into cells of side at least `cutoff` ([`Binning::Length`]).
     pub fn build(&mut self, domain: &Domain<D>, pos: &[Vector<D>], cutoff: f64) {
+        self.build_binned(domain, pos, cutoff, Binning::Length);
+    }
+
+    /// Sort `pos` into cells of side at least `cutoff`, binned by `binning`: a stable counting
+    /// sort, O(n + cells).
+    pub fn build_binned(&mut self, domain: &Domain<D>, pos: &[Vector<D>], cutoff: f64, binning: Binning) {
+        self.binning = binning;
         let mut ncell = 1usize;
         for d in 0..D {
             let mut n = ((domain.size[d] / cutoff).floor() as usize).max(1);
@@ -48,7 +73,10 @@ impl<const D: usize> CellList<D> {
                 n = 1;
             }
             self.dims[d] = n;
-            self.cell_len[d] = domain.size[d] / n as f64;
+            self.bin[d] = match binning {
+                Binning::Length => domain.size[d] / n as f64,
+                Binning::Inverse => n as f64 / domain.size[d],
+            };
             ncell *= n;
         }
         if self.half.is_empty() {
@@ -97,7 +125,11 @@ impl<const D: usize> CellList<D> {
     fn cell_coord(&self, x: &Vector<D>) -> [usize; D] {
         let mut c = [0usize; D];
         for d in 0..D {
-            let k = (x[d] / self.cell_len[d]).floor();
+            let k = match self.binning {
+                Binning::Length => x[d] / self.bin[d],
+                Binning::Inverse => x[d] * self.bin[d],
+            }
+            .floor();
             c[d] = (k.max(0.0) as usize).min(self.dims[d] - 1);
         }
         c
@@ -120,6 +152,43 @@ impl<const D: usize> CellList<D> {
     /// Grains in cell order (good memory locality for a later reordering).
     pub fn order(&self) -> &[u32] {
         &self.order
+    }
+
+    /// Call `f(cell)` with the grains of each cell of the `3^D` stencil around the cell of `x`
+    /// (that cell included), in the stencil's order (offsets `-1, 0, 1` on each axis, axis 0
+    /// fastest), each cell's grains ascending. An axis of one cell gives its offset 0 only; a
+    /// periodic axis wraps, a walled one ends. No cell is visited twice (a periodic axis has
+    /// one cell or at least three).
+    #[inline]
+    pub fn for_each_cell_around(&self, domain: &Domain<D>, x: &Vector<D>, mut f: impl FnMut(&[u32])) {
+        let ci = self.cell_coord(x);
+        'stencil: for s in 0..stencil_len::<D>() {
+            let mut nb = [0usize; D];
+            let mut t = s;
+            for d in 0..D {
+                let off = (t % 3) as i64 - 1;
+                t /= 3;
+                let nd = self.dims[d] as i64;
+                if nd == 1 {
+                    if off != 0 {
+                        continue 'stencil;
+                    }
+                    nb[d] = 0;
+                    continue;
+                }
+                let v = ci[d] as i64 + off;
+                nb[d] = if v < 0 || v >= nd {
+                    if !domain.periodic[d] {
+                        continue 'stencil;
+                    }
+                    v.rem_euclid(nd) as usize
+                } else {
+                    v as usize
+                };
+            }
+            let c = self.linear(&nb);
+            f(&self.order[self.start[c] as usize..self.start[c + 1] as usize]);
+        }
     }
 
     /// Call `f(i, j)` once for every unordered pair of grains in the same or adjacent cells.
@@ -322,7 +391,7 @@ use crate::persist::{DecodeError, Decoder, Encoder, check_csr, check_finite, che
 // checkpointed by the time-of-contact backend (the soft-sphere one keeps its own list)
 #[cfg_attr(not(feature = "time-of-contact"), allow(dead_code))]
 impl<const D: usize> CellList<D> {
-    crate::persist::persisted!(dims, cell_len, start, order, cell_of, half);
+    crate::persist::persisted!(dims, bin, start, order, cell_of, half);
 
     /// Checkpoint: the whole list (its order is used right after a rebuild).
     pub(crate) fn save_state(&self, e: &mut Encoder) {
@@ -346,7 +415,7 @@ impl<const D: usize> CellList<D> {
                 reason: format!("{:?} is no grid of cells", c.dims),
             })?;
         }
-        if c.cell_len.iter().any(|l| !(l.is_finite() && *l > 0.0)) {
+        if c.bin.iter().any(|l| !(l.is_finite() && *l > 0.0)) {
             return Err(DecodeError::Value {
                 what: "the cell list's cell lengths",
                 reason: "not all finite and > 0".into(),
@@ -368,6 +437,47 @@ impl<const D: usize> CellList<D> {
                 reason: "offsets outside -1..=1".into(),
             });
         }
+        Ok(())
+    }
+}
+
+// the soft-sphere pair list's cells, in the layout its checkpoints have always had
+#[cfg(feature = "soft-sphere")]
+impl<const D: usize> CellList<D> {
+    /// Checkpoint in the soft-sphere pair list's layout ([`Binning::Inverse`]): the dimensions
+    /// and the inverse cell lengths as lists (empty for a list never built), the offsets, the
+    /// grain order and each grain's cell (the stencil is not written).
+    pub(crate) fn save_inverse(&self, e: &mut Encoder) {
+        use crate::persist::Codec;
+        fn list<T: Codec>(v: &[T], e: &mut Encoder) {
+            v.len().encode(e);
+            v.iter().for_each(|x| x.encode(e));
+        }
+        let built = !self.start.is_empty();
+        list(if built { &self.dims[..] } else { &[] }, e);
+        list(if built { &self.bin[..] } else { &[] }, e);
+        self.start.encode(e);
+        self.order.encode(e);
+        self.cell_of.encode(e);
+    }
+
+    /// Restore what [`Self::save_inverse`] wrote. The soft-sphere list sorts its cells again
+    /// before every use of them, so only the shapes the types need are checked (a dimension and
+    /// an inverse length per axis, or none).
+    pub(crate) fn load_inverse(&mut self, d: &mut Decoder<'_>) -> Result<(), DecodeError> {
+        use crate::persist::Codec;
+        let dims: Vec<usize> = Codec::decode(d)?;
+        let bin: Vec<f64> = Codec::decode(d)?;
+        let (start, order, cell_of) = (Codec::decode(d)?, Codec::decode(d)?, Codec::decode(d)?);
+        let mut c = Self { binning: Binning::Inverse, start, order, cell_of, ..Self::new() };
+        if !(dims.is_empty() && bin.is_empty()) {
+            let (nd, nb) = (dims.len(), bin.len());
+            let what = "the soft-sphere cell list's dimensions";
+            c.dims = dims.try_into().map_err(|_| DecodeError::Length { what, found: nd, expected: D })?;
+            let what = "the soft-sphere cell list's inverse cell lengths";
+            c.bin = bin.try_into().map_err(|_| DecodeError::Length { what, found: nb, expected: D })?;
+        }
+        *self = c;
         Ok(())
     }
 }

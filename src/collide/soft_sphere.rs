@@ -432,7 +432,7 @@ impl<const D: usize> SoftSphere<D> {
         let reorder = force_reorder || self.list.builds.is_multiple_of(REORDER_EVERY);
         if reorder {
             self.perm.clear();
-            self.perm.extend_from_slice(&self.list.order);
+            self.perm.extend_from_slice(self.list.order());
             grains.permute(&self.perm, &mut self.permute_work);
             permute_into(&mut self.vpred, &self.perm, &mut self.scratch_vec);
             if fr {

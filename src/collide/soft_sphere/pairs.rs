@@ -2,8 +2,9 @@
 //! constants and tangential history, and a block partition for deterministic parallel force
 //! accumulation.
 //!
-//! * **Cells**: a counting sort of the grains into cells of side ≥ `2 r_max + skin`; the
-//!   resulting cell order is also the permutation used to reorder the grains for locality.
+//! * **Cells**: the grains sorted into cells of side ≥ `2 r_max + skin`
+//!   ([`crate::neighbors::CellList`], binned by [`Binning::Inverse`]); the resulting cell
+//!   order is also the permutation used to reorder the grains for locality.
 //! * **Pairs**: for grain `i`, every `j > i` in the `3^D` surrounding cells with
 //!   `|x_j − x_i| < r_i + r_j + skin` (minimum image), stored as `nbr[start[i]..start[i+1]]`.
 //!   Valid until some grain has moved `skin / 2` from where it was at the build.
@@ -17,17 +18,14 @@
 //!   grain is done in one fixed order whatever the number of threads.
 
 use crate::domain::Domain;
-use crate::space::{Vector, stencil_len};
+use crate::neighbors::{Binning, CellList};
+use crate::space::Vector;
 
 #[derive(Clone, Debug, Default)]
 pub struct PairList<const D: usize> {
     pub skin: f64,
-    dims: Vec<usize>,
-    inv_len: Vec<f64>,
-    cell_start: Vec<u32>,
-    /// Grains in cell order.
-    pub order: Vec<u32>,
-    cell_of: Vec<u32>,
+    /// The grains by cell ([`Binning::Inverse`]), sorted by [`Self::sort_cells`].
+    cells: CellList<D>,
     pub start: Vec<u32>,
     pub nbr: Vec<u32>,
     /// Per pair: its first grain (the row of `start`), derived from `start` (not saved).
@@ -122,67 +120,13 @@ impl<const D: usize> PairList<D> {
 
     /// Sort grains into cells of side ≥ `cutoff`; fills [`order`](Self::order).
     pub fn sort_cells(&mut self, domain: &Domain<D>, pos: &[Vector<D>], cutoff: f64) {
-        self.dims.clear();
-        self.inv_len.clear();
-        let mut ncell = 1usize;
-        for d in 0..D {
-            let mut n = ((domain.size[d] / cutoff).floor() as usize).max(1);
-            if domain.periodic[d] && n < 3 {
-                n = 1;
-            }
-            self.dims.push(n);
-            self.inv_len.push(n as f64 / domain.size[d]);
-            ncell *= n;
-        }
-        let n = pos.len();
-        self.cell_of.clear();
-        self.cell_start.clear();
-        self.cell_start.resize(ncell + 1, 0);
-        for x in pos {
-            let c = self.cell_index(x);
-            self.cell_of.push(c as u32);
-            self.cell_start[c + 1] += 1;
-        }
-        for c in 0..ncell {
-            self.cell_start[c + 1] += self.cell_start[c];
-        }
-        self.order.clear();
-        self.order.resize(n, 0);
-        // Stable counting sort, using cell_start[c] as a cursor, then shifting back.
-        for i in 0..n {
-            let c = self.cell_of[i] as usize;
-            let k = self.cell_start[c];
-            self.order[k as usize] = i as u32;
-            self.cell_start[c] += 1;
-        }
-        for c in (1..=ncell).rev() {
-            self.cell_start[c] = self.cell_start[c - 1];
-        }
-        self.cell_start[0] = 0;
+        self.cells.build_binned(domain, pos, cutoff, Binning::Inverse);
     }
 
-    #[inline(always)]
-    fn coord(&self, x: &Vector<D>) -> [usize; D] {
-        let mut c = [0usize; D];
-        for d in 0..D {
-            let k = (x[d] * self.inv_len[d]).floor();
-            c[d] = (k.max(0.0) as usize).min(self.dims[d] - 1);
-        }
-        c
-    }
-
-    #[inline(always)]
-    fn linear(&self, c: &[usize; D]) -> usize {
-        let mut idx = 0;
-        for d in (0..D).rev() {
-            idx = idx * self.dims[d] + c[d];
-        }
-        idx
-    }
-
-    #[inline(always)]
-    fn cell_index(&self, x: &Vector<D>) -> usize {
-        self.linear(&self.coord(x))
+    /// The grains in cell order (of the last [`Self::sort_cells`]): the permutation a
+    /// reordering for locality applies.
+    pub fn order(&self) -> &[u32] {
+        self.cells.order()
     }
 
     /// Save the non-zero tangential history keyed by grain ids (call before a rebuild).
@@ -311,38 +255,11 @@ impl<const D: usize> PairList<D> {
         part.damp.clear();
         part.walls.clear();
         let skin = self.skin;
-        // Offsets per axis: {-1, 0, 1}, or {0} when the axis has a single cell.
         for i in rows.clone() {
             let before = part.nbr.len();
             let xi = &pos[i];
             let ri = radius[i];
-            let ci = self.coord(xi);
-            'stencil: for s in 0..stencil_len::<D>() {
-                let mut nb = [0usize; D];
-                let mut t = s;
-                for d in 0..D {
-                    let off = (t % 3) as i64 - 1;
-                    t /= 3;
-                    let nd = self.dims[d] as i64;
-                    if nd == 1 {
-                        if off != 0 {
-                            continue 'stencil;
-                        }
-                        nb[d] = 0;
-                        continue;
-                    }
-                    let v = ci[d] as i64 + off;
-                    nb[d] = if v < 0 || v >= nd {
-                        if !domain.periodic[d] {
-                            continue 'stencil;
-                        }
-                        v.rem_euclid(nd) as usize
-                    } else {
-                        v as usize
-                    };
-                }
-                let c = self.linear(&nb);
-                let cell = &self.order[self.cell_start[c] as usize..self.cell_start[c + 1] as usize];
+            self.cells.for_each_cell_around(domain, xi, |cell| {
                 // a cell lists its grains in ascending order (a stable sort): the later ones
                 // are a tail
                 let later = cell.partition_point(|&j| j as usize <= i);
@@ -353,7 +270,7 @@ impl<const D: usize> PairList<D> {
                         part.nbr.push(j);
                     }
                 }
-            }
+            });
             part.len.push((part.nbr.len() - before) as u32);
         }
         let mut p = 0;
@@ -453,8 +370,9 @@ impl<const D: usize> PairList<D> {
 impl<const D: usize> PairList<D> {
     /// Checkpoint: the whole list, tangential history included.
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist, touch,
-            blocks, walls, wall_start, ref_pos, saved, builds);
+        crate::persist_fields!(save e, self; skin);
+        self.cells.save_inverse(e);
+        crate::persist_fields!(save e, self; start, nbr, damp, hist, touch, blocks, walls, wall_start, ref_pos, saved, builds);
     }
     /// Restore, checked against the scene's grain count (see [`crate::persist`]). The force
     /// kernels run unchecked and in parallel over blocks on the strength of these invariants,
@@ -468,8 +386,9 @@ impl<const D: usize> PairList<D> {
     ) -> Result<(), crate::persist::DecodeError> {
         let n = d.grains("the soft-sphere pair list")?;
         let mut l = Self::new(self.skin);
-        crate::persist_fields!(load d, l; skin, dims, inv_len, cell_start, order, cell_of, start, nbr, damp, hist, touch,
-            blocks, walls, wall_start, ref_pos, saved, builds);
+        crate::persist_fields!(load d, l; skin);
+        l.cells.load_inverse(d)?;
+        crate::persist_fields!(load d, l; start, nbr, damp, hist, touch, blocks, walls, wall_start, ref_pos, saved, builds);
         if l.skin.to_bits() != self.skin.to_bits() {
             return Err(crate::persist::DecodeError::Value {
                 what: "the soft-sphere skin",
