@@ -149,7 +149,7 @@
 //! - [`decomp`] cuts the box into blocks of lattice nodes and grains for the parallel stages;
 //! - [`timestep`] is the adaptive time step (`collisions.dt = "adaptive"`, `docs/model.md` §15);
 
-// Every public item is documented (`missing_docs`), but for `collide::soft_sphere` (see there).
+// Every public item is documented (`missing_docs`).
 pub mod checkpoint;
 pub mod collide;
 pub mod comm;

@@ -14,9 +14,7 @@ pub mod time_of_contact;
 #[cfg(feature = "time-of-contact")]
 pub use time_of_contact::{RestingConfig, RestingStats, SleepConfig, TimeOfContact};
 
-// its remaining undocumented items are left to the work on the soft-sphere kernels (issue 21)
 #[cfg(feature = "soft-sphere")]
-#[allow(missing_docs)]
 pub mod soft_sphere;
 #[cfg(feature = "soft-sphere")]
 pub use soft_sphere::{ContactLaw, Friction, SoftSphere, SoftSphereConfig, SoftSphereConfigError};

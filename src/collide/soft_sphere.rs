@@ -53,8 +53,9 @@
 //! Structure of arrays, a half Verlet list in CSR form over cell-sorted grains (the grains are
 //! reordered by cell with [`Grains::permute`] every few rebuilds), the per-pair dashpot
 //! prefactor cached at each rebuild, no allocation per step once the buffers have grown. With
-//! the `parallel` feature the force pass runs on blocks of grains (see [`pairs`]): even blocks
-//! concurrently, then odd blocks, each writing both grains of its pairs directly; the result is
+//! the `parallel` feature the force pass runs on blocks of grains (each pair ends in its own or
+//! the next block, `soft_sphere/pairs.rs`): even blocks concurrently, then odd blocks, each
+//! writing both grains of its pairs directly; the result is
 //! bit-identical for any number of threads. A step of one sub-step is two passes (two
 //! fork–joins): the first half-kick and drift run inside the even pass, the last half-kick
 //! inside the odd pass (`substep.rs`); frictional kernels keep a motion pass of their own.
@@ -63,7 +64,7 @@ mod blocks;
 mod config;
 mod kernel;
 pub mod law;
-pub mod pairs;
+pub(crate) mod pairs;
 pub mod spin;
 mod state;
 mod substep;
@@ -215,6 +216,7 @@ impl<const D: usize> SoftSphere<D> {
         })
     }
 
+    /// The configuration the backend was built with.
     pub fn config(&self) -> &SoftSphereConfig {
         &self.cfg
     }

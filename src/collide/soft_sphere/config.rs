@@ -11,7 +11,10 @@ pub enum ContactLaw {
     /// `F_n = k δ^{3/2} + α √(m* k) δ^{1/4} u`; `k` is then in force / length^{3/2}. The
     /// sub-step is sized by the contact time at impact speed `reference_speed` (faster impacts
     /// are shorter, as `u^{-1/5}`).
-    Hertz { reference_speed: f64 },
+    Hertz {
+        /// The impact speed `u₀` (l/τ) whose contact time sizes the sub-step.
+        reference_speed: f64,
+    },
 }
 
 /// Coulomb friction with a tangential spring.
@@ -37,6 +40,7 @@ pub struct SoftSphereConfig {
     pub stiffness: f64,
     /// Coefficient of normal restitution `r ∈ [0, 1]` of a binary collision.
     pub restitution: f64,
+    /// The normal law: (M21) or (M22) of `docs/model.md` §11.
     pub law: ContactLaw,
     /// `None`: smooth frictionless grains and walls (the paper's model).
     pub friction: Option<Friction>,
@@ -65,11 +69,22 @@ impl Default for SoftSphereConfig {
 /// A rejected [`SoftSphereConfig`].
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SoftSphereConfigError {
+    /// A parameter out of its range.
     #[error("soft_sphere.{field} = {value}: must be {expected}")]
-    Invalid { field: &'static str, value: f64, expected: &'static str },
+    Invalid {
+        /// The parameter's name.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        expected: &'static str,
+    },
     /// A feature the soft-sphere contacts do not carry across ranks yet.
     #[error("soft_sphere: {what} is not carried across ranks yet (run it in one process)")]
-    NotAcrossRanks { what: &'static str },
+    NotAcrossRanks {
+        /// The feature (friction, a periodic vertical axis).
+        what: &'static str,
+    },
 }
 
 /// Wall faces as `[axis][side]` (`side 0`: the wall at 0, `side 1`: the wall at `L`).

@@ -439,6 +439,7 @@ pub trait NormalLaw: Copy + Send + Sync + 'static {
 /// Output of [`NormalLaw::eval`].
 #[derive(Clone, Copy, Debug)]
 pub struct NormalForce {
+    /// The normal force `F_n` (repulsive positive): (M21) or (M22) of `docs/model.md` §11.
     pub force: f64,
     /// Stiffness scale: 1 (linear) or `√δ` (Hertz, Mindlin-like tangential stiffness).
     pub stiff: f64,

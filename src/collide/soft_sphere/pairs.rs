@@ -21,18 +21,28 @@ use crate::domain::Domain;
 use crate::neighbors::{Binning, CellList};
 use crate::space::Vector;
 
+/// The half Verlet list of the soft-sphere backend (see the module docs): the candidate pairs
+/// `i < j` with `|x_j − x_i| < r_i + r_j + skin` at the build, their per-pair state, the wall
+/// candidates and the block partition of the force pass.
 #[derive(Clone, Debug, Default)]
 pub struct PairList<const D: usize> {
+    /// The Verlet skin `s` added to `r_i + r_j` (a length, > 0).
     pub skin: f64,
     /// The grains by cell ([`Binning::Inverse`]), sorted by [`Self::sort_cells`].
     cells: CellList<D>,
+    /// Row offsets: the partners of grain `i` are `nbr[start[i]..start[i + 1]]`.
     pub start: Vec<u32>,
+    /// The partners `j > i` of every row, in the order the cells around `i` were searched
+    /// (the order the force pass sums them in).
     pub nbr: Vec<u32>,
     /// Per pair: its first grain (the row of `start`), derived from `start` (not saved).
     pub owner: Vec<u32>,
     /// Per pair: scratch of the force pass (the pairs its candidate test keeps; not saved).
     pub keep: Vec<u32>,
+    /// Per pair: the dashpot prefactor `c(θ) √(m* k)` of (M21)/(M22) (`docs/model.md` §11),
+    /// `γ = c √(m* k)` with `c` calibrated at the pair's sub-step `θ`.
     pub damp: Vec<f64>,
+    /// Per pair (with friction; empty without): the tangential spring elongation `ξ`.
     pub hist: Vec<Vector<D>>,
     /// Per pair: 1 if the pair was in contact at the last force pass (the linear law's edge
     /// treatment). Carried over a rebuild by looking each new pair up in the old list.
@@ -44,16 +54,20 @@ pub struct PairList<const D: usize> {
     old_nbr: Vec<u32>,
     old_touch: Vec<u8>,
     old_damp: Vec<f64>,
+    /// Block boundaries `b_0 = 0 < b_1 < … = n`: every pair whose first grain is in block
+    /// `k` has its second before `b_{k+2}` (even blocks, then odd ones, write disjoint grains).
     pub blocks: Vec<u32>,
     /// Grains within `skin` of a wall at the build, one entry `8 i + 2 axis + side` per grain
     /// and wall (ascending), and their split by block: `walls[wall_start[b]..wall_start[b+1]]`
     /// are the wall candidates of block `b`.
     pub walls: Vec<u32>,
+    /// Per block: where its wall candidates start in `walls` (one entry more than blocks).
     pub wall_start: Vec<u32>,
     ref_pos: Vec<Vector<D>>,
     saved: Vec<(u64, Vector<D>)>,
     /// Scratch of a build: the chunks' shares (not saved).
     parts: Vec<Part>,
+    /// Builds so far (the reordering schedule counts them).
     pub builds: u64,
 }
 
@@ -99,6 +113,7 @@ fn key(a: u32, b: u32) -> u64 {
 }
 
 impl<const D: usize> PairList<D> {
+    /// An empty list with the skin `skin`; built by [`Self::sort_cells`] and [`Self::build`].
     pub fn new(skin: f64) -> Self {
         Self { skin, ..Default::default() }
     }
@@ -112,10 +127,6 @@ impl<const D: usize> PairList<D> {
     /// Number of candidate pairs.
     pub fn len(&self) -> usize {
         self.nbr.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.nbr.is_empty()
     }
 
     /// Sort grains into cells of side ≥ `cutoff`; fills [`order`](Self::order).
