@@ -161,8 +161,6 @@ pub mod grains;
 pub mod neighbors;
 pub mod output;
 pub(crate) mod persist;
-#[cfg(feature = "soft-sphere")]
-pub(crate) use persist::persist_fields;
 pub mod rng;
 pub mod scene;
 pub mod sim;

@@ -420,14 +420,3 @@ macro_rules! codec_by_fields {
     )+};
 }
 pub(crate) use codec_by_fields;
-
-/// Write the named fields of `$s` (`save`) or read them back in the same order (`load`): the
-/// older two-list form, still used by the soft-sphere backend (`collide/soft_sphere/`); new code
-/// declares its list once with [`persisted!`].
-#[cfg(feature = "soft-sphere")]
-macro_rules! persist_fields {
-    (save $e:expr, $s:expr; $($f:ident),* $(,)?) => {{ $( $crate::persist::Codec::encode(&$s.$f, $e); )* }};
-    (load $d:expr, $s:expr; $($f:ident),* $(,)?) => {{ $( $s.$f = $crate::persist::Codec::decode($d)?; )* }};
-}
-#[cfg(feature = "soft-sphere")]
-pub(crate) use persist_fields;

@@ -29,7 +29,7 @@ pub struct PairList<const D: usize> {
     /// The Verlet skin `s` added to `r_i + r_j` (a length, > 0).
     pub skin: f64,
     /// The grains by cell ([`Binning::Inverse`]), sorted by [`Self::sort_cells`].
-    cells: CellList<D>,
+    cells: Cells<D>,
     /// Row offsets: the partners of grain `i` are `nbr[start[i]..start[i + 1]]`.
     pub start: Vec<u32>,
     /// The partners `j > i` of every row, in the order the cells around `i` were searched
@@ -69,6 +69,22 @@ pub struct PairList<const D: usize> {
     parts: Vec<Part>,
     /// Builds so far (the reordering schedule counts them).
     pub builds: u64,
+}
+
+/// The list's cells: a [`CellList`] binned by [`Binning::Inverse`], checkpointed in the layout
+/// the list has always written ([`CellList::save_inverse`]).
+#[derive(Clone, Debug, Default)]
+struct Cells<const D: usize>(CellList<D>);
+
+impl<const D: usize> crate::persist::Codec for Cells<D> {
+    fn encode(&self, e: &mut crate::persist::Encoder) {
+        self.0.save_inverse(e);
+    }
+    fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
+        let mut c = CellList::new();
+        c.load_inverse(d)?;
+        Ok(Self(c))
+    }
 }
 
 /// Grains per chunk of rows of a list build (the unit of its parallel work; fixed, so the
@@ -131,13 +147,13 @@ impl<const D: usize> PairList<D> {
 
     /// Sort grains into cells of side ≥ `cutoff`; fills [`order`](Self::order).
     pub fn sort_cells(&mut self, domain: &Domain<D>, pos: &[Vector<D>], cutoff: f64) {
-        self.cells.build_binned(domain, pos, cutoff, Binning::Inverse);
+        self.cells.0.build_binned(domain, pos, cutoff, Binning::Inverse);
     }
 
     /// The grains in cell order (of the last [`Self::sort_cells`]): the permutation a
     /// reordering for locality applies.
     pub fn order(&self) -> &[u32] {
-        self.cells.order()
+        self.cells.0.order()
     }
 
     /// Save the non-zero tangential history keyed by grain ids (call before a rebuild).
@@ -270,7 +286,7 @@ impl<const D: usize> PairList<D> {
             let before = part.nbr.len();
             let xi = &pos[i];
             let ri = radius[i];
-            self.cells.for_each_cell_around(domain, xi, |cell| {
+            self.cells.0.for_each_cell_around(domain, xi, |cell| {
                 // a cell lists its grains in ascending order (a stable sort): the later ones
                 // are a tail
                 let later = cell.partition_point(|&j| j as usize <= i);
@@ -379,11 +395,13 @@ impl<const D: usize> PairList<D> {
 }
 
 impl<const D: usize> PairList<D> {
+    crate::persist::persisted!(
+        skin, cells, start, nbr, damp, hist, touch, blocks, walls, wall_start, ref_pos, saved, builds
+    );
+
     /// Checkpoint: the whole list, tangential history included.
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; skin);
-        self.cells.save_inverse(e);
-        crate::persist_fields!(save e, self; start, nbr, damp, hist, touch, blocks, walls, wall_start, ref_pos, saved, builds);
+        self.save_fields(e);
     }
     /// Restore, checked against the scene's grain count (see [`crate::persist`]). The force
     /// kernels run unchecked and in parallel over blocks on the strength of these invariants,
@@ -397,9 +415,7 @@ impl<const D: usize> PairList<D> {
     ) -> Result<(), crate::persist::DecodeError> {
         let n = d.grains("the soft-sphere pair list")?;
         let mut l = Self::new(self.skin);
-        crate::persist_fields!(load d, l; skin);
-        l.cells.load_inverse(d)?;
-        crate::persist_fields!(load d, l; start, nbr, damp, hist, touch, blocks, walls, wall_start, ref_pos, saved, builds);
+        l.load_fields(d)?;
         if l.skin.to_bits() != self.skin.to_bits() {
             return Err(crate::persist::DecodeError::Value {
                 what: "the soft-sphere skin",

@@ -5,6 +5,27 @@ use super::{BlockOut, SoftSphere};
 use crate::grains::Grains;
 
 impl<const D: usize> SoftSphere<D> {
+    crate::persist::persisted!(
+        outs,
+        force,
+        vpred,
+        inv_mass,
+        torque,
+        omega,
+        wpred,
+        inv_inertia,
+        wall_hist,
+        wall_touch,
+        wall_damp,
+        ids,
+        ready,
+        min_mass,
+        max_radius,
+        wall_impulse,
+        wall_time,
+        reorders
+    );
+
     /// Checkpoint: the pair list (tangential history), the forces of the last sub-step (reused
     /// by the first half-kick), spins, wall history, the wall dashpots (Hertz: per contact),
     /// cached per-grain constants and counters.
@@ -12,8 +33,7 @@ impl<const D: usize> SoftSphere<D> {
     /// `perm` and `scratch_*` (overwritten before every use).
     pub(crate) fn save_state(&self, e: &mut crate::persist::Encoder) {
         self.list.save_state(e);
-        crate::persist_fields!(save e, self; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, wall_touch, wall_damp, ids,
-            ready, min_mass, max_radius, wall_impulse, wall_time, reorders);
+        self.save_fields(e);
     }
     /// Restore, checked against the scene's grain count (see [`crate::persist`]): the kernels
     /// read these arrays through raw pointers, so every length and every index of the list is
@@ -26,8 +46,7 @@ impl<const D: usize> SoftSphere<D> {
         let n = d.grains("the soft-sphere state")?;
         let mut s = self.clone();
         s.list.load_state(d)?;
-        crate::persist_fields!(load d, s; outs, force, vpred, inv_mass, torque, omega, wpred, inv_inertia, wall_hist, wall_touch, wall_damp, ids,
-            ready, min_mass, max_radius, wall_impulse, wall_time, reorders);
+        s.load_fields(d)?;
         let fr = s.friction_on();
         let per_grain = |what, len: usize, needed: bool| -> Result<(), DecodeError> {
             if needed || len != 0 { check_len(what, len, n) } else { Ok(()) }
@@ -92,15 +111,19 @@ impl<const D: usize> SoftSphere<D> {
     }
 }
 
+impl<const D: usize> BlockOut<D> {
+    crate::persist::persisted!(contacts, max_overlap, wall, far, probe);
+}
+
 impl<const D: usize> crate::persist::Codec for BlockOut<D> {
     fn encode(&self, e: &mut crate::persist::Encoder) {
-        crate::persist_fields!(save e, self; contacts, max_overlap, wall, far, probe);
+        self.save_fields(e);
         // the largest speed², no longer kept: its slot in the checkpoint format
         crate::persist::Codec::encode(&0.0f64, e);
     }
     fn decode(d: &mut crate::persist::Decoder<'_>) -> Result<Self, crate::persist::DecodeError> {
         let mut o = Self::default();
-        crate::persist_fields!(load d, o; contacts, max_overlap, wall, far, probe);
+        o.load_fields(d)?;
         let _vmax2: f64 = d.get()?;
         Ok(o)
     }
