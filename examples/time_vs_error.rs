@@ -143,14 +143,8 @@ fn run(scene: Scene, cfg: Cfg, bed: Option<&Grains<2>>) -> Result<Obs, String> {
     if cfg.collision == CONTACT_DYNAMICS {
         set.extend(["collisions.resting=contact_dynamics".to_string(), "collisions.sleep=true".to_string()]);
     }
-    let spec = scene::parse(&scene.text(), &set).map_err(|e| e.to_string())?;
-    let mut b = scene::build::<2>(&spec, Path::new(".")).map_err(|e| e.to_string())?;
+    let mut b = build_from(&scene.text(), &set, bed)?;
     let sim = &mut b.sim;
-    if let Some(bed) = bed {
-        sim.grains = bed.clone();
-        sim.grains.forget_collisions();
-        sim.collider.invalidate();
-    }
     let steps = (t_end / cfg.dt).round() as u64;
     let per_tau = (1.0 / cfg.dt).round() as u64;
     let every = (0.05 / cfg.dt).round().max(1.0) as u64;
@@ -195,6 +189,20 @@ fn run(scene: Scene, cfg: Cfg, bed: Option<&Grains<2>>) -> Result<Obs, String> {
         grains: sim.grains.len(),
         work,
     })
+}
+
+/// The 2D scene `text` with the overrides `set`, built, its grains replaced by `bed` when given
+/// (their collision history forgotten, the collider's lists invalidated): the common start of
+/// every run of the studies.
+fn build_from(text: &str, set: &[String], bed: Option<&Grains<2>>) -> Result<scene::Built<2>, String> {
+    let spec = scene::parse(text, set).map_err(|e| e.to_string())?;
+    let mut b = scene::build::<2>(&spec, Path::new(".")).map_err(|e| e.to_string())?;
+    if let Some(bed) = bed {
+        b.sim.grains = bed.clone();
+        b.sim.grains.forget_collisions();
+        b.sim.collider.invalidate();
+    }
+    Ok(b)
 }
 
 /// CPU time of the calling thread, in seconds (`/proc/thread-self/schedstat`, ns resolution):
@@ -250,12 +258,8 @@ fn run_bed(bed: &Grains<2>, dt: f64, backend: &str, resting: &str, rest: Rest) -
             set.push(format!("collisions.sleep_speed={v:e}"));
         }
     }
-    let spec = scene::parse(text, &set).expect("bed scene");
-    let mut b = scene::build::<2>(&spec, Path::new(".")).expect("bed");
+    let mut b = build_from(text, &set, Some(bed)).expect("bed scene");
     let sim = &mut b.sim;
-    sim.grains = bed.clone();
-    sim.grains.forget_collisions();
-    sim.collider.invalidate();
     let steps = (BED_T_END / dt).round() as u64;
     let (per_tau, every) = ((1.0 / dt).round() as u64, (0.05 / dt).round().max(1.0) as u64);
     let (mut acc, mut n_acc, mut collisions) = (0.0, 0usize, 0u64);
@@ -967,14 +971,8 @@ fn run_adaptive_case(
     if scene != AScene::DryPour {
         set.push(format!("gas.solver={pressure}"));
     }
-    let spec = scene::parse(&scene.text(), &set).map_err(|e| e.to_string())?;
-    let mut b = scene::build::<2>(&spec, Path::new(".")).map_err(|e| e.to_string())?;
+    let mut b = build_from(&scene.text(), &set, bed)?;
     let sim = &mut b.sim;
-    if let Some(bed) = bed {
-        sim.grains = bed.clone();
-        sim.grains.forget_collisions();
-        sim.collider.invalidate();
-    }
     let n = sim.grains.len() as f64;
     let z0 = sim.grains.pos.iter().map(|x| x[1]).sum::<f64>() / n;
     let (mut early, mut pressure_at, mut acc, mut n_acc, mut bub, mut n_bub) =
