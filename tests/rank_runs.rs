@@ -1,7 +1,9 @@
 //! `grainflow run --ranks K` (`output::ranked`): a dry soft-sphere pour through the slab faces
-//! leaves the same files on 1 and 3 ranks — `series.csv`, every VTK file, the frames and
-//! `summary.json` but for its wall times and rank count — and what a rank run cannot do yet is
-//! refused before anything is written (exit status 2, the key named).
+//! and the settler's bed under gas leave the same files on 1 and 3 ranks — `series.csv`, every
+//! VTK file, the frames, the bubble log and `summary.json` but for its wall times and rank count;
+//! a run checkpointed on 3 ranks and resumed on 2 leaves the files of the uninterrupted run; and
+//! what a rank run cannot do yet is refused before anything is written (exit status 2, the key
+//! named).
 
 mod common;
 
@@ -96,7 +98,7 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
             "collisions.friction",
         ),
         (pour.clone(), vec!["--ranks", "0"], "--ranks = 0"),
-        (pour.clone(), vec!["--ranks", "2", "--checkpoint-every", "0.5"], "--checkpoint-every"),
+        (pour.clone(), vec!["--ranks", "2", "--from", "elsewhere"], "--from"),
     ];
     for (k, (text, args, key)) in cases.iter().enumerate() {
         let scene = dir.join(format!("s{k}.toml"));
@@ -109,4 +111,149 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
         assert!(err.contains(key) && !err.contains("panicked"), "{args:?}: {err}");
         assert!(!out.join("series.csv").exists(), "{args:?}: nothing written");
     }
+}
+
+/// A small fluidized bed of soft spheres: 900 grains from the settler under a closed top, gas
+/// injected at the bottom row and removed at the top, the implicit pressure step with the
+/// block preconditioner on blocks of 64 nodes; outputs every 0.1 τ with VTK files and the
+/// bubble log.
+fn bed_under_gas() -> String {
+    let text = common::dem_ranks::dem_gas_bed()
+        .replace("duration = 1.0", "duration = 0.6")
+        .replace("output_every = 1.0", "output_every = 0.1");
+    format!("name = \"bed_ranks\"\n{text}\n[output]\nvtk = true\nbubbles = true\n")
+}
+
+fn run_ranks(scene: &std::path::Path, out: &std::path::Path, k: usize) -> serde_json::Value {
+    let (code, _, err) = grainflow(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--ranks",
+        &k.to_string(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "--ranks {k}: {err}");
+    serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn a_rank_run_under_gas_leaves_the_same_files_on_one_and_three_ranks() {
+    let dir = tempdir("rank_runs_gas");
+    let scene = dir.join("bed.toml");
+    std::fs::write(&scene, bed_under_gas()).unwrap();
+    let runs: Vec<_> = [1, 3].iter().map(|&k| (dir.join(format!("k{k}")), k)).collect();
+    for (out, k) in &runs {
+        let s = run_ranks(&scene, out, *k);
+        assert_eq!((s["ranks"].as_u64(), s["status"].as_str()), (Some(*k as u64), Some("completed")), "--ranks {k}");
+    }
+    let (a, b) = (files(&runs[0].0), files(&runs[1].0));
+    assert_eq!(a.iter().map(|f| &f.0).collect::<Vec<_>>(), b.iter().map(|f| &f.0).collect::<Vec<_>>());
+    // the grid's VTK pieces (P and the node fields rank 0 assembled) and the grains'
+    let grids = a.iter().filter(|f| f.0.starts_with("vtk/") && f.0.ends_with(".vti")).count();
+    assert_eq!(grids, 7, "a grid file per output: {:?}", a.iter().map(|f| &f.0).collect::<Vec<_>>());
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{name} differs between 1 and 3 ranks");
+    }
+    assert_eq!(summary(&runs[0].0), summary(&runs[1].0), "summary.json but for wall times and ranks");
+    // the gas acted: a pressure under the bed, the ledger closed, the pressure step iterated
+    let series = String::from_utf8(a.iter().find(|f| f.0 == "series.csv").unwrap().1.clone()).unwrap();
+    let header: Vec<&str> = series.lines().next().unwrap().trim_start_matches('#').split(',').collect();
+    let col = |name: &str| header.iter().position(|h| h.trim() == name).unwrap_or_else(|| panic!("{name}: {header:?}"));
+    let last: Vec<f64> = series.lines().last().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    assert!(last[col("pressure_max")] > 1e-3, "the injected gas raised the pressure: {series}");
+    assert!(last[col("pressure_iterations")] >= 1.0, "{series}");
+    assert!(last[col("gas_balance_residual")].abs() < 1e-9 * last[col("gas_injected")].max(1.0), "{series}");
+    // and a bubble formed, found in the solid fraction rank 0 assembled
+    assert!(last[col("bubbles")] >= 1.0, "{series}");
+    let log = String::from_utf8(a.iter().find(|f| f.0 == "bubbles.csv").unwrap().1.clone()).unwrap();
+    assert!(log.lines().count() > 1, "{log}");
+}
+
+#[test]
+fn a_gas_the_ranks_cannot_step_is_refused_before_anything_is_written() {
+    let dir = tempdir("rank_runs_gas_refused");
+    let bed = bed_under_gas();
+    let cases = [
+        (bed.replace("preconditioner = \"block_mic0\"", "preconditioner = \"mic0\""), "gas.preconditioner = \"mic0\""),
+        (bed.replace("solver = \"implicit\"", "solver = \"explicit\""), "gas.solver = \"explicit\""),
+        (bed.replace("block_nodes = 64", "block_nodes = 100000"), "gas.block_nodes = 100000"),
+    ];
+    for (k, (text, key)) in cases.iter().enumerate() {
+        let scene = dir.join(format!("s{k}.toml"));
+        std::fs::write(&scene, text).unwrap();
+        let out = dir.join(format!("out{k}"));
+        let (code, _, err) =
+            grainflow(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet", "--ranks", "2"]);
+        assert_eq!(code, 2, "{key}: {err}");
+        assert!(err.contains(key) && !err.contains("panicked"), "{key}: {err}");
+        assert!(!out.join("series.csv").exists(), "{key}: nothing written");
+    }
+}
+
+/// Every file of `dir` but the checkpoint (its header names the ranks that wrote it) and
+/// `summary.json`, with `summary.json` but for its volatile fields.
+fn run_files(dir: &std::path::Path) -> (Vec<(String, Vec<u8>)>, serde_json::Value) {
+    (files(dir).into_iter().filter(|f| f.0 != "checkpoint.bin").collect(), summary(dir))
+}
+
+#[test]
+fn a_rank_run_checkpointed_on_three_ranks_resumes_on_two_with_the_files_of_the_uninterrupted_run() {
+    let dir = tempdir("rank_runs_resume");
+    let scene = dir.join("bed.toml");
+    std::fs::write(&scene, bed_under_gas()).unwrap();
+    let half = dir.join("half.toml");
+    std::fs::write(&half, bed_under_gas().replace("duration = 0.6", "duration = 0.3")).unwrap();
+    // the whole run on one rank, checkpoints every 0.1 τ
+    let whole = dir.join("whole");
+    let args = |s: &std::path::Path, out: &std::path::Path, k: &str| {
+        let v = ["run", s.to_str().unwrap(), "--out", out.to_str().unwrap(), "--ranks", k, "--quiet"];
+        let mut v: Vec<String> = v.iter().map(|x| x.to_string()).collect();
+        v.extend(["--checkpoint-every".into(), "0.1".into()]);
+        v
+    };
+    let run = |a: Vec<String>| {
+        let a: Vec<&str> = a.iter().map(|x| x.as_str()).collect();
+        let (code, _, err) = grainflow(&a);
+        assert_eq!(code, 0, "{a:?}: {err}");
+    };
+    run(args(&scene, &whole, "1"));
+    // half of it on three ranks, extended and resumed on two
+    let split = dir.join("split");
+    run(args(&half, &split, "3"));
+    let text = std::fs::read_to_string(split.join("scene.toml")).unwrap();
+    std::fs::write(split.join("scene.toml"), text.replace("duration = 0.3", "duration = 0.6")).unwrap();
+    let (code, _, err) = grainflow(&["resume", split.to_str().unwrap(), "--ranks", "2", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let (a, mut sa) = run_files(&whole);
+    let (b, sb) = run_files(&split);
+    // a resume rebuilds the scene without settling it: its summary has no record of the
+    // settled bed (as a one-process resume's)
+    assert!(sa["bed"].is_object() && sb["bed"].is_null(), "{sa} {sb}");
+    sa.as_object_mut().unwrap().remove("bed");
+    assert_eq!(a.iter().map(|f| &f.0).collect::<Vec<_>>(), b.iter().map(|f| &f.0).collect::<Vec<_>>());
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{name}: the resumed run differs from the uninterrupted one");
+    }
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    let differ: Vec<_> = keys(&sa).into_iter().filter(|k| sa[k] != sb[k]).collect();
+    assert!(differ.is_empty() && keys(&sa) == keys(&sb), "summary.json differs at {differ:?}: {sa} against {sb}");
+    assert!(a.iter().filter(|f| f.0.starts_with("vtk/grid_")).count() >= 7, "the grid's files after the resume");
+    // a rank run's checkpoint does not resume in one process, and a one-process one not on ranks
+    let (code, _, err) = grainflow(&["resume", split.to_str().unwrap(), "--quiet"]);
+    assert!(code == 2 && err.contains("--ranks") && !err.contains("panicked"), "{code}: {err}");
+    let one = dir.join("one");
+    let (code, _, err) = grainflow(&[
+        "run",
+        half.to_str().unwrap(),
+        "--out",
+        one.to_str().unwrap(),
+        "--quiet",
+        "--checkpoint-every",
+        "0.1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = grainflow(&["resume", one.to_str().unwrap(), "--ranks", "2", "--quiet"]);
+    assert!(code == 2 && err.contains("one-process") && !err.contains("panicked"), "{code}: {err}");
 }

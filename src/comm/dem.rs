@@ -79,6 +79,20 @@ impl<const D: usize> RankKey<D> {
     }
 }
 
+/// Grains per block of `gas`'s lattice decomposition, each grain counted in the block that
+/// owns the lattice cell of its `key` height: the weights [`super::RankTeam::try_balanced`]
+/// shares the blocks by (the same on every rank for the same state).
+pub fn block_weights<const D: usize>(gas: &crate::gas::Gas<D>, grains: &Grains<D>, key: &RankKey<D>) -> Vec<u64> {
+    let (blocks, cell) = (gas.slabs(), gas.grid().lattice());
+    let top = gas.grid().cells()[D - 1] - 1;
+    let mut weights = vec![0u64; blocks.len()];
+    for i in 0..grains.len() {
+        let j = ((key.height(grains, i) / cell).max(0.0) as usize).min(top);
+        weights[blocks.block_of_layer(j)] += 1;
+    }
+    weights
+}
+
 /// One rank's share of a soft-sphere run.
 #[derive(Clone, Debug)]
 pub struct RankDem<const D: usize> {
@@ -88,12 +102,16 @@ pub struct RankDem<const D: usize> {
     x: Exchange<D>,
     /// Message buffers: down, up, from below, from above.
     bufs: [Vec<u8>; 4],
-    stats: Vec<u8>,
+    /// The step's statistics: this rank's, and every rank's gathered with their ends.
+    stats: (Vec<u8>, Vec<u8>, Vec<usize>),
     traffic: DemTraffic,
     times: DemTimes,
     key: RankKey<D>,
     /// The ghosts' reach from each face, in key heights.
     range: f64,
+    /// Every grain's contact state from a checkpoint ([`Self::resume_from`]), for the first
+    /// build in place of the initial force pass.
+    resumed: Option<Vec<u8>>,
 }
 
 /// Numbers per ghost in a refresh: position, velocity, predicted velocity.
@@ -146,12 +164,34 @@ impl<const D: usize> RankDem<D> {
             contacts,
             x: Exchange::default(),
             bufs: Default::default(),
-            stats: Vec::new(),
+            stats: Default::default(),
             traffic: DemTraffic::default(),
             times: DemTimes::default(),
             key,
             range: reach.max(min_range),
+            resumed: None,
         })
+    }
+
+    /// Every owned grain's contact state (its predicted velocity, its last contact force, its
+    /// wall state and its row, keyed by ids: [`TwoSided::pack`]) gathered at rank 0, in rank
+    /// order (`None` elsewhere): between two steps, with the grains, all a checkpoint needs to
+    /// continue on any number of ranks.
+    pub fn contact_records(&self, comm: &impl Comm) -> Result<Option<Vec<u8>>, CommError> {
+        let mut mine = Vec::new();
+        if self.contacts.is_built() {
+            for i in 0..self.local.owned {
+                self.contacts.pack(&self.local.grains, i, &mut mine);
+            }
+        }
+        Ok(comm.gather(&mine)?.map(|parts| parts.concat()))
+    }
+
+    /// Continue from a checkpoint: `records` are [`Self::contact_records`] of the state this
+    /// share was made from (every grain's, the same on every rank). The first step builds the
+    /// rows from them instead of starting from rest.
+    pub fn resume_from(&mut self, records: Vec<u8>) {
+        self.resumed = Some(records);
     }
 
     /// The owned grains' accelerations from the gas (eq. 17) after its step on this rank's
@@ -177,10 +217,26 @@ impl<const D: usize> RankDem<D> {
         Ok(self.refresh(comm)?)
     }
 
-    /// The rows at the initial state and its contact forces, for the first half-kick.
+    /// The rows at the initial state and its contact forces, for the first half-kick; after
+    /// [`Self::resume_from`], the rows with the checkpoint's contact state and forces.
     fn start(&mut self, comm: &impl Comm, domain: &Domain<D>, dt: f64) -> Result<(), RankDemError> {
         let (_, h) = self.contacts.substeps(dt);
         self.contacts.set_substep(&self.local.grains, h);
+        if let Some(records) = self.resumed.take() {
+            // every grain is in its slab (the share was scattered by key): no migration, the
+            // owned grains' states found by id among all the records
+            self.contacts.hold(&self.local.grains);
+            if !self.contacts.arrive(&records) {
+                return Err(CommError::Malformed { from: comm.rank(), what: "a checkpoint's contact states" }.into());
+            }
+            let key = self.key;
+            let key = |g: &Grains<D>, i: usize| key.height(g, i);
+            exchange::ghosts(comm, &self.slabs, &mut self.local, self.range, &key, &mut self.x)?;
+            self.contacts.build(&self.local.grains, self.local.owned, domain);
+            self.traffic.builds += 1;
+            self.refresh(comm)?;
+            return Ok(());
+        }
         self.contacts.predict_at_rest(&self.local.grains);
         self.build(comm, domain)?;
         self.refresh(comm)?;
@@ -262,13 +318,14 @@ impl<const D: usize> RankDem<D> {
             self.times.compute += t.elapsed().as_secs_f64();
         }
         // the step's verdicts and statistics, in rank order on every rank
-        self.stats.clear();
+        let (mine, all, ends) = &mut self.stats;
+        mine.clear();
         let bad = if m.probe.is_finite() { 0.0 } else { 1.0 };
-        put_f64s(&[contacts as f64, max_overlap, floor, bad], &mut self.stats);
-        let parts = comm.all_gather(&self.stats)?;
+        put_f64s(&[contacts as f64, max_overlap, floor, bad], mine);
+        comm.all_gather_into(mine, all, ends)?;
         let (mut all_contacts, mut all_overlap, mut all_floor, mut any_bad) = (0u64, 0.0f64, 0.0f64, false);
         let mut v = [0.0; 4];
-        for (from, p) in parts.iter().enumerate() {
+        for (from, p) in super::parts(all, ends).enumerate() {
             if !get_f64s(p, &mut v) {
                 return Err(CommError::Malformed { from, what: "step statistics" }.into());
             }
