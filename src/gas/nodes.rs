@@ -36,7 +36,7 @@ macro_rules! node_fields {
 
 impl<const D: usize> Gas<D> {
     /// Append the values of nodes `nodes` to `out`: each field in turn over the nodes, a vector
-    /// field's coordinates node after node ([`node_numbers`] per node in all).
+    /// field's coordinates node after node (the same numbers per node for every node).
     pub fn put_nodes(&self, nodes: Range<usize>, out: &mut Vec<f64>) {
         macro_rules! scalar {
             ($f:expr) => {

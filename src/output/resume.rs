@@ -48,7 +48,8 @@ pub struct Restored {
     pub(super) book: Book,
     pub(super) tracker: Option<Vec<u8>>,
     /// A run across ranks: every grain's contact state keyed by id
-    /// (`comm::dem::RankDem::resume_from`).
+    /// (`comm::dem::RankDem::resume_from`; the ranks run soft spheres only).
+    #[cfg_attr(not(feature = "soft-sphere"), allow(dead_code))]
     pub(super) records: Option<Vec<u8>>,
 }
 
