@@ -50,19 +50,8 @@ fn a_rank_run_leaves_the_same_files_on_one_and_three_ranks() {
     let mut runs = Vec::new();
     for k in [1, 3] {
         let out = dir.join(format!("k{k}"));
-        let (code, _, err) = grainflow(&[
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--ranks",
-            &k.to_string(),
-            "--quiet",
-        ]);
-        assert_eq!(code, 0, "--ranks {k}: {err}");
-        let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-        assert_eq!((s["ranks"].as_u64(), s["status"].as_str()), (Some(k), Some("completed")), "--ranks {k}");
+        let s = run_ranks(&scene, &out, k);
+        assert_eq!((s["ranks"].as_u64(), s["status"].as_str()), (Some(k as u64), Some("completed")), "--ranks {k}");
         runs.push(out);
     }
     let (a, b) = (files(&runs[0]), files(&runs[1]));
