@@ -27,10 +27,10 @@ use crate::collide::{Collider, SoftSphereConfig};
 use crate::comm::dem::{RankDem, RankDemError, RankKey, block_weights};
 use crate::comm::{Comm, CommError, RankSlabs, RankTeam};
 use crate::domain::Domain;
-use crate::gas::Gas;
 use crate::gas::halo::Locator;
+use crate::gas::{Gas, GasConfig, SolverConfig};
 use crate::scene::Built;
-use crate::scene::spec::{GasSpec, PreconditionerKind, Solver};
+use crate::scene::spec::{GasSpec, Solver};
 use std::time::Instant;
 
 /// Steps between two agreements on an interrupt request.
@@ -54,8 +54,10 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<SoftSphereConfi
     if cfg.friction.is_some() {
         return refuse("collisions.friction: friction is not carried across ranks yet".into());
     }
-    if let Some(why) = built.spec.gas.as_ref().and_then(|g| gas_refusal(g, sim.grains.is_empty())) {
-        return refuse(why);
+    if let (Some(spec), Some(gas)) = (&built.spec.gas, &sim.gas) {
+        if let Some(why) = gas_refusal(spec, gas.config(), sim.grains.is_empty()) {
+            return refuse(why);
+        }
     }
     if sim.clock.is_some() {
         return refuse(
@@ -65,16 +67,19 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<SoftSphereConfi
     Ok(cfg)
 }
 
-/// Why the scene's gas cannot be stepped on ranks: the pressure step is distributed for the
-/// implicit backend with a preconditioner that acts block by block (`docs/model.md` §16.3),
-/// and takes it on any number of ranks, one included, so that the files do not depend on it.
-fn gas_refusal(gas: &GasSpec, grainless: bool) -> Option<String> {
+/// Why the scene's gas (`spec`, resolved into `cfg`) cannot be stepped on ranks: the pressure
+/// step is distributed for the implicit backend with a preconditioner that acts block by block
+/// (`Preconditioner::blocked`, `docs/model.md` §16.3), and takes it on any number of ranks, one
+/// included, so that the files do not depend on it.
+fn gas_refusal(spec: &GasSpec, cfg: &GasConfig, grainless: bool) -> Option<String> {
     if grainless {
         return Some("grains.count = 0: a gas-only scene runs in one process".into());
     }
+    if matches!(cfg.solver, SolverConfig::Implicit { preconditioner, .. } if preconditioner.blocked()) {
+        return None;
+    }
     let blocked = "\"block_mic0\" or \"jacobi\"";
-    match (gas.solver, gas.preconditioner) {
-        (Solver::Implicit, PreconditionerKind::BlockMic0 | PreconditionerKind::Jacobi) => None,
+    match (spec.solver, spec.preconditioner) {
         (Solver::Implicit, p) => Some(format!(
             "gas.preconditioner = \"{p}\": across ranks the pressure step needs a preconditioner that acts block by \
              block, {blocked}"

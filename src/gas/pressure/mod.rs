@@ -61,6 +61,15 @@ pub enum Preconditioner {
     BlockMic0,
 }
 
+impl Preconditioner {
+    /// True if the preconditioner acts block by block (Jacobi and block MIC(0)), so that the
+    /// blocks can be owned by different ranks.
+    #[cfg_attr(not(any(feature = "implicit-cg", feature = "soft-sphere")), allow(dead_code))]
+    pub(crate) fn blocked(self) -> bool {
+        matches!(self, Preconditioner::Jacobi | Preconditioner::BlockMic0)
+    }
+}
+
 /// What a backend did during one step.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PressureStats {

@@ -44,11 +44,6 @@ impl Preconditioner {
             Preconditioner::Mic0Relaxed(w) => Some(w),
         }
     }
-
-    /// True if the preconditioner acts block by block (Jacobi and block MIC(0)).
-    fn blocked(self) -> bool {
-        matches!(self, Preconditioner::Jacobi | Preconditioner::BlockMic0)
-    }
 }
 
 /// Outcome of one PCG solve.
