@@ -222,20 +222,10 @@ impl<const D: usize> RankDem<D> {
     fn start(&mut self, comm: &impl Comm, domain: &Domain<D>, dt: f64) -> Result<(), RankDemError> {
         let (_, h) = self.contacts.substeps(dt);
         self.contacts.set_substep(&self.local.grains, h);
-        if let Some(records) = self.resumed.take() {
-            // every grain is in its slab (the share was scattered by key): no migration, the
-            // owned grains' states found by id among all the records
-            self.contacts.hold(&self.local.grains);
-            if !self.contacts.arrive(&records) {
-                return Err(CommError::Malformed { from: comm.rank(), what: "a checkpoint's contact states" }.into());
-            }
-            let key = self.key;
-            let key = |g: &Grains<D>, i: usize| key.height(g, i);
-            exchange::ghosts(comm, &self.slabs, &mut self.local, self.range, &key, &mut self.x)?;
-            self.contacts.build(&self.local.grains, self.local.owned, domain);
-            self.traffic.builds += 1;
-            self.refresh(comm)?;
-            return Ok(());
+        if self.resumed.is_some() {
+            // the build takes the owned grains' states from the records
+            self.build(comm, domain)?;
+            return Ok(self.refresh(comm)?);
         }
         self.contacts.predict_at_rest(&self.local.grains);
         self.build(comm, domain)?;
@@ -376,6 +366,12 @@ impl<const D: usize> RankDem<D> {
         for (bytes, from) in [(&*from_below, rank.wrapping_sub(1)), (&*from_above, rank + 1)] {
             if !self.contacts.arrive(bytes) {
                 return Err(CommError::Malformed { from, what: "a contact state" }.into());
+            }
+        }
+        // after a resume: every grain's state from the checkpoint, found by id
+        if let Some(records) = self.resumed.take() {
+            if !self.contacts.arrive(&records) {
+                return Err(CommError::Malformed { from: rank, what: "a checkpoint's contact states" }.into());
             }
         }
         let ghosts = exchange::ghosts(comm, &self.slabs, &mut self.local, self.range, &key, &mut self.x)?;
