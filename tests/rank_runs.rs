@@ -50,7 +50,7 @@ fn a_rank_run_leaves_the_same_files_on_one_and_three_ranks() {
     let mut runs = Vec::new();
     for k in [1, 3] {
         let out = dir.join(format!("k{k}"));
-        let s = run_ranks(&scene, &out, k);
+        let s = run_ranks(&scene, &out, k, &[]);
         assert_eq!((s["ranks"].as_u64(), s["status"].as_str()), (Some(k as u64), Some("completed")), "--ranks {k}");
         runs.push(out);
     }
@@ -113,17 +113,13 @@ fn bed_under_gas() -> String {
     format!("name = \"bed_ranks\"\n{text}\n[output]\nvtk = true\nbubbles = true\n")
 }
 
-fn run_ranks(scene: &std::path::Path, out: &std::path::Path, k: usize) -> serde_json::Value {
-    let (code, _, err) = grainflow(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--ranks",
-        &k.to_string(),
-        "--quiet",
-    ]);
-    assert_eq!(code, 0, "--ranks {k}: {err}");
+/// `grainflow run SCENE --out OUT --ranks K --quiet EXTRA…`, required to succeed: its summary.
+fn run_ranks(scene: &std::path::Path, out: &std::path::Path, k: usize, extra: &[&str]) -> serde_json::Value {
+    let k_text = k.to_string();
+    let mut args = vec!["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--ranks", &k_text, "--quiet"];
+    args.extend_from_slice(extra);
+    let (code, _, err) = grainflow(&args);
+    assert_eq!(code, 0, "--ranks {k} {extra:?}: {err}");
     serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
 }
 
@@ -134,7 +130,7 @@ fn a_rank_run_under_gas_leaves_the_same_files_on_one_and_three_ranks() {
     std::fs::write(&scene, bed_under_gas()).unwrap();
     let runs: Vec<_> = [1, 3].iter().map(|&k| (dir.join(format!("k{k}")), k)).collect();
     for (out, k) in &runs {
-        let s = run_ranks(&scene, out, *k);
+        let s = run_ranks(&scene, out, *k, &[]);
         assert_eq!((s["ranks"].as_u64(), s["status"].as_str()), (Some(*k as u64), Some("completed")), "--ranks {k}");
     }
     let (a, b) = (files(&runs[0].0), files(&runs[1].0));
@@ -196,21 +192,11 @@ fn a_rank_run_checkpointed_on_three_ranks_resumes_on_two_with_the_files_of_the_u
     std::fs::write(&half, bed_under_gas().replace("duration = 0.6", "duration = 0.3")).unwrap();
     // the whole run on one rank, checkpoints every 0.1 τ
     let whole = dir.join("whole");
-    let args = |s: &std::path::Path, out: &std::path::Path, k: &str| {
-        let v = ["run", s.to_str().unwrap(), "--out", out.to_str().unwrap(), "--ranks", k, "--quiet"];
-        let mut v: Vec<String> = v.iter().map(|x| x.to_string()).collect();
-        v.extend(["--checkpoint-every".into(), "0.1".into()]);
-        v
-    };
-    let run = |a: Vec<String>| {
-        let a: Vec<&str> = a.iter().map(|x| x.as_str()).collect();
-        let (code, _, err) = grainflow(&a);
-        assert_eq!(code, 0, "{a:?}: {err}");
-    };
-    run(args(&scene, &whole, "1"));
+    let every = ["--checkpoint-every", "0.1"];
+    run_ranks(&scene, &whole, 1, &every);
     // half of it on three ranks, extended and resumed on two
     let split = dir.join("split");
-    run(args(&half, &split, "3"));
+    run_ranks(&half, &split, 3, &every);
     let text = std::fs::read_to_string(split.join("scene.toml")).unwrap();
     std::fs::write(split.join("scene.toml"), text.replace("duration = 0.3", "duration = 0.6")).unwrap();
     let (code, _, err) = grainflow(&["resume", split.to_str().unwrap(), "--ranks", "2", "--quiet"]);
