@@ -15,6 +15,7 @@
 
 pub mod colour;
 mod impact;
+pub mod ranked;
 pub mod resting;
 pub mod search;
 pub mod sleep;
@@ -115,10 +116,41 @@ pub struct TimeOfContact<const D: usize> {
 /// contact and step (`docs/model.md` §8, §9), so a fixed cap refuses a deep enough bed at rest:
 /// the 2D fluidized bed (240 layers of its smallest grains in its box), settled at a larger
 /// settling step, crossed 200 per contact at its 52nd step over 16 slabs.
-fn collision_cap_per_contact<const D: usize>(grains: &Grains<D>, domain: &Domain<D>) -> u64 {
+pub(crate) fn collision_cap_per_contact<const D: usize>(grains: &Grains<D>, domain: &Domain<D>) -> u64 {
     let d_min = 2.0 * grains.radius.iter().copied().fold(f64::INFINITY, f64::min);
     let layers = if d_min > 0.0 && d_min.is_finite() { (domain.size[D - 1] / d_min).ceil() } else { 0.0 };
     (4.0 * layers).clamp(200.0, 1e6) as u64
+}
+
+/// The free flight (M18) of one grain on its parabola: `x ← x + v Δt + ½ (a − g ẑ) Δt²`,
+/// `v ← v + (a − g ẑ) Δt`, the position wrapped on the periodic axes.
+fn flight<const D: usize>(
+    domain: &Domain<D>,
+    gravity: f64,
+    dt: f64,
+) -> impl Fn(&mut Vector<D>, &mut Vector<D>, &Vector<D>) + Sync + '_ {
+    let mut g = Vector::<D>::zeros();
+    g[D - 1] = -gravity;
+    let h = 0.5 * dt * dt;
+    move |x: &mut Vector<D>, v: &mut Vector<D>, a: &Vector<D>| {
+        let acc = a + g;
+        *x += *v * dt + acc * h;
+        *v += acc * dt;
+        domain.wrap(x);
+    }
+}
+
+/// The free flight (M18) of the first `n` grains, over the fixed grain chunks (each grain's
+/// flight is its own): every grain in one process, the owned ones across ranks.
+pub(crate) fn fly_first<const D: usize>(grains: &mut Grains<D>, n: usize, domain: &Domain<D>, gravity: f64, dt: f64) {
+    let fly = flight(domain, gravity, dt);
+    let accel = &grains.accel[..n];
+    let data = (&mut grains.pos[..n], &mut grains.vel[..n]);
+    exec::for_each_chunk(n, GRAIN_CHUNK, data, &|c, (pos, vel): Flight<'_, D>| {
+        for ((x, v), a) in pos.iter_mut().zip(vel.iter_mut()).zip(&accel[c * GRAIN_CHUNK..]) {
+            fly(x, v, a);
+        }
+    });
 }
 
 impl<const D: usize> TimeOfContact<D> {
@@ -217,6 +249,11 @@ impl<const D: usize> TimeOfContact<D> {
         }
     }
 
+    /// Whether grains may sleep ([`Self::with_sleep`]).
+    pub fn sleeps(&self) -> bool {
+        self.sleep.is_some()
+    }
+
     /// True if grain `i` (storage order) sleeps.
     pub fn is_asleep(&self, i: usize) -> bool {
         self.sleep.as_ref().is_some_and(|s| i < s.asleep.len() && s.is_asleep(i))
@@ -239,33 +276,16 @@ impl<const D: usize> TimeOfContact<D> {
     }
 
     fn free_flight(grains: &mut Grains<D>, domain: &Domain<D>, gravity: f64, dt: f64, sleep: Option<&Sleep>) {
-        let mut g = Vector::<D>::zeros();
-        g[D - 1] = -gravity;
-        let h = 0.5 * dt * dt;
-        let fly = |x: &mut Vector<D>, v: &mut Vector<D>, a: &Vector<D>| {
-            let acc = a + g;
-            *x += *v * dt + acc * h;
-            *v += acc * dt;
-            domain.wrap(x);
-        };
         match sleep {
             // sleepers do not move: only the awake grains fly
             Some(s) => {
+                let fly = flight(domain, gravity, dt);
                 for &i in s.awake() {
                     let i = i as usize;
                     fly(&mut grains.pos[i], &mut grains.vel[i], &grains.accel[i]);
                 }
             }
-            // every grain, over the fixed grain chunks (each grain's flight is its own)
-            None => {
-                let accel = &grains.accel;
-                let data = (&mut grains.pos[..], &mut grains.vel[..]);
-                exec::for_each_chunk(accel.len(), GRAIN_CHUNK, data, &|c, (pos, vel): Flight<'_, D>| {
-                    for ((x, v), a) in pos.iter_mut().zip(vel.iter_mut()).zip(&accel[c * GRAIN_CHUNK..]) {
-                        fly(x, v, a);
-                    }
-                });
-            }
+            None => fly_first(grains, grains.len(), domain, gravity, dt),
         }
     }
 

@@ -9,6 +9,7 @@
 //! refreshes the ghosts' positions, velocities and predicted velocities. A grain that migrates
 //! takes its contact state along (its row, its walls, its predicted velocity).
 
+pub use super::grains::{DemTimes, DemTraffic, RankError as RankDemError, RankKey, block_weights};
 use super::exchange::{self, Exchange, Local};
 use super::{Comm, CommError, RankSlabs, get_f64s, put_f64s};
 use crate::collide::soft_sphere::two_sided::TwoSided;
@@ -18,80 +19,6 @@ use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::space::Vector;
 use std::time::Instant;
-
-/// Why a step across ranks stopped.
-#[derive(Debug, thiserror::Error)]
-pub enum RankDemError {
-    /// The exchanges refused or failed.
-    #[error(transparent)]
-    Comm(#[from] CommError),
-    /// The collisions refused the step (an overlap over the limit, a non-finite state).
-    #[error(transparent)]
-    Collision(#[from] CollisionError),
-    /// The configuration is not one the ranks run.
-    #[error(transparent)]
-    Config(#[from] SoftSphereConfigError),
-}
-
-/// What the exchanges of the steps so far moved, as seen by this rank.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct DemTraffic {
-    /// Row builds (each a migration and a ghost exchange).
-    pub builds: u64,
-    /// Grains this rank sent away by migration.
-    pub migrants: u64,
-    /// Ghosts this rank sent at the last build (down and up).
-    pub ghosts_sent: [usize; 2],
-    /// Bytes sent by the ghost refreshes of every sub-step.
-    pub refresh_bytes: u64,
-    /// Bytes sent by the builds (grain records and contact states).
-    pub build_bytes: u64,
-}
-
-/// Where this rank's time went, in seconds: the steps in all, and the computation in them (the
-/// force and motion passes and the row builds); the rest is the exchanges and the waits for
-/// the other ranks.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct DemTimes {
-    /// Wall time inside [`RankDem::step`].
-    pub steps: f64,
-    /// Of which computing.
-    pub compute: f64,
-}
-
-/// Where the slabs look for a grain (`comm::exchange::Key`).
-#[derive(Clone, Copy, Debug)]
-pub enum RankKey<const D: usize> {
-    /// Its centre's height: a dry run.
-    Centre,
-    /// The height of its halo point (eq. 13): with the gas, the ranks own the lattice cells the
-    /// grains deposit into (`docs/model.md` §16).
-    Halo(crate::gas::halo::Locator<D>),
-}
-
-impl<const D: usize> RankKey<D> {
-    /// The key height of grain slot `i`.
-    pub fn height(&self, g: &Grains<D>, i: usize) -> f64 {
-        match self {
-            RankKey::Centre => g.pos[i][D - 1],
-            RankKey::Halo(l) => l.halo_point(&g.pos[i], g.radius[i])[D - 1],
-        }
-    }
-}
-
-/// Grains per block of `gas`'s lattice decomposition, each grain counted in the block that
-/// owns the lattice cell of its `key` height: the weights [`super::RankTeam::try_balanced`]
-/// shares the blocks by (the same on every rank for the same state).
-pub fn block_weights<const D: usize>(gas: &crate::gas::Gas<D>, grains: &Grains<D>, key: &RankKey<D>) -> Vec<u64> {
-    let (blocks, cell) = (gas.slabs(), gas.grid().lattice());
-    let top = gas.grid().cells()[D - 1] - 1;
-    let mut weights = vec![0u64; blocks.len()];
-    for i in 0..grains.len() {
-        let j = ((key.height(grains, i) / cell).max(0.0) as usize).min(top);
-        weights[blocks.block_of_layer(j)] += 1;
-    }
-    weights
-}
 
 /// One rank's share of a soft-sphere run.
 #[derive(Clone, Debug)]

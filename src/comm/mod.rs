@@ -18,15 +18,20 @@
 //! as threads of one process, for tests and studies without an MPI library) and, with the `mpi`
 //! feature, `mpi::MpiComm` (one rank per MPI process, `mpirun -n K`).
 
+#[cfg(any(feature = "soft-sphere", feature = "time-of-contact"))]
+pub mod collider;
 #[cfg(feature = "soft-sphere")]
 pub mod dem;
 pub mod exchange;
+pub mod grains;
 pub mod local;
 #[cfg(feature = "mpi")]
 pub mod mpi;
 pub mod record;
 pub mod slabs;
 pub mod team;
+#[cfg(feature = "time-of-contact")]
+pub mod toc;
 
 pub use slabs::RankSlabs;
 pub use team::RankTeam;

@@ -3,7 +3,7 @@
 //! feature), it is split over the MPI processes. Either way rank 0 writes the run's files.
 
 use super::{Failure, input};
-#[cfg(feature = "soft-sphere")]
+#[cfg(any(feature = "soft-sphere", feature = "time-of-contact"))]
 use super::{report, resumed, run_failure, warn};
 use grainflow::output::checkpoint::Loaded;
 use grainflow::output::{self, RunControl, RunOptions};
@@ -75,21 +75,21 @@ pub fn resume(opts: RunOptions, loaded: &Loaded, checkpoint_every: Option<f64>, 
     }
 }
 
-#[cfg(not(feature = "soft-sphere"))]
+#[cfg(not(any(feature = "soft-sphere", feature = "time-of-contact")))]
 fn run_dim<const D: usize>(_: SceneSpec, _: RunOptions, _: RunControl, _: Launch) -> Result<(), Failure> {
     Err(Failure::Input(
         "--ranks: a run across ranks needs the soft-sphere backend, not compiled into this grainflow".into(),
     ))
 }
 
-#[cfg(not(feature = "soft-sphere"))]
+#[cfg(not(any(feature = "soft-sphere", feature = "time-of-contact")))]
 fn resume_dim<const D: usize>(_: RunOptions, _: &Loaded, _: Option<f64>, _: Launch) -> Result<(), Failure> {
     Err(Failure::Input(
         "--ranks: a run across ranks needs the soft-sphere backend, not compiled into this grainflow".into(),
     ))
 }
 
-#[cfg(feature = "soft-sphere")]
+#[cfg(any(feature = "soft-sphere", feature = "time-of-contact"))]
 fn run_dim<const D: usize>(spec: SceneSpec, opts: RunOptions, ctl: RunControl, launch: Launch) -> Result<(), Failure> {
     match launch {
         Launch::Threads(k) => {
@@ -106,7 +106,7 @@ fn run_dim<const D: usize>(spec: SceneSpec, opts: RunOptions, ctl: RunControl, l
     }
 }
 
-#[cfg(feature = "soft-sphere")]
+#[cfg(any(feature = "soft-sphere", feature = "time-of-contact"))]
 fn resume_dim<const D: usize>(
     opts: RunOptions,
     loaded: &Loaded,
@@ -122,7 +122,7 @@ fn resume_dim<const D: usize>(
     }
 }
 
-#[cfg(all(feature = "mpi", feature = "soft-sphere"))]
+#[cfg(all(feature = "mpi", any(feature = "soft-sphere", feature = "time-of-contact")))]
 fn run_mpi<const D: usize>(spec: SceneSpec, opts: RunOptions, ctl: RunControl) -> Result<(), Failure> {
     use grainflow::comm::Comm;
     let universe = mpi::initialize().ok_or_else(|| Failure::Io("MPI could not be initialised".into()))?;
@@ -138,7 +138,7 @@ fn run_mpi<const D: usize>(spec: SceneSpec, opts: RunOptions, ctl: RunControl) -
     if rank == 0 { report(&opts, &built.sim, &outcome) } else { Ok(()) }
 }
 
-#[cfg(all(feature = "mpi", feature = "soft-sphere"))]
+#[cfg(all(feature = "mpi", any(feature = "soft-sphere", feature = "time-of-contact")))]
 fn resume_mpi<const D: usize>(opts: RunOptions, loaded: &Loaded, checkpoint_every: Option<f64>) -> Result<(), Failure> {
     use grainflow::comm::Comm;
     let universe = mpi::initialize().ok_or_else(|| Failure::Io("MPI could not be initialised".into()))?;
@@ -155,12 +155,12 @@ fn resume_mpi<const D: usize>(opts: RunOptions, loaded: &Loaded, checkpoint_ever
     }
 }
 
-#[cfg(all(not(feature = "mpi"), feature = "soft-sphere"))]
+#[cfg(all(not(feature = "mpi"), any(feature = "soft-sphere", feature = "time-of-contact")))]
 fn run_mpi<const D: usize>(_: SceneSpec, _: RunOptions, _: RunControl) -> Result<(), Failure> {
     unreachable!("launch() asks for MPI only in a build with the mpi feature")
 }
 
-#[cfg(all(not(feature = "mpi"), feature = "soft-sphere"))]
+#[cfg(all(not(feature = "mpi"), any(feature = "soft-sphere", feature = "time-of-contact")))]
 fn resume_mpi<const D: usize>(_: RunOptions, _: &Loaded, _: Option<f64>) -> Result<(), Failure> {
     unreachable!("launch() asks for MPI only in a build with the mpi feature")
 }

@@ -12,7 +12,7 @@ pub mod interrupt;
 mod outcome;
 pub mod plot;
 mod progress;
-#[cfg(feature = "soft-sphere")]
+#[cfg(any(feature = "soft-sphere", feature = "time-of-contact"))]
 pub mod ranked;
 mod records;
 pub mod resume;

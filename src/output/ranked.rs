@@ -23,8 +23,15 @@ use super::run::{
     landed_output, open_outputs, save_checkpoint, write_record,
 };
 use crate::checkpoint::Book;
-use crate::collide::{Collider, SoftSphereConfig};
-use crate::comm::dem::{RankDem, RankDemError, RankKey, block_weights};
+use crate::collide::Collider;
+#[cfg(feature = "soft-sphere")]
+use crate::collide::SoftSphereConfig;
+use crate::comm::collider::RankCollider;
+#[cfg(feature = "soft-sphere")]
+use crate::comm::dem::RankDem;
+use crate::comm::grains::{RankError, RankKey, block_weights};
+#[cfg(feature = "time-of-contact")]
+use crate::comm::toc::{RankToc, TocRankConfig, unit_planes};
 use crate::comm::{Comm, CommError, RankSlabs, RankTeam};
 use crate::domain::Domain;
 use crate::gas::halo::Locator;
@@ -36,24 +43,58 @@ use std::time::Instant;
 /// Steps between two agreements on an interrupt request.
 const INTERRUPT_EVERY: u64 = 64;
 
+/// The collision backend a run across ranks steps its grains with.
+#[derive(Clone, Copy, Debug)]
+pub enum RankBackend {
+    /// Soft spheres without friction ([`RankDem`]).
+    #[cfg(feature = "soft-sphere")]
+    SoftSphere(SoftSphereConfig),
+    /// Time of contact under the paper's rules alone ([`RankToc`]).
+    #[cfg(feature = "time-of-contact")]
+    TimeOfContact(TocRankConfig),
+}
+
 /// The contacts `built` runs with across ranks, or why it cannot run across ranks (the key and
 /// what is allowed).
-pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<SoftSphereConfig, RunError> {
+pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<RankBackend, RunError> {
     let refuse = |why: String| Err(RunError::NotAcrossRanks(why));
     let sim = &built.sim;
     #[allow(unreachable_patterns)]
-    let cfg = match &sim.collider {
-        Collider::SoftSphere(s) => *s.config(),
+    let backend = match &sim.collider {
+        #[cfg(feature = "soft-sphere")]
+        Collider::SoftSphere(s) => {
+            let cfg = *s.config();
+            if cfg.friction.is_some() {
+                return refuse("collisions.friction: friction is not carried across ranks yet".into());
+            }
+            RankBackend::SoftSphere(cfg)
+        }
+        #[cfg(feature = "time-of-contact")]
+        Collider::TimeOfContact(t) => {
+            if t.resting().is_some() {
+                return refuse(
+                    "collisions.resting = \"contact_dynamics\": across ranks the time-of-contact backend carries \
+                     resting contacts by collisions only (collisions.resting = \"collisions\")"
+                        .into(),
+                );
+            }
+            if t.sleeps() {
+                return refuse(
+                    "collisions.sleep = true: sleeping grains are not carried across ranks yet (collisions.sleep = \
+                     false)"
+                        .into(),
+                );
+            }
+            let skin = t.verlet().skin;
+            RankBackend::TimeOfContact(TocRankConfig { restitution: t.restitution, skin, overlap_limit: t.overlap_limit })
+        }
         other => {
             return refuse(format!(
-                "collisions.backend = \"{}\": only \"soft_sphere\" runs across ranks yet",
+                "collisions.backend = \"{}\": only \"soft_sphere\" and \"time_of_contact\" run across ranks",
                 crate::collide::CollisionBackend::name(other)
             ));
         }
     };
-    if cfg.friction.is_some() {
-        return refuse("collisions.friction: friction is not carried across ranks yet".into());
-    }
     if let (Some(spec), Some(gas)) = (&built.spec.gas, &sim.gas) {
         if let Some(why) = gas_refusal(spec, gas.config(), sim.grains.is_empty()) {
             return refuse(why);
@@ -64,7 +105,7 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<SoftSphereConfi
             "collisions.dt = \"adaptive\": a rank run takes a fixed dt (give collisions.dt a number)".into(),
         );
     }
-    Ok(cfg)
+    Ok(backend)
 }
 
 /// Why the scene's gas (`spec`, resolved into `cfg`) cannot be stepped on ranks: the pressure
@@ -107,7 +148,7 @@ impl<C: Comm, const D: usize> RankGas<'_, C, D> {
     fn step(
         &mut self,
         comm: &C,
-        dem: &mut RankDem<D>,
+        dem: &mut RankCollider<D>,
         domain: &Domain<D>,
         (t, dt, froude): (f64, f64, f64),
     ) -> Result<Result<(), String>, RunError> {
@@ -134,11 +175,12 @@ impl<C: Comm, const D: usize> RankGas<'_, C, D> {
 }
 
 /// The message of a step that stopped the run as unstable, or the failure that ends it.
-fn stopped(e: RankDemError) -> Result<String, RunError> {
+fn stopped(e: RankError) -> Result<String, RunError> {
     match e {
-        RankDemError::Collision(e) => Ok(e.to_string()),
-        RankDemError::Comm(CommError::Elsewhere { .. }) => Ok("another rank found a non-finite state".into()),
-        RankDemError::Comm(e) => Err(e.into()),
+        RankError::Collision(e) => Ok(e.to_string()),
+        RankError::Comm(CommError::Elsewhere { .. }) => Ok("another rank found a non-finite state".into()),
+        RankError::Comm(e) => Err(e.into()),
+        #[allow(unreachable_patterns)]
         e => Err(RunError::NotAcrossRanks(e.to_string())),
     }
 }
@@ -146,38 +188,81 @@ fn stopped(e: RankDemError) -> Result<String, RunError> {
 /// This rank's share of the grains and, with the gas, of the lattice: dry, slabs of equal
 /// grain counts; with the gas, the lattice's blocks shared by their grains and the grains
 /// owned by the rank whose blocks hold their halo cell (eq. 13), the ghosts reaching a lattice
-/// cell and a skin beyond the faces.
+/// cell and a skin beyond the faces. The time of contact sweeps over slabs that are the units
+/// the ranks own runs of: the blocks with the gas, dry layers of whole lengths at least a
+/// contact's reach thick.
 fn decompose<'c, C: Comm, const D: usize>(
     comm: &'c C,
     sim: &crate::sim::Simulation<D>,
-    cfg: SoftSphereConfig,
-) -> Result<(RankDem<D>, Option<RankTeam<'c, C>>), RunError> {
-    let not_across = |e: RankDemError| match e {
-        RankDemError::Comm(e) => RunError::Comm(e),
+    backend: RankBackend,
+) -> Result<(RankCollider<D>, Option<RankTeam<'c, C>>), RunError> {
+    #[cfg(feature = "soft-sphere")]
+    let not_across = |e: RankError| match e {
+        RankError::Comm(e) => RunError::Comm(e),
         e => RunError::NotAcrossRanks(e.to_string()),
     };
     let height = sim.domain.size[D - 1];
     let Some(gas) = &sim.gas else {
-        let counts = RankSlabs::layer_counts(sim.grains.pos.iter().map(|x| x[D - 1]), height, 1.0);
-        let slabs = RankSlabs::try_balanced(&counts, 1.0, comm.size())?;
-        let dem = RankDem::try_new(comm, &sim.grains, slabs, cfg, &sim.domain).map_err(not_across)?;
-        return Ok((dem, None));
+        let unit = match backend {
+            #[cfg(feature = "soft-sphere")]
+            RankBackend::SoftSphere(_) => 1.0,
+            // layers at least a contact thick: two touching grains at most one slab apart
+            #[cfg(feature = "time-of-contact")]
+            RankBackend::TimeOfContact(_) => (2.0 * sim.grains.max_radius() * (1.0 + 1e-9)).ceil().max(1.0),
+        };
+        let counts = RankSlabs::layer_counts(sim.grains.pos.iter().map(|x| x[D - 1]), height, unit);
+        let slabs = RankSlabs::try_balanced(&counts, unit, comm.size())?;
+        return Ok((
+            match backend {
+                #[cfg(feature = "soft-sphere")]
+                RankBackend::SoftSphere(cfg) => RankCollider::SoftSphere(Box::new(
+                    RankDem::try_new(comm, &sim.grains, slabs, cfg, &sim.domain).map_err(not_across)?,
+                )),
+                #[cfg(feature = "time-of-contact")]
+                RankBackend::TimeOfContact(cfg) => {
+                    let planes = unit_planes(height, unit);
+                    let toc = RankToc::try_new(comm, &sim.grains, slabs, &planes, cfg, &sim.domain, RankKey::Centre, 0.0)
+                        .map_err(|e| RunError::NotAcrossRanks(e.to_string()))?;
+                    RankCollider::TimeOfContact(Box::new(toc))
+                }
+            },
+            None,
+        ));
     };
     let cell = gas.grid().lattice();
     let key = RankKey::Halo(Locator::new(gas.grid(), gas.config().wall_deposit));
     let weights = block_weights(gas, &sim.grains, &key);
+    let block_nodes = gas.config().block_nodes;
     let team = RankTeam::try_balanced(comm, &weights).map_err(|e| match e {
         CommError::TooFewBlocks { ranks, blocks } => RunError::NotAcrossRanks(format!(
-            "gas.block_nodes = {}: the lattice has {blocks} blocks, fewer than the {ranks} ranks (each rank owns at \
-             least one block; give a smaller gas.block_nodes)",
-            gas.config().block_nodes
+            "gas.block_nodes = {block_nodes}: the lattice has {blocks} blocks, fewer than the {ranks} ranks (each rank \
+             owns at least one block; give a smaller gas.block_nodes)"
         )),
         e => e.into(),
     })?;
     let slabs = team.slabs(gas.slabs(), cell, height);
-    let dem =
-        RankDem::try_new_keyed(comm, &sim.grains, slabs, cfg, &sim.domain, key, cell + cfg.skin).map_err(not_across)?;
-    Ok((dem, Some(team)))
+    let collider = match backend {
+        #[cfg(feature = "soft-sphere")]
+        RankBackend::SoftSphere(cfg) => RankCollider::SoftSphere(Box::new(
+            RankDem::try_new_keyed(comm, &sim.grains, slabs, cfg, &sim.domain, key, cell + cfg.skin)
+                .map_err(not_across)?,
+        )),
+        #[cfg(feature = "time-of-contact")]
+        RankBackend::TimeOfContact(cfg) => {
+            // the sweep slabs are the lattice's blocks, whose faces the rank faces are among
+            let blocks = gas.slabs();
+            let planes: Vec<f64> = (1..blocks.len()).map(|b| blocks.layers(b).start as f64 * cell).collect();
+            let toc = RankToc::try_new(comm, &sim.grains, slabs, &planes, cfg, &sim.domain, key, cell + cfg.skin)
+                .map_err(|e| {
+                    RunError::NotAcrossRanks(format!(
+                        "gas.block_nodes = {block_nodes}: {e} (the time-of-contact sweeps across ranks run over the \
+                         lattice's blocks; give a larger gas.block_nodes)"
+                    ))
+                })?;
+            RankCollider::TimeOfContact(Box::new(toc))
+        }
+    };
+    Ok((collider, Some(team)))
 }
 
 /// Run `built` (the same scene on every rank) to its end across the ranks of `comm`, writing
@@ -214,7 +299,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
     built: &mut Built<D>,
     opts: &RunOptions,
     ctl: &RunControl,
-    (mut dem, team): (RankDem<D>, Option<RankTeam<'c, C>>),
+    (mut dem, team): (RankCollider<D>, Option<RankTeam<'c, C>>),
     mut files: Option<(Writers, Book)>,
     every: u64,
 ) -> Result<RunOutcome, RunError> {
@@ -312,7 +397,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
 /// sees the built scene as it was).
 fn at_rank_0<C: Comm, const D: usize, R>(
     comm: &C,
-    dem: &RankDem<D>,
+    dem: &RankCollider<D>,
     gas: Option<&mut RankGas<'_, C, D>>,
     built: &mut Built<D>,
     f: impl FnOnce(&mut Built<D>) -> R,
@@ -328,13 +413,13 @@ fn at_rank_0<C: Comm, const D: usize, R>(
 }
 
 /// Write `checkpoint.bin` from rank 0: the state gathered there and every grain's contact
-/// state keyed by id ([`RankDem::contact_records`]), so that the run resumes on any number of
+/// state keyed by id ([`RankCollider::contact_records`]), so that the run resumes on any number of
 /// ranks. Every rank takes part and learns whether it was written.
 #[allow(clippy::too_many_arguments)]
 fn checkpoint<C: Comm, const D: usize>(
     out: &std::path::Path,
     comm: &C,
-    dem: &RankDem<D>,
+    dem: &RankCollider<D>,
     gas: Option<&mut RankGas<'_, C, D>>,
     built: &mut Built<D>,
     ctl: &RunControl,

@@ -34,12 +34,15 @@ pub(super) struct SlabWork {
     next: Vec<u32>,
     changed: Vec<u32>,
     /// Contacts owned by the slab below / above that touch a grain this slab changed.
-    down: Vec<u32>,
-    up: Vec<u32>,
+    pub(super) down: Vec<u32>,
+    pub(super) up: Vec<u32>,
+    /// The changed grains its last phase found marked in [`Sweep::watch`], in the order they
+    /// changed (once per sweep).
+    pub(super) touched: Vec<u32>,
     /// Marks written so far (the slab's stamps are `k S + b + 1`).
     stamps: u64,
     /// Sweeps this step (all phases).
-    sweeps: u64,
+    pub(super) sweeps: u64,
     /// The slab's tallies this step.
     pub(super) tally: Tally,
 }
@@ -63,7 +66,7 @@ pub(super) struct Totals {
 }
 
 impl Totals {
-    fn add(self, o: &Tally) -> Self {
+    pub(super) fn add(self, o: &Tally) -> Self {
         Self {
             collisions: self.collisions + o.collisions,
             floor_impulse: self.floor_impulse + o.floor_impulse,
@@ -259,6 +262,7 @@ impl SweepSlabs {
     /// Gauss–Seidel) and `budget` sweeps this call, the run stopped once more than `cap`
     /// collisions were made. `adj_start`/`adj` is the grain → contact CSR of the ordered
     /// contacts.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn run<K: Kernel>(
         &mut self,
         kernel: &K,
@@ -269,46 +273,12 @@ impl SweepSlabs {
         budget: u64,
         cap: u64,
     ) -> Outcome {
-        let s = self.len();
-        let marks = Marks { grain: self.grain_mark.as_mut_ptr(), contact: self.contact_mark.as_mut_ptr() };
-        let start = &self.start[..];
-        for (b, w) in slabs_mut(&mut self.even, &mut self.odd) {
-            w.work.clear();
-            w.down.clear();
-            w.up.clear();
-            w.sweeps = 0;
-            w.tally.collisions = 0;
-            w.tally.floor_impulse = 0.0;
-            w.tally.updates = 0;
-            w.tally.woken.clear();
-            w.work.extend((start[b]..start[b + 1]).filter(|&c| kernel.candidate(c)));
-        }
-        let ctx = Ctx { kernel, n, s, adj_start, adj, start, marks, per_phase, budget, cap };
+        self.begin(kernel);
+        let sweep = Sweep { n, adj_start, adj, per_phase, budget, cap, watch: None };
         let mut colour = 0;
         let mut phases = 0;
         loop {
-            let (mine, theirs) = if colour == 0 { (&mut self.even, &self.odd) } else { (&mut self.odd, &self.even) };
-            // one slab: no odd phase
-            // the contacts this phase starts from: a phase of a few contacts is not worth waking
-            // the pool (the order, and so the bits, are the same either way)
-            let pending: usize = mine.iter().map(|w| w.work.len()).sum::<usize>()
-                + theirs.iter().map(|w| w.down.len() + w.up.len()).sum::<usize>();
-            let queued = if mine.is_empty() {
-                0
-            } else {
-                exec::serial_below(pending, PHASE_FORK_MIN_CONTACTS, || {
-                    exec::over_chunks(
-                        mine.len(),
-                        1,
-                        &mut mine[..],
-                        &|k, w: &mut [SlabWork]| {
-                            // SAFETY: the slabs of one colour share no grain and own disjoint contacts
-                            unsafe { ctx.phase(2 * k + colour, &mut w[0], theirs) }
-                        },
-                        &|a: usize, b: usize| a + b,
-                    )
-                })
-            };
+            let queued = self.phase(kernel, colour, &sweep);
             phases += 1;
             let total = self.total();
             if total.collisions > cap {
@@ -323,13 +293,65 @@ impl SweepSlabs {
         Outcome { tally: self.total(), sweeps: self.max_sweeps(), exceeded: false }
     }
 
+    /// Start a run of phases: every slab's worklist its own candidate contacts, its queues and
+    /// tallies empty.
+    pub(super) fn begin<K: Kernel>(&mut self, kernel: &K) {
+        let start = &self.start[..];
+        for (b, w) in slabs_mut(&mut self.even, &mut self.odd) {
+            w.work.clear();
+            w.down.clear();
+            w.up.clear();
+            w.touched.clear();
+            w.sweeps = 0;
+            w.tally.collisions = 0;
+            w.tally.floor_impulse = 0.0;
+            w.tally.updates = 0;
+            w.tally.woken.clear();
+            w.work.extend((start[b]..start[b + 1]).filter(|&c| kernel.candidate(c)));
+        }
+    }
+
+    /// One phase: every slab of `colour` takes up what its neighbours queued and sweeps its
+    /// worklist (at most `sweep.per_phase` times). Returns the contacts the phase queued for
+    /// the neighbour slabs.
+    pub(super) fn phase<K: Kernel>(&mut self, kernel: &K, colour: usize, sweep: &Sweep<'_>) -> usize {
+        let marks = Marks { grain: self.grain_mark.as_mut_ptr(), contact: self.contact_mark.as_mut_ptr() };
+        let ctx = Ctx { kernel, s: self.len(), start: &self.start, marks, sweep };
+        let (mine, theirs) = if colour == 0 { (&mut self.even, &self.odd) } else { (&mut self.odd, &self.even) };
+        // one slab: no odd phase
+        if mine.is_empty() {
+            return 0;
+        }
+        // the contacts this phase starts from: a phase of a few contacts is not worth waking
+        // the pool (the order, and so the bits, are the same either way)
+        let pending: usize = mine.iter().map(|w| w.work.len()).sum::<usize>()
+            + theirs.iter().map(|w| w.down.len() + w.up.len()).sum::<usize>();
+        exec::serial_below(pending, PHASE_FORK_MIN_CONTACTS, || {
+            exec::over_chunks(
+                mine.len(),
+                1,
+                &mut mine[..],
+                &|k, w: &mut [SlabWork]| {
+                    // SAFETY: the slabs of one colour share no grain and own disjoint contacts
+                    unsafe { ctx.phase(2 * k + colour, &mut w[0], theirs) }
+                },
+                &|a: usize, b: usize| a + b,
+            )
+        })
+    }
+
+    /// Contacts left on the slabs' worklists.
+    pub(super) fn pending(&self) -> usize {
+        self.even.iter().chain(&self.odd).map(|w| w.work.len()).sum()
+    }
+
     /// No slab has work left.
-    fn idle(&self) -> bool {
+    pub(super) fn idle(&self) -> bool {
         self.even.iter().chain(&self.odd).all(|w| w.work.is_empty())
     }
 
     /// The tallies summed in slab order.
-    fn total(&self) -> Totals {
+    pub(super) fn total(&self) -> Totals {
         (0..self.len()).fold(Totals::default(), |t, b| t.add(&self.slab(b).tally))
     }
 
@@ -338,12 +360,31 @@ impl SweepSlabs {
         (0..self.len()).map(|b| &self.slab(b).tally.woken[..])
     }
 
-    fn max_sweeps(&self) -> u64 {
+    pub(super) fn max_sweeps(&self) -> u64 {
         (0..self.len()).map(|b| self.slab(b).sweeps).max().unwrap_or(0)
     }
 
-    fn slab(&self, b: usize) -> &SlabWork {
+    pub(super) fn slab(&self, b: usize) -> &SlabWork {
         if b.is_multiple_of(2) { &self.even[b / 2] } else { &self.odd[b / 2] }
+    }
+
+    pub(super) fn slab_mut(&mut self, b: usize) -> &mut SlabWork {
+        if b.is_multiple_of(2) { &mut self.even[b / 2] } else { &mut self.odd[b / 2] }
+    }
+
+    /// Fixed interior `planes` (ascending) in place of [`Self::place`]'s: across ranks the
+    /// slabs are the units the ranks own runs of, the same on any number of ranks.
+    pub(super) fn set_planes(&mut self, planes: &[f64]) {
+        self.planes.clear();
+        self.planes.extend_from_slice(planes);
+        let s = self.len();
+        self.even.resize_with(s.div_ceil(2), SlabWork::default);
+        self.odd.resize_with(s / 2, SlabWork::default);
+    }
+
+    /// The slab of height `z`.
+    pub(super) fn slab_at(&self, z: f64) -> u32 {
+        self.slab_of(z)
     }
 }
 
@@ -352,18 +393,30 @@ fn slabs_mut<'a>(even: &'a mut [SlabWork], odd: &'a mut [SlabWork]) -> impl Iter
     even.iter_mut().enumerate().map(|(k, w)| (2 * k, w)).chain(odd.iter_mut().enumerate().map(|(k, w)| (2 * k + 1, w)))
 }
 
+/// What the phases of a run read: the grains, the grain → contact CSR of the ordered contacts,
+/// the limits, and (across ranks) which grains the neighbour ranks hold.
+pub(super) struct Sweep<'a> {
+    pub(super) n: usize,
+    pub(super) adj_start: &'a [u32],
+    pub(super) adj: &'a [u32],
+    /// Sweeps per slab and phase at most.
+    pub(super) per_phase: u64,
+    /// Sweeps per slab and run at most.
+    pub(super) budget: u64,
+    /// Collisions per slab past which the run stops.
+    pub(super) cap: u64,
+    /// Per grain, nonzero if a neighbour rank must learn of its change: a changed grain so
+    /// marked is also listed in its slab's [`SlabWork::touched`] (`None`: one process).
+    pub(super) watch: Option<&'a [u8]>,
+}
+
 /// What a phase reads.
 struct Ctx<'a, K> {
     kernel: &'a K,
-    n: usize,
     s: usize,
-    adj_start: &'a [u32],
-    adj: &'a [u32],
     start: &'a [u32],
     marks: Marks,
-    per_phase: u64,
-    budget: u64,
-    cap: u64,
+    sweep: &'a Sweep<'a>,
 }
 
 // SAFETY: the marks are written by the owner slabs only (see `Marks`).
@@ -398,8 +451,10 @@ impl<K: Kernel> Ctx<'_, K> {
             }
         }
         let mut sweeps = 0;
-        while !w.work.is_empty() && sweeps < self.per_phase {
-            if w.sweeps >= self.budget || w.tally.collisions > self.cap {
+        w.touched.clear();
+        let sw = self.sweep;
+        while !w.work.is_empty() && sweeps < sw.per_phase {
+            if w.sweeps >= sw.budget || w.tally.collisions > sw.cap {
                 w.work.clear();
                 break;
             }
@@ -412,11 +467,14 @@ impl<K: Kernel> Ctx<'_, K> {
                 let changed = unsafe { self.kernel.visit(c, &mut w.tally) };
                 let ends = self.kernel.ends(c);
                 for (g, ch) in ends.into_iter().zip(changed) {
-                    if ch && (g as usize) < self.n {
+                    if ch && (g as usize) < sw.n {
                         let m = unsafe { &mut *self.marks.grain.add(g as usize) };
                         if *m != stamp {
                             *m = stamp;
                             w.changed.push(g);
+                            if sw.watch.is_some_and(|v| v[g as usize] != 0) {
+                                w.touched.push(g);
+                            }
                         }
                     }
                 }
@@ -424,7 +482,7 @@ impl<K: Kernel> Ctx<'_, K> {
             w.next.clear();
             for &g in &w.changed {
                 let g = g as usize;
-                for &c in &self.adj[self.adj_start[g] as usize..self.adj_start[g + 1] as usize] {
+                for &c in &sw.adj[sw.adj_start[g] as usize..sw.adj_start[g + 1] as usize] {
                     if c < lo {
                         w.down.push(c);
                     } else if c >= hi {

@@ -1,0 +1,435 @@
+//! The time-of-contact impacts of one rank's slabs, swept in the colour order across ranks
+//! (`docs/model.md` §16.6): the same bits on any number of ranks.
+//!
+//! The sweep slabs ([`super::colour`]) are the **units the ranks own runs of** — the lattice's
+//! blocks with the gas, layers of whole lattice cells without — fixed by the scene, not by
+//! the rank count, and every rank face is one of their planes. A grain's slab is read off its
+//! key height (its halo point's with the gas), a contact belongs to the lower of its grains'
+//! slabs (a wall contact to its grain's), and two touching grains are at most one slab apart.
+//! So each rank holds exactly the contacts of its own slabs:
+//! - the slab below its lowest never changes a grain the rank does not own, and the rank's
+//!   top slab changes, besides its own grains, only ghosts from the rank above;
+//! - a phase (the slabs of one colour) is followed by one exchange with each neighbour: the
+//!   top slab sends the ghosts from above it changed (velocity, last collision, count) to
+//!   their owner, the bottom slab the owned grains it changed that the rank below holds as
+//!   ghosts; each record is the changed grain's place in the ghost lists;
+//! - the receiver writes them and queues, in the order received, every contact of its own
+//!   that touches them — exactly the queue the sender's slab would have built for the
+//!   receiver's slab in one process — into that neighbour slab's queue, where its next phase
+//!   takes them up;
+//! - the end of the sweeps is agreed by every rank after each phase: the contacts queued and
+//!   left on worklists, and the collisions for the cap, summed over the ranks (integers).
+//!
+//! Within a slab the contacts are in a canonical order — pairs by (lower id, higher id) of
+//! the Verlet pairs, oriented from the lower id, then the owned grains' walls in ascending id —
+//! so the sweeps visit the same contacts in the same order whichever rank holds them, and the
+//! grains' slots never enter. The results are therefore the same on any number of ranks,
+//! but not those of the one-process backend, whose slabs follow the grains' histogram and
+//! whose contacts are in search order (as for the soft spheres, `comm::dem`).
+//!
+//! Resting contacts, sleeping and the overlap relief are not carried across ranks.
+
+use super::colour::{Sweep, SweepSlabs, Totals};
+use super::impact::{Impacts, Motion};
+use super::{Contact, floor, wall};
+use crate::domain::Domain;
+use crate::grains::Grains;
+use crate::neighbors::VerletList;
+use crate::space::Vector;
+use std::ops::Range;
+
+/// What carries a phase's changes to the neighbour ranks and sums what every rank must agree
+/// on (the rank side: `comm::toc`).
+pub trait PhaseLink {
+    /// Why an exchange failed.
+    type Error;
+    /// Send `down` to the rank below and `up` to the rank above; receive what they sent.
+    fn shift(&mut self, down: &[u8], up: &[u8], from_below: &mut Vec<u8>, from_above: &mut Vec<u8>)
+    -> Result<(), Self::Error>;
+    /// Every rank's `local`, summed (integers: exact in any order).
+    fn sum(&mut self, local: [u64; 2]) -> Result<[u64; 2], Self::Error>;
+    /// A record from the rank below (`above = false`) or above was malformed.
+    fn malformed(&self, above: bool) -> Self::Error;
+}
+
+/// Where this rank's grains meet its neighbours' at the last ghost exchange.
+#[derive(Clone, Debug)]
+pub struct Faces<'a> {
+    /// The owned slots sent down as ghosts, in the order sent (the rank below's ghosts from
+    /// above, in that order).
+    pub to_below: &'a [u32],
+    /// The slots of the ghosts from the rank above.
+    pub above: Range<usize>,
+}
+
+/// Bits of [`RankSweeps::watch`].
+const DOWN: u8 = 1;
+const UP: u8 = 2;
+
+/// How a rank's sweeps of one step ended.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Swept {
+    /// The collision cap was crossed (every rank stopped at the same phase).
+    pub exceeded: bool,
+    /// Collisions over every rank.
+    pub collisions: u64,
+}
+
+/// One rank's share of the time-of-contact impacts (see the module docs).
+#[derive(Clone, Debug)]
+pub struct RankSweeps<const D: usize> {
+    /// Coefficient of normal restitution.
+    pub restitution: f64,
+    verlet: VerletList<D>,
+    /// The Verlet pairs in canonical order, each from the grain of lower id.
+    pairs: Vec<[u32; 2]>,
+    contacts: Vec<Contact<D>>,
+    unsorted: Vec<Contact<D>>,
+    adj_start: Vec<u32>,
+    adj: Vec<u32>,
+    cursor: Vec<u32>,
+    slabs: SweepSlabs,
+    /// This rank's slabs.
+    mine: Range<u32>,
+    /// Every grain's key height this step.
+    key: Vec<f64>,
+    /// Per slot, [`DOWN`] if the rank below holds it as a ghost, [`UP`] for a ghost from above.
+    watch: Vec<u8>,
+    /// Per owned slot, its place in [`Faces::to_below`] (`u32::MAX`: not sent).
+    down_index: Vec<u32>,
+    to_below: Vec<u32>,
+    above: Range<usize>,
+    /// Message buffers: down, up, from below, from above.
+    bufs: [Vec<u8>; 4],
+}
+
+/// Bytes of a phase record: the place in the ghost list, velocity, last collision, count.
+const fn record_len(d: usize) -> usize {
+    4 + 8 * d + 16
+}
+
+impl<const D: usize> RankSweeps<D> {
+    /// The sweeps over the slabs between the interior `planes` (ascending: the units the ranks
+    /// own), of which this rank holds `mine`; a Verlet skin `skin`.
+    pub fn new(restitution: f64, skin: f64, planes: &[f64], mine: Range<u32>) -> Self {
+        let mut slabs = SweepSlabs::new(planes.len() + 1);
+        slabs.set_planes(planes);
+        Self {
+            restitution,
+            verlet: VerletList::new(skin),
+            pairs: Vec::new(),
+            contacts: Vec::new(),
+            unsorted: Vec::new(),
+            adj_start: Vec::new(),
+            adj: Vec::new(),
+            cursor: Vec::new(),
+            slabs,
+            mine,
+            key: Vec::new(),
+            watch: Vec::new(),
+            down_index: Vec::new(),
+            to_below: Vec::new(),
+            above: 0..0,
+            bufs: Default::default(),
+        }
+    }
+
+    /// The Verlet skin.
+    pub fn skin(&self) -> f64 {
+        self.verlet.skin
+    }
+
+    /// The slab of key height `z`.
+    pub fn slab_of(&self, z: f64) -> u32 {
+        self.slabs.slab_at(z)
+    }
+
+    /// Slabs in all (over every rank).
+    pub fn slab_count(&self) -> usize {
+        self.slabs.len()
+    }
+
+    /// This rank's slabs.
+    pub fn mine(&self) -> Range<u32> {
+        self.mine.clone()
+    }
+
+    /// Contacts this rank holds this step.
+    pub fn contacts(&self) -> usize {
+        self.contacts.len()
+    }
+
+    /// After a ghost exchange (`faces`): the Verlet pairs of the `grains` (owned and ghosts) in
+    /// canonical order, and which of them the neighbours hold.
+    pub fn build(&mut self, grains: &Grains<D>, owned: usize, domain: &Domain<D>, faces: Faces<'_>) {
+        self.verlet.invalidate();
+        self.verlet.update(domain, &grains.pos, &grains.radius, grains.max_radius());
+        let id = &grains.id;
+        self.pairs.clear();
+        // pairs of two ghosts are no contact of this rank's
+        self.pairs.extend(self.verlet.pairs().iter().filter(|p| (p[0] as usize) < owned).map(|&[i, j]| {
+            if id[i as usize] < id[j as usize] { [i, j] } else { [j, i] }
+        }));
+        self.pairs.sort_unstable_by_key(|&[i, j]| (u64::from(id[i as usize]) << 32) | u64::from(id[j as usize]));
+        let n = grains.len();
+        self.watch.clear();
+        self.watch.resize(n, 0);
+        self.down_index.clear();
+        self.down_index.resize(owned, u32::MAX);
+        for (k, &s) in faces.to_below.iter().enumerate() {
+            self.watch[s as usize] |= DOWN;
+            self.down_index[s as usize] = k as u32;
+        }
+        for s in faces.above.clone() {
+            self.watch[s] |= UP;
+        }
+        self.to_below.clear();
+        self.to_below.extend_from_slice(faces.to_below);
+        self.above = faces.above;
+    }
+
+    /// Some owned grain moved more than half the skin since [`Self::build`].
+    pub fn moved_far(&self, grains: &Grains<D>, owned: usize, domain: &Domain<D>) -> bool {
+        self.verlet.left_skin_any(domain, &grains.pos[..owned])
+    }
+
+    /// This step's contacts of this rank's slabs, ordered by slab and indexed, from the grains'
+    /// key heights `key(i)`. Returns the contacts and the largest overlap (a fraction of the
+    /// smaller diameter).
+    pub fn find(
+        &mut self,
+        grains: &Grains<D>,
+        owned: usize,
+        domain: &Domain<D>,
+        key: impl Fn(&Grains<D>, usize) -> f64,
+    ) -> (u64, f64) {
+        let n = grains.len();
+        self.key.clear();
+        self.key.extend((0..n).map(|i| key(grains, i)));
+        self.contacts.clear();
+        let (pos, rad) = (&grains.pos, &grains.radius);
+        let (slabs, z, mine) = (&self.slabs, &self.key, &self.mine);
+        let mut max_ov = 0.0f64;
+        for &[i, j] in &self.pairs {
+            let (iu, ju) = (i as usize, j as usize);
+            let d = domain.delta(&pos[iu], &pos[ju]);
+            let s = rad[iu] + rad[ju];
+            let d2 = d.norm_squared();
+            if d2 >= s * s {
+                continue;
+            }
+            let owner = slabs.slab_at(z[iu]).min(slabs.slab_at(z[ju]));
+            if !mine.contains(&owner) {
+                continue;
+            }
+            let dist = d2.sqrt();
+            max_ov = max_ov.max((s - dist) / (2.0 * rad[iu].min(rad[ju])));
+            let n = if dist > 0.0 { d / dist } else { Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 }) };
+            self.contacts.push(Contact { i, j, n, p: 0, overlap: s - dist });
+        }
+        for i in 0..owned {
+            let (x, r) = (&pos[i], rad[i]);
+            for k in 0..D {
+                if domain.periodic[k] {
+                    continue;
+                }
+                for side in 0..2 {
+                    let overlap = if side == 0 { r - x[k] } else { x[k] + r - domain.size[k] };
+                    if overlap > 0.0 {
+                        max_ov = max_ov.max(overlap / (2.0 * r));
+                        let mut n = Vector::<D>::zeros();
+                        n[k] = if side == 0 { -1.0 } else { 1.0 };
+                        self.contacts.push(Contact { i: i as u32, j: wall(k, side), n, p: 0, overlap });
+                    }
+                }
+            }
+        }
+        let z = &self.key;
+        self.slabs.order(n, |i| z[i], &mut self.contacts, &mut self.unsorted, |c| [c.i, c.j]);
+        let contacts = &self.contacts;
+        crate::neighbors::incidence(
+            n,
+            contacts.len(),
+            |k| [contacts[k].i, contacts[k].j],
+            &mut self.adj_start,
+            &mut self.adj,
+            &mut self.cursor,
+        );
+        self.slabs.reset(n, self.contacts.len());
+        (self.contacts.len() as u64, max_ov)
+    }
+
+    /// The impacts of step `step` (the paper's rules, (M19)) over this rank's slabs in the
+    /// colour order of every rank's, through `link` after each phase; the run stops with every
+    /// rank once more than `cap` collisions were made over all.
+    pub fn sweep<L: PhaseLink>(
+        &mut self,
+        grains: &mut Grains<D>,
+        step: u64,
+        cap: u64,
+        link: &mut L,
+    ) -> Result<Swept, L::Error> {
+        let n = grains.len();
+        let motion = Motion {
+            vel: grains.vel.as_mut_ptr(),
+            last: grains.last_collision.as_mut_ptr(),
+            count: grains.collisions.as_mut_ptr(),
+            mass: grains.mass.as_ptr(),
+        };
+        let impacts = Impacts {
+            contacts: &self.contacts,
+            motion,
+            restitution: self.restitution,
+            step,
+            impact_speed: None,
+            sleep: None,
+            floor: floor::<D>(),
+        };
+        let slabs = &mut self.slabs;
+        slabs.begin(&impacts);
+        let sweep = Sweep {
+            n,
+            adj_start: &self.adj_start,
+            adj: &self.adj,
+            per_phase: 1,
+            budget: u64::MAX,
+            cap,
+            watch: Some(&self.watch),
+        };
+        let (lo, hi) = (self.mine.start as usize, self.mine.end as usize);
+        let face = Face { to_below: &self.to_below, above: self.above.clone(), down_index: &self.down_index };
+        let (mut colour, mut phases) = (0, 0);
+        loop {
+            let mut queued = slabs.phase(&impacts, colour, &sweep) as u64;
+            queued += face.exchange(slabs, (lo, hi), colour, &motion, &sweep, &mut self.bufs, link)?;
+            phases += 1;
+            let mine_total = (lo..hi).fold(Totals::default(), |t, b| t.add(&slabs.slab(b).tally));
+            let [pending, collisions] = link.sum([queued + slabs.pending() as u64, mine_total.collisions])?;
+            if collisions > cap {
+                return Ok(Swept { exceeded: true, collisions });
+            }
+            // both colours run once (the odd slabs' own work); then while anything is left
+            if phases >= 2 && pending == 0 {
+                return Ok(Swept { exceeded: false, collisions });
+            }
+            colour = 1 - colour;
+        }
+    }
+
+    /// This rank's slabs' tallies of the last [`Self::sweep`], in slab order: collisions, the
+    /// floor's impulse, sweeps.
+    pub fn tallies(&self) -> impl Iterator<Item = (u64, f64, u64)> + '_ {
+        (self.mine.start..self.mine.end).map(|b| {
+            let w = self.slabs.slab(b as usize);
+            (w.tally.collisions, w.tally.floor_impulse, w.sweeps)
+        })
+    }
+}
+
+/// The ghost lists of [`RankSweeps::build`], for a phase's exchange.
+struct Face<'a> {
+    to_below: &'a [u32],
+    above: Range<usize>,
+    down_index: &'a [u32],
+}
+
+impl Face<'_> {
+    /// After a phase of `colour`: send what this rank's slabs `lo..hi` of that colour changed
+    /// in grains the neighbours hold, take in theirs and queue the contacts they touch. Returns
+    /// the contacts queued.
+    #[allow(clippy::too_many_arguments)]
+    fn exchange<const D: usize, L: PhaseLink>(
+        &self,
+        slabs: &mut SweepSlabs,
+        (lo, hi): (usize, usize),
+        colour: usize,
+        m: &Motion<D>,
+        sweep: &Sweep<'_>,
+        bufs: &mut [Vec<u8>; 4],
+        link: &mut L,
+    ) -> Result<u64, L::Error> {
+        let [down, up, from_below, from_above] = bufs;
+        down.clear();
+        up.clear();
+        let put = |out: &mut Vec<u8>, k: usize, g: usize| unsafe {
+            out.extend_from_slice(&(k as u32).to_le_bytes());
+            for x in (*m.vel.add(g)).iter() {
+                out.extend_from_slice(&x.to_le_bytes());
+            }
+            out.extend_from_slice(&(*m.last.add(g)).to_le_bytes());
+            out.extend_from_slice(&(*m.count.add(g)).to_le_bytes());
+        };
+        let watch = sweep.watch.unwrap_or(&[]);
+        if lo % 2 == colour {
+            for &g in &slabs.slab(lo).touched {
+                let g = g as usize;
+                if watch[g] & DOWN != 0 {
+                    put(down, self.down_index[g] as usize, g);
+                }
+            }
+        }
+        if (hi - 1) % 2 == colour {
+            for &g in &slabs.slab(hi - 1).touched {
+                let g = g as usize;
+                if watch[g] & UP != 0 {
+                    put(up, g - self.above.start, g);
+                }
+            }
+        }
+        link.shift(down, up, from_below, from_above)?;
+        let mut queued = 0;
+        // from below: the rank below's top slab changed owned grains of the lowest slab; the
+        // contacts they touch go on the queue that slab below hands this rank's lowest
+        if !from_below.is_empty() && lo > 0 {
+            let q = std::mem::take(&mut slabs.slab_mut(lo - 1).up);
+            let (got, q) = arrive(from_below, |k| self.to_below.get(k).map(|&s| s as usize), m, sweep, q);
+            slabs.slab_mut(lo - 1).up = q;
+            queued += got.ok_or_else(|| link.malformed(false))?;
+        }
+        if !from_above.is_empty() && hi < slabs.len() {
+            let q = std::mem::take(&mut slabs.slab_mut(hi).down);
+            let first = self.above.start;
+            let count = self.above.len();
+            let (got, q) = arrive(from_above, |k| (k < count).then_some(first + k), m, sweep, q);
+            slabs.slab_mut(hi).down = q;
+            queued += got.ok_or_else(|| link.malformed(true))?;
+        }
+        Ok(queued)
+    }
+}
+
+/// Write the records of `bytes` into the grains (`slot(k)`: the slot of a record's place) and
+/// push every contact of each onto `queue`, in order. `None` if a record is malformed.
+fn arrive<const D: usize>(
+    bytes: &[u8],
+    slot: impl Fn(usize) -> Option<usize>,
+    m: &Motion<D>,
+    sweep: &Sweep<'_>,
+    mut queue: Vec<u32>,
+) -> (Option<u64>, Vec<u32>) {
+    let len = record_len(D);
+    if !bytes.len().is_multiple_of(len) {
+        return (None, queue);
+    }
+    let mut pushed = 0;
+    for rec in bytes.chunks_exact(len) {
+        let k = u32::from_le_bytes(rec[..4].try_into().expect("4 bytes")) as usize;
+        let Some(g) = slot(k).filter(|&g| g < sweep.n) else { return (None, queue) };
+        let f = |at: usize| f64::from_le_bytes(rec[at..at + 8].try_into().expect("8 bytes"));
+        let u = |at: usize| u64::from_le_bytes(rec[at..at + 8].try_into().expect("8 bytes"));
+        let v = Vector::<D>::from_fn(|d, _| f(4 + 8 * d));
+        if !v.iter().all(|x| x.is_finite()) {
+            return (None, queue);
+        }
+        // SAFETY: between phases nothing else reads or writes the grains
+        unsafe {
+            *m.vel.add(g) = v;
+            *m.last.add(g) = u(4 + 8 * D);
+            *m.count.add(g) = u(12 + 8 * D);
+        }
+        let touching = &sweep.adj[sweep.adj_start[g] as usize..sweep.adj_start[g + 1] as usize];
+        queue.extend_from_slice(touching);
+        pushed += touching.len() as u64;
+    }
+    (Some(pushed), queue)
+}

@@ -1,0 +1,451 @@
+//! The time-of-contact step across ranks (`docs/model.md` §16.6): each rank owns the grains
+//! whose key height is in its slab and holds ghosts of its neighbours' grains within a
+//! contact's reach (and a skin) of its faces; the free flight (M18) runs on the owned grains,
+//! the impacts (M19) on the contacts of the rank's sweep slabs, phase by phase in the colour
+//! order of every rank's slabs ([`RankSweeps`]). The same seed gives the same bits on any
+//! number of ranks.
+//!
+//! A step: the flight; one vote (did some grain move half a skin since the last build, or
+//! leave its rank's slab?) and then either a build (migration, ghosts, the Verlet pairs in
+//! canonical order) or a refresh of the ghosts (position, velocity, last collision, count);
+//! the contacts, their count and largest overlap summed and maximised over the ranks; the
+//! sweeps, an exchange with each neighbour and a sum over the ranks after each phase; the
+//! step's tallies gathered slab by slab and summed in slab order.
+//!
+//! Nothing of the contacts is carried from one step to the next but the grains' own fields
+//! (the last collision of the elastic rule among them): a build at any step gives the same
+//! contacts in the same order, so a checkpoint needs the grains alone.
+
+use super::exchange::{self, Exchange, Local};
+use super::grains::{DemTimes, DemTraffic, RankError, RankKey};
+use super::{Comm, CommError, RankSlabs, get_f64s, put_f64s};
+use crate::collide::time_of_contact::fly_first;
+use crate::collide::time_of_contact::ranked::{Faces, PhaseLink, RankSweeps};
+use crate::collide::{CollisionError, StepStats};
+use crate::domain::Domain;
+use crate::grains::Grains;
+use crate::space::Vector;
+use std::time::Instant;
+
+/// What the time-of-contact backend runs with across ranks.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TocRankConfig {
+    /// Coefficient of normal restitution `r ∈ [0, 1]`.
+    pub restitution: f64,
+    /// The Verlet skin (a length).
+    pub skin: f64,
+    /// Overlap (fraction of the smaller diameter) above which a step is refused.
+    pub overlap_limit: f64,
+}
+
+/// Why the time-of-contact backend cannot run on these slabs.
+#[derive(Debug, thiserror::Error)]
+pub enum TocRankError {
+    /// A sweep slab thinner than a contact's reach: two touching grains could be two slabs
+    /// apart.
+    #[error(
+        "a sweep slab (a unit the ranks own runs of) is {thickness} thick, less than a contact's reach {reach} in key heights"
+    )]
+    SlabThinnerThanContact {
+        /// The thinnest slab.
+        thickness: f64,
+        /// Two touching grains' key heights lie within this of each other.
+        reach: f64,
+    },
+    /// A rank face that is no plane of the sweep slabs.
+    #[error("the rank face at height {face} is no plane of the sweep slabs")]
+    FaceOffPlanes {
+        /// The face's height.
+        face: f64,
+    },
+    /// A periodic vertical axis on more than one rank.
+    #[error("a periodic vertical axis does not run across ranks")]
+    PeriodicVertical,
+}
+
+/// The interior planes of units of thickness `unit` over a box of height `height`: the cell
+/// layers [`RankSlabs::try_balanced`] places its planes on.
+pub fn unit_planes(height: f64, unit: f64) -> Vec<f64> {
+    let layers = (height / unit).round().max(1.0) as usize;
+    (1..layers).map(|j| j as f64 * unit).collect()
+}
+
+/// The largest distance between the key heights of two grains whose centres are within `d`:
+/// `d` itself for the centres; through the halo map (eq. 13), `(d + 2 r_max)(1 + 4 r_max/L)`
+/// (the radii's difference and the map's stretch `L/(L − 2r)`, as for the soft spheres).
+pub fn key_reach<const D: usize>(key: &RankKey<D>, d: f64, r_max: f64, height: f64) -> f64 {
+    match key {
+        RankKey::Centre => d,
+        RankKey::Halo(_) => (d + 2.0 * r_max) * (1.0 + 4.0 * r_max / height),
+    }
+}
+
+/// One rank's share of a time-of-contact run.
+#[derive(Clone, Debug)]
+pub struct RankToc<const D: usize> {
+    local: Local<D>,
+    slabs: RankSlabs,
+    sweeps: RankSweeps<D>,
+    x: Exchange<D>,
+    /// Message buffers: down, up, from below, from above.
+    bufs: [Vec<u8>; 4],
+    /// The collectives' buffers: this rank's part, every rank's, their ends.
+    stats: (Vec<u8>, Vec<u8>, Vec<usize>),
+    traffic: DemTraffic,
+    times: DemTimes,
+    key: RankKey<D>,
+    /// The ghosts' reach from each face, in key heights.
+    range: f64,
+    overlap_limit: f64,
+    /// Collisions per contact a step may make ([`crate::collide::TimeOfContact`]'s rule).
+    cap_per_contact: u64,
+    built: bool,
+}
+
+/// Numbers per ghost in a refresh: position and velocity (`D` each), last collision and count.
+const fn refresh_len(d: usize) -> usize {
+    16 * d + 16
+}
+
+impl<const D: usize> RankToc<D> {
+    /// Rank `comm.rank()`'s share of `all` (the whole initial state, the same on every rank)
+    /// under `slabs`, whose faces are among the sweep slabs' interior `planes`; grains owned by
+    /// `key`, the ghosts reaching at least `min_range` (in key heights) from each face.
+    #[allow(clippy::too_many_arguments)]
+    pub fn try_new(
+        comm: &impl Comm,
+        all: &Grains<D>,
+        slabs: RankSlabs,
+        planes: &[f64],
+        cfg: TocRankConfig,
+        domain: &Domain<D>,
+        key: RankKey<D>,
+        min_range: f64,
+    ) -> Result<Self, TocRankError> {
+        if comm.size() > 1 && domain.periodic[D - 1] {
+            return Err(TocRankError::PeriodicVertical);
+        }
+        let height = domain.size[D - 1];
+        let r_max = all.max_radius();
+        let contact = key_reach(&key, 2.0 * r_max * (1.0 + 1e-9), r_max, height);
+        // the outer slabs reach the floor and the lid
+        let mut thinnest = f64::INFINITY;
+        for w in planes.windows(2) {
+            thinnest = thinnest.min(w[1] - w[0]);
+        }
+        if let (Some(&first), Some(&last)) = (planes.first(), planes.last()) {
+            thinnest = thinnest.min(first).min(height - last);
+        }
+        if thinnest < contact {
+            return Err(TocRankError::SlabThinnerThanContact { thickness: thinnest, reach: contact });
+        }
+        let rank = comm.rank();
+        let (lo, hi) = slabs.bounds(rank);
+        let slab_of = |z: f64| planes.partition_point(|&p| p <= z) as u32;
+        for face in [lo, hi] {
+            if face > 0.0 && face < height && !planes.contains(&face) {
+                return Err(TocRankError::FaceOffPlanes { face });
+            }
+        }
+        let first = if rank == 0 { 0 } else { slab_of(lo) };
+        let end = if rank + 1 == comm.size() { planes.len() as u32 + 1 } else { slab_of(hi) };
+        let sweeps = RankSweeps::new(cfg.restitution, cfg.skin, planes, first..end);
+        let range = key_reach(&key, 2.0 * r_max + cfg.skin, r_max, height).max(min_range);
+        let local = Local::scatter(all, &slabs, rank, &|g: &Grains<D>, i: usize| key.height(g, i));
+        Ok(Self {
+            local,
+            slabs,
+            sweeps,
+            x: Exchange::default(),
+            bufs: Default::default(),
+            stats: Default::default(),
+            traffic: DemTraffic::default(),
+            times: DemTimes::default(),
+            key,
+            range,
+            overlap_limit: cfg.overlap_limit,
+            cap_per_contact: crate::collide::time_of_contact::collision_cap_per_contact(all, domain),
+            built: false,
+        })
+    }
+
+    /// This rank's grains: the owned ones first (ascending id), then the ghosts.
+    pub fn local(&self) -> &Local<D> {
+        &self.local
+    }
+
+    /// The exchanges so far.
+    pub fn traffic(&self) -> DemTraffic {
+        self.traffic
+    }
+
+    /// Where the time of the steps so far went.
+    pub fn times(&self) -> DemTimes {
+        self.times
+    }
+
+    /// Every rank's owned grains at rank 0, in ascending id (`None` elsewhere).
+    pub fn gather(&self, comm: &impl Comm) -> Result<Option<Grains<D>>, CommError> {
+        exchange::gather(comm, &self.local)
+    }
+
+    /// The owned grains' accelerations from the gas (eq. 17) after its step on this rank's
+    /// blocks.
+    pub fn gas_accelerations(&mut self, gas: &crate::gas::Gas<D>, froude: f64) {
+        gas.grain_acceleration_deposited(&mut self.local.grains, froude);
+    }
+
+    /// Before a gas step's deposit: every grain owned by the rank whose slab holds its key (a
+    /// migration and a build if some grain left its slab, decided by every rank together), the
+    /// ghosts' state that of their owners.
+    pub fn exchange_for_gas(&mut self, comm: &impl Comm, domain: &Domain<D>) -> Result<(), RankError> {
+        if !self.built {
+            return self.build(comm, domain);
+        }
+        let left = self.left_slab(comm.rank());
+        if agree(comm, left)? {
+            return self.build(comm, domain);
+        }
+        Ok(self.refresh(comm)?)
+    }
+
+    /// Some owned grain's key is outside this rank's slab.
+    fn left_slab(&self, rank: usize) -> bool {
+        let g = &self.local.grains;
+        (0..self.local.owned).any(|i| self.slabs.owner(self.key.height(g, i)) != rank)
+    }
+
+    /// One step `dt` (step number `step`): the flight, the vote and a build or a refresh, the
+    /// contacts and the sweeps (see the module docs). The statistics are agreed by every rank.
+    pub fn step(
+        &mut self,
+        comm: &impl Comm,
+        domain: &Domain<D>,
+        gravity: f64,
+        dt: f64,
+        step: u64,
+    ) -> Result<StepStats, RankError> {
+        let t0 = Instant::now();
+        let result = self.step_timed(comm, domain, gravity, dt, step);
+        self.times.steps += t0.elapsed().as_secs_f64();
+        result
+    }
+
+    fn step_timed(
+        &mut self,
+        comm: &impl Comm,
+        domain: &Domain<D>,
+        gravity: f64,
+        dt: f64,
+        step: u64,
+    ) -> Result<StepStats, RankError> {
+        if !self.built {
+            self.build(comm, domain)?;
+        }
+        let owned = self.local.owned;
+        let t = Instant::now();
+        fly_first(&mut self.local.grains, owned, domain, gravity, dt);
+        let far = self.sweeps.moved_far(&self.local.grains, owned, domain) || self.left_slab(comm.rank());
+        self.times.compute += t.elapsed().as_secs_f64();
+        if agree(comm, far)? {
+            self.build(comm, domain)?;
+        } else {
+            self.refresh(comm)?;
+        }
+        let t = Instant::now();
+        let key = self.key;
+        let owned = self.local.owned;
+        let (contacts, overlap) = self.sweeps.find(&self.local.grains, owned, domain, |g, i| key.height(g, i));
+        self.times.compute += t.elapsed().as_secs_f64();
+        // the contacts counted and the overlap maximised over the ranks
+        let mut v = [0.0; 2];
+        let (contacts, max_overlap) = {
+            let (mine, all, ends) = &mut self.stats;
+            mine.clear();
+            put_f64s(&[contacts as f64, overlap], mine);
+            comm.all_gather_into(mine, all, ends)?;
+            let (mut c, mut o) = (0u64, 0.0f64);
+            for (from, p) in super::parts(all, ends).enumerate() {
+                if !get_f64s(p, &mut v) {
+                    return Err(CommError::Malformed { from, what: "contact statistics" }.into());
+                }
+                c += v[0] as u64;
+                o = o.max(v[1]);
+            }
+            (c, o)
+        };
+        if max_overlap > self.overlap_limit {
+            let limit = self.overlap_limit;
+            let safe_dt = dt * 0.5 * limit / max_overlap;
+            return Err(CollisionError::OverlapTooLarge { step, overlap: max_overlap, limit, safe_dt }.into());
+        }
+        if contacts == 0 {
+            return Ok(StepStats { collisions: 0, max_overlap, iterations: 0, floor_impulse: 0.0 });
+        }
+        let cap = self.cap_per_contact * contacts + 10_000;
+        let t = Instant::now();
+        let mut link = Link { comm, bufs: &mut self.stats, bytes: 0, phases: 0, waited: 0.0 };
+        let swept = self.sweeps.sweep(&mut self.local.grains, step, cap, &mut link)?;
+        let (bytes, phases, waited) = (link.bytes, link.phases, link.waited);
+        self.times.compute += t.elapsed().as_secs_f64() - waited;
+        self.traffic.phase_bytes += bytes;
+        self.traffic.phases += phases;
+        // the slabs' tallies, in slab order over the ranks (rank order), and a finiteness probe
+        let (mine, all, ends) = &mut self.stats;
+        mine.clear();
+        let probe: f64 = self.local.grains.vel[..owned].iter().map(|v| v.sum()).sum();
+        let bad = if probe.is_finite() { 0.0 } else { 1.0 };
+        put_f64s(&[bad], mine);
+        for (c, f, s) in self.sweeps.tallies() {
+            put_f64s(&[c as f64, f, s as f64], mine);
+        }
+        comm.all_gather_into(mine, all, ends)?;
+        let (mut collisions, mut floor, mut sweeps, mut any_bad) = (0u64, 0.0f64, 0u64, false);
+        for (from, p) in super::parts(all, ends).enumerate() {
+            let malformed = || CommError::Malformed { from, what: "sweep tallies" };
+            let mut b = [0.0];
+            if p.len() < 8 || !get_f64s(&p[..8], &mut b) || !(p.len() - 8).is_multiple_of(24) {
+                return Err(malformed().into());
+            }
+            any_bad |= b[0] != 0.0;
+            for t in p[8..].chunks_exact(24) {
+                let mut w = [0.0; 3];
+                get_f64s(t, &mut w);
+                collisions += w[0] as u64;
+                floor += w[1];
+                sweeps = sweeps.max(w[2] as u64);
+            }
+        }
+        if any_bad {
+            let g = &self.local.grains;
+            return Err(match (bad != 0.0).then(|| g.first_non_finite()).flatten() {
+                Some((grain, field)) => CollisionError::NonFinite { step, grain, field }.into(),
+                None => CommError::Elsewhere { rank: comm.rank() }.into(),
+            });
+        }
+        debug_assert_eq!(collisions, swept.collisions);
+        if swept.exceeded {
+            return Err(CollisionError::SweepsDidNotConverge { step, sweeps, collisions, limit: cap, safe_dt: dt * 0.5 }
+                .into());
+        }
+        Ok(StepStats { collisions, max_overlap, iterations: sweeps, floor_impulse: floor })
+    }
+
+    /// Migrate the grains that left the slab, exchange the ghosts and build the Verlet pairs.
+    fn build(&mut self, comm: &impl Comm, domain: &Domain<D>) -> Result<(), RankError> {
+        let key = self.key;
+        let key = |g: &Grains<D>, i: usize| key.height(g, i);
+        let moved = exchange::migrate(comm, &self.slabs, &mut self.local, &key, &mut self.x)?;
+        let ghosts = exchange::ghosts(comm, &self.slabs, &mut self.local, self.range, &key, &mut self.x)?;
+        let t = Instant::now();
+        let owned = self.local.owned;
+        let [below, above] = self.x.ghost_counts();
+        let first_above = owned + below;
+        let faces = Faces { to_below: self.x.ghost_sends().0, above: first_above..first_above + above };
+        self.sweeps.build(&self.local.grains, owned, domain, faces);
+        self.times.compute += t.elapsed().as_secs_f64();
+        self.built = true;
+        let t = &mut self.traffic;
+        t.builds += 1;
+        t.migrants += (moved.grains[0] + moved.grains[1]) as u64;
+        t.ghosts_sent = ghosts.grains;
+        t.build_bytes += (moved.bytes[0] + moved.bytes[1] + ghosts.bytes[0] + ghosts.bytes[1]) as u64;
+        Ok(())
+    }
+
+    /// Send the owned grains' positions, velocities, last collisions and counts to the ranks
+    /// that hold them as ghosts, and take the neighbours' into this rank's ghosts.
+    fn refresh(&mut self, comm: &impl Comm) -> Result<(), CommError> {
+        let rank = comm.rank();
+        let [down, up, from_below, from_above] = &mut self.bufs;
+        let (to_below, to_above) = self.x.ghost_sends();
+        let g = &mut self.local.grains;
+        for (list, out) in [(to_below, &mut *down), (to_above, &mut *up)] {
+            out.clear();
+            for &i in list {
+                let i = i as usize;
+                put_f64s(g.pos[i].as_slice(), out);
+                put_f64s(g.vel[i].as_slice(), out);
+                out.extend_from_slice(&g.last_collision[i].to_le_bytes());
+                out.extend_from_slice(&g.collisions[i].to_le_bytes());
+            }
+        }
+        comm.shift(down, up, from_below, from_above)?;
+        self.traffic.refresh_bytes += (down.len() + up.len()) as u64;
+        let [below, above] = self.x.ghost_counts();
+        let owned = self.local.owned;
+        let per = refresh_len(D);
+        for (bytes, first, count, from) in
+            [(&*from_below, owned, below, rank.wrapping_sub(1)), (&*from_above, owned + below, above, rank + 1)]
+        {
+            if bytes.len() != count * per {
+                return Err(CommError::Malformed { from, what: "a ghost refresh of the wrong length" });
+            }
+            for (k, rec) in bytes.chunks_exact(per).enumerate() {
+                let s = first + k;
+                let (mut x, mut v) = (Vector::<D>::zeros(), Vector::<D>::zeros());
+                get_f64s(&rec[..8 * D], x.as_mut_slice());
+                get_f64s(&rec[8 * D..16 * D], v.as_mut_slice());
+                let u = |at: usize| u64::from_le_bytes(rec[at..at + 8].try_into().expect("8 bytes"));
+                (g.pos[s], g.vel[s]) = (x, v);
+                g.last_collision[s] = u(16 * D);
+                g.collisions[s] = u(16 * D + 8);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Whether `flag` is set on some rank (every rank learns it).
+fn agree(comm: &impl Comm, flag: bool) -> Result<bool, CommError> {
+    Ok(comm.max(if flag { 1.0 } else { 0.0 })? > 0.0)
+}
+
+/// The sweeps' exchanges through a [`Comm`], counted and timed.
+struct Link<'a, C> {
+    comm: &'a C,
+    bufs: &'a mut (Vec<u8>, Vec<u8>, Vec<usize>),
+    bytes: u64,
+    phases: u64,
+    waited: f64,
+}
+
+impl<C: Comm> PhaseLink for Link<'_, C> {
+    type Error = RankError;
+
+    fn shift(&mut self, down: &[u8], up: &[u8], from_below: &mut Vec<u8>, from_above: &mut Vec<u8>) -> Result<(), RankError> {
+        let t = Instant::now();
+        self.comm.shift(down, up, from_below, from_above)?;
+        self.waited += t.elapsed().as_secs_f64();
+        self.bytes += (down.len() + up.len()) as u64;
+        self.phases += 1;
+        Ok(())
+    }
+
+    fn sum(&mut self, local: [u64; 2]) -> Result<[u64; 2], RankError> {
+        let t = Instant::now();
+        let (mine, all, ends) = &mut *self.bufs;
+        mine.clear();
+        for x in local {
+            mine.extend_from_slice(&x.to_le_bytes());
+        }
+        self.comm.all_gather_into(mine, all, ends)?;
+        let mut total = [0u64; 2];
+        for (from, p) in super::parts(all, ends).enumerate() {
+            if p.len() != 16 {
+                return Err(CommError::Malformed { from, what: "a phase's sums" }.into());
+            }
+            for (t, b) in total.iter_mut().zip(p.chunks_exact(8)) {
+                *t += u64::from_le_bytes(b.try_into().expect("8 bytes"));
+            }
+        }
+        self.waited += t.elapsed().as_secs_f64();
+        Ok(total)
+    }
+
+    fn malformed(&self, above: bool) -> RankError {
+        let r = self.comm.rank();
+        let from = if above { r + 1 } else { r.wrapping_sub(1) };
+        CommError::Malformed { from, what: "a sweep phase's changed grains" }.into()
+    }
+}
