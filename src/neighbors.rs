@@ -318,8 +318,7 @@ impl<const D: usize> VerletList<D> {
     /// True if one of the first `pos.len()` grains moved more than half the skin since the
     /// build (across ranks: the owned grains, which lead the list).
     pub fn left_skin_any(&self, domain: &Domain<D>, pos: &[Vector<D>]) -> bool {
-        pos.len() > self.ref_pos.len()
-            || pos.iter().zip(&self.ref_pos).any(|(x, x0)| self.left_skin(domain, x0, x))
+        pos.len() > self.ref_pos.len() || pos.iter().zip(&self.ref_pos).any(|(x, x0)| self.left_skin(domain, x0, x))
     }
 
     fn moved_too_far(&self, domain: &Domain<D>, pos: &[Vector<D>]) -> bool {

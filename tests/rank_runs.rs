@@ -9,11 +9,28 @@ mod common;
 
 use common::{grainflow, tempdir};
 
-/// The pour of 400 discs from the packer (Hertz), 2 τ, outputs every 0.25 τ with VTK files.
-fn pour() -> String {
-    let text = common::dem_ranks::pour_2d("hertz");
+/// The collision backends a rank run steps.
+const BACKENDS: [&str; 2] = ["soft_sphere", "time_of_contact"];
+
+/// The pour of 400 discs from the packer (soft spheres: Hertz), 2 τ, outputs every 0.25 τ with
+/// VTK files.
+fn pour_with(backend: &str) -> String {
+    let text = match backend {
+        "soft_sphere" => common::dem_ranks::pour_2d("hertz"),
+        b => common::ranks::POUR_2D.replace("backend = \"soft_sphere\"", &format!("backend = \"{b}\"")),
+    };
     let text = text.replace("duration = 1.0", "duration = 2.0").replace("output_every = 1.0", "output_every = 0.25");
     format!("name = \"pour_ranks\"\n{text}\n[output]\nvtk = true\n")
+}
+
+fn pour() -> String {
+    pour_with("soft_sphere")
+}
+
+/// The time-of-contact pour with `line` added to its `[collisions]`.
+fn toc_with(line: &str) -> String {
+    let b = "backend = \"time_of_contact\"";
+    pour_with("time_of_contact").replace(b, &format!("{b}\n{line}"))
 }
 
 fn files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
@@ -44,9 +61,15 @@ fn summary(dir: &std::path::Path) -> serde_json::Value {
 
 #[test]
 fn a_rank_run_leaves_the_same_files_on_one_and_three_ranks() {
-    let dir = tempdir("rank_runs_same");
+    for backend in BACKENDS {
+        pour_on_one_and_three_ranks(backend);
+    }
+}
+
+fn pour_on_one_and_three_ranks(backend: &str) {
+    let dir = tempdir(&format!("rank_runs_same_{backend}"));
     let scene = dir.join("pour.toml");
-    std::fs::write(&scene, pour()).unwrap();
+    std::fs::write(&scene, pour_with(backend)).unwrap();
     let mut runs = Vec::new();
     for k in [1, 3] {
         let out = dir.join(format!("k{k}"));
@@ -62,10 +85,10 @@ fn a_rank_run_leaves_the_same_files_on_one_and_three_ranks() {
     );
     assert!(a.iter().any(|f| f.0.starts_with("vtk/")) && a.len() > 10, "VTK files and frames: {}", a.len());
     for ((name, x), (_, y)) in a.iter().zip(&b) {
-        assert!(x == y, "{name} differs between 1 and 3 ranks");
+        assert!(x == y, "{backend}: {name} differs between 1 and 3 ranks");
     }
-    assert_eq!(summary(&runs[0]), summary(&runs[1]), "summary.json but for wall times and ranks");
-    // the pour fell and made contacts
+    assert_eq!(summary(&runs[0]), summary(&runs[1]), "{backend}: summary.json but for wall times and ranks");
+    // the pour fell and made contacts (or collisions)
     let series = String::from_utf8(a.iter().find(|f| f.0 == "series.csv").unwrap().1.clone()).unwrap();
     let contacts: u64 = series.lines().skip(2).map(|l| l.split(',').nth(4).unwrap().parse::<u64>().unwrap()).sum();
     assert!(contacts > 0, "{series}");
@@ -76,11 +99,8 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
     let dir = tempdir("rank_runs_refused");
     let pour = pour();
     let cases = [
-        (
-            pour.replace("backend = \"soft_sphere\"", "backend = \"time_of_contact\""),
-            vec!["--ranks", "2"],
-            "collisions.backend",
-        ),
+        (toc_with("resting = \"contact_dynamics\""), vec!["--ranks", "2"], "collisions.resting"),
+        (toc_with("sleep = true"), vec!["--ranks", "2"], "collisions.sleep"),
         (
             pour.replace("law = \"hertz\"", "law = \"hertz\"\nfriction = 0.5"),
             vec!["--ranks", "2"],
@@ -107,7 +127,13 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
 /// block preconditioner on blocks of 64 nodes; outputs every 0.1 τ with VTK files and the
 /// bubble log.
 fn bed_under_gas() -> String {
+    bed_under_gas_with("soft_sphere")
+}
+
+/// [`bed_under_gas`] on `backend`.
+fn bed_under_gas_with(backend: &str) -> String {
     let text = common::dem_ranks::dem_gas_bed()
+        .replace("backend = \"soft_sphere\"", &format!("backend = \"{backend}\""))
         .replace("duration = 1.0", "duration = 0.6")
         .replace("output_every = 1.0", "output_every = 0.1");
     format!("name = \"bed_ranks\"\n{text}\n[output]\nvtk = true\nbubbles = true\n")
@@ -125,9 +151,15 @@ fn run_ranks(scene: &std::path::Path, out: &std::path::Path, k: usize, extra: &[
 
 #[test]
 fn a_rank_run_under_gas_leaves_the_same_files_on_one_and_three_ranks() {
-    let dir = tempdir("rank_runs_gas");
+    for backend in BACKENDS {
+        bed_under_gas_on_one_and_three_ranks(backend);
+    }
+}
+
+fn bed_under_gas_on_one_and_three_ranks(backend: &str) {
+    let dir = tempdir(&format!("rank_runs_gas_{backend}"));
     let scene = dir.join("bed.toml");
-    std::fs::write(&scene, bed_under_gas()).unwrap();
+    std::fs::write(&scene, bed_under_gas_with(backend)).unwrap();
     let runs: Vec<_> = [1, 3].iter().map(|&k| (dir.join(format!("k{k}")), k)).collect();
     for (out, k) in &runs {
         let s = run_ranks(&scene, out, *k, &[]);
@@ -139,9 +171,9 @@ fn a_rank_run_under_gas_leaves_the_same_files_on_one_and_three_ranks() {
     let grids = a.iter().filter(|f| f.0.starts_with("vtk/") && f.0.ends_with(".vti")).count();
     assert_eq!(grids, 7, "a grid file per output: {:?}", a.iter().map(|f| &f.0).collect::<Vec<_>>());
     for ((name, x), (_, y)) in a.iter().zip(&b) {
-        assert!(x == y, "{name} differs between 1 and 3 ranks");
+        assert!(x == y, "{backend}: {name} differs between 1 and 3 ranks");
     }
-    assert_eq!(summary(&runs[0].0), summary(&runs[1].0), "summary.json but for wall times and ranks");
+    assert_eq!(summary(&runs[0].0), summary(&runs[1].0), "{backend}: summary.json but for wall times and ranks");
     // the gas acted: a pressure under the bed, the ledger closed, the pressure step iterated
     let series = String::from_utf8(a.iter().find(|f| f.0 == "series.csv").unwrap().1.clone()).unwrap();
     let header: Vec<&str> = series.lines().next().unwrap().trim_start_matches('#').split(',').collect();
@@ -185,11 +217,17 @@ fn run_files(dir: &std::path::Path) -> (Vec<(String, Vec<u8>)>, serde_json::Valu
 
 #[test]
 fn a_rank_run_checkpointed_on_three_ranks_resumes_on_two_with_the_files_of_the_uninterrupted_run() {
-    let dir = tempdir("rank_runs_resume");
+    for backend in BACKENDS {
+        resumed_on_two(backend);
+    }
+}
+
+fn resumed_on_two(backend: &str) {
+    let dir = tempdir(&format!("rank_runs_resume_{backend}"));
     let scene = dir.join("bed.toml");
-    std::fs::write(&scene, bed_under_gas()).unwrap();
+    std::fs::write(&scene, bed_under_gas_with(backend)).unwrap();
     let half = dir.join("half.toml");
-    std::fs::write(&half, bed_under_gas().replace("duration = 0.6", "duration = 0.3")).unwrap();
+    std::fs::write(&half, bed_under_gas_with(backend).replace("duration = 0.6", "duration = 0.3")).unwrap();
     // the whole run on one rank, checkpoints every 0.1 τ
     let whole = dir.join("whole");
     let every = ["--checkpoint-every", "0.1"];
@@ -209,7 +247,7 @@ fn a_rank_run_checkpointed_on_three_ranks_resumes_on_two_with_the_files_of_the_u
     sa.as_object_mut().unwrap().remove("bed");
     assert_eq!(a.iter().map(|f| &f.0).collect::<Vec<_>>(), b.iter().map(|f| &f.0).collect::<Vec<_>>());
     for ((name, x), (_, y)) in a.iter().zip(&b) {
-        assert!(x == y, "{name}: the resumed run differs from the uninterrupted one");
+        assert!(x == y, "{backend}: {name}: the resumed run differs from the uninterrupted one");
     }
     let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
     let differ: Vec<_> = keys(&sa).into_iter().filter(|k| sa[k] != sb[k]).collect();

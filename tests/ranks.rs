@@ -356,3 +356,57 @@ fn soft_spheres_under_gas_are_the_same_on_any_number_of_ranks() {
     // blocks of one node layer (36 nodes): the top one all Dirichlet under the open top
     check::<3>(&dem_gas(3, 36), 40, 3);
 }
+
+// ---- the time-of-contact step across ranks (`comm::toc`) ----
+
+use common::toc_ranks::{TocCase, toc_bed_3d, toc_case, toc_on_rank, toc_pour_2d};
+
+/// `steps` steps of `case` on 1 rank and on 2..=`max_ranks` ranks: the same statistics every
+/// step and the same final state, bit for bit; returns the one-rank run's collisions, and the
+/// phase bytes and migrants of the `max_ranks` run summed over its ranks.
+fn toc_same_on_any_ranks<const D: usize>(case: &TocCase<D>, steps: u64, max_ranks: usize) -> (u64, u64, u64) {
+    let run = |ranks: usize| LocalComm::run(ranks, |c| toc_on_rank(&c, case, steps).expect("the ranks step"));
+    let one = run(1).remove(0).0.expect("rank 0 gathers");
+    let (mut phase_bytes, mut migrants) = (0, 0);
+    for ranks in 2..=max_ranks {
+        let mut out = run(ranks);
+        assert!(out[1..].iter().all(|r| r.0.is_none()), "only rank 0 gathers");
+        phase_bytes = out.iter().map(|r| r.1.phase_bytes).sum();
+        migrants = out.iter().map(|r| r.1.migrants).sum();
+        let k = out.remove(0).0.unwrap();
+        for (s, (a, b)) in one.stats.iter().zip(&k.stats).enumerate() {
+            assert_eq!(a, b, "{ranks} ranks, step {s}: (collisions, overlap, floor impulse, sweeps) as bits");
+        }
+        assert_eq!(k.last.len(), case.all.len(), "{ranks} ranks: every grain gathered");
+        let (a, b) = (state_bits(&one.last), state_bits(&k.last));
+        let first = a.iter().zip(&b).position(|(x, y)| x != y);
+        assert!(first.is_none(), "{ranks} ranks: the final state differs from one rank's at word {first:?}");
+    }
+    (one.stats.iter().map(|s| s[0]).sum(), phase_bytes, migrants)
+}
+
+#[test]
+fn a_time_of_contact_pour_is_the_same_on_any_number_of_ranks_2d() {
+    let case = toc_case::<2>(&toc_pour_2d());
+    let before: f64 = case.all.pos.iter().map(|x| x[1]).sum();
+    // 6 τ: the discs land and pile up across the lowest faces
+    let steps = (6.0 / case.dt).ceil() as u64;
+    let (collisions, phase_bytes, migrants) = toc_same_on_any_ranks(&case, steps, 4);
+    eprintln!("the pour: {collisions} collisions, {phase_bytes} phase bytes, {migrants} migrants");
+    assert!(collisions > 100, "the pour collides ({collisions})");
+    // the phases sent changed grains across the faces, and grains crossed them
+    assert!(phase_bytes > 0 && migrants > 10, "phase bytes {phase_bytes}, migrants {migrants}");
+    let one = LocalComm::run(1, |c| toc_on_rank(&c, &case, steps).unwrap()).remove(0).0.unwrap();
+    let after: f64 = one.last.pos.iter().map(|x| x[1]).sum();
+    assert!(after < before - 0.1 * case.all.len() as f64, "the grains fell ({before} → {after})");
+}
+
+#[test]
+fn the_settlers_time_of_contact_bed_is_the_same_on_any_number_of_ranks_3d() {
+    let case = toc_case::<3>(&toc_bed_3d());
+    let (collisions, phase_bytes, _) = toc_same_on_any_ranks(&case, 200, 3);
+    // a bed at rest carries its weight by collisions: many per grain and step
+    // (a third of a collision per grain and step)
+    assert!(collisions > 200 * case.all.len() as u64 / 3, "a bed in contact ({collisions} collisions over 200 steps)");
+    assert!(phase_bytes > 0, "no phase crossed a face");
+}

@@ -9,8 +9,8 @@
 //! refreshes the ghosts' positions, velocities and predicted velocities. A grain that migrates
 //! takes its contact state along (its row, its walls, its predicted velocity).
 
-pub use super::grains::{DemTimes, DemTraffic, RankError as RankDemError, RankKey, block_weights};
 use super::exchange::{self, Exchange, Local};
+pub use super::grains::{DemTimes, DemTraffic, RankError as RankDemError, RankKey, block_weights};
 use super::{Comm, CommError, RankSlabs, get_f64s, put_f64s};
 use crate::collide::soft_sphere::two_sided::TwoSided;
 use crate::collide::soft_sphere::{SoftSphereConfig, SoftSphereConfigError};

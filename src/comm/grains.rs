@@ -84,4 +84,3 @@ pub fn block_weights<const D: usize>(gas: &crate::gas::Gas<D>, grains: &Grains<D
     }
     weights
 }
-

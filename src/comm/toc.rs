@@ -325,8 +325,14 @@ impl<const D: usize> RankToc<D> {
         }
         debug_assert_eq!(collisions, swept.collisions);
         if swept.exceeded {
-            return Err(CollisionError::SweepsDidNotConverge { step, sweeps, collisions, limit: cap, safe_dt: dt * 0.5 }
-                .into());
+            return Err(CollisionError::SweepsDidNotConverge {
+                step,
+                sweeps,
+                collisions,
+                limit: cap,
+                safe_dt: dt * 0.5,
+            }
+            .into());
         }
         Ok(StepStats { collisions, max_overlap, iterations: sweeps, floor_impulse: floor })
     }
@@ -413,7 +419,13 @@ struct Link<'a, C> {
 impl<C: Comm> PhaseLink for Link<'_, C> {
     type Error = RankError;
 
-    fn shift(&mut self, down: &[u8], up: &[u8], from_below: &mut Vec<u8>, from_above: &mut Vec<u8>) -> Result<(), RankError> {
+    fn shift(
+        &mut self,
+        down: &[u8],
+        up: &[u8],
+        from_below: &mut Vec<u8>,
+        from_above: &mut Vec<u8>,
+    ) -> Result<(), RankError> {
         let t = Instant::now();
         self.comm.shift(down, up, from_below, from_above)?;
         self.waited += t.elapsed().as_secs_f64();

@@ -86,7 +86,11 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<RankBackend, Ru
                 );
             }
             let skin = t.verlet().skin;
-            RankBackend::TimeOfContact(TocRankConfig { restitution: t.restitution, skin, overlap_limit: t.overlap_limit })
+            RankBackend::TimeOfContact(TocRankConfig {
+                restitution: t.restitution,
+                skin,
+                overlap_limit: t.overlap_limit,
+            })
         }
         other => {
             return refuse(format!(
@@ -221,8 +225,9 @@ fn decompose<'c, C: Comm, const D: usize>(
                 #[cfg(feature = "time-of-contact")]
                 RankBackend::TimeOfContact(cfg) => {
                     let planes = unit_planes(height, unit);
-                    let toc = RankToc::try_new(comm, &sim.grains, slabs, &planes, cfg, &sim.domain, RankKey::Centre, 0.0)
-                        .map_err(|e| RunError::NotAcrossRanks(e.to_string()))?;
+                    let toc =
+                        RankToc::try_new(comm, &sim.grains, slabs, &planes, cfg, &sim.domain, RankKey::Centre, 0.0)
+                            .map_err(|e| RunError::NotAcrossRanks(e.to_string()))?;
                     RankCollider::TimeOfContact(Box::new(toc))
                 }
             },

@@ -3,6 +3,7 @@ use grainflow::scene::{self, Built};
 
 pub mod dem_ranks;
 pub mod ranks;
+pub mod toc_ranks;
 
 /// Build a scene from TOML text (paths relative to the crate root).
 pub fn build<const D: usize>(text: &str) -> Built<D> {

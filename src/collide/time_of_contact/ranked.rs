@@ -44,8 +44,13 @@ pub trait PhaseLink {
     /// Why an exchange failed.
     type Error;
     /// Send `down` to the rank below and `up` to the rank above; receive what they sent.
-    fn shift(&mut self, down: &[u8], up: &[u8], from_below: &mut Vec<u8>, from_above: &mut Vec<u8>)
-    -> Result<(), Self::Error>;
+    fn shift(
+        &mut self,
+        down: &[u8],
+        up: &[u8],
+        from_below: &mut Vec<u8>,
+        from_above: &mut Vec<u8>,
+    ) -> Result<(), Self::Error>;
     /// Every rank's `local`, summed (integers: exact in any order).
     fn sum(&mut self, local: [u64; 2]) -> Result<[u64; 2], Self::Error>;
     /// A record from the rank below (`above = false`) or above was malformed.
@@ -167,9 +172,13 @@ impl<const D: usize> RankSweeps<D> {
         let id = &grains.id;
         self.pairs.clear();
         // pairs of two ghosts are no contact of this rank's
-        self.pairs.extend(self.verlet.pairs().iter().filter(|p| (p[0] as usize) < owned).map(|&[i, j]| {
-            if id[i as usize] < id[j as usize] { [i, j] } else { [j, i] }
-        }));
+        self.pairs.extend(
+            self.verlet
+                .pairs()
+                .iter()
+                .filter(|p| (p[0] as usize) < owned)
+                .map(|&[i, j]| if id[i as usize] < id[j as usize] { [i, j] } else { [j, i] }),
+        );
         self.pairs.sort_unstable_by_key(|&[i, j]| (u64::from(id[i as usize]) << 32) | u64::from(id[j as usize]));
         let n = grains.len();
         self.watch.clear();
