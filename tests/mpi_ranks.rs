@@ -222,6 +222,48 @@ fn soft_sphere_on_3_ranks() {
     }
 }
 
+/// The time-of-contact step on MPI ranks: the settler's bed (3D, 100 steps) and 2 τ of the pour,
+/// each against the same run on one rank (computed by rank 0 in its own process), bit for bit.
+fn toc_on_mpi_ranks() {
+    use common::dem_ranks::state_bits;
+    use common::toc_ranks::{toc_bed_3d, toc_case, toc_on_rank, toc_pour_2d};
+    use grainflow::comm::local::LocalComm;
+    let universe = mpi::initialize().expect("MPI initialises once");
+    let comm = MpiComm::new(&universe);
+    let bed = toc_case::<3>(&toc_bed_3d());
+    let (bed_run, traffic) = toc_on_rank(&comm, &bed, 100).expect("the MPI ranks step the bed");
+    let pour = toc_case::<2>(&toc_pour_2d());
+    let steps = (2.0 / pour.dt).ceil() as u64;
+    let (pour_run, _) = toc_on_rank(&comm, &pour, steps).expect("the MPI ranks step the pour");
+    if comm.rank() == 0 {
+        let one = LocalComm::run(1, |c| toc_on_rank(&c, &bed, 100).unwrap().0).remove(0).unwrap();
+        let k = bed_run.expect("rank 0 gathers the bed");
+        assert_eq!(k.stats, one.stats, "the bed's statistics, every step");
+        assert!(state_bits(&k.last) == state_bits(&one.last), "the bed's final state");
+        let one = LocalComm::run(1, |c| toc_on_rank(&c, &pour, steps).unwrap().0).remove(0).unwrap();
+        let k = pour_run.expect("rank 0 gathers the pour");
+        assert_eq!(k.stats, one.stats, "the pour's statistics, every step");
+        assert!(state_bits(&k.last) == state_bits(&one.last), "the pour's final state");
+        println!("rank 0 of {}: the bed's 100 and the pour's {steps} steps as on one rank, {traffic:?}", comm.size());
+    } else {
+        assert!(bed_run.is_none() && pour_run.is_none());
+    }
+}
+
+#[test]
+fn time_of_contact_on_2_ranks() {
+    if !launched("time_of_contact_on_2_ranks", 2) {
+        toc_on_mpi_ranks();
+    }
+}
+
+#[test]
+fn time_of_contact_on_3_ranks() {
+    if !launched("time_of_contact_on_3_ranks", 3) {
+        toc_on_mpi_ranks();
+    }
+}
+
 /// `mpirun -n 2 grainflow run` of `text`: the files of `grainflow run --ranks 1`, bit for bit.
 fn mpirun_leaves_the_files_of_one_rank(name: &str, text: &str) {
     let dir = common::tempdir(name);
@@ -276,6 +318,19 @@ fn grainflow_run_under_gas_under_mpirun_leaves_the_files_of_one_rank() {
         .replace("duration = 1.0", "duration = 0.3")
         .replace("output_every = 1.0", "output_every = 0.1");
     mpirun_leaves_the_files_of_one_rank("mpi_rank_run_gas", &format!("{text}\n[output]\nvtk = true\nbubbles = true\n"));
+}
+
+/// The settler's discs under the injected gas on the time-of-contact backend.
+#[test]
+fn time_of_contact_under_gas_under_mpirun_leaves_the_files_of_one_rank() {
+    if std::env::var_os(CHILD).is_some() {
+        return;
+    }
+    let text = common::dem_ranks::dem_gas_bed()
+        .replace("backend = \"soft_sphere\"", "backend = \"time_of_contact\"")
+        .replace("duration = 1.0", "duration = 0.3")
+        .replace("output_every = 1.0", "output_every = 0.1");
+    mpirun_leaves_the_files_of_one_rank("mpi_rank_run_toc", &format!("{text}\n[output]\nvtk = true\nbubbles = true\n"));
 }
 
 /// Soft spheres under gas on MPI ranks (the coupled step of `tests/ranks.rs`), against one rank.

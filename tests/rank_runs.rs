@@ -186,6 +186,20 @@ fn bed_under_gas_on_one_and_three_ranks(backend: &str) {
     assert!(last[col("bubbles")] >= 1.0, "{series}");
     let log = String::from_utf8(a.iter().find(|f| f.0 == "bubbles.csv").unwrap().1.clone()).unwrap();
     assert!(log.lines().count() > 1, "{log}");
+    // the time of contact's rank order is another sweep order of the paper's rule than one
+    // process's: the same flow, the kinetic energy within 10⁻³ at every output
+    if backend == "time_of_contact" {
+        let one = dir.join("one");
+        let (code, _, err) = grainflow(&["run", scene.to_str().unwrap(), "--out", one.to_str().unwrap(), "--quiet"]);
+        assert_eq!(code, 0, "{err}");
+        let other = std::fs::read_to_string(one.join("series.csv")).unwrap();
+        let ke = col("kinetic_energy");
+        for (x, y) in series.lines().skip(2).zip(other.lines().skip(2)) {
+            let (x, y): (f64, f64) =
+                (x.split(',').nth(ke).unwrap().parse().unwrap(), y.split(',').nth(ke).unwrap().parse().unwrap());
+            assert!((x - y).abs() <= 1e-3 * y, "kinetic energy {x} on ranks against {y} in one process");
+        }
+    }
 }
 
 #[test]
