@@ -53,7 +53,7 @@ fn files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
 fn summary(dir: &std::path::Path) -> serde_json::Value {
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    for volatile in ["wall_seconds", "ns_per_grain_step", "threads", "ranks"] {
+    for volatile in ["wall_seconds", "ns_per_grain_step", "threads", "ranks", "rank_timing"] {
         v[volatile] = serde_json::Value::Null;
     }
     v

@@ -92,6 +92,9 @@ pub struct RunOutcome {
     pub settling: Option<(f64, f64)>,
     /// Ranks the run was split over (1: one process).
     pub ranks: usize,
+    /// A run across ranks: where each rank's time in the grain steps went and what it sent
+    /// (`summary.json` `"rank_timing"`; wall times, so it differs between runs).
+    pub rank_timing: Option<serde_json::Value>,
 }
 
 pub(super) fn io_err(path: &Path, e: std::io::Error) -> RunError {

@@ -390,6 +390,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
         wall_seconds: wall(),
         settling: None,
         ranks: comm.size(),
+        rank_timing: rank_timing(comm, &dem)?,
     };
     if let Some((w, book)) = files {
         close_outputs(&opts.out, built, w, &book, &mut outcome)?;
@@ -442,6 +443,41 @@ fn checkpoint<C: Comm, const D: usize>(
         return Err(failed.unwrap_or(CommError::Elsewhere { rank: comm.rank() }.into()));
     }
     Ok(())
+}
+
+/// Every rank's times and traffic in the grain steps so far, gathered at rank 0 as the
+/// summary's `"rank_timing"` (`None` elsewhere): per rank the grains it owns now, the seconds
+/// in the steps and the computing in them (the rest is exchanges and waits), the builds,
+/// migrants, and the bytes of the builds, ghost refreshes and sweep phases.
+fn rank_timing<const D: usize>(comm: &impl Comm, dem: &RankCollider<D>) -> Result<Option<serde_json::Value>, RunError> {
+    let (t, x) = (dem.times(), dem.traffic());
+    let mine = [
+        dem.local().owned as f64,
+        t.steps,
+        t.compute,
+        x.builds as f64,
+        x.migrants as f64,
+        x.build_bytes as f64,
+        x.refresh_bytes as f64,
+        x.phases as f64,
+        x.phase_bytes as f64,
+    ];
+    let mut bytes = Vec::new();
+    crate::comm::put_f64s(&mine, &mut bytes);
+    let Some(parts) = comm.gather(&bytes)? else { return Ok(None) };
+    let mut ranks = Vec::new();
+    for (from, p) in parts.iter().enumerate() {
+        let mut v = [0.0; 9];
+        if !crate::comm::get_f64s(p, &mut v) {
+            return Err(CommError::Malformed { from, what: "rank timing" }.into());
+        }
+        ranks.push(serde_json::json!({
+            "owned": v[0], "step_seconds": v[1], "compute_seconds": v[2], "exchange_seconds": v[1] - v[2],
+            "builds": v[3], "migrants": v[4], "build_bytes": v[5], "refresh_bytes": v[6],
+            "phases": v[7], "phase_bytes": v[8],
+        }));
+    }
+    Ok(Some(serde_json::Value::Array(ranks)))
 }
 
 /// Whether `flag` is set on some rank (every rank learns it).

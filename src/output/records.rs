@@ -195,6 +195,7 @@ pub(super) fn write_summary<const D: usize>(
         "collision_backend": built.sim.collider.name(),
         "threads": crate::decomp::exec::threads(),
         "ranks": o.ranks,
+        "rank_timing": o.rank_timing,
         "status": o.status,
         "message": o.message,
     });

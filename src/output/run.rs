@@ -327,6 +327,7 @@ pub(super) fn drive<const D: usize>(
         wall_seconds: wall(),
         settling: None,
         ranks: 1,
+        rank_timing: None,
     };
     close_outputs(out, built, w, &book, &mut outcome)?;
     Ok(outcome)
