@@ -111,7 +111,10 @@ fn main() -> ExitCode {
     if let Some(n) = std::env::var("GRAINFLOW_TEST_STALL_CHECKPOINT").ok().and_then(|v| v.parse().ok()) {
         output::checkpoint::stall_write(n);
     }
-    if let Err(m) = grainflow::decomp::exec::init_threads(cli.threads) {
+    // under mpirun each process gets its share of the cores unless --threads says otherwise
+    // (the ranks of one node would otherwise each start a worker per core)
+    let threads = cli.threads.or_else(ranks::threads_per_process);
+    if let Err(m) = grainflow::decomp::exec::init_threads(threads) {
         eprintln!("error: {m}");
         return ExitCode::from(2);
     }

@@ -21,6 +21,16 @@ pub enum Launch {
     Mpi,
 }
 
+/// The worker threads of one process started by `mpirun`: the cores shared by the processes on
+/// this node (Open MPI's `OMPI_COMM_WORLD_LOCAL_SIZE`, else every process counted local), at
+/// least one; `None` outside mpirun (one per core).
+pub(crate) fn threads_per_process() -> Option<usize> {
+    let world = mpi_world()?;
+    let local = std::env::var("OMPI_COMM_WORLD_LOCAL_SIZE").ok().and_then(|v| v.parse().ok()).unwrap_or(world);
+    let cores = std::thread::available_parallelism().map_or(1, usize::from);
+    Some((cores / local.max(1)).max(1))
+}
+
 /// The number of processes `mpirun` started, if it started this one (Open MPI, or a PMI
 /// launcher).
 fn mpi_world() -> Option<usize> {

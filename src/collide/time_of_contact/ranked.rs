@@ -96,8 +96,9 @@ pub struct RankSweeps<const D: usize> {
     slabs: SweepSlabs,
     /// This rank's slabs.
     mine: Range<u32>,
-    /// Every grain's key height this step.
+    /// Every grain's key height and slab this step.
     key: Vec<f64>,
+    slab: Vec<u32>,
     /// Per slot, [`DOWN`] if the rank below holds it as a ghost, [`UP`] for a ghost from above.
     watch: Vec<u8>,
     /// Per owned slot, its place in [`Faces::to_below`] (`u32::MAX`: not sent).
@@ -131,6 +132,7 @@ impl<const D: usize> RankSweeps<D> {
             slabs,
             mine,
             key: Vec::new(),
+            slab: Vec::new(),
             watch: Vec::new(),
             down_index: Vec::new(),
             to_below: Vec::new(),
@@ -215,9 +217,11 @@ impl<const D: usize> RankSweeps<D> {
         let n = grains.len();
         self.key.clear();
         self.key.extend((0..n).map(|i| key(grains, i)));
+        self.slab.clear();
+        self.slab.extend(self.key.iter().map(|&z| self.slabs.slab_at(z)));
         self.contacts.clear();
         let (pos, rad) = (&grains.pos, &grains.radius);
-        let (slabs, z, mine) = (&self.slabs, &self.key, &self.mine);
+        let (slab, mine) = (&self.slab, &self.mine);
         let mut max_ov = 0.0f64;
         for &[i, j] in &self.pairs {
             let (iu, ju) = (i as usize, j as usize);
@@ -227,7 +231,7 @@ impl<const D: usize> RankSweeps<D> {
             if d2 >= s * s {
                 continue;
             }
-            let owner = slabs.slab_at(z[iu]).min(slabs.slab_at(z[ju]));
+            let owner = slab[iu].min(slab[ju]);
             if !mine.contains(&owner) {
                 continue;
             }
