@@ -11,7 +11,7 @@
 
 use super::exchange::{self, Exchange, Local};
 use super::{Comm, CommError, RankSlabs, get_f64s, put_f64s};
-use crate::collide::soft_sphere::two_sided::TwoSided;
+use crate::collide::soft_sphere::two_sided::{Then, TwoSided};
 use crate::collide::soft_sphere::{SoftSphereConfig, SoftSphereConfigError};
 use crate::collide::{CollisionError, StepStats};
 use crate::domain::Domain;
@@ -230,7 +230,7 @@ impl<const D: usize> RankDem<D> {
         self.contacts.predict_at_rest(&self.local.grains);
         self.build(comm, domain)?;
         self.refresh(comm)?;
-        self.contacts.forces(&self.local.grains, self.local.owned, domain, 0.0);
+        self.contacts.forces(&mut self.local.grains, self.local.owned, domain, 0.0, None);
         Ok(())
     }
 
@@ -254,9 +254,10 @@ impl<const D: usize> RankDem<D> {
         exchange::gather(comm, &self.local)
     }
 
-    /// One step `dt` (step number `step`): the sub-steps of [`TwoSided::substeps`], each a
-    /// ghost refresh (and, when due, a migration and build), a force pass on the owned grains
-    /// and the kicks (`docs/model.md` §11). The statistics are agreed by every rank: contacts
+    /// One step `dt` (step number `step`): the first half-kick and drift, then the sub-steps of
+    /// [`TwoSided::substeps`], each a ghost refresh (and, when due, a migration and build) and
+    /// a force pass on the owned grains with the rest of the motion fused in ([`Then`];
+    /// `docs/model.md` §11, §16). The statistics are agreed by every rank: contacts
     /// summed, the overlap the largest, the floor's impulse summed in rank order (only the
     /// lowest slab touches the floor).
     pub fn step(
@@ -299,12 +300,15 @@ impl<const D: usize> RankDem<D> {
             self.refresh(comm)?;
             let owned = self.local.owned;
             let t = Instant::now();
-            let out = self.contacts.forces(&self.local.grains, owned, domain, h);
+            // the closing kick, and before another sub-step its first kick and drift, fused
+            // into the force pass
+            let (kick, drift) = if s + 1 == n_sub { (0.5 * h, 0.0) } else { (h, h) };
+            let then = Then { kick, drift, gravity };
+            let (out, moved) = self.contacts.forces(&mut self.local.grains, owned, domain, h, Some(then));
             floor -= out.floor_force * h;
             contacts = out.contacts;
             max_overlap = max_overlap.max(out.max_overlap);
-            let (kick, drift) = if s + 1 == n_sub { (0.5 * h, 0.0) } else { (h, h) };
-            m = self.contacts.motion(&mut self.local.grains, owned, domain, gravity, kick, drift);
+            m = moved;
             self.times.compute += t.elapsed().as_secs_f64();
         }
         // the step's verdicts and statistics, in rank order on every rank

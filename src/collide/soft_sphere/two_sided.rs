@@ -8,11 +8,17 @@
 //! and the dashpot prefactor). A pair is computed in its **canonical orientation** — from the
 //! grain of lower id `a` to the one of higher id `b`, `d = x_b − x_a` — on both sides (in the
 //! row of `a` and in the row of `b`, on one rank or on two), so both sides get the same bits
-//! and each applies its own sign; each grain sums its row in ascending partner id, then its
+//! and each applies its own sign (the pass computes it from the owner's side, which gives the
+//! canonical bits exactly: `pass`'s docs); each grain sums its row in ascending partner id, then its
 //! walls in axis and side order. The force on a grain is then a function of the grains within
 //! its reach alone, never of which rank holds them or in which slot: the same bits on any
 //! number of ranks. The cost is every pair evaluated twice; the shared-memory backend's half
 //! list sums in block order and cannot be split across ranks reproducibly.
+//!
+//! A grain's force is final once its own row and walls are summed, so the pass moves it there
+//! ([`Then`]: the step's closing half-kick, and between two sub-steps the next kick and drift)
+//! into second buffers swapped in after the pass; only a step's first half-kick and drift are a
+//! pass of their own ([`TwoSided::motion`]).
 //!
 //! The contact state is keyed by global ids, so it follows a grain that migrates: the rank it
 //! leaves packs the grain's row, wall state and predicted velocity ([`TwoSided::pack`]) and
@@ -47,6 +53,22 @@ pub struct Motion {
     pub probe: f64,
 }
 
+/// The motion fused into a force pass after each owned grain's row (`docs/model.md` §11): the
+/// kick `v += kick · a`, `a = F/m + a_gas + g`, then with `drift > 0` the prediction
+/// `v̂ = v + ½ drift · a` and the drift `x += drift · v`; without a drift the velocities are
+/// probed (their sum's finiteness). A grain's force is final once its own row and walls are
+/// summed (no other row adds to it), so it moves there; the pass reads every grain's old
+/// numbers, and the moved ones go to a second buffer.
+#[derive(Clone, Copy, Debug)]
+pub struct Then {
+    /// The kick's length: `½h` closing a step, `h` between two sub-steps.
+    pub kick: f64,
+    /// The drift's length (0: none, the step's last sub-step).
+    pub drift: f64,
+    /// Gravity (along `−e_{D−1}`).
+    pub gravity: f64,
+}
+
 /// One entry of a row: the partner's global id, whether the pair touched at the last pass, its
 /// dashpot prefactor.
 #[derive(Clone, Copy, Debug)]
@@ -61,8 +83,9 @@ struct Entry {
 struct Held<const D: usize> {
     id: u32,
     vpred: Vector<D>,
-    /// The contact force of the last force pass: nonzero between two steps (the next step's
-    /// first half-kick reads it), zero between a drift and a force pass.
+    /// The contact force of the last force pass: between two steps the next step's first
+    /// half-kick reads it; between a drift and a force pass it is the spent one, which the
+    /// pass replaces.
     force: Vector<D>,
     wall_touch: u8,
     wall_damp: [f64; D],
@@ -83,6 +106,15 @@ pub struct TwoSided<const D: usize> {
     nbr: Vec<u32>,
     touch: Vec<u8>,
     damp: Vec<f64>,
+    /// Per owned grain: the first entry of its row whose partner's id is above its own (it is
+    /// the pair's lower id there, and counts the contact).
+    upper: Vec<u32>,
+    /// The grain numbers a force pass with its motion fused in writes ([`Then`]): the
+    /// velocities, and with a drift the positions and predicted velocities, swapped with the
+    /// grains' after the pass (which reads the old ones of every grain).
+    vel_next: Vec<Vector<D>>,
+    pos_next: Vec<Vector<D>>,
+    vpred_next: Vec<Vector<D>>,
     /// Per owned grain: bit `2 axis + side` if it touched that wall at the last pass.
     wall_touch: Vec<u8>,
     wall_damp: Vec<[f64; D]>,
@@ -133,6 +165,10 @@ impl<const D: usize> TwoSided<D> {
             nbr: Vec::new(),
             touch: Vec::new(),
             damp: Vec::new(),
+            upper: Vec::new(),
+            vel_next: Vec::new(),
+            pos_next: Vec::new(),
+            vpred_next: Vec::new(),
             wall_touch: Vec::new(),
             wall_damp: Vec::new(),
             ref_pos: Vec::new(),
@@ -369,9 +405,14 @@ impl<const D: usize> TwoSided<D> {
             self.nbr[self.next[r] as usize] = p[1];
             self.next[r] += 1;
         }
+        self.upper.clear();
         for i in 0..owned {
-            self.nbr[self.start[i] as usize..self.start[i + 1] as usize].sort_unstable_by_key(|&j| g.id[j as usize]);
+            let row = &mut self.nbr[self.start[i] as usize..self.start[i + 1] as usize];
+            row.sort_unstable_by_key(|&j| g.id[j as usize]);
+            let up = row.partition_point(|&j| g.id[j as usize] < g.id[i]);
+            self.upper.push(self.start[i] + up as u32);
         }
+        assert!(self.nbr.iter().all(|&j| (j as usize) < n), "every partner a local grain");
         // the state, by id: the grains held at the last build, else the arrivals, else new
         self.touch.clear();
         self.touch.resize(m, 0);
@@ -451,9 +492,10 @@ impl<const D: usize> TwoSided<D> {
     }
 
     /// Kick the owned grains by `kick` (`a = F/m + accel + g`); with `drift > 0` also predict
-    /// the end-of-sub-step velocity `v + ½h a`, drift by `h`, zero the forces and flag a grain
-    /// that moved half a skin; without, probe the velocities (`docs/model.md` §11, as
-    /// [`SoftSphere`]'s motion kernel).
+    /// the end-of-sub-step velocity `v + ½h a`, drift by `h` and flag a grain that moved half a
+    /// skin; without, probe the velocities (`docs/model.md` §11, as [`SoftSphere`]'s motion
+    /// kernel). A step's first half-kick and drift: the rest of its motion runs inside the
+    /// force passes ([`Then`]).
     pub fn motion(
         &mut self,
         g: &mut Grains<D>,
@@ -484,7 +526,6 @@ impl<const D: usize> TwoSided<D> {
                     (*x - self.ref_pos[i]).norm_squared()
                 };
                 far |= d2 > lim2;
-                self.force[i] = Vector::zeros();
             } else {
                 sv += *v;
             }
@@ -501,14 +542,22 @@ impl<const D: usize> TwoSided<D> {
 
     /// The contact forces on the owned grains at sub-step `h` (`h = 0`: the initial state,
     /// without edge corrections), from the positions and velocities of the local grains and the
-    /// predicted velocities.
-    pub fn forces(&mut self, g: &Grains<D>, owned: usize, domain: &Domain<D>, h: f64) -> PassOut {
+    /// predicted velocities; with `then`, the sub-step's closing kick (and before another
+    /// sub-step its first kick and drift) fused in, each grain moved once its row is summed.
+    pub fn forces(
+        &mut self,
+        g: &mut Grains<D>,
+        owned: usize,
+        domain: &Domain<D>,
+        h: f64,
+        then: Option<Then>,
+    ) -> (PassOut, Motion) {
         let periodic = domain.periodic.iter().any(|&p| p);
         match (self.base.cfg.law, periodic) {
-            (ContactLaw::Linear, false) => self.pass::<Linear, false>(g, owned, domain, h),
-            (ContactLaw::Linear, true) => self.pass::<Linear, true>(g, owned, domain, h),
-            (ContactLaw::Hertz { .. }, false) => self.pass::<Hertz, false>(g, owned, domain, h),
-            (ContactLaw::Hertz { .. }, true) => self.pass::<Hertz, true>(g, owned, domain, h),
+            (ContactLaw::Linear, false) => self.pass::<Linear, false>(g, owned, domain, h, then),
+            (ContactLaw::Linear, true) => self.pass::<Linear, true>(g, owned, domain, h, then),
+            (ContactLaw::Hertz { .. }, false) => self.pass::<Hertz, false>(g, owned, domain, h, then),
+            (ContactLaw::Hertz { .. }, true) => self.pass::<Hertz, true>(g, owned, domain, h, then),
         }
     }
 }
