@@ -26,6 +26,8 @@ pub enum RankError {
 pub struct DemTraffic {
     /// Row builds (each a migration and a ghost exchange).
     pub builds: u64,
+    /// Migrations and ghost exchanges that kept the last build's pairs (time of contact).
+    pub relinks: u64,
     /// Grains this rank sent away by migration.
     pub migrants: u64,
     /// Ghosts this rank sent at the last build (down and up).

@@ -204,7 +204,7 @@ impl<const D: usize> RankToc<D> {
         }
         let left = self.left_slab(comm.rank());
         if agree(comm, left)? {
-            return self.build(comm, domain);
+            return self.relink(comm);
         }
         Ok(self.refresh(comm)?)
     }
@@ -245,12 +245,19 @@ impl<const D: usize> RankToc<D> {
         let owned = self.local.owned;
         let t = Instant::now();
         fly_first(&mut self.local.grains, owned, domain, gravity, dt);
-        let far = self.sweeps.moved_far(&self.local.grains, owned, domain) || self.left_slab(comm.rank());
-        self.times.compute += t.elapsed().as_secs_f64();
-        if agree(comm, far)? {
-            self.build(comm, domain)?;
+        // 2: some grain moved half a skin (a build); 1: some grain left its slab (a migration)
+        let need = if self.sweeps.moved_far(&self.local.grains, owned, domain) {
+            2.0
+        } else if self.left_slab(comm.rank()) {
+            1.0
         } else {
-            self.refresh(comm)?;
+            0.0
+        };
+        self.times.compute += t.elapsed().as_secs_f64();
+        match comm.max(need)? {
+            x if x >= 2.0 => self.build(comm, domain)?,
+            x if x >= 1.0 => self.relink(comm)?,
+            _ => self.refresh(comm)?,
         }
         let t = Instant::now();
         let key = self.key;
@@ -339,6 +346,18 @@ impl<const D: usize> RankToc<D> {
 
     /// Migrate the grains that left the slab, exchange the ghosts and build the Verlet pairs.
     fn build(&mut self, comm: &impl Comm, domain: &Domain<D>) -> Result<(), RankError> {
+        self.exchange(comm, Some(domain))
+    }
+
+    /// Migrate the grains that left the slab and exchange the ghosts; the last build's pairs
+    /// found again among them ([`RankSweeps::relink`]).
+    fn relink(&mut self, comm: &impl Comm) -> Result<(), RankError> {
+        self.exchange(comm, None)
+    }
+
+    /// A migration and a ghost exchange, then a build of the pairs (with the `domain`) or
+    /// their relink.
+    fn exchange(&mut self, comm: &impl Comm, build: Option<&Domain<D>>) -> Result<(), RankError> {
         let key = self.key;
         let key = |g: &Grains<D>, i: usize| key.height(g, i);
         let moved = exchange::migrate(comm, &self.slabs, &mut self.local, &key, &mut self.x)?;
@@ -348,11 +367,15 @@ impl<const D: usize> RankToc<D> {
         let [below, above] = self.x.ghost_counts();
         let first_above = owned + below;
         let faces = Faces { to_below: self.x.ghost_sends().0, above: first_above..first_above + above };
-        self.sweeps.build(&self.local.grains, owned, domain, faces);
+        match build {
+            Some(domain) => self.sweeps.build(&self.local.grains, owned, domain, faces),
+            None => self.sweeps.relink(&self.local.grains, owned, faces),
+        }
         self.times.compute += t.elapsed().as_secs_f64();
         self.built = true;
         let t = &mut self.traffic;
-        t.builds += 1;
+        t.builds += u64::from(build.is_some());
+        t.relinks += u64::from(build.is_none());
         t.migrants += (moved.grains[0] + moved.grains[1]) as u64;
         t.ghosts_sent = ghosts.grains;
         t.build_bytes += (moved.bytes[0] + moved.bytes[1] + ghosts.bytes[0] + ghosts.bytes[1]) as u64;

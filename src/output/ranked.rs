@@ -461,20 +461,21 @@ fn rank_timing<const D: usize>(comm: &impl Comm, dem: &RankCollider<D>) -> Resul
         x.refresh_bytes as f64,
         x.phases as f64,
         x.phase_bytes as f64,
+        x.relinks as f64,
     ];
     let mut bytes = Vec::new();
     crate::comm::put_f64s(&mine, &mut bytes);
     let Some(parts) = comm.gather(&bytes)? else { return Ok(None) };
     let mut ranks = Vec::new();
     for (from, p) in parts.iter().enumerate() {
-        let mut v = [0.0; 9];
+        let mut v = [0.0; 10];
         if !crate::comm::get_f64s(p, &mut v) {
             return Err(CommError::Malformed { from, what: "rank timing" }.into());
         }
         ranks.push(serde_json::json!({
             "owned": v[0], "step_seconds": v[1], "compute_seconds": v[2], "exchange_seconds": v[1] - v[2],
             "builds": v[3], "migrants": v[4], "build_bytes": v[5], "refresh_bytes": v[6],
-            "phases": v[7], "phase_bytes": v[8],
+            "phases": v[7], "phase_bytes": v[8], "relinks": v[9],
         }));
     }
     Ok(Some(serde_json::Value::Array(ranks)))

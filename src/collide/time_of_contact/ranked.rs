@@ -86,8 +86,19 @@ pub struct RankSweeps<const D: usize> {
     /// Coefficient of normal restitution.
     pub restitution: f64,
     verlet: VerletList<D>,
-    /// The Verlet pairs in canonical order, each from the grain of lower id.
+    /// The Verlet pairs in canonical order, each from the grain of lower id: as slots, and as
+    /// the ids of the last build (for [`Self::relink`]).
     pairs: Vec<[u32; 2]>,
+    pair_ids: Vec<[u32; 2]>,
+    /// Each grain's position at the last build, by id (NaN: not here then).
+    at_build: Vec<Vector<D>>,
+    /// Scratch: the slot of each id, each slot's place in id order and the slots in it, the
+    /// canonical order's buckets and their fill.
+    slot_of: Vec<u32>,
+    place: Vec<u32>,
+    order: Vec<u32>,
+    bucket: Vec<u32>,
+    fill: Vec<u32>,
     contacts: Vec<Contact<D>>,
     unsorted: Vec<Contact<D>>,
     adj_start: Vec<u32>,
@@ -124,6 +135,13 @@ impl<const D: usize> RankSweeps<D> {
             restitution,
             verlet: VerletList::new(skin),
             pairs: Vec::new(),
+            pair_ids: Vec::new(),
+            at_build: Vec::new(),
+            slot_of: Vec::new(),
+            place: Vec::new(),
+            order: Vec::new(),
+            bucket: Vec::new(),
+            fill: Vec::new(),
             contacts: Vec::new(),
             unsorted: Vec::new(),
             adj_start: Vec::new(),
@@ -166,23 +184,93 @@ impl<const D: usize> RankSweeps<D> {
         self.contacts.len()
     }
 
-    /// After a ghost exchange (`faces`): the Verlet pairs of the `grains` (owned and ghosts) in
-    /// canonical order, and which of them the neighbours hold.
+    /// After a ghost exchange (`faces`), when some grain moved half a skin: the Verlet pairs of
+    /// the `grains` (owned and ghosts, a pair of two ghosts included: one of them may migrate
+    /// here before the next such build) in canonical order, each grain's position at the build,
+    /// and which of them the neighbours hold.
     pub fn build(&mut self, grains: &Grains<D>, owned: usize, domain: &Domain<D>, faces: Faces<'_>) {
         self.verlet.invalidate();
         self.verlet.update(domain, &grains.pos, &grains.radius, grains.max_radius());
+        self.canonical_pairs(grains);
         let id = &grains.id;
+        let top = id.iter().copied().max().map_or(0, |m| m as usize + 1);
+        if self.at_build.len() < top {
+            self.at_build.resize(top, Vector::<D>::repeat(f64::NAN));
+        }
+        for (x, &g) in grains.pos.iter().zip(id) {
+            self.at_build[g as usize] = *x;
+        }
+        self.pair_ids.clear();
+        self.pair_ids.extend(self.pairs.iter().map(|&[i, j]| [id[i as usize], id[j as usize]]));
+        self.faces(grains.len(), owned, faces);
+    }
+
+    /// After a migration and a ghost exchange (`faces`) with no grain half a skin from its
+    /// position at the last [`Self::build`]: that build's pairs, found by id among the `grains`
+    /// now here, in the same (canonical) order; the pairs of a grain no longer here dropped.
+    /// A pair that can touch before the next build has both grains within a contact's reach and
+    /// a skin of this rank's slabs, so both are here (`docs/model.md` §16).
+    pub fn relink(&mut self, grains: &Grains<D>, owned: usize, faces: Faces<'_>) {
+        let id = &grains.id;
+        let top = id.iter().copied().max().map_or(0, |m| m as usize + 1).max(self.at_build.len());
+        self.slot_of.clear();
+        self.slot_of.resize(top, u32::MAX);
+        for (s, &g) in id.iter().enumerate() {
+            self.slot_of[g as usize] = s as u32;
+        }
+        let slot_of = &self.slot_of;
         self.pairs.clear();
-        // pairs of two ghosts are no contact of this rank's
-        self.pairs.extend(
-            self.verlet
-                .pairs()
-                .iter()
-                .filter(|p| (p[0] as usize) < owned)
-                .map(|&[i, j]| if id[i as usize] < id[j as usize] { [i, j] } else { [j, i] }),
-        );
-        self.pairs.sort_unstable_by_key(|&[i, j]| (u64::from(id[i as usize]) << 32) | u64::from(id[j as usize]));
-        let n = grains.len();
+        self.pairs.extend(self.pair_ids.iter().filter_map(|&[a, b]| {
+            let (i, j) = (slot_of[a as usize], slot_of[b as usize]);
+            (i != u32::MAX && j != u32::MAX).then_some([i, j])
+        }));
+        self.faces(grains.len(), owned, faces);
+    }
+
+    /// The Verlet list's pairs of `grains` into [`Self::pairs`], each from its grain of lower
+    /// id, in ascending (lower id, higher id): the pairs bucketed by their lower grain's place
+    /// in id order (a counting sort), each bucket sorted by the higher id.
+    fn canonical_pairs(&mut self, grains: &Grains<D>) {
+        let id = &grains.id;
+        let n = id.len();
+        // each slot's place in id order
+        self.order.clear();
+        self.order.extend(0..n as u32);
+        self.order.sort_unstable_by_key(|&s| id[s as usize]);
+        self.place.clear();
+        self.place.resize(n, 0);
+        for (k, &s) in self.order.iter().enumerate() {
+            self.place[s as usize] = k as u32;
+        }
+        let place = &self.place;
+        let oriented = |&[i, j]: &[u32; 2]| if id[i as usize] < id[j as usize] { [i, j] } else { [j, i] };
+        self.bucket.clear();
+        self.bucket.resize(n + 1, 0);
+        for p in self.verlet.pairs() {
+            self.bucket[place[oriented(p)[0] as usize] as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.bucket[k + 1] += self.bucket[k];
+        }
+        let total = self.bucket[n] as usize;
+        self.pairs.clear();
+        self.pairs.resize(total, [0, 0]);
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.bucket[..n]);
+        for p in self.verlet.pairs() {
+            let p = oriented(p);
+            let k = place[p[0] as usize] as usize;
+            self.pairs[self.fill[k] as usize] = p;
+            self.fill[k] += 1;
+        }
+        for k in 0..n {
+            let row = &mut self.pairs[self.bucket[k] as usize..self.bucket[k + 1] as usize];
+            row.sort_unstable_by_key(|p| id[p[1] as usize]);
+        }
+    }
+
+    /// Which grains the neighbours hold ([`Faces`]).
+    fn faces(&mut self, n: usize, owned: usize, faces: Faces<'_>) {
         self.watch.clear();
         self.watch.resize(n, 0);
         self.down_index.clear();
@@ -199,9 +287,15 @@ impl<const D: usize> RankSweeps<D> {
         self.above = faces.above;
     }
 
-    /// Some owned grain moved more than half the skin since [`Self::build`].
+    /// Some owned grain moved more than half the skin since the last [`Self::build`] (or was
+    /// not here then).
     pub fn moved_far(&self, grains: &Grains<D>, owned: usize, domain: &Domain<D>) -> bool {
-        self.verlet.left_skin_any(domain, &grains.pos[..owned])
+        let half = 0.25 * self.verlet.skin * self.verlet.skin;
+        (0..owned).any(|i| {
+            let x0 = self.at_build.get(grains.id[i] as usize);
+            // NaN (not here at the build) compares false: moved
+            !x0.is_some_and(|x0| domain.delta(x0, &grains.pos[i]).norm_squared() <= half)
+        })
     }
 
     /// This step's contacts of this rank's slabs, ordered by slab and indexed, from the grains'
