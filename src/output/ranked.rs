@@ -1,18 +1,19 @@
 //! A run across ranks (`docs/model.md` §16.5): every rank builds the scene, steps its share of
-//! the grains ([`RankDem`]: the soft-sphere step across ranks), and rank 0 writes what a
-//! one-process run writes — `scene.toml`, `series.csv`, the frames and VTK files of the grains
-//! gathered in id order, `summary.json` (with `"ranks": K`). The files are the same, bit for bit
-//! but for the wall times, on any number of ranks; they differ from a one-process run of the
-//! same scene by the round-off of the summation order (`comm::dem`).
+//! the grains ([`RankCollider`]: the soft-sphere or the time-of-contact step across ranks), and
+//! rank 0 writes what a one-process run writes — `scene.toml`, `series.csv`, the frames and VTK
+//! files of the grains gathered in id order, `summary.json` (with `"ranks": K` and each rank's
+//! timing). The files are the same, bit for bit but for the wall times, on any number of ranks;
+//! they differ from a one-process run of the same scene by the order of the sums (soft spheres:
+//! round-off) or of the sweeps (time of contact).
 //!
-//! What runs across ranks today: soft-sphere scenes without friction, dry or under the gas
-//! (the implicit pressure step with a block preconditioner, `gas.preconditioner =
-//! "block_mic0"` or `"jacobi"`; rank 0's outputs read the gas assembled from every rank's
-//! nodes), at a fixed dt, with no checkpoints; anything else is refused before any file is
-//! written
-//! ([`RunError::NotAcrossRanks`], exit status 2). Every rank agrees on each verdict (an
-//! unusable output directory, an interrupt, an unstable step) before acting on it, so no rank is
-//! left waiting for the others.
+//! What runs across ranks today: soft-sphere scenes without friction and time-of-contact scenes
+//! under the paper's rules (no contact dynamics, no sleeping), dry or under the gas (the
+//! implicit pressure step with a block preconditioner, `gas.preconditioner = "block_mic0"` or
+//! `"jacobi"`; rank 0's outputs read the gas assembled from every rank's nodes), at a fixed dt,
+//! with checkpoints that resume on any number of ranks; anything else is refused before any
+//! file is written ([`RunError::NotAcrossRanks`], exit status 2). Every rank agrees on each
+//! verdict (an unusable output directory, an interrupt, an unstable step) before acting on it,
+//! so no rank is left waiting for the others.
 
 mod resume;
 pub use resume::{resume_on_threads, resume_ranked};

@@ -132,6 +132,10 @@ pub struct SweepSlabs {
     owner: Vec<u32>,
     /// Scratch of [`Self::order`]: the next free place of each slab.
     cursor: Vec<u32>,
+    /// With fixed planes ([`Self::set_planes`]): the slab of each bin's lower edge, bins of
+    /// width `1 / inv_bin`.
+    bins: Vec<u32>,
+    inv_bin: f64,
 }
 
 impl SweepSlabs {
@@ -149,6 +153,8 @@ impl SweepSlabs {
             histogram: Vec::new(),
             owner: Vec::new(),
             cursor: Vec::new(),
+            bins: Vec::new(),
+            inv_bin: 0.0,
         }
     }
 
@@ -167,6 +173,7 @@ impl SweepSlabs {
     /// grain counts per slab, every slab at least `reach` thick.
     pub(super) fn place(&mut self, z: impl Iterator<Item = f64> + Clone, n: usize, height: f64, reach: f64) {
         self.planes.clear();
+        self.bins.clear();
         if self.wanted > 1 && n > 0 && height > 2.0 * reach {
             let width = reach / BINS_PER_REACH;
             let bins = (height / width).ceil() as usize;
@@ -200,7 +207,19 @@ impl SweepSlabs {
     /// The slab of height `z`.
     #[inline]
     fn slab_of(&self, z: f64) -> u32 {
-        self.planes.partition_point(|&p| p <= z) as u32
+        if self.bins.is_empty() {
+            return self.planes.partition_point(|&p| p <= z) as u32;
+        }
+        // the bin's first slab, then the one plane a bin can hold: exactly the partition point
+        let k = ((z * self.inv_bin).max(0.0) as usize).min(self.bins.len() - 1);
+        let mut b = self.bins[k] as usize;
+        while b < self.planes.len() && self.planes[b] <= z {
+            b += 1;
+        }
+        while b > 0 && self.planes[b - 1] > z {
+            b -= 1;
+        }
+        b as u32
     }
 
     /// Sort `contacts` by owner slab (stable), given each grain's height `z(i)`; `ends(c)` are
@@ -224,6 +243,38 @@ impl SweepSlabs {
         grain_slab.clear();
         grain_slab.extend((0..n).map(|i| self.slab_of(z(i))));
         self.grain_slab = grain_slab;
+        self.sort_by_owner(n, contacts, scratch, ends);
+    }
+
+    /// [`Self::order`] with each grain's slab given (`slab[i]`, as [`Self::slab_at`] gives it).
+    pub(super) fn order_by_slab<C: Clone>(
+        &mut self,
+        slab: &[u32],
+        contacts: &mut Vec<C>,
+        scratch: &mut Vec<C>,
+        ends: impl Fn(&C) -> [u32; 2],
+    ) {
+        let s = self.len();
+        self.start.clear();
+        self.start.resize(s + 1, 0);
+        if s == 1 {
+            self.start[1] = contacts.len() as u32;
+            return;
+        }
+        self.grain_slab.clear();
+        self.grain_slab.extend_from_slice(slab);
+        self.sort_by_owner(slab.len(), contacts, scratch, ends);
+    }
+
+    /// The contacts sorted by the owner slab of [`Self::grain_slab`] (stable).
+    fn sort_by_owner<C: Clone>(
+        &mut self,
+        n: usize,
+        contacts: &mut Vec<C>,
+        scratch: &mut Vec<C>,
+        ends: impl Fn(&C) -> [u32; 2],
+    ) {
+        let s = self.len();
         self.owner.clear();
         for c in contacts.iter() {
             let [i, j] = ends(c);
@@ -377,6 +428,16 @@ impl SweepSlabs {
     pub(super) fn set_planes(&mut self, planes: &[f64]) {
         self.planes.clear();
         self.planes.extend_from_slice(planes);
+        // a table of bins no wider than the thinnest slab, each naming the slab its lower edge
+        // lies in: the slab of a height is then the table's and at most one plane more
+        self.bins.clear();
+        let gap = planes.windows(2).map(|w| w[1] - w[0]).chain(planes.first().copied()).fold(f64::INFINITY, f64::min);
+        if let Some(&top) = planes.last().filter(|_| gap > 0.0 && gap.is_finite()) {
+            let width = gap;
+            let count = ((top / width).ceil() as usize + 2).min(1 << 20);
+            self.inv_bin = 1.0 / width;
+            self.bins.extend((0..count).map(|k| self.planes.partition_point(|&p| p <= k as f64 * width) as u32));
+        }
         let s = self.len();
         self.even.resize_with(s.div_ceil(2), SlabWork::default);
         self.odd.resize_with(s / 2, SlabWork::default);

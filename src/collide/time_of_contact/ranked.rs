@@ -351,8 +351,7 @@ impl<const D: usize> RankSweeps<D> {
                 }
             }
         }
-        let z = &self.key;
-        self.slabs.order(n, |i| z[i], &mut self.contacts, &mut self.unsorted, |c| [c.i, c.j]);
+        self.slabs.order_by_slab(&self.slab, &mut self.contacts, &mut self.unsorted, |c| [c.i, c.j]);
         let contacts = &self.contacts;
         crate::neighbors::incidence(
             n,
