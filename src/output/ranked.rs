@@ -144,6 +144,8 @@ struct RankGas<'c, C: Comm, const D: usize> {
     team: RankTeam<'c, C>,
     whole: Option<Gas<D>>,
     buf: (Vec<f64>, Vec<u8>),
+    /// Seconds in the exchange before the deposit, the deposit, and the pressure step.
+    times: [f64; 3],
 }
 
 impl<C: Comm, const D: usize> RankGas<'_, C, D> {
@@ -157,11 +159,18 @@ impl<C: Comm, const D: usize> RankGas<'_, C, D> {
         domain: &Domain<D>,
         (t, dt, froude): (f64, f64, f64),
     ) -> Result<Result<(), String>, RunError> {
+        let t0 = Instant::now();
         if let Err(e) = dem.exchange_for_gas(comm, domain, dt) {
             return stopped(e).map(Err);
         }
+        let t1 = Instant::now();
         self.gas.deposit_on(&self.team, &dem.local().grains);
+        let t2 = Instant::now();
         let step = self.gas.try_step_on(&self.team, t, dt);
+        let t3 = Instant::now();
+        for (s, (a, b)) in self.times.iter_mut().zip([(t0, t1), (t1, t2), (t2, t3)]) {
+            *s += (b - a).as_secs_f64();
+        }
         if agree(comm, step.is_err())? {
             return Ok(Err(match step {
                 Err(e) => e.to_string(),
@@ -322,7 +331,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
                 0 => Some(Gas::try_new(&domain, gas.config()).map_err(|e| RunError::NotAcrossRanks(e.to_string()))?),
                 _ => None,
             };
-            Some(RankGas { gas, team, whole, buf: Default::default() })
+            Some(RankGas { gas, team, whole, buf: Default::default(), times: [0.0; 3] })
         }
         _ => None,
     };
@@ -391,7 +400,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
         wall_seconds: wall(),
         settling: None,
         ranks: comm.size(),
-        rank_timing: rank_timing(comm, &dem)?,
+        rank_timing: rank_timing(comm, &dem, gas.as_ref().map_or([0.0; 3], |g| g.times))?,
     };
     if let Some((w, book)) = files {
         close_outputs(&opts.out, built, w, &book, &mut outcome)?;
@@ -449,8 +458,14 @@ fn checkpoint<C: Comm, const D: usize>(
 /// Every rank's times and traffic in the grain steps so far, gathered at rank 0 as the
 /// summary's `"rank_timing"` (`None` elsewhere): per rank the grains it owns now, the seconds
 /// in the steps and the computing in them (the rest is exchanges and waits), the builds,
-/// migrants, and the bytes of the builds, ghost refreshes and sweep phases.
-fn rank_timing<const D: usize>(comm: &impl Comm, dem: &RankCollider<D>) -> Result<Option<serde_json::Value>, RunError> {
+/// migrants, and the bytes of the builds, ghost refreshes and sweep phases; with the gas the
+/// seconds of its stage's parts (`gas`: the exchange before the deposit, the deposit, the
+/// pressure step).
+fn rank_timing<const D: usize>(
+    comm: &impl Comm,
+    dem: &RankCollider<D>,
+    gas: [f64; 3],
+) -> Result<Option<serde_json::Value>, RunError> {
     let (t, x) = (dem.times(), dem.traffic());
     let mine = [
         dem.local().owned as f64,
@@ -463,13 +478,16 @@ fn rank_timing<const D: usize>(comm: &impl Comm, dem: &RankCollider<D>) -> Resul
         x.phases as f64,
         x.phase_bytes as f64,
         x.relinks as f64,
+        gas[0],
+        gas[1],
+        gas[2],
     ];
     let mut bytes = Vec::new();
     crate::comm::put_f64s(&mine, &mut bytes);
     let Some(parts) = comm.gather(&bytes)? else { return Ok(None) };
     let mut ranks = Vec::new();
     for (from, p) in parts.iter().enumerate() {
-        let mut v = [0.0; 10];
+        let mut v = [0.0; 13];
         if !crate::comm::get_f64s(p, &mut v) {
             return Err(CommError::Malformed { from, what: "rank timing" }.into());
         }
@@ -477,6 +495,7 @@ fn rank_timing<const D: usize>(comm: &impl Comm, dem: &RankCollider<D>) -> Resul
             "owned": v[0], "step_seconds": v[1], "compute_seconds": v[2], "exchange_seconds": v[1] - v[2],
             "builds": v[3], "migrants": v[4], "build_bytes": v[5], "refresh_bytes": v[6],
             "phases": v[7], "phase_bytes": v[8], "relinks": v[9],
+            "gas_exchange_seconds": v[10], "deposit_seconds": v[11], "pressure_seconds": v[12],
         }));
     }
     Ok(Some(serde_json::Value::Array(ranks)))
