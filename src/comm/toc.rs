@@ -70,10 +70,25 @@ pub fn unit_planes(height: f64, unit: f64) -> Vec<f64> {
     (1..layers).map(|j| j as f64 * unit).collect()
 }
 
-/// The largest distance between the key heights of two grains whose centres are within `d`:
-/// `d` itself for the centres; through the halo map (eq. 13), `(d + 2 r_max)(1 + 4 r_max/L)`
-/// (the radii's difference and the map's stretch `L/(L − 2r)`, as for the soft spheres).
-pub fn key_reach<const D: usize>(key: &RankKey<D>, d: f64, r_max: f64, height: f64) -> f64 {
+/// The largest distance between the key heights of two grains whose centres are within `d`
+/// (radii in `[r_min, r_max]`, a box of height `height`): `d` itself for the centres; through
+/// the halo map of eq. 13, `f(z, s) = (z − s) L/(L − 2s)` with the shifted radius `s ≤ r`,
+/// `d L/(L − 2 r_max) + (r_max − r_min) L (L + 2 r_max)/(L − 2 r_max)²` (the map's stretch,
+/// and its derivative in `s` for a centre within a radius of the walls).
+pub fn key_reach<const D: usize>(key: &RankKey<D>, d: f64, (r_min, r_max): (f64, f64), height: f64) -> f64 {
+    match key {
+        RankKey::Centre => d,
+        RankKey::Halo(_) => {
+            let l = height;
+            let squeeze = l - 2.0 * r_max;
+            d * l / squeeze + (r_max - r_min) * l * (l + 2.0 * r_max) / (squeeze * squeeze)
+        }
+    }
+}
+
+/// The ghosts' reach in key heights for centres within `d`: `(d + 2 r_max)(1 + 4 r_max/L)`
+/// through the halo map (the soft spheres' bound, above [`key_reach`]'s).
+fn ghost_reach<const D: usize>(key: &RankKey<D>, d: f64, r_max: f64, height: f64) -> f64 {
     match key {
         RankKey::Centre => d,
         RankKey::Halo(_) => (d + 2.0 * r_max) * (1.0 + 4.0 * r_max / height),
@@ -126,8 +141,12 @@ impl<const D: usize> RankToc<D> {
             return Err(TocRankError::PeriodicVertical);
         }
         let height = domain.size[D - 1];
+        // a block of the lid's node layer alone puts a plane at the lid: no grain is above it
+        let planes: Vec<f64> = planes.iter().copied().filter(|&p| p > 0.0 && p < height).collect();
+        let planes = &planes[..];
         let r_max = all.max_radius();
-        let contact = key_reach(&key, 2.0 * r_max * (1.0 + 1e-9), r_max, height);
+        let r_min = all.radius.iter().copied().fold(f64::INFINITY, f64::min).min(r_max);
+        let contact = key_reach(&key, 2.0 * r_max * (1.0 + 1e-9), (r_min, r_max), height) * (1.0 + 1e-9);
         // the outer slabs reach the floor and the lid
         let mut thinnest = f64::INFINITY;
         for w in planes.windows(2) {
@@ -150,7 +169,7 @@ impl<const D: usize> RankToc<D> {
         let first = if rank == 0 { 0 } else { slab_of(lo) };
         let end = if rank + 1 == comm.size() { planes.len() as u32 + 1 } else { slab_of(hi) };
         let sweeps = RankSweeps::new(cfg.restitution, cfg.skin, planes, first..end);
-        let range = key_reach(&key, 2.0 * r_max + cfg.skin, r_max, height).max(min_range);
+        let range = ghost_reach(&key, 2.0 * r_max + cfg.skin, r_max, height).max(min_range);
         let local = Local::scatter(all, &slabs, rank, &|g: &Grains<D>, i: usize| key.height(g, i));
         Ok(Self {
             local,
