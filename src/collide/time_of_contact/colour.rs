@@ -232,16 +232,11 @@ impl SweepSlabs {
         scratch: &mut Vec<C>,
         ends: impl Fn(&C) -> [u32; 2],
     ) {
-        let s = self.len();
-        self.start.clear();
-        self.start.resize(s + 1, 0);
-        if s == 1 {
-            self.start[1] = contacts.len() as u32;
-            return;
-        }
         let mut grain_slab = std::mem::take(&mut self.grain_slab);
         grain_slab.clear();
-        grain_slab.extend((0..n).map(|i| self.slab_of(z(i))));
+        if self.len() > 1 {
+            grain_slab.extend((0..n).map(|i| self.slab_of(z(i))));
+        }
         self.grain_slab = grain_slab;
         self.sort_by_owner(n, contacts, scratch, ends);
     }
@@ -254,19 +249,12 @@ impl SweepSlabs {
         scratch: &mut Vec<C>,
         ends: impl Fn(&C) -> [u32; 2],
     ) {
-        let s = self.len();
-        self.start.clear();
-        self.start.resize(s + 1, 0);
-        if s == 1 {
-            self.start[1] = contacts.len() as u32;
-            return;
-        }
         self.grain_slab.clear();
         self.grain_slab.extend_from_slice(slab);
         self.sort_by_owner(slab.len(), contacts, scratch, ends);
     }
 
-    /// The contacts sorted by the owner slab of [`Self::grain_slab`] (stable).
+    /// The contacts sorted by the owner slab of their grains' slabs (stable); one slab: as they are.
     fn sort_by_owner<C: Clone>(
         &mut self,
         n: usize,
@@ -275,6 +263,12 @@ impl SweepSlabs {
         ends: impl Fn(&C) -> [u32; 2],
     ) {
         let s = self.len();
+        self.start.clear();
+        self.start.resize(s + 1, 0);
+        if s == 1 {
+            self.start[1] = contacts.len() as u32;
+            return;
+        }
         self.owner.clear();
         for c in contacts.iter() {
             let [i, j] = ends(c);
