@@ -138,7 +138,7 @@ impl<const D: usize> RankDem<D> {
         let rank = comm.rank();
         let g = &self.local.grains;
         let left = (0..self.local.owned).any(|i| self.slabs.owner(self.key.height(g, i)) != rank);
-        if comm.max(if left { 1.0 } else { 0.0 })? > 0.0 {
+        if super::agree(comm, left)? {
             self.build(comm, domain)?;
         }
         Ok(self.refresh(comm)?)
@@ -221,7 +221,7 @@ impl<const D: usize> RankDem<D> {
         let (mut contacts, mut max_overlap, mut floor) = (0u64, 0.0f64, 0.0f64);
         for s in 0..n_sub {
             // every rank learns whether some grain moved half a skin
-            if comm.max(if m.far { 1.0 } else { 0.0 })? > 0.0 {
+            if super::agree(comm, m.far)? {
                 self.build(comm, domain)?;
             }
             self.refresh(comm)?;

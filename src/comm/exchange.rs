@@ -126,7 +126,7 @@ pub fn migrate<const D: usize>(
         }
     }
     // every rank learns whether one refused before any waits for a message
-    if comm.max(if refused.is_some() { 1.0 } else { 0.0 })? > 0.0 {
+    if super::agree(comm, refused.is_some())? {
         return Err(refused.unwrap_or(CommError::Elsewhere { rank }));
     }
     g.permute(&x.perm, &mut x.work);

@@ -142,6 +142,11 @@ pub trait Comm {
     }
 }
 
+/// Whether `flag` is set on some rank (every rank learns it, before any acts on it).
+pub fn agree(comm: &impl Comm, flag: bool) -> Result<bool, CommError> {
+    Ok(comm.max(if flag { 1.0 } else { 0.0 })? > 0.0)
+}
+
 /// The parts of an [`Comm::all_gather_into`], in rank order.
 pub fn parts<'a>(out: &'a [u8], ends: &'a [usize]) -> impl Iterator<Item = &'a [u8]> + 'a {
     ends.iter().scan(0, move |from, &end| Some(&out[std::mem::replace(from, end)..end]))

@@ -18,7 +18,7 @@
 
 use super::exchange::{self, Exchange, Local};
 use super::grains::{DemTimes, DemTraffic, RankError, RankKey};
-use super::{Comm, CommError, RankSlabs, get_f64s, put_f64s};
+use super::{Comm, CommError, RankSlabs, agree, get_f64s, put_f64s};
 use crate::collide::time_of_contact::fly_first;
 use crate::collide::time_of_contact::ranked::{Faces, PhaseLink, RankSweeps};
 use crate::collide::{CollisionError, StepStats};
@@ -442,11 +442,6 @@ impl<const D: usize> RankToc<D> {
         }
         Ok(())
     }
-}
-
-/// Whether `flag` is set on some rank (every rank learns it).
-fn agree(comm: &impl Comm, flag: bool) -> Result<bool, CommError> {
-    Ok(comm.max(if flag { 1.0 } else { 0.0 })? > 0.0)
 }
 
 /// The sweeps' exchanges through a [`Comm`], counted and timed.

@@ -33,7 +33,7 @@ use crate::comm::dem::RankDem;
 use crate::comm::grains::{RankError, RankKey, block_weights};
 #[cfg(feature = "time-of-contact")]
 use crate::comm::toc::{RankToc, TocRankConfig, unit_planes};
-use crate::comm::{Comm, CommError, RankSlabs, RankTeam};
+use crate::comm::{Comm, CommError, RankSlabs, RankTeam, agree};
 use crate::domain::Domain;
 use crate::gas::halo::Locator;
 use crate::gas::{Gas, GasConfig, SolverConfig};
@@ -499,11 +499,6 @@ fn rank_timing<const D: usize>(
         }));
     }
     Ok(Some(serde_json::Value::Array(ranks)))
-}
-
-/// Whether `flag` is set on some rank (every rank learns it).
-fn agree(comm: &impl Comm, flag: bool) -> Result<bool, CommError> {
-    Ok(comm.max(if flag { 1.0 } else { 0.0 })? > 0.0)
 }
 
 /// `grainflow run --ranks K`: `built` across `ranks` ranks run as threads of this process

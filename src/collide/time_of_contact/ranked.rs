@@ -159,31 +159,6 @@ impl<const D: usize> RankSweeps<D> {
         }
     }
 
-    /// The Verlet skin.
-    pub fn skin(&self) -> f64 {
-        self.verlet.skin
-    }
-
-    /// The slab of key height `z`.
-    pub fn slab_of(&self, z: f64) -> u32 {
-        self.slabs.slab_at(z)
-    }
-
-    /// Slabs in all (over every rank).
-    pub fn slab_count(&self) -> usize {
-        self.slabs.len()
-    }
-
-    /// This rank's slabs.
-    pub fn mine(&self) -> Range<u32> {
-        self.mine.clone()
-    }
-
-    /// Contacts this rank holds this step.
-    pub fn contacts(&self) -> usize {
-        self.contacts.len()
-    }
-
     /// After a ghost exchange (`faces`), when some grain moved half a skin: the Verlet pairs of
     /// the `grains` (owned and ghosts, a pair of two ghosts included: one of them may migrate
     /// here before the next such build) in canonical order, each grain's position at the build,
