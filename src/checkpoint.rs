@@ -114,6 +114,16 @@ pub enum CheckpointError {
         /// Why (the codec's refusal).
         reason: String,
     },
+    /// A run across ranks' resting contacts cannot be held.
+    #[cfg(feature = "time-of-contact")]
+    #[error("{path}: {source}")]
+    Contacts {
+        /// The file.
+        path: String,
+        /// Why.
+        #[source]
+        source: crate::collide::time_of_contact::ranked::ContactRecordError,
+    },
     /// A restart with a scene changed beyond `run.duration`.
     #[error(
         "the scene in {scene} differs from the one the checkpoint was written with, in {keys}; \

@@ -360,19 +360,39 @@ fn soft_spheres_under_gas_are_the_same_on_any_number_of_ranks() {
 // ---- the time-of-contact step across ranks (`comm::toc`) ----
 
 use common::toc_ranks::{TocCase, toc_bed_3d, toc_case, toc_on_rank, toc_pour_2d};
+use grainflow::comm::grains::DemTraffic;
 
 /// `steps` steps of `case` on 1 rank and on 2..=`max_ranks` ranks: the same statistics every
 /// step and the same final state, bit for bit; returns the one-rank run's collisions, and the
 /// phase bytes and migrants of the `max_ranks` run summed over its ranks.
 fn toc_same_on_any_ranks<const D: usize>(case: &TocCase<D>, steps: u64, max_ranks: usize) -> (u64, u64, u64) {
+    let ranks: Vec<usize> = (2..=max_ranks).collect();
+    let (one, t) = toc_same_on_ranks(case, steps, &ranks);
+    (one.stats.iter().map(|s| s[0]).sum(), t.phase_bytes, t.migrants)
+}
+
+/// `steps` steps of `case` on 1 rank and on each of `ranks`: the same statistics every step and
+/// the same final state, bit for bit; returns the one-rank run and the traffic of the last
+/// run summed over its ranks.
+fn toc_same_on_ranks<const D: usize>(
+    case: &TocCase<D>,
+    steps: u64,
+    ranks: &[usize],
+) -> (common::dem_ranks::DemRun<D>, DemTraffic) {
     let run = |ranks: usize| LocalComm::run(ranks, |c| toc_on_rank(&c, case, steps).expect("the ranks step"));
     let one = run(1).remove(0).0.expect("rank 0 gathers");
-    let (mut phase_bytes, mut migrants) = (0, 0);
-    for ranks in 2..=max_ranks {
+    let mut total = DemTraffic::default();
+    for &ranks in ranks {
         let mut out = run(ranks);
         assert!(out[1..].iter().all(|r| r.0.is_none()), "only rank 0 gathers");
-        phase_bytes = out.iter().map(|r| r.1.phase_bytes).sum();
-        migrants = out.iter().map(|r| r.1.migrants).sum();
+        let sum = |f: fn(&DemTraffic) -> u64| out.iter().map(|r| f(&r.1)).sum::<u64>();
+        total = DemTraffic {
+            phase_bytes: sum(|t| t.phase_bytes),
+            migrants: sum(|t| t.migrants),
+            handed: sum(|t| t.handed),
+            pushes: sum(|t| t.pushes),
+            ..DemTraffic::default()
+        };
         let k = out.remove(0).0.unwrap();
         for (s, (a, b)) in one.stats.iter().zip(&k.stats).enumerate() {
             assert_eq!(a, b, "{ranks} ranks, step {s}: (collisions, overlap, floor impulse, sweeps) as bits");
@@ -382,7 +402,7 @@ fn toc_same_on_any_ranks<const D: usize>(case: &TocCase<D>, steps: u64, max_rank
         let first = a.iter().zip(&b).position(|(x, y)| x != y);
         assert!(first.is_none(), "{ranks} ranks: the final state differs from one rank's at word {first:?}");
     }
-    (one.stats.iter().map(|s| s[0]).sum(), phase_bytes, migrants)
+    (one, total)
 }
 
 #[test]
@@ -409,4 +429,55 @@ fn the_settlers_time_of_contact_bed_is_the_same_on_any_number_of_ranks_3d() {
     // (a third of a collision per grain and step)
     assert!(collisions > 200 * case.all.len() as u64 / 3, "a bed in contact ({collisions} collisions over 200 steps)");
     assert!(phase_bytes > 0, "no phase crossed a face");
+}
+
+/// `text` (a time-of-contact scene) with resting contacts by contact dynamics.
+fn with_resting(text: &str) -> String {
+    let b = "backend = \"time_of_contact\"";
+    text.replace(b, &format!("{b}\nresting = \"contact_dynamics\""))
+}
+
+/// The floor impulse per step over the last `k` steps against the weight's impulse `M g Δt`.
+fn floor_load<const D: usize>(run: &common::dem_ranks::DemRun<D>, case: &TocCase<D>, k: usize) -> f64 {
+    let weight: f64 = case.all.mass.iter().sum::<f64>() * case.gravity * case.dt;
+    let tail = &run.stats[run.stats.len() - k..];
+    tail.iter().map(|s| f64::from_bits(s[2])).sum::<f64>() / (k as f64 * weight)
+}
+
+#[test]
+fn a_pour_with_resting_contacts_is_the_same_on_any_number_of_ranks_2d() {
+    let case = toc_case::<2>(&with_resting(&toc_pour_2d()));
+    assert!(case.cfg.resting.is_some(), "the scene runs contact dynamics");
+    // 4 τ: the discs land and pile up across the lowest faces (on 3 ranks: the rank step's
+    // phases are many, and ranks as threads on two cores wait long at each)
+    let steps = (4.0 / case.dt).ceil() as u64;
+    let (one, t) = toc_same_on_ranks(&case, steps, &[3]);
+    eprintln!("the pour with contact dynamics: {t:?}");
+    assert!(t.phase_bytes > 0 && t.migrants > 10, "phase bytes {}, migrants {}", t.phase_bytes, t.migrants);
+    // the resting contacts crossed the faces: handed over by ids
+    assert!(t.handed > 1000, "handed {}", t.handed);
+    // the pile carries its weight through the floor (impulse per step M g Δt) at 4 τ, the
+    // later grains still landing on it
+    let load = floor_load(&one, &case, 200);
+    assert!(load > 0.9, "the floor carries {load} of the weight");
+}
+
+#[test]
+fn the_settlers_bed_with_resting_contacts_is_the_same_on_any_number_of_ranks_3d() {
+    let case = toc_case::<3>(&with_resting(&toc_bed_3d()));
+    let (one, t) = toc_same_on_ranks(&case, 200, &[2, 3]);
+    eprintln!("the bed with contact dynamics: {t:?}");
+    let collisions: u64 = one.stats.iter().map(|s| s[0]).sum();
+    // contact dynamics carry the bed's weight by impulses, not by collisions
+    assert!(collisions < 200 * case.all.len() as u64 / 30, "a resting bed collides little ({collisions})");
+    assert!(t.phase_bytes > 0 && t.handed > 0, "no phase crossed a face ({t:?})");
+    // the floor carries the bed's weight (the steps' impulses fluctuate: over all 200)
+    let load = floor_load(&one, &case, 200);
+    assert!((load - 1.0).abs() < 0.05, "the floor carries {load} of the weight");
+    // its overlaps stay below the position correction's slop: with no slop every
+    // load-bearing contact is corrected, the top slabs' pushes of ghosts sent to their owners
+    let mut tight = case;
+    tight.cfg.resting = tight.cfg.resting.map(|r| grainflow::collide::RestingConfig { slop: 0.0, ..r });
+    let (_, t) = toc_same_on_ranks(&tight, 100, &[3]);
+    assert!(t.pushes > 100, "no correction crossed a face ({t:?})");
 }

@@ -532,7 +532,7 @@ impl<const D: usize> CollisionBackend<D> for TimeOfContact<D> {
         if let Some(rest) = self.resting.as_mut() {
             // 1. warm start (the resting module's step 1)
             let sleep = self.sleep.as_ref();
-            rest.begin(&self.contacts, grains, gravity, dt, |i| sleep.is_some_and(|s| s.is_asleep(i)));
+            rest.begin(&self.contacts, grains, gravity, dt, |i| sleep.is_some_and(|s| s.is_asleep(i)), true);
         }
         if self.cap_per_contact == 0 {
             self.cap_per_contact = collision_cap_per_contact(grains, domain);

@@ -77,26 +77,22 @@ impl<const D: usize> RankCollider<D> {
     }
 
     /// The contact state a checkpoint carries, gathered at rank 0 (`None` elsewhere): the soft
-    /// spheres' keyed rows; nothing for the time of contact, whose contacts are rebuilt from
-    /// the grains alone.
+    /// spheres' keyed rows; the time of contact's resting impulses keyed by ids (nothing under
+    /// the paper's rules alone: the contacts are rebuilt from the grains).
     pub fn contact_records(&self, comm: &impl Comm) -> Result<Option<Vec<u8>>, CommError> {
-        match self {
-            #[cfg(feature = "soft-sphere")]
-            RankCollider::SoftSphere(c) => c.contact_records(comm),
-            #[cfg(feature = "time-of-contact")]
-            RankCollider::TimeOfContact(_) => Ok((comm.rank() == 0).then(Vec::new)),
-        }
+        each!(self, c => c.contact_records(comm))
     }
 
-    /// Continue from a checkpoint's [`Self::contact_records`].
-    pub fn resume_from(&mut self, records: Vec<u8>) {
-        let _ = &records;
+    /// Continue from a checkpoint's [`Self::contact_records`] (a scene of `grains` grains).
+    pub fn resume_from(&mut self, records: Vec<u8>, grains: usize) -> Result<(), RankError> {
+        let _ = (&records, grains);
         match self {
             #[cfg(feature = "soft-sphere")]
             RankCollider::SoftSphere(c) => c.resume_from(records),
             #[cfg(feature = "time-of-contact")]
-            RankCollider::TimeOfContact(_) => {}
+            RankCollider::TimeOfContact(c) => c.resume_from(&records, grains)?,
         }
+        Ok(())
     }
 
     /// The exchanges so far.

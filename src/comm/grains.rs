@@ -19,6 +19,10 @@ pub enum RankError {
     #[cfg(feature = "soft-sphere")]
     #[error(transparent)]
     Config(#[from] crate::collide::soft_sphere::SoftSphereConfigError),
+    /// A checkpoint's resting contacts cannot be held.
+    #[cfg(feature = "time-of-contact")]
+    #[error("checkpoint: {0}")]
+    Contacts(#[from] crate::collide::time_of_contact::ranked::ContactRecordError),
 }
 
 /// What the exchanges of the steps so far moved, as seen by this rank.
@@ -40,6 +44,11 @@ pub struct DemTraffic {
     pub phase_bytes: u64,
     /// Phases of the time-of-contact sweeps (each an exchange and a sum over the ranks).
     pub phases: u64,
+    /// Resting contacts handed to a neighbour after a step, by ids (time of contact with
+    /// contact dynamics).
+    pub handed: u64,
+    /// Position corrections of a neighbour's grains sent to it (the same).
+    pub pushes: u64,
 }
 
 /// Where this rank's time went, in seconds: the steps in all, and the computation in them (the

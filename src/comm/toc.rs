@@ -20,8 +20,8 @@ use super::exchange::{self, Exchange, Local};
 use super::grains::{DemTimes, DemTraffic, RankError, RankKey};
 use super::{Comm, CommError, RankSlabs, agree, get_f64s, put_f64s};
 use crate::collide::time_of_contact::fly_first;
-use crate::collide::time_of_contact::ranked::{Faces, PhaseLink, RankSweeps};
-use crate::collide::{CollisionError, StepStats};
+use crate::collide::time_of_contact::ranked::{ContactRecordError, Faces, PhaseLink, RankSweeps};
+use crate::collide::{CollisionError, RestingConfig, StepStats};
 use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::space::Vector;
@@ -36,6 +36,8 @@ pub struct TocRankConfig {
     pub skin: f64,
     /// Overlap (fraction of the smaller diameter) above which a step is refused.
     pub overlap_limit: f64,
+    /// Resting contacts by contact dynamics (`None`: by collisions, the paper's rules alone).
+    pub resting: Option<RestingConfig>,
 }
 
 /// Why the time-of-contact backend cannot run on these slabs.
@@ -117,9 +119,10 @@ pub struct RankToc<const D: usize> {
     built: bool,
 }
 
-/// Numbers per ghost in a refresh: position and velocity (`D` each), last collision and count.
-const fn refresh_len(d: usize) -> usize {
-    16 * d + 16
+/// Bytes per ghost in a refresh: position and velocity (`D` each), last collision and count;
+/// with the resting solver the gas acceleration too (its contacts' bias and impact speed).
+const fn refresh_len(d: usize, resting: bool) -> usize {
+    16 * d + 16 + if resting { 8 * d } else { 0 }
 }
 
 impl<const D: usize> RankToc<D> {
@@ -146,7 +149,10 @@ impl<const D: usize> RankToc<D> {
         let planes = &planes[..];
         let r_max = all.max_radius();
         let r_min = all.radius.iter().copied().fold(f64::INFINITY, f64::min).min(r_max);
-        let contact = key_reach(&key, 2.0 * r_max * (1.0 + 1e-9), (r_min, r_max), height) * (1.0 + 1e-9);
+        // a contact of the resting solver stays one up to its margin
+        let margin = 1.0 + cfg.resting.map_or(0.0, |r| r.margin);
+        let touch = 2.0 * r_max * margin;
+        let contact = key_reach(&key, touch * (1.0 + 1e-9), (r_min, r_max), height) * (1.0 + 1e-9);
         // the outer slabs reach the floor and the lid
         let mut thinnest = f64::INFINITY;
         for w in planes.windows(2) {
@@ -168,8 +174,8 @@ impl<const D: usize> RankToc<D> {
         }
         let first = if rank == 0 { 0 } else { slab_of(lo) };
         let end = if rank + 1 == comm.size() { planes.len() as u32 + 1 } else { slab_of(hi) };
-        let sweeps = RankSweeps::new(cfg.restitution, cfg.skin, planes, first..end);
-        let range = ghost_reach(&key, 2.0 * r_max + cfg.skin, r_max, height).max(min_range);
+        let sweeps = RankSweeps::new(cfg.restitution, cfg.skin, planes, first..end, cfg.resting);
+        let range = ghost_reach(&key, touch.max(2.0 * r_max + cfg.skin), r_max, height).max(min_range);
         let local = Local::scatter(all, &slabs, rank, &|g: &Grains<D>, i: usize| key.height(g, i));
         Ok(Self {
             local,
@@ -188,6 +194,22 @@ impl<const D: usize> RankToc<D> {
         })
     }
 
+    /// The resting contacts every rank holds between two steps, keyed by ids, gathered at rank
+    /// 0 in rank order (`None` elsewhere; empty without the resting solver): with the grains,
+    /// all a checkpoint needs to continue on any number of ranks. Every other contact is
+    /// rebuilt from the grains alone.
+    pub fn contact_records(&self, comm: &impl Comm) -> Result<Option<Vec<u8>>, CommError> {
+        let mut mine = Vec::new();
+        self.sweeps.resting_records(&self.local.grains, &mut mine);
+        Ok(comm.gather(&mine)?.map(|parts| parts.concat()))
+    }
+
+    /// Continue from a checkpoint: `records` are [`Self::contact_records`] of a scene of
+    /// `grains` grains; the first step holds the resting impulses among this rank's pairs.
+    pub fn resume_from(&mut self, records: &[u8], grains: usize) -> Result<(), ContactRecordError> {
+        self.sweeps.resume_resting(records, grains)
+    }
+
     /// This rank's grains: the owned ones first (ascending id), then the ghosts.
     pub fn local(&self) -> &Local<D> {
         &self.local
@@ -195,7 +217,8 @@ impl<const D: usize> RankToc<D> {
 
     /// The exchanges so far.
     pub fn traffic(&self) -> DemTraffic {
-        self.traffic
+        let (handed, pushes) = self.sweeps.resting_traffic();
+        DemTraffic { handed, pushes, ..self.traffic }
     }
 
     /// Where the time of the steps so far went.
@@ -279,6 +302,7 @@ impl<const D: usize> RankToc<D> {
             _ => self.refresh(comm)?,
         }
         let t = Instant::now();
+        self.sweeps.hold_resting(&self.local.grains);
         let key = self.key;
         let owned = self.local.owned;
         let (contacts, overlap) = self.sweeps.find(&self.local.grains, owned, domain, |g, i| key.height(g, i));
@@ -306,12 +330,13 @@ impl<const D: usize> RankToc<D> {
             return Err(CollisionError::OverlapTooLarge { step, overlap: max_overlap, limit, safe_dt }.into());
         }
         if contacts == 0 {
+            self.sweeps.no_contacts();
             return Ok(StepStats { collisions: 0, max_overlap, iterations: 0, floor_impulse: 0.0 });
         }
         let cap = self.cap_per_contact * contacts + 10_000;
         let t = Instant::now();
         let mut link = Link { comm, bufs: &mut self.stats, bytes: 0, phases: 0, waited: 0.0 };
-        let swept = self.sweeps.sweep(&mut self.local.grains, step, cap, &mut link)?;
+        let swept = self.sweeps.sweep(&mut self.local.grains, domain, gravity, dt, step, cap, &mut link)?;
         let (bytes, phases, waited) = (link.bytes, link.phases, link.waited);
         self.times.compute += t.elapsed().as_secs_f64() - waited;
         self.traffic.phase_bytes += bytes;
@@ -322,25 +347,34 @@ impl<const D: usize> RankToc<D> {
         let probe: f64 = self.local.grains.vel[..owned].iter().map(|v| v.sum()).sum();
         let bad = if probe.is_finite() { 0.0 } else { 1.0 };
         put_f64s(&[bad], mine);
-        for (c, f, s) in self.sweeps.tallies() {
-            put_f64s(&[c as f64, f, s as f64], mine);
+        for t in self.sweeps.tallies() {
+            put_f64s(&t, mine);
         }
         comm.all_gather_into(mine, all, ends)?;
+        // the impacts' and the resting solve's floor impulses each summed in slab order, their
+        // sweeps each the most any slab ran (as in one process)
         let (mut collisions, mut floor, mut sweeps, mut any_bad) = (0u64, 0.0f64, 0u64, false);
+        let (mut rest_floor, mut rest_sweeps) = (0.0f64, 0u64);
         for (from, p) in super::parts(all, ends).enumerate() {
             let malformed = || CommError::Malformed { from, what: "sweep tallies" };
             let mut b = [0.0];
-            if p.len() < 8 || !get_f64s(&p[..8], &mut b) || !(p.len() - 8).is_multiple_of(24) {
+            if p.len() < 8 || !get_f64s(&p[..8], &mut b) || !(p.len() - 8).is_multiple_of(40) {
                 return Err(malformed().into());
             }
             any_bad |= b[0] != 0.0;
-            for t in p[8..].chunks_exact(24) {
-                let mut w = [0.0; 3];
+            for t in p[8..].chunks_exact(40) {
+                let mut w = [0.0; 5];
                 get_f64s(t, &mut w);
                 collisions += w[0] as u64;
                 floor += w[1];
                 sweeps = sweeps.max(w[2] as u64);
+                rest_floor += w[3];
+                rest_sweeps = rest_sweeps.max(w[4] as u64);
             }
+        }
+        if self.sweeps.resting().is_some() {
+            floor += rest_floor;
+            sweeps += rest_sweeps;
         }
         if any_bad {
             let g = &self.local.grains;
@@ -377,6 +411,7 @@ impl<const D: usize> RankToc<D> {
     /// A migration and a ghost exchange, then a build of the pairs (with the `domain`) or
     /// their relink.
     fn exchange(&mut self, comm: &impl Comm, build: Option<&Domain<D>>) -> Result<(), RankError> {
+        self.sweeps.carry_resting(&self.local.grains);
         let key = self.key;
         let key = |g: &Grains<D>, i: usize| key.height(g, i);
         let moved = exchange::migrate(comm, &self.slabs, &mut self.local, &key, &mut self.x)?;
@@ -385,7 +420,8 @@ impl<const D: usize> RankToc<D> {
         let owned = self.local.owned;
         let [below, above] = self.x.ghost_counts();
         let first_above = owned + below;
-        let faces = Faces { to_below: self.x.ghost_sends().0, above: first_above..first_above + above };
+        let (to_below, to_above) = self.x.ghost_sends();
+        let faces = Faces { to_below, above: first_above..first_above + above, to_above };
         match build {
             Some(domain) => self.sweeps.build(&self.local.grains, owned, domain, faces),
             None => self.sweeps.relink(&self.local.grains, owned, faces),
@@ -408,6 +444,7 @@ impl<const D: usize> RankToc<D> {
         let [down, up, from_below, from_above] = &mut self.bufs;
         let (to_below, to_above) = self.x.ghost_sends();
         let g = &mut self.local.grains;
+        let resting = self.sweeps.resting().is_some();
         for (list, out) in [(to_below, &mut *down), (to_above, &mut *up)] {
             out.clear();
             for &i in list {
@@ -416,13 +453,16 @@ impl<const D: usize> RankToc<D> {
                 put_f64s(g.vel[i].as_slice(), out);
                 out.extend_from_slice(&g.last_collision[i].to_le_bytes());
                 out.extend_from_slice(&g.collisions[i].to_le_bytes());
+                if resting {
+                    put_f64s(g.accel[i].as_slice(), out);
+                }
             }
         }
         comm.shift(down, up, from_below, from_above)?;
         self.traffic.refresh_bytes += (down.len() + up.len()) as u64;
         let [below, above] = self.x.ghost_counts();
         let owned = self.local.owned;
-        let per = refresh_len(D);
+        let per = refresh_len(D, resting);
         for (bytes, first, count, from) in
             [(&*from_below, owned, below, rank.wrapping_sub(1)), (&*from_above, owned + below, above, rank + 1)]
         {
@@ -438,6 +478,9 @@ impl<const D: usize> RankToc<D> {
                 (g.pos[s], g.vel[s]) = (x, v);
                 g.last_collision[s] = u(16 * D);
                 g.collisions[s] = u(16 * D + 8);
+                if resting {
+                    get_f64s(&rec[16 * D + 16..24 * D + 16], g.accel[s].as_mut_slice());
+                }
             }
         }
         Ok(())

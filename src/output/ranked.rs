@@ -7,8 +7,8 @@
 //! round-off) or of the sweeps (time of contact).
 //!
 //! What runs across ranks today: soft-sphere scenes without friction and time-of-contact scenes
-//! under the paper's rules (no contact dynamics, no sleeping), dry or under the gas (the
-//! implicit pressure step with a block preconditioner, `gas.preconditioner = "block_mic0"` or
+//! under the paper's rules or with resting contacts by contact dynamics (no sleeping), dry or
+//! under the gas (the implicit pressure step with a block preconditioner, `gas.preconditioner = "block_mic0"` or
 //! `"jacobi"`; rank 0's outputs read the gas assembled from every rank's nodes), at a fixed dt,
 //! with checkpoints that resume on any number of ranks; anything else is refused before any
 //! file is written ([`RunError::NotAcrossRanks`], exit status 2). Every rank agrees on each
@@ -50,7 +50,7 @@ pub enum RankBackend {
     /// Soft spheres without friction ([`RankDem`]).
     #[cfg(feature = "soft-sphere")]
     SoftSphere(SoftSphereConfig),
-    /// Time of contact under the paper's rules alone ([`RankToc`]).
+    /// Time of contact, resting contacts by collisions or by contact dynamics ([`RankToc`]).
     #[cfg(feature = "time-of-contact")]
     TimeOfContact(TocRankConfig),
 }
@@ -72,13 +72,6 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<RankBackend, Ru
         }
         #[cfg(feature = "time-of-contact")]
         Collider::TimeOfContact(t) => {
-            if t.resting().is_some() {
-                return refuse(
-                    "collisions.resting = \"contact_dynamics\": across ranks the time-of-contact backend carries \
-                     resting contacts by collisions only (collisions.resting = \"collisions\")"
-                        .into(),
-                );
-            }
             if t.sleeps() {
                 return refuse(
                     "collisions.sleep = true: sleeping grains are not carried across ranks yet (collisions.sleep = \
@@ -91,6 +84,7 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<RankBackend, Ru
                 restitution: t.restitution,
                 skin,
                 overlap_limit: t.overlap_limit,
+                resting: t.resting().map(|r| r.cfg),
             })
         }
         other => {
@@ -222,7 +216,10 @@ fn decompose<'c, C: Comm, const D: usize>(
             RankBackend::SoftSphere(_) => 1.0,
             // layers at least a contact thick: two touching grains at most one slab apart
             #[cfg(feature = "time-of-contact")]
-            RankBackend::TimeOfContact(_) => (2.0 * sim.grains.max_radius() * (1.0 + 1e-9)).ceil().max(1.0),
+            RankBackend::TimeOfContact(cfg) => {
+                let margin = 1.0 + cfg.resting.map_or(0.0, |r| r.margin);
+                (2.0 * sim.grains.max_radius() * margin * (1.0 + 1e-9)).ceil().max(1.0)
+            }
         };
         let counts = RankSlabs::layer_counts(sim.grains.pos.iter().map(|x| x[D - 1]), height, unit);
         let slabs = RankSlabs::try_balanced(&counts, unit, comm.size())?;

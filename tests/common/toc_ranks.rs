@@ -25,7 +25,12 @@ pub fn toc_case<const D: usize>(text: &str) -> TocCase<D> {
     let sim = built.sim;
     let cfg = match &sim.collider {
         Collider::TimeOfContact(t) => {
-            TocRankConfig { restitution: t.restitution, skin: t.verlet().skin, overlap_limit: t.overlap_limit }
+            TocRankConfig {
+                restitution: t.restitution,
+                skin: t.verlet().skin,
+                overlap_limit: t.overlap_limit,
+                resting: t.resting().map(|r| r.cfg),
+            }
         }
         #[allow(unreachable_patterns)]
         _ => panic!("the scene is a time-of-contact one"),

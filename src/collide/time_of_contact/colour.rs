@@ -441,6 +441,11 @@ impl SweepSlabs {
     pub(super) fn slab_at(&self, z: f64) -> u32 {
         self.slab_of(z)
     }
+
+    /// The contacts slab `b` owns, after [`Self::order`] or [`Self::order_by_slab`].
+    pub(super) fn contacts_of(&self, b: usize) -> std::ops::Range<usize> {
+        self.start[b] as usize..self.start[b + 1] as usize
+    }
 }
 
 /// The slabs in order, with their indices.

@@ -27,16 +27,25 @@
 //! but not those of the one-process backend, whose slabs follow the grains' histogram and
 //! whose contacts are in search order (as for the soft spheres, `comm::dem`).
 //!
-//! Resting contacts, sleeping and the overlap relief are not carried across ranks.
+//! Resting contacts by contact dynamics run across ranks too ([`rest`]); sleeping and the
+//! overlap relief are not carried across ranks.
 
-use super::colour::{Sweep, SweepSlabs, Totals};
+mod face;
+mod rest;
+
+use super::colour::{Kernel, Sweep, SweepSlabs, Totals};
 use super::impact::{Impacts, Motion};
+use super::resting::{Pgs, RestingConfig};
 use super::{Contact, floor, wall};
 use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::neighbors::VerletList;
 use crate::space::Vector;
+use face::Face;
+use rest::{RankResting, WarmStart};
 use std::ops::Range;
+
+pub use rest::{ContactRecordError, KEYED_LEN};
 
 /// What carries a phase's changes to the neighbour ranks and sums what every rank must agree
 /// on (the rank side: `comm::toc`).
@@ -65,6 +74,8 @@ pub struct Faces<'a> {
     pub to_below: &'a [u32],
     /// The slots of the ghosts from the rank above.
     pub above: Range<usize>,
+    /// The owned slots sent up as ghosts.
+    pub to_above: &'a [u32],
 }
 
 /// Bits of [`RankSweeps::watch`].
@@ -87,9 +98,11 @@ pub struct RankSweeps<const D: usize> {
     pub restitution: f64,
     verlet: VerletList<D>,
     /// The Verlet pairs in canonical order, each from the grain of lower id: as slots, and as
-    /// the ids of the last build (for [`Self::relink`]).
+    /// the ids of the last build (for [`Self::relink`]; ascending), with each pair's place in
+    /// the build's list.
     pairs: Vec<[u32; 2]>,
     pair_ids: Vec<[u32; 2]>,
+    pair_src: Vec<u32>,
     /// Each grain's position at the last build, by id (NaN: not here then).
     at_build: Vec<Vector<D>>,
     /// Scratch: the slot of each id, each slot's place in id order and the slots in it, the
@@ -116,19 +129,27 @@ pub struct RankSweeps<const D: usize> {
     down_index: Vec<u32>,
     to_below: Vec<u32>,
     above: Range<usize>,
+    /// Per owned slot, whether the rank above holds it as a ghost.
+    up_sent: Vec<bool>,
     /// Message buffers: down, up, from below, from above.
     bufs: [Vec<u8>; 4],
-}
-
-/// Bytes of a phase record: the place in the ghost list, velocity, last collision, count.
-const fn record_len(d: usize) -> usize {
-    4 + 8 * d + 16
+    /// Resting contacts by contact dynamics (off: the paper's rules alone).
+    rest: Option<RankResting>,
+    /// This rank's slabs' tallies of the impacts: collisions, the floor's impulse, sweeps.
+    impact_tally: Vec<(u64, f64, u64)>,
 }
 
 impl<const D: usize> RankSweeps<D> {
     /// The sweeps over the slabs between the interior `planes` (ascending: the units the ranks
-    /// own), of which this rank holds `mine`; a Verlet skin `skin`.
-    pub fn new(restitution: f64, skin: f64, planes: &[f64], mine: Range<u32>) -> Self {
+    /// own), of which this rank holds `mine`; a Verlet skin `skin`; resting contacts by contact
+    /// dynamics if `resting`.
+    pub fn new(
+        restitution: f64,
+        skin: f64,
+        planes: &[f64],
+        mine: Range<u32>,
+        resting: Option<RestingConfig>,
+    ) -> Self {
         let mut slabs = SweepSlabs::new(planes.len() + 1);
         slabs.set_planes(planes);
         Self {
@@ -136,6 +157,7 @@ impl<const D: usize> RankSweeps<D> {
             verlet: VerletList::new(skin),
             pairs: Vec::new(),
             pair_ids: Vec::new(),
+            pair_src: Vec::new(),
             at_build: Vec::new(),
             slot_of: Vec::new(),
             place: Vec::new(),
@@ -155,8 +177,16 @@ impl<const D: usize> RankSweeps<D> {
             down_index: Vec::new(),
             to_below: Vec::new(),
             above: 0..0,
+            up_sent: Vec::new(),
             bufs: Default::default(),
+            rest: resting.map(RankResting::new),
+            impact_tally: Vec::new(),
         }
+    }
+
+    /// The resting solver's settings, if resting contacts run by contact dynamics.
+    pub fn resting(&self) -> Option<&RestingConfig> {
+        self.rest.as_ref().map(|r| &r.rest.cfg)
     }
 
     /// After a ghost exchange (`faces`), when some grain moved half a skin: the Verlet pairs of
@@ -177,6 +207,11 @@ impl<const D: usize> RankSweeps<D> {
         }
         self.pair_ids.clear();
         self.pair_ids.extend(self.pairs.iter().map(|&[i, j]| [id[i as usize], id[j as usize]]));
+        self.pair_src.clear();
+        self.pair_src.extend(0..self.pairs.len() as u32);
+        if self.rest.is_some() {
+            self.index_ids(grains);
+        }
         self.faces(grains.len(), owned, faces);
     }
 
@@ -186,6 +221,22 @@ impl<const D: usize> RankSweeps<D> {
     /// A pair that can touch before the next build has both grains within a contact's reach and
     /// a skin of this rank's slabs, so both are here (`docs/model.md` §16).
     pub fn relink(&mut self, grains: &Grains<D>, owned: usize, faces: Faces<'_>) {
+        self.index_ids(grains);
+        let slot_of = &self.slot_of;
+        self.pairs.clear();
+        self.pair_src.clear();
+        for (k, &[a, b]) in self.pair_ids.iter().enumerate() {
+            let (i, j) = (slot_of[a as usize], slot_of[b as usize]);
+            if i != u32::MAX && j != u32::MAX {
+                self.pairs.push([i, j]);
+                self.pair_src.push(k as u32);
+            }
+        }
+        self.faces(grains.len(), owned, faces);
+    }
+
+    /// Each id's slot among the `grains` ([`Self::slot_of`]; `u32::MAX`: not here).
+    fn index_ids(&mut self, grains: &Grains<D>) {
         let id = &grains.id;
         let top = id.iter().copied().max().map_or(0, |m| m as usize + 1).max(self.at_build.len());
         self.slot_of.clear();
@@ -193,13 +244,6 @@ impl<const D: usize> RankSweeps<D> {
         for (s, &g) in id.iter().enumerate() {
             self.slot_of[g as usize] = s as u32;
         }
-        let slot_of = &self.slot_of;
-        self.pairs.clear();
-        self.pairs.extend(self.pair_ids.iter().filter_map(|&[a, b]| {
-            let (i, j) = (slot_of[a as usize], slot_of[b as usize]);
-            (i != u32::MAX && j != u32::MAX).then_some([i, j])
-        }));
-        self.faces(grains.len(), owned, faces);
     }
 
     /// The Verlet list's pairs of `grains` into [`Self::pairs`], each from its grain of lower
@@ -260,6 +304,11 @@ impl<const D: usize> RankSweeps<D> {
         self.to_below.clear();
         self.to_below.extend_from_slice(faces.to_below);
         self.above = faces.above;
+        self.up_sent.clear();
+        self.up_sent.resize(owned, false);
+        for &s in faces.to_above {
+            self.up_sent[s as usize] = true;
+        }
     }
 
     /// Some owned grain moved more than half the skin since the last [`Self::build`] (or was
@@ -291,13 +340,18 @@ impl<const D: usize> RankSweeps<D> {
         self.contacts.clear();
         let (pos, rad) = (&grains.pos, &grains.radius);
         let (slab, mine) = (&self.slab, &self.mine);
+        // with the resting solver, a contact of the last step stays one while its gap is below
+        // the margin (as in one process)
+        let rest = self.rest.as_ref().map(|r| &r.rest);
+        let margin = 1.0 + rest.map_or(0.0, |r| r.cfg.margin);
         let mut max_ov = 0.0f64;
-        for &[i, j] in &self.pairs {
+        for (&[i, j], &p) in self.pairs.iter().zip(&self.pair_src) {
             let (iu, ju) = (i as usize, j as usize);
             let d = domain.delta(&pos[iu], &pos[ju]);
             let s = rad[iu] + rad[ju];
             let d2 = d.norm_squared();
-            if d2 >= s * s {
+            let reach = s * margin;
+            if d2 >= reach * reach || (d2 >= s * s && !rest.is_some_and(|r| r.held_pair(p))) {
                 continue;
             }
             let owner = slab[iu].min(slab[ju]);
@@ -307,7 +361,7 @@ impl<const D: usize> RankSweeps<D> {
             let dist = d2.sqrt();
             max_ov = max_ov.max((s - dist) / (2.0 * rad[iu].min(rad[ju])));
             let n = if dist > 0.0 { d / dist } else { Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 }) };
-            self.contacts.push(Contact { i, j, n, p: 0, overlap: s - dist });
+            self.contacts.push(Contact { i, j, n, p, overlap: s - dist });
         }
         for i in 0..owned {
             let (x, r) = (&pos[i], rad[i]);
@@ -317,7 +371,8 @@ impl<const D: usize> RankSweeps<D> {
                 }
                 for side in 0..2 {
                     let overlap = if side == 0 { r - x[k] } else { x[k] + r - domain.size[k] };
-                    if overlap > 0.0 {
+                    let near = if side == 0 { x[k] < r * margin } else { x[k] > domain.size[k] - r * margin };
+                    if overlap > 0.0 || (near && rest.is_some_and(|rs| rs.held_wall::<D>(i, 2 * k + side))) {
                         max_ov = max_ov.max(overlap / (2.0 * r));
                         let mut n = Vector::<D>::zeros();
                         n[k] = if side == 0 { -1.0 } else { 1.0 };
@@ -340,53 +395,149 @@ impl<const D: usize> RankSweeps<D> {
         (self.contacts.len() as u64, max_ov)
     }
 
-    /// The impacts of step `step` (the paper's rules, (M19)) over this rank's slabs in the
-    /// colour order of every rank's, through `link` after each phase; the run stops with every
-    /// rank once more than `cap` collisions were made over all.
+    /// The contacts of step `step` over this rank's slabs in the colour order of every rank's,
+    /// through `link` after each phase: with the resting solver its warm start, then the
+    /// impacts (the paper's rules, (M19); with the resting solver those of [`Impacts`]), the
+    /// resting solve and the position correction ([`rest`]). The impacts stop with every rank
+    /// once more than `cap` collisions were made over all.
+    #[allow(clippy::too_many_arguments)]
     pub fn sweep<L: PhaseLink>(
         &mut self,
         grains: &mut Grains<D>,
+        domain: &Domain<D>,
+        gravity: f64,
+        dt: f64,
         step: u64,
         cap: u64,
         link: &mut L,
     ) -> Result<Swept, L::Error> {
         let n = grains.len();
+        if let Some(r) = self.rest.as_mut() {
+            // the warm start is the sweeps' (below), so that its order is the slabs'
+            r.rest.begin(&self.contacts, grains, gravity, dt, |_| false, false);
+            r.dirty.clear();
+            r.dirty.resize(n, 0);
+        }
         let motion = Motion {
             vel: grains.vel.as_mut_ptr(),
             last: grains.last_collision.as_mut_ptr(),
             count: grains.collisions.as_mut_ptr(),
             mass: grains.mass.as_ptr(),
         };
+        let mine = (self.mine.start as usize, self.mine.end as usize);
+        let face = Face { to_below: &self.to_below, above: self.above.clone(), down_index: &self.down_index };
+        let sweep = |cap: u64, budget: u64| Sweep {
+            n,
+            adj_start: &self.adj_start,
+            adj: &self.adj,
+            per_phase: 1,
+            budget,
+            cap,
+            watch: Some(&self.watch),
+        };
+        let mut ctx = Phases { slabs: &mut self.slabs, face, mine, motion, bufs: &mut self.bufs };
+        let dirty = self.rest.as_mut().map(|r| r.dirty.as_mut_ptr());
+        if let Some(r) = self.rest.as_ref() {
+            let warm = WarmStart {
+                contacts: &self.contacts,
+                lam: &r.rest.lam,
+                inv_i: &r.rest.inv_i,
+                inv_j: &r.rest.inv_j,
+                vel: motion.vel,
+                dirty: dirty.expect("with the resting solver"),
+            };
+            ctx.run(&warm, &sweep(u64::MAX, u64::MAX), link, dirty)?;
+        }
         let impacts = Impacts {
             contacts: &self.contacts,
             motion,
             restitution: self.restitution,
             step,
-            impact_speed: None,
+            impact_speed: self.rest.as_ref().map(|r| &r.rest.impact_speed[..]),
             sleep: None,
             floor: floor::<D>(),
         };
-        let slabs = &mut self.slabs;
-        slabs.begin(&impacts);
-        let sweep = Sweep {
-            n,
-            adj_start: &self.adj_start,
-            adj: &self.adj,
-            per_phase: 1,
-            budget: u64::MAX,
-            cap,
-            watch: Some(&self.watch),
-        };
-        let (lo, hi) = (self.mine.start as usize, self.mine.end as usize);
-        let face = Face { to_below: &self.to_below, above: self.above.clone(), down_index: &self.down_index };
+        let swept = ctx.run(&impacts, &sweep(cap, u64::MAX), link, None)?;
+        self.impact_tally.clear();
+        for b in mine.0..mine.1 {
+            let w = ctx.slabs.slab(b);
+            self.impact_tally.push((w.tally.collisions, w.tally.floor_impulse, w.sweeps));
+        }
+        if swept.exceeded {
+            return Ok(swept);
+        }
+        if let Some(r) = self.rest.as_mut() {
+            let pgs = Pgs {
+                contacts: &self.contacts,
+                vel: motion.vel,
+                lam: r.rest.lam.as_mut_ptr(),
+                meff: &r.rest.meff,
+                inv_i: &r.rest.inv_i,
+                inv_j: &r.rest.inv_j,
+                bias: &r.rest.bias,
+                tol: r.rest.cfg.tolerance * gravity * dt,
+                grain_updates: None,
+                dirty,
+            };
+            let budget = u64::from(r.rest.cfg.max_sweeps);
+            ctx.run(&pgs, &sweep(u64::MAX, budget), link, dirty)?;
+            r.sweeps.clear();
+            r.sweeps.extend((mine.0..mine.1).map(|b| ctx.slabs.slab(b).sweeps));
+            self.settle(grains, domain, link)?;
+        }
+        Ok(swept)
+    }
+
+    /// This rank's slabs' tallies of the last [`Self::sweep`], in slab order: collisions, the
+    /// floor's impulse and sweeps of the impacts, then the floor's impulse through the resting
+    /// contacts and the resting solve's sweeps (zeros without the resting solver).
+    pub fn tallies(&self) -> impl Iterator<Item = [f64; 5]> + '_ {
+        self.impact_tally.iter().enumerate().map(|(k, &(c, f, s))| {
+            let (rf, rs) = self.rest.as_ref().map_or((0.0, 0), |r| (r.floor[k], r.sweeps[k]));
+            [c as f64, f, s as f64, rf, rs as f64]
+        })
+    }
+
+    /// No contact on any rank this step: the resting solver holds none for the next.
+    pub fn no_contacts(&mut self) {
+        if let Some(r) = self.rest.as_mut() {
+            r.none_held(self.mine.len());
+        }
+    }
+}
+
+/// What the phases of one run of a kernel over this rank's slabs share.
+struct Phases<'a, const D: usize> {
+    slabs: &'a mut SweepSlabs,
+    face: Face<'a>,
+    /// This rank's slabs.
+    mine: (usize, usize),
+    motion: Motion<D>,
+    bufs: &'a mut [Vec<u8>; 4],
+}
+
+impl<const D: usize> Phases<'_, D> {
+    /// Run `kernel` over this rank's slabs in the colour order of every rank's, an exchange
+    /// with the neighbours after each phase ([`Face::exchange`], `dirty` its marks) and the work
+    /// left and the collisions summed over the ranks: both colours once, then while any rank
+    /// has work, or until more than `sweep.cap` collisions were made over all.
+    fn run<K: Kernel, L: PhaseLink>(
+        &mut self,
+        kernel: &K,
+        sweep: &Sweep<'_>,
+        link: &mut L,
+        dirty: Option<*mut u8>,
+    ) -> Result<Swept, L::Error> {
+        let (lo, hi) = self.mine;
+        self.slabs.begin(kernel);
         let (mut colour, mut phases) = (0, 0);
         loop {
-            let mut queued = slabs.phase(&impacts, colour, &sweep) as u64;
-            queued += face.exchange(slabs, (lo, hi), colour, &motion, &sweep, &mut self.bufs, link)?;
+            let mut queued = self.slabs.phase(kernel, colour, sweep) as u64;
+            queued += self.face.exchange(self.slabs, (lo, hi), colour, &self.motion, sweep, self.bufs, link, dirty)?;
             phases += 1;
-            let mine_total = (lo..hi).fold(Totals::default(), |t, b| t.add(&slabs.slab(b).tally));
-            let [pending, collisions] = link.sum([queued + slabs.pending() as u64, mine_total.collisions])?;
-            if collisions > cap {
+            let mine_total = (lo..hi).fold(Totals::default(), |t, b| t.add(&self.slabs.slab(b).tally));
+            let [pending, collisions] = link.sum([queued + self.slabs.pending() as u64, mine_total.collisions])?;
+            if collisions > sweep.cap {
                 return Ok(Swept { exceeded: true, collisions });
             }
             // both colours run once (the odd slabs' own work); then while anything is left
@@ -396,121 +547,4 @@ impl<const D: usize> RankSweeps<D> {
             colour = 1 - colour;
         }
     }
-
-    /// This rank's slabs' tallies of the last [`Self::sweep`], in slab order: collisions, the
-    /// floor's impulse, sweeps.
-    pub fn tallies(&self) -> impl Iterator<Item = (u64, f64, u64)> + '_ {
-        (self.mine.start..self.mine.end).map(|b| {
-            let w = self.slabs.slab(b as usize);
-            (w.tally.collisions, w.tally.floor_impulse, w.sweeps)
-        })
-    }
-}
-
-/// The ghost lists of [`RankSweeps::build`], for a phase's exchange.
-struct Face<'a> {
-    to_below: &'a [u32],
-    above: Range<usize>,
-    down_index: &'a [u32],
-}
-
-impl Face<'_> {
-    /// After a phase of `colour`: send what this rank's slabs `lo..hi` of that colour changed
-    /// in grains the neighbours hold, take in theirs and queue the contacts they touch. Returns
-    /// the contacts queued.
-    #[allow(clippy::too_many_arguments)]
-    fn exchange<const D: usize, L: PhaseLink>(
-        &self,
-        slabs: &mut SweepSlabs,
-        (lo, hi): (usize, usize),
-        colour: usize,
-        m: &Motion<D>,
-        sweep: &Sweep<'_>,
-        bufs: &mut [Vec<u8>; 4],
-        link: &mut L,
-    ) -> Result<u64, L::Error> {
-        let [down, up, from_below, from_above] = bufs;
-        down.clear();
-        up.clear();
-        let put = |out: &mut Vec<u8>, k: usize, g: usize| unsafe {
-            out.extend_from_slice(&(k as u32).to_le_bytes());
-            for x in (*m.vel.add(g)).iter() {
-                out.extend_from_slice(&x.to_le_bytes());
-            }
-            out.extend_from_slice(&(*m.last.add(g)).to_le_bytes());
-            out.extend_from_slice(&(*m.count.add(g)).to_le_bytes());
-        };
-        let watch = sweep.watch.unwrap_or(&[]);
-        if lo % 2 == colour {
-            for &g in &slabs.slab(lo).touched {
-                let g = g as usize;
-                if watch[g] & DOWN != 0 {
-                    put(down, self.down_index[g] as usize, g);
-                }
-            }
-        }
-        if (hi - 1) % 2 == colour {
-            for &g in &slabs.slab(hi - 1).touched {
-                let g = g as usize;
-                if watch[g] & UP != 0 {
-                    put(up, g - self.above.start, g);
-                }
-            }
-        }
-        link.shift(down, up, from_below, from_above)?;
-        let mut queued = 0;
-        // from below: the rank below's top slab changed owned grains of the lowest slab; the
-        // contacts they touch go on the queue that slab below hands this rank's lowest
-        if !from_below.is_empty() && lo > 0 {
-            let q = std::mem::take(&mut slabs.slab_mut(lo - 1).up);
-            let (got, q) = arrive(from_below, |k| self.to_below.get(k).map(|&s| s as usize), m, sweep, q);
-            slabs.slab_mut(lo - 1).up = q;
-            queued += got.ok_or_else(|| link.malformed(false))?;
-        }
-        if !from_above.is_empty() && hi < slabs.len() {
-            let q = std::mem::take(&mut slabs.slab_mut(hi).down);
-            let first = self.above.start;
-            let count = self.above.len();
-            let (got, q) = arrive(from_above, |k| (k < count).then_some(first + k), m, sweep, q);
-            slabs.slab_mut(hi).down = q;
-            queued += got.ok_or_else(|| link.malformed(true))?;
-        }
-        Ok(queued)
-    }
-}
-
-/// Write the records of `bytes` into the grains (`slot(k)`: the slot of a record's place) and
-/// push every contact of each onto `queue`, in order. `None` if a record is malformed.
-fn arrive<const D: usize>(
-    bytes: &[u8],
-    slot: impl Fn(usize) -> Option<usize>,
-    m: &Motion<D>,
-    sweep: &Sweep<'_>,
-    mut queue: Vec<u32>,
-) -> (Option<u64>, Vec<u32>) {
-    let len = record_len(D);
-    if !bytes.len().is_multiple_of(len) {
-        return (None, queue);
-    }
-    let mut pushed = 0;
-    for rec in bytes.chunks_exact(len) {
-        let k = u32::from_le_bytes(rec[..4].try_into().expect("4 bytes")) as usize;
-        let Some(g) = slot(k).filter(|&g| g < sweep.n) else { return (None, queue) };
-        let f = |at: usize| f64::from_le_bytes(rec[at..at + 8].try_into().expect("8 bytes"));
-        let u = |at: usize| u64::from_le_bytes(rec[at..at + 8].try_into().expect("8 bytes"));
-        let v = Vector::<D>::from_fn(|d, _| f(4 + 8 * d));
-        if !v.iter().all(|x| x.is_finite()) {
-            return (None, queue);
-        }
-        // SAFETY: between phases nothing else reads or writes the grains
-        unsafe {
-            *m.vel.add(g) = v;
-            *m.last.add(g) = u(4 + 8 * D);
-            *m.count.add(g) = u(12 + 8 * D);
-        }
-        let touching = &sweep.adj[sweep.adj_start[g] as usize..sweep.adj_start[g + 1] as usize];
-        queue.extend_from_slice(touching);
-        pushed += touching.len() as u64;
-    }
-    (Some(pushed), queue)
 }

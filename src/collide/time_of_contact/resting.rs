@@ -76,17 +76,17 @@ impl Default for RestingConfig {
 }
 
 /// Marks a pair or wall that was no contact in the last step (impulses are ≥ 0).
-const ABSENT: f64 = -1.0;
+pub(super) const ABSENT: f64 = -1.0;
 
 /// A contact at the end of a step, in that step's storage numbering: grain `i`,
 /// partner `j` (a grain, or `WALL_BASE + 2·axis + side`), where its impulse sits in the dense
 /// arrays (`slot`: pair index, or `grain · 2D + wall`), and the impulse.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-struct Held {
-    i: u32,
-    j: u32,
-    slot: u32,
-    lambda: f64,
+pub(super) struct Held {
+    pub(super) i: u32,
+    pub(super) j: u32,
+    pub(super) slot: u32,
+    pub(super) lambda: f64,
 }
 
 impl crate::persist::Codec for Held {
@@ -124,21 +124,21 @@ pub struct Resting {
     pub cfg: RestingConfig,
     /// Impulse per Verlet pair of build `build`; [`ABSENT`] where the pair was no contact in
     /// the last step.
-    lambda_pair: Vec<f64>,
+    pub(super) lambda_pair: Vec<f64>,
     /// Impulse per grain and wall (`grain · 2D + 2·axis + side`).
-    lambda_wall: Vec<f64>,
+    pub(super) lambda_wall: Vec<f64>,
     /// Verlet build the dense arrays are indexed for (`u64::MAX`: to be rebuilt from `held`).
     build: u64,
     /// Load-bearing contacts at the end of the last step.
-    held: Vec<Held>,
+    pub(super) held: Vec<Held>,
     /// Per contact of the current step: impulse, `m_eff`, inverse masses, bias `½ Δt Δa·n̂`,
     /// dense slot.
     pub(super) lam: Vec<f64>,
-    meff: Vec<f64>,
-    inv_i: Vec<f64>,
-    inv_j: Vec<f64>,
-    bias: Vec<f64>,
-    slot: Vec<u32>,
+    pub(super) meff: Vec<f64>,
+    pub(super) inv_i: Vec<f64>,
+    pub(super) inv_j: Vec<f64>,
+    pub(super) bias: Vec<f64>,
+    pub(super) slot: Vec<u32>,
     /// Per contact: the approach speed above which it is an impact (infinite if load-bearing).
     pub(super) impact_speed: Vec<f64>,
     /// Scratch: per-grain pair CSR of a new list, inverse permutation.
@@ -277,8 +277,10 @@ impl Resting {
     }
 
     /// Start of the contact phase: look up each contact's impulse, set up the per-contact
-    /// constants and apply the warm start (step 1). `pair_index[c]` is the Verlet pair of
-    /// contact `c` (ignored for walls).
+    /// constants and, if `warm`, apply the warm start (step 1) in contact order (across ranks
+    /// the sweeps apply it, [`WarmStart`]). `contacts[c].p` is the pair slot of contact `c`
+    /// (ignored for walls).
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn begin<const D: usize>(
         &mut self,
         contacts: &[Contact<D>],
@@ -286,6 +288,7 @@ impl Resting {
         gravity: f64,
         dt: f64,
         immovable: impl Fn(usize) -> bool,
+        warm: bool,
     ) {
         for v in
             [&mut self.lam, &mut self.meff, &mut self.inv_i, &mut self.inv_j, &mut self.bias, &mut self.impact_speed]
@@ -330,7 +333,7 @@ impl Resting {
             fresh += (lam < 0.0) as u64;
             let lam = lam.max(0.0);
             self.lam.push(lam);
-            if lam > 0.0 {
+            if warm && lam > 0.0 {
                 apply(k, lam, ii, ij, vel);
             }
         }
@@ -363,6 +366,7 @@ impl Resting {
             bias: &self.bias,
             tol: self.cfg.tolerance * gdt,
             grain_updates: self.grain_updates.as_mut().map(|t| t.as_mut_ptr()),
+            dirty: None,
         };
         let out = slabs.run(&kernel, n, adj_start, adj, 1, self.cfg.max_sweeps as u64, u64::MAX);
         self.stats.sweeps = out.sweeps;
@@ -475,7 +479,7 @@ impl Resting {
 
 /// Apply impulse `d` along the contact: it pushes `i` away from its partner (along −n̂).
 #[inline(always)]
-fn apply<const D: usize>(k: &Contact<D>, d: f64, ii: f64, ij: f64, vel: &mut [Vector<D>]) {
+pub(super) fn apply<const D: usize>(k: &Contact<D>, d: f64, ii: f64, ij: f64, vel: &mut [Vector<D>]) {
     let i = k.i as usize;
     vel[i] -= k.n * (d * ii);
     if k.j < WALL_BASE {
@@ -484,17 +488,20 @@ fn apply<const D: usize>(k: &Contact<D>, d: f64, ii: f64, ij: f64, vel: &mut [Ve
 }
 
 /// The resting solve's kernel: one projected Gauss–Seidel update of (R1) per visit.
-struct Pgs<'a, const D: usize> {
-    contacts: &'a [Contact<D>],
-    vel: *mut Vector<D>,
-    lam: *mut f64,
-    meff: &'a [f64],
-    inv_i: &'a [f64],
-    inv_j: &'a [f64],
-    bias: &'a [f64],
+pub(super) struct Pgs<'a, const D: usize> {
+    pub(super) contacts: &'a [Contact<D>],
+    pub(super) vel: *mut Vector<D>,
+    pub(super) lam: *mut f64,
+    pub(super) meff: &'a [f64],
+    pub(super) inv_i: &'a [f64],
+    pub(super) inv_j: &'a [f64],
+    pub(super) bias: &'a [f64],
     /// A grain whose velocity changed by more than this is revisited.
-    tol: f64,
-    grain_updates: Option<*mut u64>,
+    pub(super) tol: f64,
+    pub(super) grain_updates: Option<*mut u64>,
+    /// Across ranks: per grain, set when its velocity changed at all (a neighbour holding it
+    /// learns of changes below `tol` too; [`super::ranked`]).
+    pub(super) dirty: Option<*mut u8>,
 }
 
 // SAFETY: `visit` writes only its contact's impulse and its two grains' velocities (and tallies).
@@ -533,6 +540,12 @@ unsafe impl<const D: usize> Kernel for Pgs<'_, D> {
                 return [false, false];
             }
             *self.lam.add(c) = lam;
+            if let Some(dirty) = self.dirty {
+                *dirty.add(i) = 1;
+                if !wall {
+                    *dirty.add(k.j as usize) = 1;
+                }
+            }
             let (ii, ij) = (self.inv_i[c], self.inv_j[c]);
             *self.vel.add(i) -= k.n * (d * ii);
             if !wall {

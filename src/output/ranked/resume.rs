@@ -43,7 +43,16 @@ pub fn resume_ranked<const D: usize>(
     let records = restored.records.take().unwrap_or_default();
     let cfg = rank_contacts(&built)?;
     let (mut dem, team) = decompose(comm, &built.sim, cfg)?;
-    dem.resume_from(records);
+    let grains = built.sim.grains.len();
+    dem.resume_from(records, grains).map_err(|e| match e {
+        #[cfg(feature = "time-of-contact")]
+        crate::comm::grains::RankError::Contacts(source) => {
+            CheckpointError::Contacts { path: loaded.path.display().to_string(), source }.into()
+        }
+        crate::comm::grains::RankError::Comm(e) => ResumeError::Run(e.into()),
+        #[allow(unreachable_patterns)]
+        other => ResumeError::Run(crate::output::run::RunError::NotAcrossRanks(other.to_string())),
+    })?;
     let every = match checkpoint_every {
         Some(t) => checkpoint_cadence(Some(t), &built),
         None => restored.book.checkpoint_every_steps,
