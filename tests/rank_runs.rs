@@ -9,14 +9,17 @@ mod common;
 
 use common::{grainflow, tempdir};
 
-/// The collision backends a rank run steps.
-const BACKENDS: [&str; 2] = ["soft_sphere", "time_of_contact"];
+/// The collision backends a rank run steps (`contact_dynamics`: the time of contact with
+/// resting contacts by contact dynamics).
+const BACKENDS: [&str; 3] = ["soft_sphere", "time_of_contact", "contact_dynamics"];
 
 /// The pour of 400 discs from the packer (soft spheres: Hertz), 2 τ, outputs every 0.25 τ with
 /// VTK files.
 fn pour_with(backend: &str) -> String {
     let text = match backend {
         "soft_sphere" => common::dem_ranks::pour_2d("hertz"),
+        "contact_dynamics" => common::ranks::POUR_2D
+            .replace("backend = \"soft_sphere\"", "backend = \"time_of_contact\"\nresting = \"contact_dynamics\""),
         b => common::ranks::POUR_2D.replace("backend = \"soft_sphere\"", &format!("backend = \"{b}\"")),
     };
     let text = text.replace("duration = 1.0", "duration = 2.0").replace("output_every = 1.0", "output_every = 0.25");
@@ -99,7 +102,6 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
     let dir = tempdir("rank_runs_refused");
     let pour = pour();
     let cases = [
-        (toc_with("resting = \"contact_dynamics\""), vec!["--ranks", "2"], "collisions.resting"),
         (toc_with("sleep = true"), vec!["--ranks", "2"], "collisions.sleep"),
         (
             pour.replace("law = \"hertz\"", "law = \"hertz\"\nfriction = 0.5"),
@@ -130,8 +132,12 @@ fn bed_under_gas() -> String {
     bed_under_gas_with("soft_sphere")
 }
 
-/// [`bed_under_gas`] on `backend`.
+/// [`bed_under_gas`] on `backend` (see [`BACKENDS`]).
 fn bed_under_gas_with(backend: &str) -> String {
+    let backend = match backend {
+        "contact_dynamics" => "time_of_contact\"\nresting = \"contact_dynamics",
+        b => b,
+    };
     let text = common::dem_ranks::dem_gas_bed()
         .replace("backend = \"soft_sphere\"", &format!("backend = \"{backend}\""))
         .replace("duration = 1.0", "duration = 0.6")
@@ -188,7 +194,7 @@ fn bed_under_gas_on_one_and_three_ranks(backend: &str) {
     assert!(log.lines().count() > 1, "{log}");
     // the time of contact's rank order is another sweep order of the paper's rule than one
     // process's: the same flow, the kinetic energy within 10⁻³ at every output
-    if backend == "time_of_contact" {
+    if backend != "soft_sphere" {
         let one = dir.join("one");
         let (code, _, err) = grainflow(&["run", scene.to_str().unwrap(), "--out", one.to_str().unwrap(), "--quiet"]);
         assert_eq!(code, 0, "{err}");
