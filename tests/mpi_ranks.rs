@@ -226,7 +226,7 @@ fn soft_sphere_on_3_ranks() {
 /// each against the same run on one rank (computed by rank 0 in its own process), bit for bit.
 fn toc_on_mpi_ranks() {
     use common::dem_ranks::state_bits;
-    use common::toc_ranks::{toc_bed_3d, toc_case, toc_on_rank, toc_pour_2d};
+    use common::toc_ranks::{toc_bed_3d, toc_case, toc_on_rank, toc_pour_2d, with_resting};
     use grainflow::comm::local::LocalComm;
     let universe = mpi::initialize().expect("MPI initialises once");
     let comm = MpiComm::new(&universe);
@@ -235,7 +235,14 @@ fn toc_on_mpi_ranks() {
     let pour = toc_case::<2>(&toc_pour_2d());
     let steps = (2.0 / pour.dt).ceil() as u64;
     let (pour_run, _) = toc_on_rank(&comm, &pour, steps).expect("the MPI ranks step the pour");
+    let rest = toc_case::<3>(&with_resting(&toc_bed_3d()));
+    let (rest_run, rest_traffic) = toc_on_rank(&comm, &rest, 100).expect("the MPI ranks step the resting bed");
     if comm.rank() == 0 {
+        let one = LocalComm::run(1, |c| toc_on_rank(&c, &rest, 100).unwrap().0).remove(0).unwrap();
+        let k = rest_run.expect("rank 0 gathers the resting bed");
+        assert_eq!(k.stats, one.stats, "the bed's statistics with contact dynamics, every step");
+        assert!(state_bits(&k.last) == state_bits(&one.last), "the bed's final state with contact dynamics");
+        println!("rank 0 of {}: the bed with contact dynamics as on one rank, {rest_traffic:?}", comm.size());
         let one = LocalComm::run(1, |c| toc_on_rank(&c, &bed, 100).unwrap().0).remove(0).unwrap();
         let k = bed_run.expect("rank 0 gathers the bed");
         assert_eq!(k.stats, one.stats, "the bed's statistics, every step");
@@ -246,7 +253,7 @@ fn toc_on_mpi_ranks() {
         assert!(state_bits(&k.last) == state_bits(&one.last), "the pour's final state");
         println!("rank 0 of {}: the bed's 100 and the pour's {steps} steps as on one rank, {traffic:?}", comm.size());
     } else {
-        assert!(bed_run.is_none() && pour_run.is_none());
+        assert!(bed_run.is_none() && pour_run.is_none() && rest_run.is_none());
     }
 }
 
@@ -331,6 +338,22 @@ fn time_of_contact_under_gas_under_mpirun_leaves_the_files_of_one_rank() {
         .replace("duration = 1.0", "duration = 0.3")
         .replace("output_every = 1.0", "output_every = 0.1");
     mpirun_leaves_the_files_of_one_rank("mpi_rank_run_toc", &format!("{text}\n[output]\nvtk = true\nbubbles = true\n"));
+}
+
+/// The same with resting contacts by contact dynamics.
+#[test]
+fn contact_dynamics_under_gas_under_mpirun_leaves_the_files_of_one_rank() {
+    if std::env::var_os(CHILD).is_some() {
+        return;
+    }
+    let text = common::dem_ranks::dem_gas_bed()
+        .replace("backend = \"soft_sphere\"", "backend = \"time_of_contact\"\nresting = \"contact_dynamics\"")
+        .replace("duration = 1.0", "duration = 0.3")
+        .replace("output_every = 1.0", "output_every = 0.1");
+    mpirun_leaves_the_files_of_one_rank(
+        "mpi_rank_run_rest",
+        &format!("{text}\n[output]\nvtk = true\nbubbles = true\n"),
+    );
 }
 
 /// Soft spheres under gas on MPI ranks (the coupled step of `tests/ranks.rs`), against one rank.

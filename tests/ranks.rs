@@ -359,7 +359,7 @@ fn soft_spheres_under_gas_are_the_same_on_any_number_of_ranks() {
 
 // ---- the time-of-contact step across ranks (`comm::toc`) ----
 
-use common::toc_ranks::{TocCase, toc_bed_3d, toc_case, toc_on_rank, toc_pour_2d};
+use common::toc_ranks::{TocCase, toc_bed_3d, toc_case, toc_on_rank, toc_pour_2d, with_resting};
 use grainflow::comm::grains::DemTraffic;
 
 /// `steps` steps of `case` on 1 rank and on 2..=`max_ranks` ranks: the same statistics every
@@ -429,12 +429,6 @@ fn the_settlers_time_of_contact_bed_is_the_same_on_any_number_of_ranks_3d() {
     // (a third of a collision per grain and step)
     assert!(collisions > 200 * case.all.len() as u64 / 3, "a bed in contact ({collisions} collisions over 200 steps)");
     assert!(phase_bytes > 0, "no phase crossed a face");
-}
-
-/// `text` (a time-of-contact scene) with resting contacts by contact dynamics.
-fn with_resting(text: &str) -> String {
-    let b = "backend = \"time_of_contact\"";
-    text.replace(b, &format!("{b}\nresting = \"contact_dynamics\""))
 }
 
 /// The floor impulse per step over the last `k` steps against the weight's impulse `M g Δt`.

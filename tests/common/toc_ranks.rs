@@ -24,14 +24,12 @@ pub fn toc_case<const D: usize>(text: &str) -> TocCase<D> {
     let built = super::build::<D>(text);
     let sim = built.sim;
     let cfg = match &sim.collider {
-        Collider::TimeOfContact(t) => {
-            TocRankConfig {
-                restitution: t.restitution,
-                skin: t.verlet().skin,
-                overlap_limit: t.overlap_limit,
-                resting: t.resting().map(|r| r.cfg),
-            }
-        }
+        Collider::TimeOfContact(t) => TocRankConfig {
+            restitution: t.restitution,
+            skin: t.verlet().skin,
+            overlap_limit: t.overlap_limit,
+            resting: t.resting().map(|r| r.cfg),
+        },
         #[allow(unreachable_patterns)]
         _ => panic!("the scene is a time-of-contact one"),
     };
@@ -74,4 +72,10 @@ pub fn toc_bed_3d() -> String {
 /// backend.
 pub fn toc_pour_2d() -> String {
     super::ranks::POUR_2D.replace("backend = \"soft_sphere\"", "backend = \"time_of_contact\"")
+}
+
+/// `text` (a time-of-contact scene) with resting contacts by contact dynamics.
+pub fn with_resting(text: &str) -> String {
+    let b = "backend = \"time_of_contact\"";
+    text.replace(b, &format!("{b}\nresting = \"contact_dynamics\""))
 }

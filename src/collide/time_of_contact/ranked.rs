@@ -143,13 +143,7 @@ impl<const D: usize> RankSweeps<D> {
     /// The sweeps over the slabs between the interior `planes` (ascending: the units the ranks
     /// own), of which this rank holds `mine`; a Verlet skin `skin`; resting contacts by contact
     /// dynamics if `resting`.
-    pub fn new(
-        restitution: f64,
-        skin: f64,
-        planes: &[f64],
-        mine: Range<u32>,
-        resting: Option<RestingConfig>,
-    ) -> Self {
+    pub fn new(restitution: f64, skin: f64, planes: &[f64], mine: Range<u32>, resting: Option<RestingConfig>) -> Self {
         let mut slabs = SweepSlabs::new(planes.len() + 1);
         slabs.set_planes(planes);
         Self {

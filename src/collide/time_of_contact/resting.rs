@@ -278,7 +278,7 @@ impl Resting {
 
     /// Start of the contact phase: look up each contact's impulse, set up the per-contact
     /// constants and, if `warm`, apply the warm start (step 1) in contact order (across ranks
-    /// the sweeps apply it, [`WarmStart`]). `contacts[c].p` is the pair slot of contact `c`
+    /// the sweeps apply it: `ranked::rest`). `contacts[c].p` is the pair slot of contact `c`
     /// (ignored for walls).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn begin<const D: usize>(

@@ -344,7 +344,8 @@ impl<const D: usize> RankSweeps<D> {
             }
             for rec in pushes.chunks_exact(push_len) {
                 let place = u32::from_le_bytes(rec[..4].try_into().expect("4 bytes")) as usize;
-                let push = Vector::<D>::from_fn(|d, _| f64::from_le_bytes(rec[4 + 8 * d..12 + 8 * d].try_into().expect("8")));
+                let push =
+                    Vector::<D>::from_fn(|d, _| f64::from_le_bytes(rec[4 + 8 * d..12 + 8 * d].try_into().expect("8")));
                 let Some(&g) = self.to_below.get(place) else { return Err(malformed()) };
                 if !push.iter().all(|x| x.is_finite()) {
                     return Err(malformed());
@@ -364,7 +365,8 @@ impl<const D: usize> RankSweeps<D> {
         r.rest.finish(&self.contacts, grains, domain);
         r.floor.clear();
         for b in lo..hi {
-            let total = self.slabs.contacts_of(b).filter(|&c| self.contacts[c].j == floor::<D>()).map(|c| r.rest.lam[c]);
+            let total =
+                self.slabs.contacts_of(b).filter(|&c| self.contacts[c].j == floor::<D>()).map(|c| r.rest.lam[c]);
             r.floor.push(total.fold(0.0, |s, l| s + l));
         }
         Ok(())
