@@ -142,15 +142,8 @@ fn main() -> ExitCode {
                 let out = out.unwrap_or_else(|| PathBuf::from("out").join(&spec.name));
                 let opts = RunOptions { out, force, progress };
                 let launch = ranks::launch(ranks)?;
-                if launch != ranks::Launch::OneProcess && from.is_some() {
-                    return Err(Failure::Input(
-                        "--from: a run across ranks does not start from another run's state yet (resume a run across \
-                         ranks with `grainflow resume DIR --ranks K`)"
-                            .into(),
-                    ));
-                }
                 match (from, launch) {
-                    (Some(dir), _) => start_from(spec, base_dir(&path), opts, checkpoint_every, &dir),
+                    (Some(dir), launch) => start_from(spec, base_dir(&path), opts, checkpoint_every, &dir, launch),
                     (None, ranks::Launch::OneProcess) => run(spec, base_dir(&path), opts, checkpoint_every),
                     (None, launch) => ranks::run(spec, base_dir(&path), opts, checkpoint_every, launch),
                 }
@@ -348,13 +341,15 @@ fn report<const D: usize>(
     }
 }
 
-/// `run --from DIR`: the scene from the state in DIR/checkpoint.bin.
+/// `run --from DIR`: the scene from the state in DIR/checkpoint.bin (across the ranks of
+/// `launch`: a scene that differs from the checkpoint's only, a new run from its grains).
 fn start_from(
     spec: SceneSpec,
     base: &Path,
     opts: RunOptions,
     checkpoint_every: Option<f64>,
     from: &Path,
+    launch: ranks::Launch,
 ) -> Result<(), Failure> {
     let loaded =
         output::checkpoint::read(from).map_err(|e| Failure::Input(format!("--from {}: {e}", from.display())))?;
@@ -397,7 +392,18 @@ fn start_from(
             loaded.path.display(),
             loaded.header.time
         );
-        return run(spec, base, opts, checkpoint_every);
+        return match launch {
+            ranks::Launch::OneProcess => run(spec, base, opts, checkpoint_every),
+            launch => ranks::run(spec, base, opts, checkpoint_every, launch),
+        };
+    }
+    if launch != ranks::Launch::OneProcess {
+        return Err(Failure::Input(format!(
+            "--from {}: the scene is the checkpoint's, so the run would continue its state, which runs in one \
+             process; across ranks, resume a run across ranks (`grainflow resume DIR --ranks K`) or change a scene \
+             key to start a new run from its grains",
+            from.display()
+        )));
     }
     scene::validate(&spec).map_err(input)?;
     output::run::prepare_dir(&opts.out, opts.force).map_err(run_failure)?;

@@ -109,7 +109,7 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
             "collisions.friction",
         ),
         (pour.clone(), vec!["--ranks", "0"], "--ranks = 0"),
-        (pour.clone(), vec!["--ranks", "2", "--from", "elsewhere"], "--from"),
+        (pour.clone(), vec!["--ranks", "2", "--from", "elsewhere"], "--from elsewhere"),
     ];
     for (k, (text, args, key)) in cases.iter().enumerate() {
         let scene = dir.join(format!("s{k}.toml"));
@@ -122,6 +122,61 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
         assert!(err.contains(key) && !err.contains("panicked"), "{args:?}: {err}");
         assert!(!out.join("series.csv").exists(), "{args:?}: nothing written");
     }
+}
+
+#[test]
+fn a_rank_run_starts_from_another_runs_grains() {
+    let dir = tempdir("rank_runs_from");
+    let scene = dir.join("pour.toml");
+    std::fs::write(&scene, toc_with("resting = \"contact_dynamics\"")).unwrap();
+    // the pour in one process, its state at the end in a checkpoint
+    let first = dir.join("first");
+    let (code, _, err) = grainflow(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        first.to_str().unwrap(),
+        "--quiet",
+        "--checkpoint-every",
+        "2.0",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    // another restitution from its grains: a new run from t = 0, the same files on 1 and 3 ranks
+    let (a, b) = (dir.join("k1"), dir.join("k3"));
+    let from = ["--from", first.to_str().unwrap(), "--set", "collisions.restitution=0.5"];
+    for (out, k) in [(&a, 1), (&b, 3)] {
+        let s = run_ranks(&scene, out, k, &from);
+        assert_eq!(s["status"].as_str(), Some("completed"), "--ranks {k}");
+    }
+    let (fa, fb) = (files(&a), files(&b));
+    assert_eq!(fa.iter().map(|f| &f.0).collect::<Vec<_>>(), fb.iter().map(|f| &f.0).collect::<Vec<_>>());
+    for ((name, x), (_, y)) in fa.iter().zip(&fb) {
+        assert!(x == y, "--from: {name} differs between 1 and 3 ranks");
+    }
+    assert_eq!(summary(&a), summary(&b), "--from: summary.json but for wall times and ranks");
+    // it starts from the first run's last state: the potential energy at t = 0 is its last
+    let pe = |dir: &std::path::Path, row: usize| -> String {
+        let series = std::fs::read_to_string(dir.join("series.csv")).unwrap();
+        let lines: Vec<&str> = series.lines().collect();
+        let line = if row == usize::MAX { lines[lines.len() - 1] } else { lines[row] };
+        line.split(',').nth(2).unwrap().to_string()
+    };
+    assert_eq!(pe(&a, 1), pe(&first, usize::MAX), "the new run starts from the first run's grains");
+    // the checkpoint's own scene would continue its state: refused on ranks, nothing written
+    let same = dir.join("same");
+    let (code, _, err) = grainflow(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        same.to_str().unwrap(),
+        "--quiet",
+        "--ranks",
+        "2",
+        "--from",
+        first.to_str().unwrap(),
+    ]);
+    assert!(code == 2 && err.contains("resume") && !err.contains("panicked"), "{code}: {err}");
+    assert!(!same.join("series.csv").exists(), "nothing written");
 }
 
 /// A small fluidized bed of soft spheres: 900 grains from the settler under a closed top, gas
