@@ -13,14 +13,20 @@ use common::{grainflow, tempdir};
 /// resting contacts by contact dynamics).
 const BACKENDS: [&str; 3] = ["soft_sphere", "time_of_contact", "contact_dynamics"];
 
+/// The `[collisions]` lines of a backend of [`BACKENDS`].
+fn backend_lines(backend: &str) -> String {
+    match backend {
+        "contact_dynamics" => "backend = \"time_of_contact\"\nresting = \"contact_dynamics\"".into(),
+        b => format!("backend = \"{b}\""),
+    }
+}
+
 /// The pour of 400 discs from the packer (soft spheres: Hertz), 2 τ, outputs every 0.25 τ with
 /// VTK files.
 fn pour_with(backend: &str) -> String {
     let text = match backend {
         "soft_sphere" => common::dem_ranks::pour_2d("hertz"),
-        "contact_dynamics" => common::ranks::POUR_2D
-            .replace("backend = \"soft_sphere\"", "backend = \"time_of_contact\"\nresting = \"contact_dynamics\""),
-        b => common::ranks::POUR_2D.replace("backend = \"soft_sphere\"", &format!("backend = \"{b}\"")),
+        b => common::ranks::POUR_2D.replace("backend = \"soft_sphere\"", &backend_lines(b)),
     };
     let text = text.replace("duration = 1.0", "duration = 2.0").replace("output_every = 1.0", "output_every = 0.25");
     format!("name = \"pour_ranks\"\n{text}\n[output]\nvtk = true\n")
@@ -189,12 +195,8 @@ fn bed_under_gas() -> String {
 
 /// [`bed_under_gas`] on `backend` (see [`BACKENDS`]).
 fn bed_under_gas_with(backend: &str) -> String {
-    let backend = match backend {
-        "contact_dynamics" => "time_of_contact\"\nresting = \"contact_dynamics",
-        b => b,
-    };
     let text = common::dem_ranks::dem_gas_bed()
-        .replace("backend = \"soft_sphere\"", &format!("backend = \"{backend}\""))
+        .replace("backend = \"soft_sphere\"", &backend_lines(backend))
         .replace("duration = 1.0", "duration = 0.6")
         .replace("output_every = 1.0", "output_every = 0.1");
     format!("name = \"bed_ranks\"\n{text}\n[output]\nvtk = true\nbubbles = true\n")

@@ -359,7 +359,7 @@ fn soft_spheres_under_gas_are_the_same_on_any_number_of_ranks() {
 
 // ---- the time-of-contact step across ranks (`comm::toc`) ----
 
-use common::toc_ranks::{TocCase, toc_bed_3d, toc_case, toc_on_rank, toc_pour_2d, with_resting};
+use common::toc_ranks::{TocCase, toc_bed_3d, toc_case, toc_on_rank, toc_pour_2d, with_resting, with_sleep};
 use grainflow::comm::grains::DemTraffic;
 
 /// `steps` steps of `case` on 1 rank and on 2..=`max_ranks` ranks: the same statistics every
@@ -391,6 +391,7 @@ fn toc_same_on_ranks<const D: usize>(
             migrants: sum(|t| t.migrants),
             handed: sum(|t| t.handed),
             pushes: sum(|t| t.pushes),
+            sleeping: sum(|t| t.sleeping),
             ..DemTraffic::default()
         };
         let k = out.remove(0).0.unwrap();
@@ -474,4 +475,30 @@ fn the_settlers_bed_with_resting_contacts_is_the_same_on_any_number_of_ranks_3d(
     tight.cfg.resting = tight.cfg.resting.map(|r| grainflow::collide::RestingConfig { slop: 0.0, ..r });
     let (_, t) = toc_same_on_ranks(&tight, 100, &[3]);
     assert!(t.pushes > 100, "no correction crossed a face ({t:?})");
+}
+
+#[test]
+fn the_settlers_sleeping_bed_is_the_same_on_any_number_of_ranks_3d() {
+    let case = toc_case::<3>(&with_sleep(&toc_bed_3d()));
+    let asleep0 = case.sleep0.as_ref().map_or(0, |s| s.0.iter().filter(|&&a| a != 0).count());
+    // the settler leaves most of the bed asleep; 0.2 τ: the rest falls asleep past its window,
+    // and the support passes wake none
+    let (one, t) = toc_same_on_ranks(&case, 400, &[2, 3]);
+    eprintln!("the sleeping bed: {asleep0} asleep at the start, {t:?}");
+    assert!(asleep0 > case.all.len() / 2, "the settler's sleepers ({asleep0})");
+    assert!(t.sleeping as usize >= asleep0 && t.handed > 0, "{t:?}");
+    // the floor carries the sleepers' weight and the awake grains' (over the last 200 steps)
+    let load = floor_load(&one, &case, 200);
+    assert!((load - 1.0).abs() < 0.02, "the floor carries {load} of the weight");
+}
+
+#[test]
+fn a_pour_with_sleeping_is_the_same_on_any_number_of_ranks_2d() {
+    let case = toc_case::<2>(&with_sleep(&toc_pour_2d()));
+    // 5 τ: the discs land and pile up across the faces (a frictionless pile still slides:
+    // its grains sleep and wake, and few are asleep at the end)
+    let steps = (5.0 / case.dt).ceil() as u64;
+    let (_, t) = toc_same_on_ranks(&case, steps, &[3]);
+    eprintln!("the pour onto sleepers: {t:?}");
+    assert!(t.migrants > 10 && t.handed > 100, "{t:?}");
 }

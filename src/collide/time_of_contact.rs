@@ -124,7 +124,7 @@ pub(crate) fn collision_cap_per_contact<const D: usize>(grains: &Grains<D>, doma
 
 /// The free flight (M18) of one grain on its parabola: `x ← x + v Δt + ½ (a − g ẑ) Δt²`,
 /// `v ← v + (a − g ẑ) Δt`, the position wrapped on the periodic axes.
-fn flight<const D: usize>(
+pub(crate) fn flight<const D: usize>(
     domain: &Domain<D>,
     gravity: f64,
     dt: f64,
@@ -247,6 +247,17 @@ impl<const D: usize> TimeOfContact<D> {
         if let Some(s) = self.sleep.as_mut() {
             s.cfg.speed.get_or_insert(speed);
         }
+    }
+
+    /// Sleeping's settings, if grains may sleep ([`Self::with_sleep`]).
+    pub fn sleep_config(&self) -> Option<SleepConfig> {
+        self.sleep.as_ref().map(|s| s.cfg)
+    }
+
+    /// The sleep state, if grains may sleep: each grain's flag and slow steps (storage order)
+    /// and the steps since the last support pass.
+    pub fn sleep_state(&self) -> Option<(&[u8], &[u32], u32)> {
+        self.sleep.as_ref().map(|s| (&s.asleep[..], s.slow_steps_done(), s.since_support()))
     }
 
     /// Whether grains may sleep ([`Self::with_sleep`]).

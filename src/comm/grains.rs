@@ -49,6 +49,9 @@ pub struct DemTraffic {
     pub handed: u64,
     /// Position corrections of a neighbour's grains sent to it (the same).
     pub pushes: u64,
+    /// Of this rank's own grains, those asleep after the last step (time of contact with
+    /// sleeping).
+    pub sleeping: u64,
 }
 
 /// Where this rank's time went, in seconds: the steps in all, and the computation in them (the

@@ -19,9 +19,9 @@
 use super::exchange::{self, Exchange, Local};
 use super::grains::{DemTimes, DemTraffic, RankError, RankKey};
 use super::{Comm, CommError, RankSlabs, agree, get_f64s, put_f64s};
-use crate::collide::time_of_contact::fly_first;
-use crate::collide::time_of_contact::ranked::{ContactRecordError, Faces, PhaseLink, RankSweeps};
-use crate::collide::{CollisionError, RestingConfig, StepStats};
+use crate::collide::time_of_contact::ranked::{ContactRecordError, Faces, KEYED_LEN, PhaseLink, RankSweeps, SLEEP_LEN};
+use crate::collide::time_of_contact::{flight, fly_first};
+use crate::collide::{CollisionError, RestingConfig, SleepConfig, StepStats};
 use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::space::Vector;
@@ -38,6 +38,8 @@ pub struct TocRankConfig {
     pub overlap_limit: f64,
     /// Resting contacts by contact dynamics (`None`: by collisions, the paper's rules alone).
     pub resting: Option<RestingConfig>,
+    /// Sleeping grains (`None`: every grain awake), its rest speed absolute.
+    pub sleep: Option<SleepConfig>,
 }
 
 /// Why the time-of-contact backend cannot run on these slabs.
@@ -174,7 +176,7 @@ impl<const D: usize> RankToc<D> {
         }
         let first = if rank == 0 { 0 } else { slab_of(lo) };
         let end = if rank + 1 == comm.size() { planes.len() as u32 + 1 } else { slab_of(hi) };
-        let sweeps = RankSweeps::new(cfg.restitution, cfg.skin, planes, first..end, cfg.resting);
+        let sweeps = RankSweeps::new(cfg.restitution, cfg.skin, planes, first..end, cfg.resting, cfg.sleep);
         let range = ghost_reach(&key, touch.max(2.0 * r_max + cfg.skin), r_max, height).max(min_range);
         let local = Local::scatter(all, &slabs, rank, &|g: &Grains<D>, i: usize| key.height(g, i));
         Ok(Self {
@@ -194,20 +196,74 @@ impl<const D: usize> RankToc<D> {
         })
     }
 
-    /// The resting contacts every rank holds between two steps, keyed by ids, gathered at rank
-    /// 0 in rank order (`None` elsewhere; empty without the resting solver): with the grains,
-    /// all a checkpoint needs to continue on any number of ranks. Every other contact is
-    /// rebuilt from the grains alone.
+    /// With contact dynamics: start from the one-process solver's held contacts of `all`
+    /// (slots of `all`, impulses), as the settler leaves them.
+    pub fn start_resting(&mut self, all: &Grains<D>, held: impl Iterator<Item = (u32, u32, f64)>) {
+        self.sweeps.start_resting(&all.id, held);
+    }
+
+    /// With sleeping: start from the one-process sleep state of `all` (the initial state this
+    /// share was made from; its flags `asleep` and slow steps `slow` in its storage order,
+    /// `since_support` steps since the support pass), as the settler leaves it.
+    pub fn start_asleep(&mut self, all: &Grains<D>, asleep: &[u8], slow: &[u32], since_support: u32) {
+        if asleep.len() == all.len() && slow.len() == all.len() {
+            for (k, &g) in all.id.iter().enumerate() {
+                self.sweeps.resume_sleep(g, asleep[k], slow[k], since_support);
+            }
+        }
+    }
+
+    /// The contact state every rank holds between two steps, keyed by ids, gathered at rank 0
+    /// in rank order (`None` elsewhere): with the grains, all a checkpoint needs to continue on
+    /// any number of ranks. Each rank's part: its resting contacts ([`KEYED_LEN`] bytes each,
+    /// its own of the last step and those handed to it), then the steps since the support pass
+    /// and its own grains' sleep states ([`SLEEP_LEN`] bytes each), each list after its count;
+    /// nothing under the paper's rules alone (every contact is rebuilt from the grains).
     pub fn contact_records(&self, comm: &impl Comm) -> Result<Option<Vec<u8>>, CommError> {
         let mut mine = Vec::new();
-        self.sweeps.resting_records(&self.local.grains, &mut mine);
+        if self.sweeps.resting().is_some() || self.sweeps.asleep().is_some() {
+            let mut rest = Vec::new();
+            self.sweeps.resting_records(&self.local.grains, &mut rest);
+            let mut sleep = Vec::new();
+            let since = self.sweeps.sleep_records(&self.local.grains, self.local.owned, &mut sleep);
+            mine.extend_from_slice(&((rest.len() / KEYED_LEN) as u32).to_le_bytes());
+            mine.extend_from_slice(&rest);
+            mine.extend_from_slice(&((sleep.len() / SLEEP_LEN) as u32).to_le_bytes());
+            mine.extend_from_slice(&since.to_le_bytes());
+            mine.extend_from_slice(&sleep);
+        }
         Ok(comm.gather(&mine)?.map(|parts| parts.concat()))
     }
 
     /// Continue from a checkpoint: `records` are [`Self::contact_records`] of a scene of
-    /// `grains` grains; the first step holds the resting impulses among this rank's pairs.
+    /// `grains` grains; the first step holds the resting impulses among this rank's pairs and
+    /// the sleep states of its grains.
     pub fn resume_from(&mut self, records: &[u8], grains: usize) -> Result<(), ContactRecordError> {
-        self.sweeps.resume_resting(records, grains)
+        let mut at = 0;
+        let short = |len: usize| ContactRecordError::Length { len };
+        let count = |at: usize| -> Result<usize, ContactRecordError> {
+            let b = records.get(at..at + 4).ok_or(short(records.len()))?;
+            Ok(u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
+        };
+        while at < records.len() {
+            let rest = count(at)? * KEYED_LEN;
+            let part = records.get(at + 4..at + 4 + rest).ok_or(short(records.len()))?;
+            self.sweeps.resume_resting(part, grains)?;
+            at += 4 + rest;
+            let sleepers = count(at)? * SLEEP_LEN;
+            let since = count(at + 4)? as u32;
+            let part = records.get(at + 8..at + 8 + sleepers).ok_or(short(records.len()))?;
+            for rec in part.chunks_exact(SLEEP_LEN) {
+                let w = |k: usize| u32::from_le_bytes(rec[4 * k..4 * k + 4].try_into().expect("4 bytes"));
+                let (g, asleep, slow) = (w(0), w(1), w(2));
+                if g as usize >= grains || asleep > 1 {
+                    return Err(ContactRecordError::Sleep { id: g, asleep, grains });
+                }
+                self.sweeps.resume_sleep(g, asleep as u8, slow, since);
+            }
+            at += 8 + sleepers;
+        }
+        Ok(())
     }
 
     /// This rank's grains: the owned ones first (ascending id), then the ghosts.
@@ -218,7 +274,9 @@ impl<const D: usize> RankToc<D> {
     /// The exchanges so far.
     pub fn traffic(&self) -> DemTraffic {
         let (handed, pushes) = self.sweeps.resting_traffic();
-        DemTraffic { handed, pushes, ..self.traffic }
+        let owned = self.local.owned;
+        let sleeping = self.sweeps.asleep().map_or(0, |a| a[..owned.min(a.len())].iter().filter(|&&x| x != 0).count());
+        DemTraffic { handed, pushes, sleeping: sleeping as u64, ..self.traffic }
     }
 
     /// Where the time of the steps so far went.
@@ -286,7 +344,16 @@ impl<const D: usize> RankToc<D> {
         }
         let owned = self.local.owned;
         let t = Instant::now();
-        fly_first(&mut self.local.grains, owned, domain, gravity, dt);
+        match self.sweeps.asleep() {
+            // sleepers do not move: only the awake grains fly
+            Some(asleep) => {
+                let (fly, g) = (flight(domain, gravity, dt), &mut self.local.grains);
+                for i in (0..owned).filter(|&i| asleep[i] == 0) {
+                    fly(&mut g.pos[i], &mut g.vel[i], &g.accel[i]);
+                }
+            }
+            None => fly_first(&mut self.local.grains, owned, domain, gravity, dt),
+        }
         // 2: some grain moved half a skin (a build); 1: some grain left its slab (a migration)
         let need = if self.sweeps.moved_far(&self.local.grains, owned, domain) {
             2.0
@@ -303,6 +370,7 @@ impl<const D: usize> RankToc<D> {
         }
         let t = Instant::now();
         self.sweeps.hold_resting(&self.local.grains);
+        self.sweeps.mark_flight(self.local.owned);
         let key = self.key;
         let owned = self.local.owned;
         let (contacts, overlap) = self.sweeps.find(&self.local.grains, owned, domain, |g, i| key.height(g, i));
@@ -329,7 +397,8 @@ impl<const D: usize> RankToc<D> {
             let safe_dt = dt * 0.5 * limit / max_overlap;
             return Err(CollisionError::OverlapTooLarge { step, overlap: max_overlap, limit, safe_dt }.into());
         }
-        if contacts == 0 {
+        // (with sleeping the step goes on: the sleepers' weight and the slow counters)
+        if contacts == 0 && self.sweeps.asleep().is_none() {
             self.sweeps.no_contacts();
             return Ok(StepStats { collisions: 0, max_overlap, iterations: 0, floor_impulse: 0.0 });
         }
@@ -354,27 +423,31 @@ impl<const D: usize> RankToc<D> {
         // the impacts' and the resting solve's floor impulses each summed in slab order, their
         // sweeps each the most any slab ran (as in one process)
         let (mut collisions, mut floor, mut sweeps, mut any_bad) = (0u64, 0.0f64, 0u64, false);
-        let (mut rest_floor, mut rest_sweeps) = (0.0f64, 0u64);
+        let (mut rest_floor, mut rest_sweeps, mut sleep_floor) = (0.0f64, 0u64, 0.0f64);
         for (from, p) in super::parts(all, ends).enumerate() {
             let malformed = || CommError::Malformed { from, what: "sweep tallies" };
             let mut b = [0.0];
-            if p.len() < 8 || !get_f64s(&p[..8], &mut b) || !(p.len() - 8).is_multiple_of(40) {
+            if p.len() < 8 || !get_f64s(&p[..8], &mut b) || !(p.len() - 8).is_multiple_of(48) {
                 return Err(malformed().into());
             }
             any_bad |= b[0] != 0.0;
-            for t in p[8..].chunks_exact(40) {
-                let mut w = [0.0; 5];
+            for t in p[8..].chunks_exact(48) {
+                let mut w = [0.0; 6];
                 get_f64s(t, &mut w);
                 collisions += w[0] as u64;
                 floor += w[1];
                 sweeps = sweeps.max(w[2] as u64);
                 rest_floor += w[3];
                 rest_sweeps = rest_sweeps.max(w[4] as u64);
+                sleep_floor += w[5];
             }
         }
         if self.sweeps.resting().is_some() {
             floor += rest_floor;
             sweeps += rest_sweeps;
+        }
+        if self.sweeps.asleep().is_some() {
+            floor += sleep_floor;
         }
         if any_bad {
             let g = &self.local.grains;
@@ -411,7 +484,7 @@ impl<const D: usize> RankToc<D> {
     /// A migration and a ghost exchange, then a build of the pairs (with the `domain`) or
     /// their relink.
     fn exchange(&mut self, comm: &impl Comm, build: Option<&Domain<D>>) -> Result<(), RankError> {
-        self.sweeps.carry_resting(&self.local.grains);
+        self.sweeps.carry_state(&self.local.grains);
         let key = self.key;
         let key = |g: &Grains<D>, i: usize| key.height(g, i);
         let moved = exchange::migrate(comm, &self.slabs, &mut self.local, &key, &mut self.x)?;
@@ -428,12 +501,35 @@ impl<const D: usize> RankToc<D> {
         }
         self.times.compute += t.elapsed().as_secs_f64();
         self.built = true;
+        self.sleep_ghosts(comm)?;
         let t = &mut self.traffic;
         t.builds += u64::from(build.is_some());
         t.relinks += u64::from(build.is_none());
         t.migrants += (moved.grains[0] + moved.grains[1]) as u64;
         t.ghosts_sent = ghosts.grains;
         t.build_bytes += (moved.bytes[0] + moved.bytes[1] + ghosts.bytes[0] + ghosts.bytes[1]) as u64;
+        Ok(())
+    }
+
+    /// With sleeping, after an exchange: every ghost's sleep flag and slow steps, its owner's.
+    fn sleep_ghosts(&mut self, comm: &impl Comm) -> Result<(), CommError> {
+        let Some((asleep, slow)) = self.sweeps.sleep_state_mut() else { return Ok(()) };
+        let [down, up, from_below, from_above] = &mut self.bufs;
+        let (to_below, to_above) = self.x.ghost_sends();
+        down.clear();
+        up.clear();
+        put_sleep(asleep, slow, to_below, down);
+        put_sleep(asleep, slow, to_above, up);
+        comm.shift(down, up, from_below, from_above)?;
+        let [below, above] = self.x.ghost_counts();
+        let owned = self.local.owned;
+        let rank = comm.rank();
+        for (bytes, first, count, from) in
+            [(&*from_below, owned, below, rank.wrapping_sub(1)), (&*from_above, owned + below, above, rank + 1)]
+        {
+            get_sleep(bytes, &mut asleep[first..first + count], &mut slow[first..first + count])
+                .ok_or(CommError::Malformed { from, what: "the ghosts' sleep states" })?;
+        }
         Ok(())
     }
 
@@ -458,16 +554,27 @@ impl<const D: usize> RankToc<D> {
                 }
             }
         }
+        if let Some((asleep, slow)) = self.sweeps.sleep_state_mut() {
+            put_sleep(asleep, slow, to_below, down);
+            put_sleep(asleep, slow, to_above, up);
+        }
         comm.shift(down, up, from_below, from_above)?;
         self.traffic.refresh_bytes += (down.len() + up.len()) as u64;
         let [below, above] = self.x.ghost_counts();
         let owned = self.local.owned;
         let per = refresh_len(D, resting);
+        let sleeping = self.sweeps.asleep().is_some();
         for (bytes, first, count, from) in
             [(&*from_below, owned, below, rank.wrapping_sub(1)), (&*from_above, owned + below, above, rank + 1)]
         {
-            if bytes.len() != count * per {
+            let flags = if sleeping { 5 * count } else { 0 };
+            if bytes.len() != count * per + flags {
                 return Err(CommError::Malformed { from, what: "a ghost refresh of the wrong length" });
+            }
+            let (bytes, flags) = bytes.split_at(count * per);
+            if let Some((asleep, slow)) = self.sweeps.sleep_state_mut() {
+                get_sleep(flags, &mut asleep[first..first + count], &mut slow[first..first + count])
+                    .ok_or(CommError::Malformed { from, what: "a ghost refresh's sleep states" })?;
             }
             for (k, rec) in bytes.chunks_exact(per).enumerate() {
                 let s = first + k;
@@ -485,6 +592,27 @@ impl<const D: usize> RankToc<D> {
         }
         Ok(())
     }
+}
+
+/// Append the sleep flags, then the slow steps, of the grains `list` (a ghost list).
+fn put_sleep(asleep: &[u8], slow: &[u32], list: &[u32], out: &mut Vec<u8>) {
+    out.extend(list.iter().map(|&i| asleep[i as usize]));
+    for &i in list {
+        out.extend_from_slice(&slow[i as usize].to_le_bytes());
+    }
+}
+
+/// Read [`put_sleep`]'s bytes into the ghosts' `asleep` and `slow` (`None`: malformed).
+fn get_sleep(bytes: &[u8], asleep: &mut [u8], slow: &mut [u32]) -> Option<()> {
+    let n = asleep.len();
+    if bytes.len() != 5 * n || bytes[..n].iter().any(|&a| a > 1) {
+        return None;
+    }
+    asleep.copy_from_slice(&bytes[..n]);
+    for (w, b) in slow.iter_mut().zip(bytes[n..].chunks_exact(4)) {
+        *w = u32::from_le_bytes(b.try_into().expect("4 bytes"));
+    }
+    Some(())
 }
 
 /// The sweeps' exchanges through a [`Comm`], counted and timed.

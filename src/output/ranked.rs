@@ -73,6 +73,9 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<RankBackend, Ru
         #[cfg(feature = "time-of-contact")]
         Collider::TimeOfContact(t) => {
             if t.sleeps() {
+                // the rank step sleeps with the same bits on any number of ranks
+                // (`tests/ranks.rs`), but under gas it does not yet follow one process closely
+                // enough (paper/ranks.md): refused until it does
                 return refuse(
                     "collisions.sleep = true: sleeping grains are not carried across ranks yet (collisions.sleep = \
                      false)"
@@ -85,6 +88,7 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<RankBackend, Ru
                 skin,
                 overlap_limit: t.overlap_limit,
                 resting: t.resting().map(|r| r.cfg),
+                sleep: t.sleep_config(),
             })
         }
         other => {
@@ -232,9 +236,10 @@ fn decompose<'c, C: Comm, const D: usize>(
                 #[cfg(feature = "time-of-contact")]
                 RankBackend::TimeOfContact(cfg) => {
                     let planes = unit_planes(height, unit);
-                    let toc =
+                    let mut toc =
                         RankToc::try_new(comm, &sim.grains, slabs, &planes, cfg, &sim.domain, RankKey::Centre, 0.0)
                             .map_err(|e| RunError::NotAcrossRanks(e.to_string()))?;
+                    start_asleep(&mut toc, sim);
                     RankCollider::TimeOfContact(Box::new(toc))
                 }
             },
@@ -264,17 +269,33 @@ fn decompose<'c, C: Comm, const D: usize>(
             // the sweep slabs are the lattice's blocks, whose faces the rank faces are among
             let blocks = gas.slabs();
             let planes: Vec<f64> = (1..blocks.len()).map(|b| blocks.layers(b).start as f64 * cell).collect();
-            let toc = RankToc::try_new(comm, &sim.grains, slabs, &planes, cfg, &sim.domain, key, cell + cfg.skin)
+            let mut toc = RankToc::try_new(comm, &sim.grains, slabs, &planes, cfg, &sim.domain, key, cell + cfg.skin)
                 .map_err(|e| {
-                    RunError::NotAcrossRanks(format!(
-                        "gas.block_nodes = {block_nodes}: {e} (the time-of-contact sweeps across ranks run over the \
+                RunError::NotAcrossRanks(format!(
+                    "gas.block_nodes = {block_nodes}: {e} (the time-of-contact sweeps across ranks run over the \
                          lattice's blocks; give a larger gas.block_nodes)"
-                    ))
-                })?;
+                ))
+            })?;
+            start_asleep(&mut toc, sim);
             RankCollider::TimeOfContact(Box::new(toc))
         }
     };
     Ok((collider, Some(team)))
+}
+
+/// The rank step starts from the contact state the scene's build left: the settler's resting
+/// impulses and sleepers.
+#[cfg(feature = "time-of-contact")]
+fn start_asleep<const D: usize>(toc: &mut RankToc<D>, sim: &crate::sim::Simulation<D>) {
+    #[allow(irrefutable_let_patterns)]
+    if let Collider::TimeOfContact(t) = &sim.collider {
+        if let Some((asleep, slow, since)) = t.sleep_state() {
+            toc.start_asleep(&sim.grains, asleep, slow, since);
+        }
+        if let Some(r) = t.resting() {
+            toc.start_resting(&sim.grains, r.held_contacts());
+        }
+    }
 }
 
 /// Run `built` (the same scene on every rank) to its end across the ranks of `comm`, writing

@@ -17,6 +17,9 @@ pub struct TocCase<const D: usize> {
     pub cfg: TocRankConfig,
     pub gravity: f64,
     pub dt: f64,
+    /// With sleeping: the sleep state the settler left (flags, slow steps, steps since the
+    /// support pass).
+    pub sleep0: Option<(Vec<u8>, Vec<u32>, u32)>,
 }
 
 /// Build `text` (a dry time-of-contact scene): its grains after the packer (and the settler).
@@ -29,11 +32,17 @@ pub fn toc_case<const D: usize>(text: &str) -> TocCase<D> {
             skin: t.verlet().skin,
             overlap_limit: t.overlap_limit,
             resting: t.resting().map(|r| r.cfg),
+            sleep: t.sleep_config(),
         },
         #[allow(unreachable_patterns)]
         _ => panic!("the scene is a time-of-contact one"),
     };
-    TocCase { all: sim.grains, domain: sim.domain, cfg, gravity: sim.gravity, dt: sim.dt }
+    let sleep0 = match &sim.collider {
+        Collider::TimeOfContact(t) => t.sleep_state().map(|(a, s, k)| (a.to_vec(), s.to_vec(), k)),
+        #[allow(unreachable_patterns)]
+        _ => None,
+    };
+    TocCase { all: sim.grains, domain: sim.domain, cfg, gravity: sim.gravity, dt: sim.dt, sleep0 }
 }
 
 /// Run `steps` steps of `case` as rank `comm.rank()` over sweep slabs of one length (the rank
@@ -51,6 +60,9 @@ pub fn toc_on_rank<const D: usize>(
     let planes = unit_planes(height, 1.0);
     let mut toc = RankToc::try_new(comm, &case.all, slabs, &planes, case.cfg, &case.domain, RankKey::Centre, 0.0)
         .expect("a rank's share");
+    if let Some((asleep, slow, since)) = &case.sleep0 {
+        toc.start_asleep(&case.all, asleep, slow, *since);
+    }
     let mut stats = Vec::new();
     for step in 0..steps {
         let s = toc.step(comm, &case.domain, case.gravity, case.dt, step)?;
@@ -78,4 +90,9 @@ pub fn toc_pour_2d() -> String {
 pub fn with_resting(text: &str) -> String {
     let b = "backend = \"time_of_contact\"";
     text.replace(b, &format!("{b}\nresting = \"contact_dynamics\""))
+}
+
+/// `text` (a time-of-contact scene) with resting contacts by contact dynamics and sleeping.
+pub fn with_sleep(text: &str) -> String {
+    with_resting(text).replace("resting = \"contact_dynamics\"", "resting = \"contact_dynamics\"\nsleep = true")
 }

@@ -27,15 +27,17 @@
 //! but not those of the one-process backend, whose slabs follow the grains' histogram and
 //! whose contacts are in search order (as for the soft spheres, `comm::dem`).
 //!
-//! Resting contacts by contact dynamics run across ranks too ([`rest`]); sleeping and the
-//! overlap relief are not carried across ranks.
+//! Resting contacts by contact dynamics ([`rest`]) and sleeping ([`sleep`]) run across ranks
+//! too; the overlap relief (which needs the adaptive dt) does not.
 
 mod face;
 mod rest;
+mod sleep;
 
 use super::colour::{Kernel, Sweep, SweepSlabs, Totals};
 use super::impact::{Impacts, Motion};
 use super::resting::{Pgs, RestingConfig};
+use super::sleep::SleepConfig;
 use super::{Contact, floor, wall};
 use crate::domain::Domain;
 use crate::grains::Grains;
@@ -43,9 +45,11 @@ use crate::neighbors::VerletList;
 use crate::space::Vector;
 use face::Face;
 use rest::{RankResting, WarmStart};
+use sleep::RankSleep;
 use std::ops::Range;
 
 pub use rest::{ContactRecordError, KEYED_LEN};
+pub use sleep::SLEEP_LEN;
 
 /// What carries a phase's changes to the neighbour ranks and sums what every rank must agree
 /// on (the rank side: `comm::toc`).
@@ -135,6 +139,10 @@ pub struct RankSweeps<const D: usize> {
     bufs: [Vec<u8>; 4],
     /// Resting contacts by contact dynamics (off: the paper's rules alone).
     rest: Option<RankResting>,
+    /// Sleeping grains (off: every grain awake).
+    sleep: Option<RankSleep>,
+    /// Per grain: its state changed in this phase (the resting solve, a wake).
+    dirty: Vec<u8>,
     /// This rank's slabs' tallies of the impacts: collisions, the floor's impulse, sweeps.
     impact_tally: Vec<(u64, f64, u64)>,
 }
@@ -142,8 +150,15 @@ pub struct RankSweeps<const D: usize> {
 impl<const D: usize> RankSweeps<D> {
     /// The sweeps over the slabs between the interior `planes` (ascending: the units the ranks
     /// own), of which this rank holds `mine`; a Verlet skin `skin`; resting contacts by contact
-    /// dynamics if `resting`.
-    pub fn new(restitution: f64, skin: f64, planes: &[f64], mine: Range<u32>, resting: Option<RestingConfig>) -> Self {
+    /// dynamics if `resting`, sleeping grains if `sleeping`.
+    pub fn new(
+        restitution: f64,
+        skin: f64,
+        planes: &[f64],
+        mine: Range<u32>,
+        resting: Option<RestingConfig>,
+        sleeping: Option<SleepConfig>,
+    ) -> Self {
         let mut slabs = SweepSlabs::new(planes.len() + 1);
         slabs.set_planes(planes);
         Self {
@@ -174,6 +189,8 @@ impl<const D: usize> RankSweeps<D> {
             up_sent: Vec::new(),
             bufs: Default::default(),
             rest: resting.map(RankResting::new),
+            sleep: sleeping.map(RankSleep::new),
+            dirty: Vec::new(),
             impact_tally: Vec::new(),
         }
     }
@@ -181,6 +198,32 @@ impl<const D: usize> RankSweeps<D> {
     /// The resting solver's settings, if resting contacts run by contact dynamics.
     pub fn resting(&self) -> Option<&RestingConfig> {
         self.rest.as_ref().map(|r| &r.rest.cfg)
+    }
+
+    /// Each grain's sleep flag (owned, then ghosts), if grains may sleep.
+    pub fn asleep(&self) -> Option<&[u8]> {
+        self.sleep.as_ref().map(|s| &s.asleep[..])
+    }
+
+    /// Each grain's sleep flag and slow steps, to be written (the ghosts' from their owners).
+    pub fn sleep_state_mut(&mut self) -> Option<(&mut [u8], &mut [u32])> {
+        self.sleep.as_mut().map(|s| (&mut s.asleep[..], &mut s.slow[..]))
+    }
+
+    /// Before an exchange: the resting impulses and the sleep states carried by ids.
+    pub fn carry_state(&mut self, grains: &Grains<D>) {
+        self.carry_resting(grains);
+        if let Some(s) = self.sleep.as_mut() {
+            s.carry(&grains.id);
+        }
+    }
+
+    /// After the build, relink or refresh of a step, before [`Self::find`]: with sleeping,
+    /// which owned grains sat out the flight (asleep now: nothing wakes between the two).
+    pub fn mark_flight(&mut self, owned: usize) {
+        if let Some(s) = self.sleep.as_mut() {
+            s.mark_flight(owned);
+        }
     }
 
     /// After a ghost exchange (`faces`), when some grain moved half a skin: the Verlet pairs of
@@ -203,7 +246,7 @@ impl<const D: usize> RankSweeps<D> {
         self.pair_ids.extend(self.pairs.iter().map(|&[i, j]| [id[i as usize], id[j as usize]]));
         self.pair_src.clear();
         self.pair_src.extend(0..self.pairs.len() as u32);
-        if self.rest.is_some() {
+        if self.rest.is_some() || self.sleep.is_some() {
             self.index_ids(grains);
         }
         self.faces(grains.len(), owned, faces);
@@ -303,6 +346,9 @@ impl<const D: usize> RankSweeps<D> {
         for &s in faces.to_above {
             self.up_sent[s as usize] = true;
         }
+        if let Some(s) = self.sleep.as_mut() {
+            s.restore(n, &self.slot_of);
+        }
     }
 
     /// Some owned grain moved more than half the skin since the last [`Self::build`] (or was
@@ -338,9 +384,15 @@ impl<const D: usize> RankSweeps<D> {
         // the margin (as in one process)
         let rest = self.rest.as_ref().map(|r| &r.rest);
         let margin = 1.0 + rest.map_or(0.0, |r| r.cfg.margin);
+        // with sleeping, a pair of sleepers is no contact and a sleeper touches no wall
+        let asleep = self.sleep.as_ref().map(|s| &s.asleep[..]);
+        let sleeps = |i: usize| asleep.is_some_and(|a| a[i] != 0);
         let mut max_ov = 0.0f64;
         for (&[i, j], &p) in self.pairs.iter().zip(&self.pair_src) {
             let (iu, ju) = (i as usize, j as usize);
+            if sleeps(iu) && sleeps(ju) {
+                continue;
+            }
             let d = domain.delta(&pos[iu], &pos[ju]);
             let s = rad[iu] + rad[ju];
             let d2 = d.norm_squared();
@@ -357,7 +409,7 @@ impl<const D: usize> RankSweeps<D> {
             let n = if dist > 0.0 { d / dist } else { Vector::<D>::from_fn(|k, _| if k == D - 1 { 1.0 } else { 0.0 }) };
             self.contacts.push(Contact { i, j, n, p, overlap: s - dist });
         }
-        for i in 0..owned {
+        for i in (0..owned).filter(|&i| !sleeps(i)) {
             let (x, r) = (&pos[i], rad[i]);
             for k in 0..D {
                 if domain.periodic[k] {
@@ -406,11 +458,14 @@ impl<const D: usize> RankSweeps<D> {
         link: &mut L,
     ) -> Result<Swept, L::Error> {
         let n = grains.len();
+        self.dirty.clear();
+        self.dirty.resize(n, 0);
         if let Some(r) = self.rest.as_mut() {
-            // the warm start is the sweeps' (below), so that its order is the slabs'
-            r.rest.begin(&self.contacts, grains, gravity, dt, |_| false, false);
-            r.dirty.clear();
-            r.dirty.resize(n, 0);
+            // the warm start is the sweeps' (below), so that its order is the slabs'; a sleeper
+            // is immovable
+            let asleep = self.sleep.as_ref().map(|s| &s.asleep[..]);
+            let immovable = |i: usize| asleep.is_some_and(|a| a[i] != 0);
+            r.rest.begin(&self.contacts, grains, gravity, dt, immovable, false);
         }
         let motion = Motion {
             vel: grains.vel.as_mut_ptr(),
@@ -419,7 +474,10 @@ impl<const D: usize> RankSweeps<D> {
             mass: grains.mass.as_ptr(),
         };
         let mine = (self.mine.start as usize, self.mine.end as usize);
-        let face = Face { to_below: &self.to_below, above: self.above.clone(), down_index: &self.down_index };
+        let flags = self.sleep.as_mut().map(|s| s.flags());
+        let dirty_ptr = self.dirty.as_mut_ptr();
+        let sleepers = self.sleep.as_mut().map(|s| s.sleepers(dirty_ptr));
+        let face = Face { to_below: &self.to_below, above: self.above.clone(), down_index: &self.down_index, flags };
         let sweep = |cap: u64, budget: u64| Sweep {
             n,
             adj_start: &self.adj_start,
@@ -430,7 +488,7 @@ impl<const D: usize> RankSweeps<D> {
             watch: Some(&self.watch),
         };
         let mut ctx = Phases { slabs: &mut self.slabs, face, mine, motion, bufs: &mut self.bufs };
-        let dirty = self.rest.as_mut().map(|r| r.dirty.as_mut_ptr());
+        let dirty = (self.rest.is_some() || self.sleep.is_some()).then_some(dirty_ptr);
         if let Some(r) = self.rest.as_ref() {
             let warm = WarmStart {
                 contacts: &self.contacts,
@@ -448,10 +506,10 @@ impl<const D: usize> RankSweeps<D> {
             restitution: self.restitution,
             step,
             impact_speed: self.rest.as_ref().map(|r| &r.rest.impact_speed[..]),
-            sleep: None,
+            sleep: sleepers,
             floor: floor::<D>(),
         };
-        let swept = ctx.run(&impacts, &sweep(cap, u64::MAX), link, None)?;
+        let swept = ctx.run(&impacts, &sweep(cap, u64::MAX), link, dirty)?;
         self.impact_tally.clear();
         for b in mine.0..mine.1 {
             let w = ctx.slabs.slab(b);
@@ -479,16 +537,19 @@ impl<const D: usize> RankSweeps<D> {
             r.sweeps.extend((mine.0..mine.1).map(|b| ctx.slabs.slab(b).sweeps));
             self.settle(grains, domain, link)?;
         }
+        self.end_sleep(grains, domain, gravity, dt, link)?;
         Ok(swept)
     }
 
     /// This rank's slabs' tallies of the last [`Self::sweep`], in slab order: collisions, the
     /// floor's impulse and sweeps of the impacts, then the floor's impulse through the resting
-    /// contacts and the resting solve's sweeps (zeros without the resting solver).
-    pub fn tallies(&self) -> impl Iterator<Item = [f64; 5]> + '_ {
+    /// contacts and the resting solve's sweeps (zeros without the resting solver), and the
+    /// sleepers' floor impulse (zero without sleeping).
+    pub fn tallies(&self) -> impl Iterator<Item = [f64; 6]> + '_ {
         self.impact_tally.iter().enumerate().map(|(k, &(c, f, s))| {
             let (rf, rs) = self.rest.as_ref().map_or((0.0, 0), |r| (r.floor[k], r.sweeps[k]));
-            [c as f64, f, s as f64, rf, rs as f64]
+            let sf = self.sleep.as_ref().map_or(0.0, |s| s.floor[k]);
+            [c as f64, f, s as f64, rf, rs as f64, sf]
         })
     }
 

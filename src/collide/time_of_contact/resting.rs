@@ -181,6 +181,12 @@ impl Resting {
         }
     }
 
+    /// The contacts held at the end of the last step: grain `i`, partner `j` (a grain, or a
+    /// wall code `≥ WALL_BASE`; storage slots) and the impulse.
+    pub fn held_contacts(&self) -> impl Iterator<Item = (u32, u32, f64)> + '_ {
+        self.held.iter().map(|h| (h.i, h.j, h.lambda))
+    }
+
     /// Count the contact updates per grain from now on (a diagnostic: `examples/dense_bed.rs`).
     pub fn tally_per_grain(&mut self, n: usize) {
         self.grain_updates = Some(vec![0; n]);

@@ -50,14 +50,14 @@ use crate::grains::{Grains, permute_into};
 use crate::neighbors::VerletList;
 
 /// Touching, for the support test: centre distance below `(1 + TOUCH) (r_i + r_j)`.
-const TOUCH: f64 = 1e-3;
+pub(super) const TOUCH: f64 = 1e-3;
 
 /// A touching sleeper supports a grain if its centre lies below the grain's by more than this
 /// fraction of `r_i + r_j` (0: anywhere below its centre). The rest-speed test has already
 /// established that the grain is at rest; the support only makes sleep spread from the floor
 /// up (a grain momentarily slow at the apex of a flight touches nothing), and a stricter cone
 /// (½, 60° from the vertical) left grains in wide gaps — and every grain above them — awake.
-const SUPPORT_BELOW: f64 = 0.0;
+pub(super) const SUPPORT_BELOW: f64 = 0.0;
 
 /// Reflections off sleepers one awake grain may take in one step before the sleeper it meets
 /// is woken: a grain wedged between two immovable sleepers would otherwise be reflected back and
@@ -215,6 +215,7 @@ impl Sleep {
             slow: self.slow.as_mut_ptr(),
             hits: self.hits.as_mut_ptr(),
             wake_speed: self.cfg.wake_speed,
+            dirty: None,
         }
     }
 
@@ -272,6 +273,16 @@ impl Sleep {
             }
         }
         self.woken.clear();
+    }
+
+    /// Each grain's slow steps so far.
+    pub fn slow_steps_done(&self) -> &[u32] {
+        &self.slow
+    }
+
+    /// Steps since the last support pass.
+    pub fn since_support(&self) -> u32 {
+        self.since_support
     }
 
     /// Number of sleeping grains.
@@ -453,10 +464,13 @@ impl Sleep {
 /// woke itself (appended in slab order by [`Sleep::woken_in_sweeps`]).
 #[derive(Clone, Copy)]
 pub(super) struct Sleepers {
-    asleep: *mut u8,
-    slow: *mut u32,
-    hits: *mut u32,
+    pub(super) asleep: *mut u8,
+    pub(super) slow: *mut u32,
+    pub(super) hits: *mut u32,
     pub(super) wake_speed: f64,
+    /// Across ranks: per grain, set when a sleeper wakes (a neighbour holding it learns of it
+    /// even when no collision follows; [`super::ranked`]).
+    pub(super) dirty: Option<*mut u8>,
 }
 
 impl Sleepers {
@@ -490,6 +504,9 @@ impl Sleepers {
         unsafe {
             if *self.asleep.add(i) != 0 {
                 woken.push(i as u32);
+                if let Some(d) = self.dirty {
+                    *d.add(i) = 1;
+                }
             }
             *self.asleep.add(i) = 0;
             *self.slow.add(i) = 0;

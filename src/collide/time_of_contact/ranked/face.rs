@@ -13,9 +13,19 @@ use std::ops::Range;
 /// start's: the sender's slab queued nothing for it either).
 const WRITE_ONLY: u32 = 1 << 31;
 
-/// Bytes of a phase record: the place in the ghost list, velocity, last collision, count.
-const fn record_len(d: usize) -> usize {
-    4 + 8 * d + 16
+/// Bytes of a phase record: the place in the ghost list, velocity, last collision, count;
+/// with sleeping, the sleep flag, the slow steps and the hits off sleepers.
+const fn record_len(d: usize, sleep: bool) -> usize {
+    4 + 8 * d + 16 + if sleep { 12 } else { 0 }
+}
+
+/// The per-grain sleep state a phase record carries when grains may sleep (raw pointers, as
+/// [`Motion`]).
+#[derive(Clone, Copy)]
+pub(super) struct Flags {
+    pub(super) asleep: *mut u8,
+    pub(super) slow: *mut u32,
+    pub(super) hits: *mut u32,
 }
 
 /// The ghost lists of [`super::RankSweeps::build`], for a phase's exchange.
@@ -23,6 +33,8 @@ pub(super) struct Face<'a> {
     pub(super) to_below: &'a [u32],
     pub(super) above: Range<usize>,
     pub(super) down_index: &'a [u32],
+    /// With sleeping: the sleep state, which the records carry too.
+    pub(super) flags: Option<Flags>,
 }
 
 impl Face<'_> {
@@ -54,6 +66,11 @@ impl Face<'_> {
             }
             out.extend_from_slice(&(*m.last.add(g)).to_le_bytes());
             out.extend_from_slice(&(*m.count.add(g)).to_le_bytes());
+            if let Some(f) = self.flags {
+                out.extend_from_slice(&u32::from(*f.asleep.add(g)).to_le_bytes());
+                out.extend_from_slice(&(*f.slow.add(g)).to_le_bytes());
+                out.extend_from_slice(&(*f.hits.add(g)).to_le_bytes());
+            }
             if let Some(d) = dirty {
                 *d.add(g) = 0;
             }
@@ -93,7 +110,7 @@ impl Face<'_> {
         // contacts they touch go on the queue that slab below hands this rank's lowest
         if !from_below.is_empty() && lo > 0 {
             let q = std::mem::take(&mut slabs.slab_mut(lo - 1).up);
-            let (got, q) = arrive(from_below, |k| self.to_below.get(k).map(|&s| s as usize), m, sweep, q);
+            let (got, q) = arrive(from_below, |k| self.to_below.get(k).map(|&s| s as usize), m, self.flags, sweep, q);
             slabs.slab_mut(lo - 1).up = q;
             queued += got.ok_or_else(|| link.malformed(false))?;
         }
@@ -101,7 +118,7 @@ impl Face<'_> {
             let q = std::mem::take(&mut slabs.slab_mut(hi).down);
             let first = self.above.start;
             let count = self.above.len();
-            let (got, q) = arrive(from_above, |k| (k < count).then_some(first + k), m, sweep, q);
+            let (got, q) = arrive(from_above, |k| (k < count).then_some(first + k), m, self.flags, sweep, q);
             slabs.slab_mut(hi).down = q;
             queued += got.ok_or_else(|| link.malformed(true))?;
         }
@@ -116,10 +133,11 @@ fn arrive<const D: usize>(
     bytes: &[u8],
     slot: impl Fn(usize) -> Option<usize>,
     m: &Motion<D>,
+    flags: Option<Flags>,
     sweep: &Sweep<'_>,
     mut queue: Vec<u32>,
 ) -> (Option<u64>, Vec<u32>) {
-    let len = record_len(D);
+    let len = record_len(D, flags.is_some());
     if !bytes.len().is_multiple_of(len) {
         return (None, queue);
     }
@@ -139,6 +157,16 @@ fn arrive<const D: usize>(
             *m.vel.add(g) = v;
             *m.last.add(g) = u(4 + 8 * D);
             *m.count.add(g) = u(12 + 8 * D);
+            if let Some(f) = flags {
+                let w = |at: usize| u32::from_le_bytes(rec[at..at + 4].try_into().expect("4 bytes"));
+                let asleep = w(20 + 8 * D);
+                if asleep > 1 {
+                    return (None, queue);
+                }
+                *f.asleep.add(g) = asleep as u8;
+                *f.slow.add(g) = w(24 + 8 * D);
+                *f.hits.add(g) = w(28 + 8 * D);
+            }
         }
         if place & WRITE_ONLY == 0 {
             let touching = &sweep.adj[sweep.adj_start[g] as usize..sweep.adj_start[g + 1] as usize];

@@ -54,7 +54,7 @@ impl Keyed {
     }
 }
 
-/// Why a checkpoint's resting contacts cannot be held.
+/// Why a checkpoint's resting contacts or sleep states cannot be held.
 #[derive(Debug, thiserror::Error)]
 pub enum ContactRecordError {
     /// Not a whole number of records.
@@ -70,6 +70,16 @@ pub enum ContactRecordError {
         a: u32,
         /// Its second id or wall code.
         b: u32,
+        /// Grains of the scene.
+        grains: usize,
+    },
+    /// A grain's sleep state that names no grain, or a flag other than 0 or 1.
+    #[error("sleep state of grain {id} (flag {asleep}) names no grain of the scene's {grains}, or no flag")]
+    Sleep {
+        /// The grain's id.
+        id: u32,
+        /// Its flag.
+        asleep: u32,
         /// Grains of the scene.
         grains: usize,
     },
@@ -96,8 +106,6 @@ pub(super) struct RankResting {
     inbox: Vec<Keyed>,
     /// The dense arrays are to be refitted (the grains' slots or the pairs changed).
     stale: bool,
-    /// Per grain: its velocity changed in this phase.
-    pub(super) dirty: Vec<u8>,
     /// Per slab of this rank, the last step's floor impulse through the resting contacts and
     /// resting sweeps.
     pub(super) floor: Vec<f64>,
@@ -114,7 +122,6 @@ impl RankResting {
             carried: Vec::new(),
             inbox: Vec::new(),
             stale: true,
-            dirty: Vec::new(),
             floor: Vec::new(),
             sweeps: Vec::new(),
             handed: 0,
@@ -223,6 +230,22 @@ impl<const D: usize> RankSweeps<D> {
         }
         for k in &r.inbox {
             k.put(out);
+        }
+    }
+
+    /// Start from the one-process solver's held contacts (`held`: slots `i`, `j` of the
+    /// grains `id`, impulse), as the settler leaves them: held by ids at the first step.
+    pub fn start_resting(&mut self, id: &[u32], held: impl Iterator<Item = (u32, u32, f64)>) {
+        let Some(r) = self.rest.as_mut() else { return };
+        for (i, j, lambda) in held {
+            let Some(&a) = id.get(i as usize) else { continue };
+            let k = if j >= WALL_BASE {
+                Keyed { a, b: j, lambda }
+            } else {
+                let Some(&b) = id.get(j as usize) else { continue };
+                Keyed { a: a.min(b), b: a.max(b), lambda }
+            };
+            r.inbox.push(k);
         }
     }
 
@@ -364,10 +387,24 @@ impl<const D: usize> RankSweeps<D> {
         }
         r.rest.finish(&self.contacts, grains, domain);
         r.floor.clear();
+        // the floor's impulse contact by contact as in one process: a floor contact's, and a
+        // sleeping partner's (immovable), which hands the impulse it took to the floor
+        let rest = &r.rest;
         for b in lo..hi {
-            let total =
-                self.slabs.contacts_of(b).filter(|&c| self.contacts[c].j == floor::<D>()).map(|c| r.rest.lam[c]);
-            r.floor.push(total.fold(0.0, |s, l| s + l));
+            let mut total = 0.0;
+            for c in self.slabs.contacts_of(b) {
+                let (k, lam) = (&self.contacts[c], rest.lam[c]);
+                if k.j >= WALL_BASE {
+                    if k.j == floor::<D>() {
+                        total += lam;
+                    }
+                } else if rest.inv_i[c] == 0.0 {
+                    total += k.n[D - 1] * lam;
+                } else if rest.inv_j[c] == 0.0 {
+                    total -= k.n[D - 1] * lam;
+                }
+            }
+            r.floor.push(total);
         }
         Ok(())
     }
