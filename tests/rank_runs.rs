@@ -10,13 +10,15 @@ mod common;
 use common::{grainflow, tempdir};
 
 /// The collision backends a rank run steps (`contact_dynamics`: the time of contact with
-/// resting contacts by contact dynamics).
-const BACKENDS: [&str; 3] = ["soft_sphere", "time_of_contact", "contact_dynamics"];
+/// resting contacts by contact dynamics; `sleeping`: and sleeping grains, as the shipped dense
+/// scenes run).
+const BACKENDS: [&str; 4] = ["soft_sphere", "time_of_contact", "contact_dynamics", "sleeping"];
 
 /// The `[collisions]` lines of a backend of [`BACKENDS`].
 fn backend_lines(backend: &str) -> String {
     match backend {
         "contact_dynamics" => "backend = \"time_of_contact\"\nresting = \"contact_dynamics\"".into(),
+        "sleeping" => "backend = \"time_of_contact\"\nresting = \"contact_dynamics\"\nsleep = true".into(),
         b => format!("backend = \"{b}\""),
     }
 }
@@ -108,7 +110,6 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
     let dir = tempdir("rank_runs_refused");
     let pour = pour();
     let cases = [
-        (toc_with("sleep = true"), vec!["--ranks", "2"], "collisions.sleep"),
         (
             pour.replace("law = \"hertz\"", "law = \"hertz\"\nfriction = 0.5"),
             vec!["--ranks", "2"],

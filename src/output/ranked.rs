@@ -7,8 +7,8 @@
 //! round-off) or of the sweeps (time of contact).
 //!
 //! What runs across ranks today: soft-sphere scenes without friction and time-of-contact scenes
-//! under the paper's rules or with resting contacts by contact dynamics (no sleeping), dry or
-//! under the gas (the implicit pressure step with a block preconditioner, `gas.preconditioner = "block_mic0"` or
+//! under the paper's rules or with resting contacts by contact dynamics, with or without
+//! sleeping, dry or under the gas (the implicit pressure step with a block preconditioner, `gas.preconditioner = "block_mic0"` or
 //! `"jacobi"`; rank 0's outputs read the gas assembled from every rank's nodes), at a fixed dt,
 //! with checkpoints that resume on any number of ranks; anything else is refused before any
 //! file is written ([`RunError::NotAcrossRanks`], exit status 2). Every rank agrees on each
@@ -72,16 +72,6 @@ pub fn rank_contacts<const D: usize>(built: &Built<D>) -> Result<RankBackend, Ru
         }
         #[cfg(feature = "time-of-contact")]
         Collider::TimeOfContact(t) => {
-            if t.sleeps() {
-                // the rank step sleeps with the same bits on any number of ranks
-                // (`tests/ranks.rs`), but under gas it does not yet follow one process closely
-                // enough (paper/ranks.md): refused until it does
-                return refuse(
-                    "collisions.sleep = true: sleeping grains are not carried across ranks yet (collisions.sleep = \
-                     false)"
-                        .into(),
-                );
-            }
             let skin = t.verlet().skin;
             RankBackend::TimeOfContact(TocRankConfig {
                 restitution: t.restitution,

@@ -260,14 +260,22 @@ impl Sleep {
             self.dirty = false;
             return;
         }
+        // the grains woken since, marked: a pair of two of them was listed by neither
+        self.scratch8.clear();
+        self.scratch8.resize(self.asleep.len(), 0);
+        for &w in &self.woken {
+            self.scratch8[w as usize] = 1;
+        }
         for k in 0..self.woken.len() {
             let w = self.woken[k] as usize;
             self.awake.push(w as u32);
             for &p in &self.pair_of[self.pair_start[w] as usize..self.pair_start[w + 1] as usize] {
                 let [i, j] = pairs[p as usize];
-                let partner = if i as usize == w { j } else { i };
-                // a partner awake now already had this pair listed (or appended it)
-                if self.asleep[partner as usize] != 0 {
+                let partner = if i as usize == w { j } else { i } as usize;
+                // a partner awake before already had this pair listed; a pair of two woken
+                // grains is listed once, from the lower
+                let woken_too = self.scratch8[partner] != 0;
+                if (self.asleep[partner] != 0 && !woken_too) || (woken_too && w < partner) {
                     self.active_pairs.push(p);
                 }
             }
@@ -511,5 +519,38 @@ impl Sleepers {
             *self.asleep.add(i) = 0;
             *self.slow.add(i) = 0;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::space::Vector;
+
+    /// Three touching discs in a row, asleep; the two upper ones wake in the same step: their
+    /// pair is a candidate again after the incremental refresh (it was listed by neither, both
+    /// having slept at the full one), and no pair is listed twice.
+    #[test]
+    fn a_pair_woken_together_is_searched_again() {
+        let domain = Domain::<2>::new(Vector::<2>::new(10.0, 10.0), [false, false]);
+        let pos = [Vector::<2>::new(5.0, 0.5), Vector::<2>::new(5.0, 1.5), Vector::<2>::new(5.0, 2.5)];
+        let radius = [0.5; 3];
+        let mut verlet = VerletList::<2>::new(0.1);
+        verlet.update(&domain, &pos, &radius, 0.5);
+        let pair = |a: u32, b: u32| verlet.pairs().iter().position(|p| *p == [a.min(b), a.max(b)]).unwrap() as u32;
+        let (p01, p12) = (pair(0, 1), pair(1, 2));
+        let mut s = Sleep::new(SleepConfig::default());
+        s.fit(3);
+        s.asleep.fill(1);
+        s.refresh(&verlet);
+        assert!(s.active_pairs().is_empty() && s.awake().is_empty());
+        s.wake(1);
+        s.wake(2);
+        s.refresh(&verlet);
+        let mut listed = s.active_pairs().to_vec();
+        listed.sort_unstable();
+        let mut want = vec![p01, p12];
+        want.sort_unstable();
+        assert_eq!(listed, want, "the pair of the two woken grains and the woken grain's pair with the sleeper");
     }
 }
