@@ -340,14 +340,17 @@ fn time_of_contact_under_gas_under_mpirun_leaves_the_files_of_one_rank() {
     mpirun_leaves_the_files_of_one_rank("mpi_rank_run_toc", &format!("{text}\n[output]\nvtk = true\nbubbles = true\n"));
 }
 
-/// The same with resting contacts by contact dynamics.
+/// The same with resting contacts by contact dynamics and sleeping grains.
 #[test]
 fn contact_dynamics_under_gas_under_mpirun_leaves_the_files_of_one_rank() {
     if std::env::var_os(CHILD).is_some() {
         return;
     }
     let text = common::dem_ranks::dem_gas_bed()
-        .replace("backend = \"soft_sphere\"", "backend = \"time_of_contact\"\nresting = \"contact_dynamics\"")
+        .replace(
+            "backend = \"soft_sphere\"",
+            "backend = \"time_of_contact\"\nresting = \"contact_dynamics\"\nsleep = true",
+        )
         .replace("duration = 1.0", "duration = 0.3")
         .replace("output_every = 1.0", "output_every = 0.1");
     mpirun_leaves_the_files_of_one_rank(
