@@ -50,14 +50,14 @@ use crate::grains::{Grains, permute_into};
 use crate::neighbors::VerletList;
 
 /// Touching, for the support test: centre distance below `(1 + TOUCH) (r_i + r_j)`.
-pub(super) const TOUCH: f64 = 1e-3;
+const TOUCH: f64 = 1e-3;
 
 /// A touching sleeper supports a grain if its centre lies below the grain's by more than this
 /// fraction of `r_i + r_j` (0: anywhere below its centre). The rest-speed test has already
 /// established that the grain is at rest; the support only makes sleep spread from the floor
 /// up (a grain momentarily slow at the apex of a flight touches nothing), and a stricter cone
 /// (½, 60° from the vertical) left grains in wide gaps — and every grain above them — awake.
-pub(super) const SUPPORT_BELOW: f64 = 0.0;
+const SUPPORT_BELOW: f64 = 0.0;
 
 /// Reflections off sleepers one awake grain may take in one step before the sleeper it meets
 /// is woken: a grain wedged between two immovable sleepers would otherwise be reflected back and
@@ -360,7 +360,6 @@ impl Sleep {
         let rest = self.cfg.rest_speed_at(gravity, dt);
         let slow_steps = self.cfg.slow_steps(dt);
         let mut stopped = 0.0;
-        let floor = !domain.periodic[up];
         self.hits.fill(0);
         self.since_support += 1;
         if self.since_support < SUPPORT_EVERY {
@@ -383,31 +382,7 @@ impl Sleep {
             return stopped;
         }
         self.since_support = 0;
-        // support: the floor, or a touching sleeper below
-        for (s, (x, &r)) in self.supported.iter_mut().zip(grains.pos.iter().zip(&grains.radius)) {
-            *s = (floor && x[up] < r * (1.0 + TOUCH)) as u8;
-        }
-        let (pos, rad) = (&grains.pos, &grains.radius);
-        for &[i, j] in verlet.pairs() {
-            let (i, j) = (i as usize, j as usize);
-            let (ai, aj) = (self.asleep[i] != 0, self.asleep[j] != 0);
-            if !(ai || aj) {
-                continue;
-            }
-            let d = domain.delta(&pos[i], &pos[j]);
-            let s = rad[i] + rad[j];
-            let reach = s * (1.0 + TOUCH);
-            if d.norm_squared() >= reach * reach {
-                continue;
-            }
-            // d points from i to j
-            if aj && d[up] < -SUPPORT_BELOW * s {
-                self.supported[i] = 1;
-            }
-            if ai && d[up] > SUPPORT_BELOW * s {
-                self.supported[j] = 1;
-            }
-        }
+        mark_supported(verlet.pairs(), &self.asleep, grains, domain, &mut self.supported);
         let (speed2, wake_a2) = (rest * rest, (self.cfg.wake_accel * gravity).powi(2));
         for i in 0..grains.len() {
             let lifted = grains.accel[i].norm_squared() > wake_a2;
@@ -431,6 +406,44 @@ impl Sleep {
             }
         }
         stopped
+    }
+}
+
+/// The support test (§10): `supported[i]` is 1 for a grain on the floor (a non-periodic
+/// vertical axis) or touching, among the neighbour `pairs`, a sleeper whose centre lies below
+/// its own; `asleep` the flags.
+pub(super) fn mark_supported<const D: usize>(
+    pairs: &[[u32; 2]],
+    asleep: &[u8],
+    grains: &Grains<D>,
+    domain: &Domain<D>,
+    supported: &mut [u8],
+) {
+    let up = D - 1;
+    let floor = !domain.periodic[up];
+    let (pos, rad) = (&grains.pos, &grains.radius);
+    for (s, (x, &r)) in supported.iter_mut().zip(pos.iter().zip(rad)) {
+        *s = (floor && x[up] < r * (1.0 + TOUCH)) as u8;
+    }
+    for &[i, j] in pairs {
+        let (i, j) = (i as usize, j as usize);
+        let (ai, aj) = (asleep[i] != 0, asleep[j] != 0);
+        if !(ai || aj) {
+            continue;
+        }
+        let d = domain.delta(&pos[i], &pos[j]);
+        let s = rad[i] + rad[j];
+        let reach = s * (1.0 + TOUCH);
+        if d.norm_squared() >= reach * reach {
+            continue;
+        }
+        // d points from i to j
+        if aj && d[up] < -SUPPORT_BELOW * s {
+            supported[i] = 1;
+        }
+        if ai && d[up] > SUPPORT_BELOW * s {
+            supported[j] = 1;
+        }
     }
 }
 

@@ -14,7 +14,7 @@
 //!   ghosts' flags, since the sweeps of another rank may have woken one — and the grains that
 //!   fall asleep. The floor's share is summed slab by slab, in id order within a slab.
 
-use super::super::sleep::{SUPPORT_BELOW, SUPPORT_EVERY, SleepConfig, Sleepers, TOUCH};
+use super::super::sleep::{SUPPORT_EVERY, SleepConfig, Sleepers, mark_supported};
 use super::face::Flags;
 use super::{PhaseLink, RankSweeps};
 use crate::domain::Domain;
@@ -201,30 +201,7 @@ impl<const D: usize> RankSweeps<D> {
         s.asleep[owned..owned + from_below.len()].copy_from_slice(from_below);
         s.asleep[self.above.start..self.above.start + from_above.len()].copy_from_slice(from_above);
         // support: the floor, or a touching sleeper below
-        let floor = !domain.periodic[up];
-        let (pos, rad) = (&grains.pos, &grains.radius);
-        for (i, sup) in s.supported.iter_mut().enumerate() {
-            *sup = (floor && pos[i][up] < rad[i] * (1.0 + TOUCH)) as u8;
-        }
-        for &[i, j] in &self.pairs {
-            let (i, j) = (i as usize, j as usize);
-            let (ai, aj) = (s.asleep[i] != 0, s.asleep[j] != 0);
-            if !(ai || aj) {
-                continue;
-            }
-            let d = domain.delta(&pos[i], &pos[j]);
-            let sum = rad[i] + rad[j];
-            let reach = sum * (1.0 + TOUCH);
-            if d.norm_squared() >= reach * reach {
-                continue;
-            }
-            if aj && d[up] < -SUPPORT_BELOW * sum {
-                s.supported[i] = 1;
-            }
-            if ai && d[up] > SUPPORT_BELOW * sum {
-                s.supported[j] = 1;
-            }
-        }
+        mark_supported(&self.pairs, &s.asleep, grains, domain, &mut s.supported);
         for i in 0..owned {
             let lifted = grains.accel[i].norm_squared() > wake_a2;
             if s.asleep[i] != 0 {
