@@ -27,7 +27,7 @@
 //! but not those of the one-process backend, whose slabs follow the grains' histogram and
 //! whose contacts are in search order (as for the soft spheres, `comm::dem`).
 //!
-//! Resting contacts by contact dynamics ([`rest`]) and sleeping ([`sleep`]) run across ranks
+//! Resting contacts by contact dynamics (`ranked/rest.rs`) and sleeping (`ranked/sleep.rs`) run across ranks
 //! too; the overlap relief (which needs the adaptive dt) does not.
 
 mod face;
@@ -443,8 +443,8 @@ impl<const D: usize> RankSweeps<D> {
 
     /// The contacts of step `step` over this rank's slabs in the colour order of every rank's,
     /// through `link` after each phase: with the resting solver its warm start, then the
-    /// impacts (the paper's rules, (M19); with the resting solver those of [`Impacts`]), the
-    /// resting solve and the position correction ([`rest`]). The impacts stop with every rank
+    /// impacts (the paper's rules, (M19); with the resting solver those faster than its impact
+    /// speed), the resting solve and the position correction (`ranked/rest.rs`). The impacts stop with every rank
     /// once more than `cap` collisions were made over all.
     #[allow(clippy::too_many_arguments)]
     pub fn sweep<L: PhaseLink>(

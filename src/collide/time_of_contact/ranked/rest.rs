@@ -194,7 +194,7 @@ impl RankResting {
 }
 
 impl<const D: usize> RankSweeps<D> {
-    /// Before an exchange: the resting impulses carried by ids ([`RankResting::carry`]).
+    /// Before an exchange: the resting impulses carried by ids.
     pub fn carry_resting(&mut self, grains: &Grains<D>) {
         if let Some(r) = self.rest.as_mut() {
             r.carry(&grains.id, &self.pair_ids);
@@ -202,7 +202,7 @@ impl<const D: usize> RankSweeps<D> {
     }
 
     /// After the build, relink or refresh of a step, before [`Self::find`]: the resting
-    /// impulses held ([`RankResting::hold`]).
+    /// impulses held by ids (those carried and those the neighbours handed over).
     pub fn hold_resting(&mut self, grains: &Grains<D>) {
         if let Some(r) = self.rest.as_mut() {
             r.hold::<D>(grains.len(), &self.pair_ids, &self.slot_of);

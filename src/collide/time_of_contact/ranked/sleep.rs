@@ -73,7 +73,7 @@ impl RankSleep {
     }
 
     /// After an exchange: the carried states by id (`slot_of`: each id's slot); the ghosts
-    /// take their owners' next ([`super::super::super::super::comm`]'s flag exchange).
+    /// take their owners' next (the flag exchange of `comm::toc`).
     pub(super) fn restore(&mut self, n: usize, slot_of: &[u32]) {
         self.asleep.clear();
         self.slow.clear();
