@@ -458,8 +458,11 @@ impl<const D: usize> RankSweeps<D> {
         link: &mut L,
     ) -> Result<Swept, L::Error> {
         let n = grains.len();
-        self.dirty.clear();
-        self.dirty.resize(n, 0);
+        if self.rest.is_some() || self.sleep.is_some() {
+            // the changes the write-only records carry (none under the paper's rules alone)
+            self.dirty.clear();
+            self.dirty.resize(n, 0);
+        }
         if let Some(r) = self.rest.as_mut() {
             // the warm start is the sweeps' (below), so that its order is the slabs'; a sleeper
             // is immovable

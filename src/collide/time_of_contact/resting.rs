@@ -387,7 +387,6 @@ impl Resting {
         grains: &mut Grains<D>,
         domain: &crate::domain::Domain<D>,
     ) {
-        let (slop, beta) = (self.cfg.slop, self.cfg.correction);
         let pos = &mut grains.pos;
         let rad = &grains.radius;
         let mut corrected = 0u64;
@@ -405,29 +404,16 @@ impl Resting {
             let i = k.i as usize;
             if k.j >= WALL_BASE {
                 self.lambda_wall[self.slot[c] as usize] = lam;
-                if k.j == floor::<D>() {
-                    floor_total += lam;
-                }
             } else {
                 self.lambda_pair[self.slot[c] as usize] = lam;
-                // a sleeping partner (immovable: inverse mass 0) hands the impulse it took to
-                // the floor; i receives −n̂ λ, j receives +n̂ λ
-                if self.inv_i[c] == 0.0 {
-                    floor_total += k.n[D - 1] * lam;
-                } else if self.inv_j[c] == 0.0 {
-                    floor_total -= k.n[D - 1] * lam;
-                }
+            }
+            if let Some(share) = self.floor_share(c, k) {
+                floor_total += share;
             }
             self.held.push(Held { i: k.i, j: k.j, slot: self.slot[c], lambda: lam });
-            if lam <= 0.0 {
-                continue;
-            }
             // split impulse: positions only
-            let dmin = if k.j >= WALL_BASE { 2.0 * rad[i] } else { 2.0 * rad[i].min(rad[k.j as usize]) };
-            let excess = k.overlap - slop * dmin;
-            if excess > 0.0 {
+            if let Some(shift) = self.correction(c, k, rad) {
                 let (ii, ij) = (self.inv_i[c], self.inv_j[c]);
-                let shift = beta * excess * self.meff[c];
                 pos[i] -= k.n * (shift * ii);
                 domain.wrap(&mut pos[i]);
                 if k.j < WALL_BASE {
@@ -440,6 +426,37 @@ impl Resting {
         }
         self.stats.corrected = corrected;
         self.floor_impulse = floor_total;
+    }
+
+    /// What contact `c` (`k`) hands the floor this step, if anything: a floor contact its
+    /// impulse; a pair with a sleeping partner (immovable: inverse mass 0) the vertical impulse
+    /// that partner took (`i` receives `−n̂ λ`, `j` receives `+n̂ λ`).
+    #[inline]
+    pub(super) fn floor_share<const D: usize>(&self, c: usize, k: &Contact<D>) -> Option<f64> {
+        let lam = self.lam[c];
+        if k.j >= WALL_BASE {
+            (k.j == floor::<D>()).then_some(lam)
+        } else if self.inv_i[c] == 0.0 {
+            Some(k.n[D - 1] * lam)
+        } else if self.inv_j[c] == 0.0 {
+            Some(-(k.n[D - 1] * lam))
+        } else {
+            None
+        }
+    }
+
+    /// The position correction of contact `c` (`k`; step 4), if it carries load and overlaps
+    /// past the slop: the shift `β (overlap − slop d_min) m_eff`, which moves grain `i` by
+    /// `−n̂ shift / m_i` and `j` by `+n̂ shift / m_j`.
+    #[inline]
+    pub(super) fn correction<const D: usize>(&self, c: usize, k: &Contact<D>, rad: &[f64]) -> Option<f64> {
+        if self.lam[c] <= 0.0 {
+            return None;
+        }
+        let i = k.i as usize;
+        let dmin = if k.j >= WALL_BASE { 2.0 * rad[i] } else { 2.0 * rad[i].min(rad[k.j as usize]) };
+        let excess = k.overlap - self.cfg.slop * dmin;
+        (excess > 0.0).then(|| self.cfg.correction * excess * self.meff[c])
     }
 
     crate::persist::persisted!(held, floor_impulse);

@@ -23,7 +23,7 @@
 
 use super::super::colour::{Kernel, Tally};
 use super::super::resting::{ABSENT, Held, Resting, RestingConfig};
-use super::super::{Contact, WALL_BASE, floor};
+use super::super::{Contact, WALL_BASE};
 use super::{DOWN, PhaseLink, RankSweeps, UP};
 use crate::domain::Domain;
 use crate::grains::Grains;
@@ -309,19 +309,14 @@ impl<const D: usize> RankSweeps<D> {
         let (mut handed, mut pushes) = (0u64, 0u64);
         if above {
             // the top slab's pushes of ghosts from above, in contact order
-            let (slop, beta) = (rest.cfg.slop, rest.cfg.correction);
             let mut count = 0u32;
             for c in self.slabs.contacts_of(hi - 1) {
                 let k = &contacts[c];
-                if rest.lam[c] <= 0.0 || k.j >= WALL_BASE {
+                if k.j >= WALL_BASE {
                     continue;
                 }
+                let Some(shift) = rest.correction(c, k, rad) else { continue };
                 let (i, j) = (k.i as usize, k.j as usize);
-                let excess = k.overlap - slop * 2.0 * rad[i].min(rad[j]);
-                if excess <= 0.0 {
-                    continue;
-                }
-                let shift = beta * excess * rest.meff[c];
                 for (g, push) in [(i, -(k.n * (shift * rest.inv_i[c]))), (j, k.n * (shift * rest.inv_j[c]))] {
                     if watch[g] & UP != 0 {
                         up.extend_from_slice(&((g - self.above.start) as u32).to_le_bytes());
@@ -387,21 +382,13 @@ impl<const D: usize> RankSweeps<D> {
         }
         r.rest.finish(&self.contacts, grains, domain);
         r.floor.clear();
-        // the floor's impulse contact by contact as in one process: a floor contact's, and a
-        // sleeping partner's (immovable), which hands the impulse it took to the floor
+        // the floor's impulse contact by contact as in one process (`Resting::floor_share`)
         let rest = &r.rest;
         for b in lo..hi {
             let mut total = 0.0;
             for c in self.slabs.contacts_of(b) {
-                let (k, lam) = (&self.contacts[c], rest.lam[c]);
-                if k.j >= WALL_BASE {
-                    if k.j == floor::<D>() {
-                        total += lam;
-                    }
-                } else if rest.inv_i[c] == 0.0 {
-                    total += k.n[D - 1] * lam;
-                } else if rest.inv_j[c] == 0.0 {
-                    total -= k.n[D - 1] * lam;
+                if let Some(share) = rest.floor_share(c, &self.contacts[c]) {
+                    total += share;
                 }
             }
             r.floor.push(total);
