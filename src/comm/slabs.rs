@@ -24,26 +24,15 @@ impl RankSlabs {
     }
 
     /// `ranks` slabs of about equal grain counts: `layer_counts[j]` grains in cell layer `j`
-    /// (of spacing `cell`), every slab at least one layer. The counts are integers summed over
+    /// (of spacing `cell`), every slab at least one layer, each plane where the count below
+    /// it is nearest to its share ([`balanced_cuts`]). The counts are integers summed over
     /// the ranks, so every rank places the same planes.
     pub fn try_balanced(layer_counts: &[u64], cell: f64, ranks: usize) -> Result<Self, CommError> {
         let layers = layer_counts.len();
         if ranks == 0 || ranks > layers {
             return Err(CommError::TooManyRanks { ranks, layers });
         }
-        let total: u64 = layer_counts.iter().sum();
-        let mut planes = vec![0.0];
-        let mut below = 0u64;
-        for (j, &c) in layer_counts.iter().enumerate() {
-            below += c;
-            let r = planes.len();
-            // room for the ranks still to place, one layer each
-            let left = layers - (j + 1);
-            if r < ranks && (below * ranks as u64 >= r as u64 * total || left == ranks - r) {
-                planes.push((j + 1) as f64 * cell);
-            }
-        }
-        planes.push(layers as f64 * cell);
+        let planes = balanced_cuts(layer_counts, ranks).iter().map(|&j| j as f64 * cell).collect();
         Ok(Self { planes })
     }
 
@@ -90,6 +79,30 @@ impl RankSlabs {
     }
 }
 
+/// `ranks` runs of the `weights.len()` units, at least one unit each: `cuts[r]..cuts[r + 1]`
+/// is run `r`'s, each cut the unit boundary whose weight below is nearest to `r/ranks` of
+/// the total (a tie to the upper), given the cuts below it and room for the runs above.
+/// Integer weights: every rank finds the same cuts.
+pub(crate) fn balanced_cuts(weights: &[u64], ranks: usize) -> Vec<usize> {
+    let units = weights.len();
+    let total: u64 = weights.iter().sum();
+    let below: Vec<u64> = std::iter::once(0)
+        .chain(weights.iter().scan(0, |acc, &w| {
+            *acc += w;
+            Some(*acc)
+        }))
+        .collect();
+    let mut cuts = vec![0];
+    for r in 1..ranks {
+        let (lo, hi) = (cuts[r - 1] + 1, units - (ranks - r));
+        let miss = |b: usize| (u128::from(below[b]) * ranks as u128).abs_diff(u128::from(total) * r as u128);
+        let best = (lo..=hi).rev().min_by_key(|&b| miss(b)).expect("room for every run");
+        cuts.push(best);
+    }
+    cuts.push(units);
+    cuts
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -116,5 +129,15 @@ mod tests {
         assert_eq!((b.bounds(0), b.bounds(1), b.bounds(2)), ((0.0, 2.0), (2.0, 3.0), (3.0, 4.0)));
         let err = RankSlabs::try_balanced(&counts, 1.0, 9).unwrap_err();
         assert!(err.to_string().contains("9 ranks cannot split 8 lattice cell layers"), "{err}");
+    }
+
+    /// Each cut lands where the weight below it is nearest to its share, not at the first
+    /// unit boundary past it: [6, 6, 7, 8, 3] splits 12 | 18 (past it would give 19 | 11).
+    #[test]
+    fn a_cut_lands_nearest_to_its_share() {
+        assert_eq!(super::balanced_cuts(&[6, 6, 7, 8, 3], 2), [0, 2, 5]);
+        assert_eq!(super::balanced_cuts(&[1, 1, 1, 1, 1, 1], 3), [0, 2, 4, 6]);
+        // room for the runs above: the last rank still gets a unit
+        assert_eq!(super::balanced_cuts(&[0, 0, 0, 40], 3), [0, 2, 3, 4]);
     }
 }

@@ -33,24 +33,15 @@ impl<'c, C: Comm> RankTeam<'c, C> {
     }
 
     /// The ranks of `comm` over blocks of work `weights[b]` (grains per block, say): each rank
-    /// a run of at least one block, the runs' weights as equal as the blocks allow. Integer
+    /// a run of at least one block, each cut where the weight below it is nearest to its share
+    /// of the total. Integer
     /// weights, the same on every rank, give every rank the same runs.
     pub fn try_balanced(comm: &'c C, weights: &[u64]) -> Result<Self, CommError> {
         let (k, blocks) = (comm.size(), weights.len());
         if blocks < k {
             return Err(CommError::TooFewBlocks { ranks: k, blocks });
         }
-        let total: u64 = weights.iter().sum();
-        let mut first = vec![0];
-        let mut below = 0u64;
-        for (b, &w) in weights.iter().enumerate() {
-            below += w;
-            let r = first.len();
-            if r < k && (below * k as u64 >= r as u64 * total || blocks - (b + 1) == k - r) {
-                first.push(b + 1);
-            }
-        }
-        first.push(blocks);
+        let first = super::slabs::balanced_cuts(weights, k);
         Ok(Self { comm, first, leaves: RefCell::default(), buf: RefCell::default(), gathered: RefCell::default() })
     }
 
@@ -74,6 +65,62 @@ impl<'c, C: Comm> RankTeam<'c, C> {
     /// The blocks rank `r` owns.
     pub fn owned_by(&self, r: usize) -> Range<usize> {
         self.first[r]..self.first[r + 1]
+    }
+
+    /// The runs of blocks: rank `r` owns `first()[r]..first()[r + 1]`.
+    pub fn first(&self) -> &[usize] {
+        &self.first
+    }
+
+    /// Node values handed from one run of blocks per rank to this team's runs (the gas's
+    /// blocks owned by their grains' ranks for the deposit, by the lattice's share for the
+    /// pressure step, `docs/model.md` §16). On entry `v` (`width` numbers per node, node `k`'s
+    /// at `v[width k..]`) holds the values of the nodes of blocks `from[r]..from[r + 1]` on
+    /// rank `r`, and of `held` node layers (of `layer` nodes) beyond them; on return every
+    /// rank holds those of its own blocks in this team and one node layer beyond them. Each
+    /// value comes from the one rank whose `from` blocks hold its node, unchanged, so the bits
+    /// are those of any other partition. With equal runs and `held ≥ 1` nothing moves.
+    pub fn redistribute(
+        &self,
+        from: &[usize],
+        held: usize,
+        start: &[usize],
+        layer: usize,
+        width: usize,
+        v: &mut [f64],
+    ) {
+        let k = self.comm.size();
+        let plan = Handover { from, to: &self.first, held, start, layer };
+        if k == 1 || (0..k).all(|s| (0..k).all(|r| plan.pieces(s, r).all(|p| p.is_empty()))) {
+            return;
+        }
+        let me = self.comm.rank();
+        let mut buf = self.buf.borrow_mut();
+        let mine = &mut buf[0];
+        mine.clear();
+        for r in (0..k).filter(|&r| r != me) {
+            for p in plan.pieces(me, r) {
+                put_f64s(&v[p.start * width..p.end * width], mine);
+            }
+        }
+        let mut g = self.gathered.borrow_mut();
+        let (all, ends) = &mut *g;
+        self.comm.all_gather_into(mine, all, ends).unwrap_or_else(|e| lost(e));
+        for (s, part) in super::parts(all, ends).enumerate().filter(|&(s, _)| s != me) {
+            let mut at = 0;
+            for r in (0..k).filter(|&r| r != s) {
+                for p in plan.pieces(s, r) {
+                    let len = p.len() * width * 8;
+                    if r == me
+                        && (at + len > part.len()
+                            || !get_f64s(&part[at..at + len], &mut v[p.start * width..p.end * width]))
+                    {
+                        lost(CommError::Malformed { from: s, what: "a handed-over node range of the wrong length" });
+                    }
+                    at += len;
+                }
+            }
+        }
     }
 
     /// Assemble at rank 0, in `whole`, the gas every rank stepped on its blocks: each rank's
@@ -106,6 +153,36 @@ impl<'c, C: Comm> RankTeam<'c, C> {
         }
         whole.copy_ledger(gas);
         Ok(())
+    }
+}
+
+/// Which nodes [`RankTeam::redistribute`] moves: rank `r` needs the nodes of its blocks in
+/// `to` and one layer beyond, holds those of its blocks in `from` and `held` layers beyond.
+struct Handover<'a> {
+    from: &'a [usize],
+    to: &'a [usize],
+    held: usize,
+    start: &'a [usize],
+    layer: usize,
+}
+
+impl Handover<'_> {
+    /// The nodes of the blocks `first[r]..first[r + 1]` and `extra` layers beyond.
+    fn span(&self, first: &[usize], r: usize, extra: usize) -> Range<usize> {
+        let n = *self.start.last().expect("at least one block");
+        let (lo, hi) = (self.start[first[r]], self.start[first[r + 1]]);
+        lo.saturating_sub(extra * self.layer)..(hi + extra * self.layer).min(n)
+    }
+
+    /// The node ranges rank `s` sends rank `r` (ascending; at most two, possibly empty): what
+    /// `r` needs and does not hold, of the nodes `s`'s `from` blocks hold.
+    fn pieces(&self, s: usize, r: usize) -> impl Iterator<Item = Range<usize>> + use<> {
+        let (need, held, src) =
+            (self.span(self.to, r, 1), self.span(self.from, r, self.held), self.span(self.from, s, 0));
+        let cut = |a: Range<usize>| a.start.max(src.start)..a.end.min(src.end).max(a.start.max(src.start));
+        let below = cut(need.start..need.end.min(held.start).max(need.start));
+        let above = cut(need.start.max(held.end).min(need.end)..need.end);
+        [below, above].into_iter().filter(move |_| s != r)
     }
 }
 
@@ -228,5 +305,46 @@ impl<C: Comm> Team for RankTeam<'_, C> {
         if r + 1 < k && !get_f64s(above, &mut v[hi..hi + layer]) {
             lost(CommError::Malformed { from: r + 1, what: "a ghost layer of the wrong length" });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Handover;
+
+    /// Every node a rank needs and does not hold comes from exactly one other rank, which
+    /// holds it as an owner; nothing else is sent.
+    #[test]
+    fn a_handover_sends_each_missing_node_once_from_its_owner() {
+        let start: Vec<usize> = (0..=7).map(|b| 6 * b).collect(); // 7 blocks of 2 layers of 3 nodes
+        let n = *start.last().unwrap();
+        let partitions: [&[usize]; 5] = [&[0, 3, 7], &[0, 5, 7], &[0, 1, 7], &[0, 2, 4, 7], &[0, 4, 5, 7]];
+        for from in partitions {
+            for to in partitions.iter().filter(|t| t.len() == from.len()) {
+                for held in [0, 1] {
+                    let plan = Handover { from, to, held, start: &start, layer: 3 };
+                    let k = from.len() - 1;
+                    for r in 0..k {
+                        let (need, have) = (plan.span(to, r, 1), plan.span(from, r, held));
+                        let mut got = vec![0; n];
+                        for s in 0..k {
+                            for p in plan.pieces(s, r) {
+                                for node in p {
+                                    assert!(plan.span(from, s, 0).contains(&node), "{node} from a rank not its owner");
+                                    got[node] += 1;
+                                }
+                            }
+                        }
+                        for node in 0..n {
+                            let want = usize::from(need.contains(&node) && !have.contains(&node));
+                            assert_eq!(got[node], want, "node {node}, rank {r}, {from:?} → {to:?}, held {held}");
+                        }
+                    }
+                }
+            }
+        }
+        // equal runs with their ghost layers held: nothing moves
+        let plan = Handover { from: &[0, 3, 7], to: &[0, 3, 7], held: 1, start: &start, layer: 3 };
+        assert!((0..2).all(|s| (0..2).all(|r| plan.pieces(s, r).all(|p| p.is_empty()))));
     }
 }

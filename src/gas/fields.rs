@@ -33,6 +33,8 @@
 //!   lifted — the "stationary layer at the very bottom" that the paper attributes to its
 //!   pressure discretisation. Tangential components at walls are central.
 
+use std::ops::Range;
+
 use super::grid::Grid;
 use crate::decomp::Slabs;
 use crate::decomp::exec;
@@ -188,22 +190,31 @@ impl<const D: usize> Fields<D> {
     }
 
     /// Fill every derived field from [`Self::deposit_volume`] and [`Self::deposit_momentum`],
-    /// block by block.
-    pub fn update_from_deposit(&mut self, grid: &Grid<D>, cfg: &FieldConfig, slabs: &Slabs) {
-        self.node_pass(grid, cfg, slabs, true);
-        self.neighbour_pass(grid, slabs);
+    /// block by block, on the blocks `active` (all of them in one process; a rank's and one
+    /// either side across ranks, `docs/model.md` §16).
+    pub fn update_from_deposit(&mut self, grid: &Grid<D>, cfg: &FieldConfig, slabs: &Slabs, active: &Range<usize>) {
+        self.node_pass(grid, cfg, slabs, true, active);
+        self.neighbour_pass(grid, slabs, active);
     }
 
     /// Fill the cut `φs`, `φ`, `κ`, `u` and `∇·u` from [`Self::solid_fraction_raw`] and
     /// [`Self::deposit_momentum`].
     pub fn update_from_solid_fraction(&mut self, grid: &Grid<D>, cfg: &FieldConfig, slabs: &Slabs) {
-        self.node_pass(grid, cfg, slabs, false);
-        self.neighbour_pass(grid, slabs);
+        let all = 0..slabs.len();
+        self.node_pass(grid, cfg, slabs, false, &all);
+        self.neighbour_pass(grid, slabs, &all);
     }
 
     /// The node-local fields (uncut `φs` from the deposit if `from_deposit`, cut `φs`, `φ`,
     /// `κ` (eq. 1), `u` (eqs. 15–16)), block by block.
-    fn node_pass(&mut self, grid: &Grid<D>, cfg: &FieldConfig, slabs: &Slabs, from_deposit: bool) {
+    fn node_pass(
+        &mut self,
+        grid: &Grid<D>,
+        cfg: &FieldConfig,
+        slabs: &Slabs,
+        from_deposit: bool,
+        active: &Range<usize>,
+    ) {
         let c = fraction_map::<D>();
         let starts = slabs.node_starts();
         let (volume, momentum) = (&self.deposit_volume, &self.deposit_momentum);
@@ -218,6 +229,9 @@ impl<const D: usize> Fields<D> {
             (&'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [f64], &'a mut [Vector<D>]);
         let pass = |b: usize, (raw, solid, porosity, kappa, velocity): Piece<'_, D>| {
             let mut capped = 0;
+            if !active.contains(&b) {
+                return capped;
+            }
             for i in 0..raw.len() {
                 let k = starts[b] + i;
                 if from_deposit {
@@ -242,11 +256,14 @@ impl<const D: usize> Fields<D> {
     }
 
     /// The fields that read the ghost layers: `ΔV (∇·u)` and `∇P/φs`.
-    fn neighbour_pass(&mut self, grid: &Grid<D>, slabs: &Slabs) {
+    fn neighbour_pass(&mut self, grid: &Grid<D>, slabs: &Slabs, active: &Range<usize>) {
         let starts = slabs.node_starts();
         let (velocity, gradient, solid) = (&self.velocity, &self.pressure_gradient, &self.solid_fraction);
         let data = (&mut self.divergence[..], &mut self.gradient_over_solid[..]);
         exec::for_each(starts, data, &|b, (div, over): (&mut [f64], &mut [Vector<D>])| {
+            if !active.contains(&b) {
+                return;
+            }
             for i in 0..div.len() {
                 let k = starts[b] + i;
                 div[i] = divergence_at(grid, velocity, k);
@@ -264,12 +281,16 @@ impl<const D: usize> Fields<D> {
         dirichlet: &[bool],
         wall: WallGradient,
         slabs: &Slabs,
+        active: &Range<usize>,
     ) {
         let inv_l = 1.0 / grid.lattice();
         let starts = slabs.node_starts();
         let solid = &self.solid_fraction;
         let data = (&mut self.pressure_gradient[..], &mut self.gradient_over_solid[..]);
         exec::for_each(starts, data, &|b, (grad, over): (&mut [Vector<D>], &mut [Vector<D>])| {
+            if !active.contains(&b) {
+                return;
+            }
             for i in 0..grad.len() {
                 let k = starts[b] + i;
                 let mut g = Vector::<D>::zeros();

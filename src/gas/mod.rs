@@ -203,6 +203,9 @@ pub struct Gas<const D: usize> {
     last: PressureStats,
     /// The lattice's blocks (a copy is in the system).
     slabs: Slabs,
+    /// The blocks whose node fields, coefficients and gradient this process forms (all but in
+    /// a rank run, [`Self::compute_blocks`]).
+    active: std::ops::Range<usize>,
     /// Each grain's halo cell and block from the last [`Self::deposit`] (a workspace, not state).
     work: halo::DepositWork<D>,
     /// The wall-node pairs pooled by the deposit (empty unless the wall deposit pools).
@@ -248,9 +251,10 @@ impl<const D: usize> Gas<D> {
         let n = grid.len();
         let slabs = Slabs::new(&grid.nodes(), grid.periodic()[D - 1], cfg.block_nodes);
         let mut fields = Fields::new(n);
-        fields.update_from_deposit(&grid, &fields_cfg, &slabs);
+        let active = 0..slabs.len();
+        fields.update_from_deposit(&grid, &fields_cfg, &slabs, &active);
         let mut system = PressureSystem::new(&grid, dirichlet, slabs.clone());
-        system.update_coefficients(&grid, &fields, cfg.peclet, cfg.face_mean);
+        system.update_coefficients(&grid, &fields, (cfg.peclet, cfg.face_mean), &active);
         let backend = PressureBackend::try_new(&cfg.solver, &system)?;
         let wall_pairs = if cfg.wall_deposit.pools() { halo::wall_pairs(&grid) } else { Vec::new() };
         let drag_pooled = if wall_pairs.is_empty() { Vec::new() } else { vec![Vector::zeros(); n] };
@@ -268,6 +272,7 @@ impl<const D: usize> Gas<D> {
             balance: GasBalance::default(),
             last: PressureStats::default(),
             slabs,
+            active,
             work: halo::DepositWork::default(),
             wall_pairs,
             drag_pooled,
@@ -292,16 +297,44 @@ impl<const D: usize> Gas<D> {
     /// layer beyond the owned blocks come from their owners before the fields are formed, so
     /// the owned nodes get the bits of a deposit of all grains in the same order.
     pub fn deposit_on<T: Team>(&mut self, team: &T, grains: &Grains<D>) {
+        self.deposit_shared(grains, |slabs, volume, momentum| {
+            let (starts, layer) = (slabs.node_starts(), slabs.layer());
+            team.halo(starts, layer, 1, volume);
+            team.halo(starts, layer, D, momentum);
+        });
+    }
+
+    /// [`Self::deposit`] with the node sums handed on by `share` before the fields are formed:
+    /// `share(blocks, volume, momentum)` (the momentum flat, `D` numbers per node) makes them
+    /// complete wherever the fields will be read — on a rank, its own blocks and one node
+    /// layer beyond ([`Self::deposit_on`]: from the neighbours' blocks; across two partitions
+    /// of the blocks, `comm::RankTeam::redistribute`).
+    pub fn deposit_shared(&mut self, grains: &Grains<D>, share: impl FnOnce(&Slabs, &mut [f64], &mut [f64])) {
         self.deposit_sums(grains);
-        let (starts, layer) = (self.slabs.node_starts(), self.slabs.layer());
-        team.halo(starts, layer, 1, &mut self.fields.deposit_volume);
-        team.halo(starts, layer, D, crate::space::flatten_mut(&mut self.fields.deposit_momentum));
+        let momentum = crate::space::flatten_mut(&mut self.fields.deposit_momentum);
+        share(&self.slabs, &mut self.fields.deposit_volume, momentum);
         self.finish_deposit();
+    }
+
+    /// Hand on the node field eq. 17 interpolates (`∇P/φs`, pooled at the walls if the deposit
+    /// pools; flat, `D` numbers per node) by `share(blocks, field)`: after
+    /// [`Self::try_step_on`] it is current on the team's blocks and one node layer beyond.
+    pub fn share_drag(&mut self, share: impl FnOnce(&Slabs, &mut [f64])) {
+        let drag =
+            if self.wall_pairs.is_empty() { &mut self.fields.gradient_over_solid } else { &mut self.drag_pooled };
+        share(&self.slabs, crate::space::flatten_mut(drag));
     }
 
     /// The blocks of the lattice (the decomposition every parallel stage runs over).
     pub fn slabs(&self) -> &Slabs {
         &self.slabs
+    }
+
+    /// Form the node fields, the coefficients of eq. 8 and `∇P` on the blocks `blocks` only
+    /// (a rank's own blocks and one either side, whose node layer next to them it reads); the
+    /// other nodes keep whatever they held. All blocks unless this was called.
+    pub fn compute_blocks(&mut self, blocks: std::ops::Range<usize>) {
+        self.active = blocks.start.min(self.slabs.len())..blocks.end.min(self.slabs.len());
     }
 
     /// The node sums of the deposit (eqs. 15–16 before division), pooled at the walls.
@@ -324,7 +357,7 @@ impl<const D: usize> Gas<D> {
 
     /// The fields and coefficients from the node sums.
     fn finish_deposit(&mut self) {
-        self.fields.update_from_deposit(&self.grid, &self.fields_cfg, &self.slabs);
+        self.fields.update_from_deposit(&self.grid, &self.fields_cfg, &self.slabs, &self.active);
         self.refresh_drag();
         self.refresh_coefficients();
     }
@@ -375,7 +408,8 @@ impl<const D: usize> Gas<D> {
     }
 
     fn refresh_coefficients(&mut self) {
-        self.system.update_coefficients(&self.grid, &self.fields, self.cfg.peclet, self.cfg.face_mean);
+        let (pe, mean) = (self.cfg.peclet, self.cfg.face_mean);
+        self.system.update_coefficients(&self.grid, &self.fields, (pe, mean), &self.active);
     }
 
     /// Advance `P` from `t` to `t + dt` with the configured sources.
@@ -411,6 +445,7 @@ impl<const D: usize> Gas<D> {
             &self.system.dirichlet,
             self.cfg.wall_gradient,
             &self.slabs,
+            &self.active,
         );
         self.refresh_drag();
     }

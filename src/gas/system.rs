@@ -157,7 +157,13 @@ impl<const D: usize> PressureSystem<D> {
 
     /// Set `T_f` and `c_k` from the fields: `T_f = A_f mean(κ_k, κ_m) / (Pe l)`, `c_k = ΔV_k φ_k`
     /// (block by block, see the module docs).
-    pub fn update_coefficients(&mut self, grid: &Grid<D>, fields: &Fields<D>, peclet: f64, mean: FaceMean) {
+    pub fn update_coefficients(
+        &mut self,
+        grid: &Grid<D>,
+        fields: &Fields<D>,
+        (peclet, mean): (f64, FaceMean),
+        active: &std::ops::Range<usize>,
+    ) {
         let inv_pe = 1.0 / peclet;
         let (faces, geometry, face_start, node_faces) =
             (&self.faces, &self.face_geometry, &self.face_start, &self.node_faces);
@@ -173,6 +179,9 @@ impl<const D: usize> PressureSystem<D> {
             &mut self.storage[..],
         );
         exec::for_each(starts, data, &|b, (t, sum, storage): (Rows<'_, f64>, &mut [f64], &mut [f64])| {
+            if !active.contains(&b) {
+                return;
+            }
             let k0 = starts[b];
             let base = t.ptr[0];
             for f in base..base + t.val.len() {

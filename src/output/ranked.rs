@@ -125,11 +125,23 @@ fn gas_refusal(spec: &GasSpec, cfg: &GasConfig, grainless: bool) -> Option<Strin
     }
 }
 
+/// The two runs of the lattice's blocks per rank in a run with the gas (`docs/model.md` §16):
+/// the grains' (a rank owns the grains whose halo cells its blocks hold, the blocks shared by
+/// their grains) and the gas's (the pressure step's blocks, shared by their nodes). The
+/// deposit's node sums go from the first to the second, `∇P/φs` back.
+pub(super) struct RankTeams<'c, C: Comm> {
+    gas: RankTeam<'c, C>,
+    grains: RankTeam<'c, C>,
+}
+
 /// The gas stage of a rank run: the gas stepped on this rank's blocks, and at rank 0 the whole
 /// copy the outputs read, assembled from every rank's owned nodes at each output.
 struct RankGas<'c, C: Comm, const D: usize> {
     gas: Gas<D>,
+    /// The gas's blocks.
     team: RankTeam<'c, C>,
+    /// The grains' blocks.
+    grains: RankTeam<'c, C>,
     whole: Option<Gas<D>>,
     buf: (Vec<f64>, Vec<u8>),
     /// Seconds in the exchange before the deposit, the deposit, and the pressure step.
@@ -152,9 +164,19 @@ impl<C: Comm, const D: usize> RankGas<'_, C, D> {
             return stopped(e).map(Err);
         }
         let t1 = Instant::now();
-        self.gas.deposit_on(&self.team, &dem.local().grains);
+        let (team, grains) = (&self.team, &self.grains);
+        self.gas.deposit_shared(&dem.local().grains, |blocks, volume, momentum| {
+            let (starts, layer) = (blocks.node_starts(), blocks.layer());
+            team.redistribute(grains.first(), 0, starts, layer, 1, volume);
+            team.redistribute(grains.first(), 0, starts, layer, D, momentum);
+        });
         let t2 = Instant::now();
         let step = self.gas.try_step_on(&self.team, t, dt);
+        if step.is_ok() {
+            self.gas.share_drag(|blocks, drag| {
+                grains.redistribute(team.first(), 1, blocks.node_starts(), blocks.layer(), D, drag)
+            });
+        }
         let t3 = Instant::now();
         for (s, (a, b)) in self.times.iter_mut().zip([(t0, t1), (t1, t2), (t2, t3)]) {
             *s += (b - a).as_secs_f64();
@@ -197,7 +219,7 @@ fn decompose<'c, C: Comm, const D: usize>(
     comm: &'c C,
     sim: &crate::sim::Simulation<D>,
     backend: RankBackend,
-) -> Result<(RankCollider<D>, Option<RankTeam<'c, C>>), RunError> {
+) -> Result<(RankCollider<D>, Option<RankTeams<'c, C>>), RunError> {
     #[cfg(feature = "soft-sphere")]
     let not_across = |e: RankError| match e {
         RankError::Comm(e) => RunError::Comm(e),
@@ -238,16 +260,22 @@ fn decompose<'c, C: Comm, const D: usize>(
     };
     let cell = gas.grid().lattice();
     let key = RankKey::Halo(Locator::new(gas.grid(), gas.config().wall_deposit));
-    let weights = block_weights(gas, &sim.grains, &key);
     let block_nodes = gas.config().block_nodes;
-    let team = RankTeam::try_balanced(comm, &weights).map_err(|e| match e {
-        CommError::TooFewBlocks { ranks, blocks } => RunError::NotAcrossRanks(format!(
-            "gas.block_nodes = {block_nodes}: the lattice has {blocks} blocks, fewer than the {ranks} ranks (each rank \
-             owns at least one block; give a smaller gas.block_nodes)"
-        )),
-        e => e.into(),
-    })?;
-    let slabs = team.slabs(gas.slabs(), cell, height);
+    let balanced = |weights: &[u64]| {
+        RankTeam::try_balanced(comm, weights).map_err(|e| match e {
+            CommError::TooFewBlocks { ranks, blocks } => RunError::NotAcrossRanks(format!(
+                "gas.block_nodes = {block_nodes}: the lattice has {blocks} blocks, fewer than the {ranks} ranks (each \
+                 rank owns at least one block; give a smaller gas.block_nodes)"
+            )),
+            e => e.into(),
+        })
+    };
+    // the grains' blocks shared by their grains, the gas's by their nodes
+    let team = balanced(&block_weights(gas, &sim.grains, &key))?;
+    let blocks = gas.slabs();
+    let nodes: Vec<u64> = (0..blocks.len()).map(|b| blocks.nodes(b).len() as u64).collect();
+    let teams = RankTeams { gas: balanced(&nodes)?, grains: team };
+    let slabs = teams.grains.slabs(gas.slabs(), cell, height);
     let collider = match backend {
         #[cfg(feature = "soft-sphere")]
         RankBackend::SoftSphere(cfg) => RankCollider::SoftSphere(Box::new(
@@ -270,7 +298,7 @@ fn decompose<'c, C: Comm, const D: usize>(
             RankCollider::TimeOfContact(Box::new(toc))
         }
     };
-    Ok((collider, Some(team)))
+    Ok((collider, Some(teams)))
 }
 
 /// The rank step starts from the contact state the scene's build left: the settler's resting
@@ -322,7 +350,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
     built: &mut Built<D>,
     opts: &RunOptions,
     ctl: &RunControl,
-    (mut dem, team): (RankCollider<D>, Option<RankTeam<'c, C>>),
+    (mut dem, teams): (RankCollider<D>, Option<RankTeams<'c, C>>),
     mut files: Option<(Writers, Book)>,
     every: u64,
 ) -> Result<RunOutcome, RunError> {
@@ -333,13 +361,16 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
     let (dt, gravity, froude) = (built.sim.dt, built.sim.gravity, built.sim.froude);
     let domain = built.sim.domain.clone();
     // the gas stepped on this rank's blocks; rank 0's outputs read a whole copy
-    let mut gas = match (team, built.sim.gas.take()) {
-        (Some(team), Some(gas)) => {
+    let mut gas = match (teams, built.sim.gas.take()) {
+        (Some(RankTeams { gas: team, grains }), Some(mut gas)) => {
+            // the fields and coefficients of this rank's blocks and of the layers next to them
+            let own = team.owned();
+            gas.compute_blocks(own.start.saturating_sub(1)..own.end + 1);
             let whole = match rank {
                 0 => Some(Gas::try_new(&domain, gas.config()).map_err(|e| RunError::NotAcrossRanks(e.to_string()))?),
                 _ => None,
             };
-            Some(RankGas { gas, team, whole, buf: Default::default(), times: [0.0; 3] })
+            Some(RankGas { gas, team, grains, whole, buf: Default::default(), times: [0.0; 3] })
         }
         _ => None,
     };
@@ -347,6 +378,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
     let wall0 = files.as_ref().map_or(0.0, |f| f.1.wall_before);
     let wall = || wall0 + start.elapsed().as_secs_f64();
     let (mut status, mut message) = (RunStatus::Completed, None);
+    let mut output_seconds = 0.0;
     while !finished(built) {
         if built.sim.step.is_multiple_of(INTERRUPT_EVERY) && agree(comm, interrupt::requested())? {
             status = RunStatus::Interrupted;
@@ -365,6 +397,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
                 break;
             }
         }
+        let t_out = Instant::now();
         if let Some(k) = landed_output(built) {
             let failed = at_rank_0(comm, &dem, gas.as_mut(), built, |built| match files.as_mut() {
                 Some((w, book)) => write_record(&opts.out, built, w, book, k).err(),
@@ -377,6 +410,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
         if every > 0 && built.sim.step.is_multiple_of(every) && !finished(built) {
             checkpoint(&opts.out, comm, &dem, gas.as_mut(), built, ctl, files.as_mut(), wall(), "periodic")?;
         }
+        output_seconds += t_out.elapsed().as_secs_f64();
     }
     if status == RunStatus::Interrupted {
         message = Some(format!(
@@ -408,7 +442,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
         wall_seconds: wall(),
         settling: None,
         ranks: comm.size(),
-        rank_timing: rank_timing(comm, &dem, gas.as_ref().map_or([0.0; 3], |g| g.times))?,
+        rank_timing: rank_timing(comm, &dem, gas.as_ref().map_or([0.0; 3], |g| g.times), output_seconds)?,
     };
     if let Some((w, book)) = files {
         close_outputs(&opts.out, built, w, &book, &mut outcome)?;
@@ -468,11 +502,13 @@ fn checkpoint<C: Comm, const D: usize>(
 /// in the steps and the computing in them (the rest is exchanges and waits), the builds,
 /// migrants, and the bytes of the builds, ghost refreshes and sweep phases; with the gas the
 /// seconds of its stage's parts (`gas`: the exchange before the deposit, the deposit, the
-/// pressure step).
+/// pressure step); and the seconds in the outputs and checkpoints (`output`: the gathers at
+/// rank 0 and its writing, which the other ranks wait for).
 fn rank_timing<const D: usize>(
     comm: &impl Comm,
     dem: &RankCollider<D>,
     gas: [f64; 3],
+    output: f64,
 ) -> Result<Option<serde_json::Value>, RunError> {
     let (t, x) = (dem.times(), dem.traffic());
     let mine = [
@@ -489,13 +525,14 @@ fn rank_timing<const D: usize>(
         gas[0],
         gas[1],
         gas[2],
+        output,
     ];
     let mut bytes = Vec::new();
     crate::comm::put_f64s(&mine, &mut bytes);
     let Some(parts) = comm.gather(&bytes)? else { return Ok(None) };
     let mut ranks = Vec::new();
     for (from, p) in parts.iter().enumerate() {
-        let mut v = [0.0; 13];
+        let mut v = [0.0; 14];
         if !crate::comm::get_f64s(p, &mut v) {
             return Err(CommError::Malformed { from, what: "rank timing" }.into());
         }
@@ -504,6 +541,7 @@ fn rank_timing<const D: usize>(
             "builds": v[3], "migrants": v[4], "build_bytes": v[5], "refresh_bytes": v[6],
             "phases": v[7], "phase_bytes": v[8], "relinks": v[9],
             "gas_exchange_seconds": v[10], "deposit_seconds": v[11], "pressure_seconds": v[12],
+            "output_seconds": v[13],
         }));
     }
     Ok(Some(serde_json::Value::Array(ranks)))

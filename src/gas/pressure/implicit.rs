@@ -96,13 +96,10 @@ impl<const D: usize> Implicit<D> {
             return Err(GasError::NotDistributable { what: "the natural-order (M)IC(0) preconditioner" });
         }
         let pcg = &mut self.pcg;
-        let refactored = self.scheme.begin(system, p, dt, |m| {
+        let refactored = self.scheme.begin_on(team, system, p, dt, |m| {
             pcg.factor_on(team, m);
             Ok::<(), GasError>(())
         })?;
-        if refactored && team.members() > 1 {
-            self.scheme.limit = system.explicit_limit_on(team);
-        }
         if self.has_prev {
             let ratio = dt / self.dt_prev;
             let (starts, p_prev) = (&self.scheme.matrix.starts, &self.p_prev);

@@ -19,6 +19,7 @@ use std::path::Path;
 use sprs::CsMat;
 
 use crate::decomp::exec;
+use crate::decomp::team::{Team, Threads};
 use crate::gas::system::PressureSystem;
 
 /// Where a stored entry of `M` comes from: the transmissibility of a face, or the diagonal
@@ -144,8 +145,13 @@ impl SystemMatrix {
 
     /// Write `M = C/Δt + θ A` into the fixed sparsity.
     pub fn assemble<const D: usize>(&mut self, system: &PressureSystem<D>, dt: f64, theta: f64) {
+        self.assemble_on(&Threads, system, dt, theta)
+    }
+
+    /// [`Self::assemble`], the rows of the blocks `team` owns.
+    pub fn assemble_on<T: Team, const D: usize>(&mut self, team: &T, system: &PressureSystem<D>, dt: f64, theta: f64) {
         let (starts, entry) = (&self.entry_starts, &self.entry);
-        exec::for_each(starts, self.csr.data_mut(), &|b, val: &mut [f64]| {
+        team.for_each(starts, self.csr.data_mut(), &|b, val: &mut [f64]| {
             for (v, e) in val.iter_mut().zip(&entry[starts[b]..]) {
                 *v = match *e {
                     Entry::Face(f) => -theta * system.transmissibility[f as usize],
@@ -158,13 +164,25 @@ impl SystemMatrix {
 
     /// `b = C P^n / Δt - (1-θ) A P^n + S` (0 on Dirichlet rows).
     pub fn rhs<const D: usize>(&mut self, system: &PressureSystem<D>, p: &[f64], dt: f64, theta: f64, b: &mut [f64]) {
+        self.rhs_on(&Threads, system, p, (dt, theta), b)
+    }
+
+    /// [`Self::rhs`], the rows of the blocks `team` owns.
+    pub fn rhs_on<T: Team, const D: usize>(
+        &mut self,
+        team: &T,
+        system: &PressureSystem<D>,
+        p: &[f64],
+        (dt, theta): (f64, f64),
+        b: &mut [f64],
+    ) {
         // backward Euler (θ = 1) has no explicit part: `A P^n` is not needed
         let explicit = theta < 1.0;
         if explicit {
             system.apply(p, &mut self.work);
         }
         let (starts, work) = (&self.starts, &self.work);
-        exec::for_each(starts, b, &|blk, b: &mut [f64]| {
+        team.for_each(starts, b, &|blk, b: &mut [f64]| {
             for (bk, k) in b.iter_mut().zip(starts[blk]..) {
                 let old = system.storage[k] * p[k] / dt;
                 let old = if explicit { old - (1.0 - theta) * work[k] } else { old };
@@ -242,16 +260,29 @@ impl ThetaScheme {
         dt: f64,
         factor: impl FnOnce(&SystemMatrix) -> Result<(), E>,
     ) -> Result<bool, E> {
+        self.begin_on(&Threads, system, p, dt, factor)
+    }
+
+    /// [`Self::begin`] on the rows of the blocks `team` owns (the limit the smallest over the
+    /// members).
+    pub(crate) fn begin_on<T: Team, const D: usize, E>(
+        &mut self,
+        team: &T,
+        system: &PressureSystem<D>,
+        p: &[f64],
+        dt: f64,
+        factor: impl FnOnce(&SystemMatrix) -> Result<(), E>,
+    ) -> Result<bool, E> {
         let key = (system.version, dt);
         let refactored = self.assembled != Some(key);
         if refactored {
             self.assembled = None;
-            self.matrix.assemble(system, dt, self.theta);
+            self.matrix.assemble_on(team, system, dt, self.theta);
             factor(&self.matrix)?;
             self.assembled = Some(key);
-            self.limit = system.explicit_limit();
+            self.limit = system.explicit_limit_on(team);
         }
-        self.matrix.rhs(system, p, dt, self.theta, &mut self.b);
+        self.matrix.rhs_on(team, system, p, (dt, self.theta), &mut self.b);
         self.p_old.copy_from_slice(p);
         Ok(refactored)
     }
