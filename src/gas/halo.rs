@@ -454,6 +454,9 @@ fn deposit_serial<const D: usize>(
         volume[k] += w * m;
         momentum[k] += vel[i] * (w * m);
     };
+    // the cells first, then the corners: the locating pass has no stores to the node sums to
+    // wait on, and the scattering passes have nothing else to do (measured faster than one
+    // pass doing both)
     work.top.clear();
     for (i, cell) in work.cells.iter_mut().enumerate() {
         let (c, j_layer) = locator.grain_cell_and_layer(&pos[i], radius[i]);
@@ -461,8 +464,14 @@ fn deposit_serial<const D: usize>(
         let b = slabs.block_of_layer(j_layer);
         if b + 1 < blocks && j_layer + 1 == slabs.layers(b).end {
             work.top.push(i as u32);
+        }
+    }
+    let mut top = work.top.iter().peekable();
+    for (i, cell) in work.cells.iter().enumerate() {
+        if top.peek().is_some_and(|&&t| t as usize == i) {
+            top.next();
         } else {
-            c.for_each(|k, w| add(i, k, w));
+            cell.for_each(|k, w| add(i, k, w));
         }
     }
     // a block of one layer has both neighbours' top rows on its nodes: lower corners first
