@@ -243,7 +243,7 @@ impl<const D: usize> RankDem<D> {
         mine.clear();
         let bad = if m.probe.is_finite() { 0.0 } else { 1.0 };
         put_f64s(&[contacts as f64, max_overlap, floor, bad], mine);
-        comm.all_gather_into(mine, all, ends)?;
+        comm.all_gather_equal(mine, all, ends)?;
         let (mut all_contacts, mut all_overlap, mut all_floor, mut any_bad) = (0u64, 0.0f64, 0.0f64, false);
         let mut v = [0.0; 4];
         for (from, p) in super::parts(all, ends).enumerate() {

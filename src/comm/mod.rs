@@ -133,6 +133,26 @@ pub trait Comm {
     /// filled with one end per rank). No allocation once the buffers have grown: the
     /// collectives of a step (its statistics, the solver's sums) go through it.
     fn all_gather_into(&self, bytes: &[u8], out: &mut Vec<u8>, ends: &mut Vec<usize>) -> Result<(), CommError>;
+    /// [`Self::all_gather_into`] when every rank's `bytes` has the same length (a statistic, a
+    /// phase's sums): one collective where the general one takes two (the lengths, then the
+    /// bytes). A part of another length is refused as [`CommError::Malformed`].
+    fn all_gather_equal(&self, bytes: &[u8], out: &mut Vec<u8>, ends: &mut Vec<usize>) -> Result<(), CommError> {
+        self.all_gather_into(bytes, out, ends)?;
+        check_lengths(ends, |_| bytes.len())
+    }
+    /// [`Self::all_gather_into`] when every rank knows every part's length, `lens[r]` bytes from
+    /// rank `r` (a block share, a hand-over between two runs of blocks): one collective. A part
+    /// of another length is refused as [`CommError::Malformed`].
+    fn all_gather_sized(
+        &self,
+        bytes: &[u8],
+        lens: &[usize],
+        out: &mut Vec<u8>,
+        ends: &mut Vec<usize>,
+    ) -> Result<(), CommError> {
+        self.all_gather_into(bytes, out, ends)?;
+        check_lengths(ends, |r| lens[r])
+    }
     /// Every rank's `bytes`, in rank order, on every rank (allocating each part; see
     /// [`Self::all_gather_into`]).
     fn all_gather(&self, bytes: &[u8]) -> Result<Vec<Vec<u8>>, CommError> {
@@ -145,6 +165,18 @@ pub trait Comm {
 /// Whether `flag` is set on some rank (every rank learns it, before any acts on it).
 pub fn agree(comm: &impl Comm, flag: bool) -> Result<bool, CommError> {
     Ok(comm.max(if flag { 1.0 } else { 0.0 })? > 0.0)
+}
+
+/// `Err` naming the first rank whose part (ending at `ends[r]`) is not `len(r)` bytes long.
+fn check_lengths(ends: &[usize], len: impl Fn(usize) -> usize) -> Result<(), CommError> {
+    let mut at = 0;
+    for (from, &end) in ends.iter().enumerate() {
+        if end - at != len(from) {
+            return Err(CommError::Malformed { from, what: "a gathered part of an unexpected length" });
+        }
+        at = end;
+    }
+    Ok(())
 }
 
 /// The parts of an [`Comm::all_gather_into`], in rank order.

@@ -107,4 +107,49 @@ impl Comm for MpiComm {
         ends.extend((0..k).map(|r| (displs[r] + counts[r]) as usize));
         Ok(())
     }
+
+    fn all_gather_equal(&self, bytes: &[u8], out: &mut Vec<u8>, ends: &mut Vec<usize>) -> Result<(), CommError> {
+        let (k, len) = (self.size(), bytes.len());
+        out.clear();
+        out.resize(k * len, 0);
+        if len > 0 {
+            self.world.all_gather_into(bytes, &mut out[..]);
+        }
+        ends.clear();
+        ends.extend((1..=k).map(|r| r * len));
+        Ok(())
+    }
+
+    fn all_gather_sized(
+        &self,
+        bytes: &[u8],
+        lens: &[usize],
+        out: &mut Vec<u8>,
+        ends: &mut Vec<usize>,
+    ) -> Result<(), CommError> {
+        let me = self.rank();
+        if bytes.len() != lens[me] {
+            // every rank computes the same lengths: a mismatch is this rank's own error, and the
+            // collective below would leave the others waiting or truncate their parts
+            panic!("rank {me} gathers {} bytes where every rank expects {}", bytes.len(), lens[me]);
+        }
+        let mut w = self.varcount.borrow_mut();
+        let (counts, displs) = &mut *w;
+        counts.clear();
+        counts.extend(lens.iter().map(|&l| i32::try_from(l).expect("a gathered part under 2 GiB")));
+        displs.clear();
+        displs.extend(counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c))));
+        out.clear();
+        out.resize(lens.iter().sum(), 0);
+        {
+            let mut partition = mpi::datatype::PartitionMut::new(&mut out[..], &counts[..], &displs[..]);
+            self.world.all_gather_varcount_into(bytes, &mut partition);
+        }
+        ends.clear();
+        ends.extend(lens.iter().scan(0, |at, &l| {
+            *at += l;
+            Some(*at)
+        }));
+        Ok(())
+    }
 }

@@ -17,8 +17,9 @@ pub struct RankTeam<'c, C: Comm> {
     first: Vec<usize>,
     leaves: RefCell<Vec<f64>>,
     buf: RefCell<[Vec<u8>; 4]>,
-    /// The all-gathers' bytes and part ends (grown once).
+    /// The all-gathers' bytes and part ends, and their parts' lengths (grown once).
     gathered: RefCell<(Vec<u8>, Vec<usize>)>,
+    lens: RefCell<Vec<usize>>,
 }
 
 impl<'c, C: Comm> RankTeam<'c, C> {
@@ -29,7 +30,14 @@ impl<'c, C: Comm> RankTeam<'c, C> {
             return Err(CommError::TooFewBlocks { ranks: k, blocks });
         }
         let first = (0..=k).map(|r| r * blocks / k).collect();
-        Ok(Self { comm, first, leaves: RefCell::default(), buf: RefCell::default(), gathered: RefCell::default() })
+        Ok(Self {
+            comm,
+            first,
+            leaves: RefCell::default(),
+            buf: RefCell::default(),
+            gathered: RefCell::default(),
+            lens: RefCell::default(),
+        })
     }
 
     /// The ranks of `comm` over blocks of work `weights[b]` (grains per block, say): each rank
@@ -42,7 +50,14 @@ impl<'c, C: Comm> RankTeam<'c, C> {
             return Err(CommError::TooFewBlocks { ranks: k, blocks });
         }
         let first = super::slabs::balanced_cuts(weights, k);
-        Ok(Self { comm, first, leaves: RefCell::default(), buf: RefCell::default(), gathered: RefCell::default() })
+        Ok(Self {
+            comm,
+            first,
+            leaves: RefCell::default(),
+            buf: RefCell::default(),
+            gathered: RefCell::default(),
+            lens: RefCell::default(),
+        })
     }
 
     /// The blocks this rank owns.
@@ -103,9 +118,15 @@ impl<'c, C: Comm> RankTeam<'c, C> {
                 put_f64s(&v[p.start * width..p.end * width], mine);
             }
         }
+        let mut lens = self.lens.borrow_mut();
+        lens.clear();
+        lens.extend((0..k).map(|s| {
+            let nodes: usize = (0..k).filter(|&r| r != s).flat_map(|r| plan.pieces(s, r)).map(|p| p.len()).sum();
+            nodes * width * 8
+        }));
         let mut g = self.gathered.borrow_mut();
         let (all, ends) = &mut *g;
-        self.comm.all_gather_into(mine, all, ends).unwrap_or_else(|e| lost(e));
+        self.comm.all_gather_sized(mine, &lens, all, ends).unwrap_or_else(|e| lost(e));
         for (s, part) in super::parts(all, ends).enumerate().filter(|&(s, _)| s != me) {
             let mut at = 0;
             for r in (0..k).filter(|&r| r != s) {
@@ -202,7 +223,7 @@ impl<C: Comm> RankTeam<'_, C> {
         put_f64s(&[x], mine);
         let mut g = self.gathered.borrow_mut();
         let (all, ends) = &mut *g;
-        self.comm.all_gather_into(mine, all, ends).unwrap_or_else(|e| lost(e));
+        self.comm.all_gather_equal(mine, all, ends).unwrap_or_else(|e| lost(e));
         let mut least = f64::INFINITY;
         for (r, p) in super::parts(all, ends).enumerate() {
             let mut v = [0.0];
@@ -270,9 +291,12 @@ impl<C: Comm> Team for RankTeam<'_, C> {
         mine.clear();
         let own = self.owned();
         put_f64s(&per_block[own.start * stride..own.end * stride], mine);
+        let mut lens = self.lens.borrow_mut();
+        lens.clear();
+        lens.extend((0..self.comm.size()).map(|r| self.owned_by(r).len() * stride * 8));
         let mut g = self.gathered.borrow_mut();
         let (all, ends) = &mut *g;
-        self.comm.all_gather_into(mine, all, ends).unwrap_or_else(|e| lost(e));
+        self.comm.all_gather_sized(mine, &lens, all, ends).unwrap_or_else(|e| lost(e));
         for (r, part) in super::parts(all, ends).enumerate() {
             let theirs = self.owned_by(r);
             if !get_f64s(part, &mut per_block[theirs.start * stride..theirs.end * stride]) {

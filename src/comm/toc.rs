@@ -381,7 +381,7 @@ impl<const D: usize> RankToc<D> {
             let (mine, all, ends) = &mut self.stats;
             mine.clear();
             put_f64s(&[contacts as f64, overlap], mine);
-            comm.all_gather_into(mine, all, ends)?;
+            comm.all_gather_equal(mine, all, ends)?;
             let (mut c, mut o) = (0u64, 0.0f64);
             for (from, p) in super::parts(all, ends).enumerate() {
                 if !get_f64s(p, &mut v) {
@@ -649,7 +649,7 @@ impl<C: Comm> PhaseLink for Link<'_, C> {
         for x in local {
             mine.extend_from_slice(&x.to_le_bytes());
         }
-        self.comm.all_gather_into(mine, all, ends)?;
+        self.comm.all_gather_equal(mine, all, ends)?;
         let mut total = [0u64; 2];
         for (from, p) in super::parts(all, ends).enumerate() {
             if p.len() != 16 {
