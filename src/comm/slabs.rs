@@ -83,7 +83,7 @@ impl RankSlabs {
 /// is run `r`'s, each cut the unit boundary whose weight below is nearest to `r/ranks` of
 /// the total (a tie to the upper), given the cuts below it and room for the runs above.
 /// Integer weights: every rank finds the same cuts.
-pub(crate) fn balanced_cuts(weights: &[u64], ranks: usize) -> Vec<usize> {
+pub fn balanced_cuts(weights: &[u64], ranks: usize) -> Vec<usize> {
     let units = weights.len();
     let total: u64 = weights.iter().sum();
     let below: Vec<u64> = std::iter::once(0)

@@ -29,35 +29,24 @@ impl<'c, C: Comm> RankTeam<'c, C> {
         if blocks < k {
             return Err(CommError::TooFewBlocks { ranks: k, blocks });
         }
-        let first = (0..=k).map(|r| r * blocks / k).collect();
-        Ok(Self {
-            comm,
-            first,
-            leaves: RefCell::default(),
-            buf: RefCell::default(),
-            gathered: RefCell::default(),
-            lens: RefCell::default(),
-        })
+        Ok(Self::with_runs(comm, (0..=k).map(|r| r * blocks / k).collect()))
     }
 
     /// The ranks of `comm` over blocks of work `weights[b]` (grains per block, say): each rank
     /// a run of at least one block, each cut where the weight below it is nearest to its share
-    /// of the total. Integer
-    /// weights, the same on every rank, give every rank the same runs.
+    /// of the total. Integer weights, the same on every rank, give every rank the same runs.
     pub fn try_balanced(comm: &'c C, weights: &[u64]) -> Result<Self, CommError> {
         let (k, blocks) = (comm.size(), weights.len());
         if blocks < k {
             return Err(CommError::TooFewBlocks { ranks: k, blocks });
         }
-        let first = super::slabs::balanced_cuts(weights, k);
-        Ok(Self {
-            comm,
-            first,
-            leaves: RefCell::default(),
-            buf: RefCell::default(),
-            gathered: RefCell::default(),
-            lens: RefCell::default(),
-        })
+        Ok(Self::with_runs(comm, super::slabs::balanced_cuts(weights, k)))
+    }
+
+    /// Rank `r` owning blocks `first[r]..first[r + 1]`, with empty buffers.
+    fn with_runs(comm: &'c C, first: Vec<usize>) -> Self {
+        let (leaves, buf, gathered, lens) = Default::default();
+        Self { comm, first, leaves, buf, gathered, lens }
     }
 
     /// The blocks this rank owns.

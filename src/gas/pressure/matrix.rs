@@ -253,6 +253,7 @@ impl ThetaScheme {
     /// Start a step of `Δt` from `p = P^n`: re-assemble `M` if the coefficients or `Δt`
     /// changed and hand it to `factor` (the backend's preconditioner or factorization), then
     /// form `b` and keep `P^n`. Returns whether `M` was re-assembled.
+    #[cfg_attr(not(feature = "direct"), allow(dead_code))]
     pub(crate) fn begin<const D: usize, E>(
         &mut self,
         system: &PressureSystem<D>,
