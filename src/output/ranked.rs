@@ -363,7 +363,7 @@ pub(super) fn drive_ranked<'c, C: Comm, const D: usize>(
     // the gas stepped on this rank's blocks; rank 0's outputs read a whole copy
     let mut gas = match (teams, built.sim.gas.take()) {
         (Some(RankTeams { gas: team, grains }), Some(mut gas)) => {
-            // the fields and coefficients of this rank's blocks and of the layers next to them
+            // the fields and coefficients of this rank's blocks and of the blocks next to them
             let own = team.owned();
             gas.compute_blocks(own.start.saturating_sub(1)..own.end + 1);
             let whole = match rank {
