@@ -162,3 +162,30 @@ impl Comm for LocalComm {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::LocalComm;
+    use crate::comm::{Comm, CommError, parts};
+
+    /// The gathers of known lengths return every rank's part in rank order, and refuse a part
+    /// of another length, naming its rank, on every rank.
+    #[test]
+    fn a_gather_of_known_lengths_refuses_a_part_of_another_length() {
+        let out = LocalComm::run(3, |c| {
+            let r = c.rank();
+            let mine = vec![r as u8; r + 1];
+            let (mut all, mut ends) = (Vec::new(), Vec::new());
+            c.all_gather_sized(&mine, &[1, 2, 3], &mut all, &mut ends).unwrap();
+            let sized: Vec<Vec<u8>> = parts(&all, &ends).map(<[u8]>::to_vec).collect();
+            let unequal = c.all_gather_equal(&mine, &mut all, &mut ends).err();
+            let wrong = c.all_gather_sized(&mine, &[1, 2, 2], &mut all, &mut ends).err();
+            (sized, unequal, wrong)
+        });
+        for (sized, unequal, wrong) in out {
+            assert_eq!(sized, [vec![0], vec![1, 1], vec![2, 2, 2]]);
+            assert!(matches!(unequal, Some(CommError::Malformed { from: 1, .. })), "{unequal:?}");
+            assert!(matches!(wrong, Some(CommError::Malformed { from: 2, .. })), "{wrong:?}");
+        }
+    }
+}

@@ -135,14 +135,17 @@ pub trait Comm {
     fn all_gather_into(&self, bytes: &[u8], out: &mut Vec<u8>, ends: &mut Vec<usize>) -> Result<(), CommError>;
     /// [`Self::all_gather_into`] when every rank's `bytes` has the same length (a statistic, a
     /// phase's sums): one collective where the general one takes two (the lengths, then the
-    /// bytes). A part of another length is refused as [`CommError::Malformed`].
+    /// bytes). A part whose length is not rank 0's is refused as [`CommError::Malformed`]
+    /// (the same verdict on every rank; under MPI, the library's own error).
     fn all_gather_equal(&self, bytes: &[u8], out: &mut Vec<u8>, ends: &mut Vec<usize>) -> Result<(), CommError> {
         self.all_gather_into(bytes, out, ends)?;
-        check_lengths(ends, |_| bytes.len())
+        let first = ends.first().copied().unwrap_or(0);
+        check_lengths(ends, |_| first)
     }
     /// [`Self::all_gather_into`] when every rank knows every part's length, `lens[r]` bytes from
     /// rank `r` (a block share, a hand-over between two runs of blocks): one collective. A part
-    /// of another length is refused as [`CommError::Malformed`].
+    /// of another length is refused as [`CommError::Malformed`] (under MPI, this rank's own
+    /// part stops it with a panic before the collective).
     fn all_gather_sized(
         &self,
         bytes: &[u8],
