@@ -94,8 +94,18 @@ impl<'c, C: Comm> RankTeam<'c, C> {
         v: &mut [f64],
     ) {
         let k = self.comm.size();
+        if k == 1 {
+            return;
+        }
         let plan = Handover { from, to: &self.first, held, start, layer };
-        if k == 1 || (0..k).all(|s| (0..k).all(|r| plan.pieces(s, r).all(|p| p.is_empty()))) {
+        // each rank's part: what it sends the others, the same lengths on every rank
+        let mut lens = self.lens.borrow_mut();
+        lens.clear();
+        lens.extend((0..k).map(|s| {
+            let nodes: usize = (0..k).filter(|&r| r != s).flat_map(|r| plan.pieces(s, r)).map(|p| p.len()).sum();
+            nodes * width * 8
+        }));
+        if lens.iter().all(|&l| l == 0) {
             return;
         }
         let me = self.comm.rank();
@@ -107,12 +117,6 @@ impl<'c, C: Comm> RankTeam<'c, C> {
                 put_f64s(&v[p.start * width..p.end * width], mine);
             }
         }
-        let mut lens = self.lens.borrow_mut();
-        lens.clear();
-        lens.extend((0..k).map(|s| {
-            let nodes: usize = (0..k).filter(|&r| r != s).flat_map(|r| plan.pieces(s, r)).map(|p| p.len()).sum();
-            nodes * width * 8
-        }));
         let mut g = self.gathered.borrow_mut();
         let (all, ends) = &mut *g;
         self.comm.all_gather_sized(mine, &lens, all, ends).unwrap_or_else(|e| lost(e));
