@@ -49,7 +49,22 @@ impl<const D: usize> RankCollider<D> {
         }
     }
 
-    /// The owned grains' accelerations from the gas after its step on this rank's blocks.
+    /// The node layers beyond this rank's blocks (of node spacing `cell`) the drag must be
+    /// current on for [`Self::gas_accelerations`]: one for the owned grains' cells (the soft
+    /// spheres), as far as the ghosts' cells reach for the time of contact, whose ghosts then
+    /// fly with their owners ([`RankToc::drag_layers`]).
+    pub fn drag_layers(&self, cell: f64) -> usize {
+        let _ = cell;
+        match self {
+            #[cfg(feature = "soft-sphere")]
+            RankCollider::SoftSphere(_) => 1,
+            #[cfg(feature = "time-of-contact")]
+            RankCollider::TimeOfContact(c) => c.drag_layers(cell),
+        }
+    }
+
+    /// The grains' accelerations from the gas after its step on this rank's blocks (the
+    /// owned ones', and the time of contact's ghosts' too: [`RankToc::gas_accelerations`]).
     pub fn gas_accelerations(&mut self, gas: &crate::gas::Gas<D>, froude: f64) {
         each!(self, c => c.gas_accelerations(gas, froude))
     }

@@ -81,13 +81,14 @@ impl<'c, C: Comm> RankTeam<'c, C> {
     /// pressure step, `docs/model.md` §16). On entry `v` (`width` numbers per node, node `k`'s
     /// at `v[width k..]`) holds the values of the nodes of blocks `from[r]..from[r + 1]` on
     /// rank `r`, and of `held` node layers (of `layer` nodes) beyond them; on return every
-    /// rank holds those of its own blocks in this team and one node layer beyond them. Each
-    /// value comes from the one rank whose `from` blocks hold its node, unchanged, so the bits
-    /// are those of any other partition. With equal runs and `held ≥ 1` nothing moves.
+    /// rank holds those of its own blocks in this team and `needed` node layers beyond them
+    /// (`(held, needed) = layers`). Each value comes from the one rank whose `from` blocks
+    /// hold its node, unchanged, so the bits are those of any other partition. With equal
+    /// runs and `held ≥ needed` nothing moves.
     pub fn redistribute(
         &self,
         from: &[usize],
-        held: usize,
+        (held, needed): (usize, usize),
         start: &[usize],
         layer: usize,
         width: usize,
@@ -97,7 +98,7 @@ impl<'c, C: Comm> RankTeam<'c, C> {
         if k == 1 {
             return;
         }
-        let plan = Handover { from, to: &self.first, held, start, layer };
+        let plan = Handover { from, to: &self.first, held, needed, start, layer };
         // each rank's part: what it sends the others, the same lengths on every rank
         let mut lens = self.lens.borrow_mut();
         lens.clear();
@@ -171,11 +172,13 @@ impl<'c, C: Comm> RankTeam<'c, C> {
 }
 
 /// Which nodes [`RankTeam::redistribute`] moves: rank `r` needs the nodes of its blocks in
-/// `to` and one layer beyond, holds those of its blocks in `from` and `held` layers beyond.
+/// `to` and `needed` layers beyond, holds those of its blocks in `from` and `held` layers
+/// beyond.
 struct Handover<'a> {
     from: &'a [usize],
     to: &'a [usize],
     held: usize,
+    needed: usize,
     start: &'a [usize],
     layer: usize,
 }
@@ -192,7 +195,7 @@ impl Handover<'_> {
     /// `r` needs and does not hold, of the nodes `s`'s `from` blocks hold.
     fn pieces(&self, s: usize, r: usize) -> impl Iterator<Item = Range<usize>> + use<> {
         let (need, held, src) =
-            (self.span(self.to, r, 1), self.span(self.from, r, self.held), self.span(self.from, s, 0));
+            (self.span(self.to, r, self.needed), self.span(self.from, r, self.held), self.span(self.from, s, 0));
         let cut = |a: Range<usize>| a.start.max(src.start)..a.end.min(src.end).max(a.start.max(src.start));
         let below = cut(need.start..need.end.min(held.start).max(need.start));
         let above = cut(need.start.max(held.end).min(need.end)..need.end);
@@ -338,11 +341,11 @@ mod tests {
         let partitions: [&[usize]; 5] = [&[0, 3, 7], &[0, 5, 7], &[0, 1, 7], &[0, 2, 4, 7], &[0, 4, 5, 7]];
         for from in partitions {
             for to in partitions.iter().filter(|t| t.len() == from.len()) {
-                for held in [0, 1] {
-                    let plan = Handover { from, to, held, start: &start, layer: 3 };
+                for (held, needed) in [(0, 1), (1, 1), (1, 3), (2, 4)] {
+                    let plan = Handover { from, to, held, needed, start: &start, layer: 3 };
                     let k = from.len() - 1;
                     for r in 0..k {
-                        let (need, have) = (plan.span(to, r, 1), plan.span(from, r, held));
+                        let (need, have) = (plan.span(to, r, needed), plan.span(from, r, held));
                         let mut got = vec![0; n];
                         for s in 0..k {
                             for p in plan.pieces(s, r) {
@@ -354,14 +357,17 @@ mod tests {
                         }
                         for node in 0..n {
                             let want = usize::from(need.contains(&node) && !have.contains(&node));
-                            assert_eq!(got[node], want, "node {node}, rank {r}, {from:?} → {to:?}, held {held}");
+                            assert_eq!(
+                                got[node], want,
+                                "node {node}, rank {r}, {from:?} → {to:?}, layers {held}, {needed}"
+                            );
                         }
                     }
                 }
             }
         }
         // equal runs with their ghost layers held: nothing moves
-        let plan = Handover { from: &[0, 3, 7], to: &[0, 3, 7], held: 1, start: &start, layer: 3 };
+        let plan = Handover { from: &[0, 3, 7], to: &[0, 3, 7], held: 1, needed: 1, start: &start, layer: 3 };
         assert!((0..2).all(|s| (0..2).all(|r| plan.pieces(s, r).all(|p| p.is_empty()))));
     }
 }

@@ -119,6 +119,17 @@ pub struct RankToc<const D: usize> {
     /// Collisions per contact a step may make ([`crate::collide::TimeOfContact`]'s rule).
     cap_per_contact: u64,
     built: bool,
+    /// The ghosts' accelerations are their owners' ([`Self::gas_accelerations`], until the
+    /// next step): the flight moves the ghosts too, and a step with neither a build nor a
+    /// migration refreshes none.
+    ghosts_fly: bool,
+    /// The Verlet skin.
+    skin: f64,
+    /// This rank's number.
+    rank: usize,
+    /// No grain has moved since the last vote found every owned key in this rank's slab: the
+    /// paper's rules change velocities alone (only the resting solve's pushes move grains).
+    keys_in_slab: bool,
 }
 
 /// Bytes per ghost in a refresh: position and velocity (`D` each), last collision and count;
@@ -193,6 +204,10 @@ impl<const D: usize> RankToc<D> {
             overlap_limit: cfg.overlap_limit,
             cap_per_contact: crate::collide::time_of_contact::collision_cap_per_contact(all, domain),
             built: false,
+            ghosts_fly: false,
+            skin: cfg.skin,
+            rank,
+            keys_in_slab: false,
         })
     }
 
@@ -289,22 +304,46 @@ impl<const D: usize> RankToc<D> {
         exchange::gather(comm, &self.local)
     }
 
-    /// The owned grains' accelerations from the gas (eq. 17) after its step on this rank's
-    /// blocks.
+    /// Every local grain's acceleration from the gas (eq. 17) after its step, the ghosts'
+    /// too. The drag must be current on this rank's blocks and [`Self::drag_layers`] node
+    /// layers beyond them. A ghost whose lattice cell lies within those layers then has its
+    /// owner's acceleration, bit for bit, and the next step flies the ghosts with their
+    /// owners: when every rank's ghosts are within them and no grain needs a build or a
+    /// migration, that step refreshes no ghost (the refresh before the deposit carried the
+    /// last step's end, the flight the rest, the same on both sides).
     pub fn gas_accelerations(&mut self, gas: &crate::gas::Gas<D>, froude: f64) {
         gas.grain_acceleration_deposited(&mut self.local.grains, froude);
+        // the nodes of a cell whose lower layer is floor(key / cell) held: its key within
+        // [lo − layers cell, hi + (layers − 1) cell)
+        let cell = gas.grid().lattice();
+        let reach = self.drag_layers(cell) as f64 * cell;
+        let (lo, hi) = self.slabs.bounds(self.rank);
+        let (from, to) = (lo - reach, hi + reach - cell);
+        let g = &self.local.grains;
+        self.ghosts_fly = (self.local.owned..g.len()).all(|i| (from..to).contains(&self.key.height(g, i)));
+    }
+
+    /// The node layers beyond this rank's blocks (of node spacing `cell`) that the drag is
+    /// handed to for [`Self::gas_accelerations`]: the ghosts' key heights lie within their
+    /// range of a face when they are sent and move by less than half a skin (times the halo
+    /// map's stretch, eq. 13, far below 4) before the next build; a cell reaches one node
+    /// layer past its lower one. (A ghost beyond them costs its rank's step a refresh.)
+    pub fn drag_layers(&self, cell: f64) -> usize {
+        ((self.range + 2.0 * self.skin) / cell).floor() as usize + 2
     }
 
     /// Before a gas step's deposit: every grain owned by the rank whose slab holds its key (a
-    /// migration and a build if some grain left its slab, decided by every rank together), the
-    /// ghosts' state that of their owners.
+    /// migration and a build if some grain left its slab, decided by every rank together,
+    /// unless no grain moved since the last vote), the ghosts' state that of their owners.
     pub fn exchange_for_gas(&mut self, comm: &impl Comm, domain: &Domain<D>) -> Result<(), RankError> {
         if !self.built {
             return self.build(comm, domain);
         }
-        let left = self.left_slab(comm.rank());
-        if agree(comm, left)? {
-            return self.relink(comm);
+        if !self.keys_in_slab {
+            let left = self.left_slab(comm.rank());
+            if agree(comm, left)? {
+                return self.relink(comm);
+            }
         }
         Ok(self.refresh(comm)?)
     }
@@ -343,22 +382,27 @@ impl<const D: usize> RankToc<D> {
             self.build(comm, domain)?;
         }
         let owned = self.local.owned;
+        // the ghosts too when their accelerations are their owners'
+        let flown = if std::mem::take(&mut self.ghosts_fly) { self.local.grains.len() } else { owned };
         let t = Instant::now();
         match self.sweeps.asleep() {
             // sleepers do not move: only the awake grains fly
             Some(asleep) => {
                 let (fly, g) = (flight(domain, gravity, dt), &mut self.local.grains);
-                for i in (0..owned).filter(|&i| asleep[i] == 0) {
+                for i in (0..flown).filter(|&i| asleep[i] == 0) {
                     fly(&mut g.pos[i], &mut g.vel[i], &g.accel[i]);
                 }
             }
-            None => fly_first(&mut self.local.grains, owned, domain, gravity, dt),
+            None => fly_first(&mut self.local.grains, flown, domain, gravity, dt),
         }
-        // 2: some grain moved half a skin (a build); 1: some grain left its slab (a migration)
+        // 2: some grain moved half a skin (a build); 1: some grain left its slab (a migration);
+        // ½: some ghost did not fly as its owner (a refresh)
         let need = if self.sweeps.moved_far(&self.local.grains, owned, domain) {
             2.0
         } else if self.left_slab(comm.rank()) {
             1.0
+        } else if flown == owned && self.local.grains.len() > owned {
+            0.5
         } else {
             0.0
         };
@@ -366,8 +410,11 @@ impl<const D: usize> RankToc<D> {
         match comm.max(need)? {
             x if x >= 2.0 => self.build(comm, domain)?,
             x if x >= 1.0 => self.relink(comm)?,
-            _ => self.refresh(comm)?,
+            x if x > 0.0 => self.refresh(comm)?,
+            // every rank's ghosts flew as their owners did
+            _ => {}
         }
+        self.keys_in_slab = self.sweeps.resting().is_none();
         let t = Instant::now();
         self.sweeps.hold_resting(&self.local.grains);
         self.sweeps.mark_flight(self.local.owned);
