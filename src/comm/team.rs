@@ -264,12 +264,21 @@ impl<C: Comm> Team for RankTeam<'_, C> {
         data: S,
         f: &(impl Fn(usize, S) -> [f64; N] + Sync),
     ) -> [f64; N] {
-        let blocks = start.len() - 1;
         let mut leaves = self.leaves.borrow_mut();
-        leaves.resize(blocks * N, 0.0);
-        owned_leaves(start, self.owned(), data, &mut leaves, f);
-        self.share(&mut leaves, N);
-        fold(blocks, &|b| std::array::from_fn(|i| leaves[N * b + i]))
+        leaves.resize((start.len() - 1) * N, 0.0);
+        self.sums_and_leaves(start, data, f, &mut leaves)
+    }
+
+    fn sums_and_leaves<S: Split, const N: usize>(
+        &self,
+        start: &[usize],
+        data: S,
+        f: &(impl Fn(usize, S) -> [f64; N] + Sync),
+        leaves: &mut [f64],
+    ) -> [f64; N] {
+        owned_leaves(start, self.owned(), data, leaves, f);
+        self.share(leaves, N);
+        fold(start.len() - 1, &|b| std::array::from_fn(|i| leaves[N * b + i]))
     }
 
     fn for_each<S: Split>(&self, start: &[usize], data: S, f: &(impl Fn(usize, S) + Sync)) {

@@ -31,6 +31,18 @@ pub trait Team {
         f: &(impl Fn(usize, S) -> [f64; N] + Sync),
     ) -> [f64; N];
 
+    /// [`Self::sums`], and every block's `N` results (its leaves, `N` per block) written into
+    /// `leaves` on every member: numbers a block's pass computes for everyone (the coarse
+    /// level's residual of `gas::pressure::pcg`) travel with the sums (one collective across
+    /// ranks). The sums are those of [`Self::sums`], bit for bit.
+    fn sums_and_leaves<S: Split, const N: usize>(
+        &self,
+        start: &[usize],
+        data: S,
+        f: &(impl Fn(usize, S) -> [f64; N] + Sync),
+        leaves: &mut [f64],
+    ) -> [f64; N];
+
     /// [`Self::sums`] of one number per block.
     fn sum<S: Split>(&self, start: &[usize], data: S, f: &(impl Fn(usize, S) -> f64 + Sync)) -> f64 {
         let [s] = self.sums(start, data, &|b, piece| [f(b, piece)]);
@@ -83,6 +95,17 @@ impl Team for Threads {
         f: &(impl Fn(usize, S) -> [f64; N] + Sync),
     ) -> [f64; N] {
         exec::sums(start, data, f)
+    }
+    fn sums_and_leaves<S: Split, const N: usize>(
+        &self,
+        start: &[usize],
+        data: S,
+        f: &(impl Fn(usize, S) -> [f64; N] + Sync),
+        leaves: &mut [f64],
+    ) -> [f64; N] {
+        let blocks = start.len() - 1;
+        owned_leaves(start, 0..blocks, data, leaves, f);
+        fold(blocks, &|b| std::array::from_fn(|i| leaves[N * b + i]))
     }
     #[inline]
     fn sum<S: Split>(&self, start: &[usize], data: S, f: &(impl Fn(usize, S) -> f64 + Sync)) -> f64 {

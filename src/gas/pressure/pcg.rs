@@ -85,6 +85,8 @@ pub struct Pcg {
     z: Vec<f64>,
     d: Vec<f64>,
     q: Vec<f64>,
+    /// Each block's `‖r‖²`, `r·z` and coarse residual of an iteration (block MIC(0)).
+    leaves: Vec<f64>,
 }
 
 impl Pcg {
@@ -107,6 +109,7 @@ impl Pcg {
             z: vec![0.0; n],
             d: vec![0.0; n],
             q: vec![0.0; n],
+            leaves: vec![0.0; 3 * (matrix.starts.len() - 1)],
         }
     }
 
@@ -372,6 +375,7 @@ impl Pcg {
         let mut d = std::mem::take(&mut self.d);
         let mut q = std::mem::take(&mut self.q);
         let mut coarse = self.coarse.take();
+        let mut leaves = std::mem::take(&mut self.leaves);
         // r = b - M x; ‖b‖², ‖r‖²
         let [bb, mut rr] = team.sums(starts, &mut r[..], &|blk, r: &mut [f64]| {
             let (mut bb, mut rr) = (0.0, 0.0);
@@ -411,31 +415,42 @@ impl Pcg {
                     });
                     let alpha = rz / dq;
                     // x += α d, r -= α q, ‖r‖² (and, fused, z = P_bj⁻¹ r, r·z, R r)
-                    let (rc, stride) = match &mut coarse {
-                        Some(c) => (&mut c.residual[..], 1),
-                        None => (&mut [][..], 0),
-                    };
-                    let data = (&mut x[..], &mut r[..], &mut z[..], PerBlock(rc, stride));
-                    type Piece<'a> = (&'a mut [f64], &'a mut [f64], &'a mut [f64], PerBlock<'a, f64>);
-                    let [rr_new, rz_new] = team.sums(starts, data, &|blk, (x, r, z, rc): Piece<'_>| {
+                    type Piece<'a> = (&'a mut [f64], &'a mut [f64], &'a mut [f64]);
+                    let coarse_on = coarse.is_some();
+                    let pass = |blk: usize, (x, r, z): Piece<'_>| {
                         let lo = starts[blk];
                         let hi = lo + x.len();
                         let rr = update(alpha, &d[lo..hi], &q[lo..hi], x, r);
                         if !fused {
-                            return [rr, 0.0];
+                            return [rr, 0.0, 0.0];
                         }
-                        if stride == 1 {
-                            rc.0[0] = unknown_sum(m, lo, r);
+                        let rc = if coarse_on { unknown_sum(m, lo, r) } else { 0.0 };
+                        [rr, self.precondition_block(lo, r, z), rc]
+                    };
+                    let data = (&mut x[..], &mut r[..], &mut z[..]);
+                    let [rr_new, rz_new] = match (&mut coarse, fused) {
+                        // the coarse residual R r goes to every member with the sums
+                        (Some(c), true) => {
+                            let [rr, rz, _] = team.sums_and_leaves(starts, data, &pass, &mut leaves);
+                            for (e, leaf) in c.residual.iter_mut().zip(leaves.chunks_exact(3)) {
+                                *e = leaf[2];
+                            }
+                            [rr, rz]
                         }
-                        [rr, self.precondition_block(lo, r, z)]
-                    });
+                        _ => {
+                            let [rr, rz, _] = team.sums(starts, data, &pass);
+                            [rr, rz]
+                        }
+                    };
                     rr = rr_new;
                     if rr <= target {
                         break;
                     }
                     let mut rz_new = if fused { rz_new } else { self.precondition(team, m, &r, &mut z, None) };
                     if let Some(c) = &mut coarse {
-                        team.share(&mut c.residual, 1);
+                        if !fused {
+                            team.share(&mut c.residual, 1);
+                        }
                         rz_new += c.solve();
                     }
                     let beta = rz_new / rz;
@@ -451,6 +466,7 @@ impl Pcg {
         self.d = d;
         self.q = q;
         self.coarse = coarse;
+        self.leaves = leaves;
         out
     }
 }
