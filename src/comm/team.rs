@@ -78,27 +78,28 @@ impl<'c, C: Comm> RankTeam<'c, C> {
 
     /// Node values handed from one run of blocks per rank to this team's runs (the gas's
     /// blocks owned by their grains' ranks for the deposit, by the lattice's share for the
-    /// pressure step, `docs/model.md` §16). On entry `v` (`width` numbers per node, node `k`'s
-    /// at `v[width k..]`) holds the values of the nodes of blocks `from[r]..from[r + 1]` on
-    /// rank `r`, and of `held` node layers (of `layer` nodes) beyond them; on return every
-    /// rank holds those of its own blocks in this team and `needed` node layers beyond them
-    /// (`(held, needed) = layers`). Each value comes from the one rank whose `from` blocks
-    /// hold its node, unchanged, so the bits are those of any other partition. With equal
-    /// runs and `held ≥ needed` nothing moves.
+    /// pressure step, `docs/model.md` §16), for each of `fields`, `(width, v)`: `width`
+    /// numbers per node, node `k`'s at `v[width k..]`. On entry each `v` holds the values of
+    /// the nodes of blocks `from[r]..from[r + 1]` on rank `r`, and of `held` node layers (of
+    /// `layer` nodes) beyond them; on return every rank holds those of its own blocks in this
+    /// team and `needed` node layers beyond them (`(held, needed) = layers`). Each value
+    /// comes from the one rank whose `from` blocks hold its node, unchanged, so the bits are
+    /// those of any other partition; the fields travel together (one all-gather). With
+    /// equal runs and `held ≥ needed` nothing moves.
     pub fn redistribute(
         &self,
         from: &[usize],
         (held, needed): (usize, usize),
         start: &[usize],
         layer: usize,
-        width: usize,
-        v: &mut [f64],
+        fields: &mut [(usize, &mut [f64])],
     ) {
         let k = self.comm.size();
         if k == 1 {
             return;
         }
         let plan = Handover { from, to: &self.first, held, needed, start, layer };
+        let width: usize = fields.iter().map(|f| f.0).sum();
         // each rank's part: what it sends the others, the same lengths on every rank
         let mut lens = self.lens.borrow_mut();
         lens.clear();
@@ -115,7 +116,9 @@ impl<'c, C: Comm> RankTeam<'c, C> {
         mine.clear();
         for r in (0..k).filter(|&r| r != me) {
             for p in plan.pieces(me, r) {
-                put_f64s(&v[p.start * width..p.end * width], mine);
+                for (w, v) in fields.iter() {
+                    put_f64s(&v[p.start * w..p.end * w], mine);
+                }
             }
         }
         let mut g = self.gathered.borrow_mut();
@@ -125,14 +128,19 @@ impl<'c, C: Comm> RankTeam<'c, C> {
             let mut at = 0;
             for r in (0..k).filter(|&r| r != s) {
                 for p in plan.pieces(s, r) {
-                    let len = p.len() * width * 8;
-                    if r == me
-                        && (at + len > part.len()
-                            || !get_f64s(&part[at..at + len], &mut v[p.start * width..p.end * width]))
-                    {
-                        lost(CommError::Malformed { from: s, what: "a handed-over node range of the wrong length" });
+                    for (w, v) in fields.iter_mut() {
+                        let len = p.len() * *w * 8;
+                        if r == me
+                            && (at + len > part.len()
+                                || !get_f64s(&part[at..at + len], &mut v[p.start * *w..p.end * *w]))
+                        {
+                            lost(CommError::Malformed {
+                                from: s,
+                                what: "a handed-over node range of the wrong length",
+                            });
+                        }
+                        at += len;
                     }
-                    at += len;
                 }
             }
         }

@@ -167,8 +167,7 @@ impl<C: Comm, const D: usize> RankGas<'_, C, D> {
         let (team, grains) = (&self.team, &self.grains);
         self.gas.deposit_shared(&dem.local().grains, |blocks, volume, momentum| {
             let (starts, layer) = (blocks.node_starts(), blocks.layer());
-            team.redistribute(grains.first(), (0, 1), starts, layer, 1, volume);
-            team.redistribute(grains.first(), (0, 1), starts, layer, D, momentum);
+            team.redistribute(grains.first(), (0, 1), starts, layer, &mut [(1, volume), (D, momentum)]);
         });
         let t2 = Instant::now();
         let step = self.gas.try_step_on(&self.team, t, dt);
@@ -176,7 +175,7 @@ impl<C: Comm, const D: usize> RankGas<'_, C, D> {
             // to the grains' blocks and as far beyond as the ghosts' cells reach
             let layers = (1, dem.drag_layers(self.gas.grid().lattice()));
             self.gas.share_drag(|blocks, drag| {
-                grains.redistribute(team.first(), layers, blocks.node_starts(), blocks.layer(), D, drag)
+                grains.redistribute(team.first(), layers, blocks.node_starts(), blocks.layer(), &mut [(D, drag)])
             });
         }
         let t3 = Instant::now();
