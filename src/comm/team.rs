@@ -284,6 +284,7 @@ impl<C: Comm> Team for RankTeam<'_, C> {
         f: &(impl Fn(usize, S) -> [f64; N] + Sync),
         leaves: &mut [f64],
     ) -> [f64; N] {
+        debug_assert_eq!(leaves.len(), N * (start.len() - 1), "N leaves per block");
         owned_leaves(start, self.owned(), data, leaves, f);
         self.share(leaves, N);
         fold(start.len() - 1, &|b| std::array::from_fn(|i| leaves[N * b + i]))

@@ -104,6 +104,7 @@ impl Team for Threads {
         leaves: &mut [f64],
     ) -> [f64; N] {
         let blocks = start.len() - 1;
+        debug_assert_eq!(leaves.len(), N * blocks, "N leaves per block");
         owned_leaves(start, 0..blocks, data, leaves, f);
         fold(blocks, &|b| std::array::from_fn(|i| leaves[N * b + i]))
     }
