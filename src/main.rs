@@ -384,14 +384,17 @@ fn start_from(
             speed: None,
         });
         let gas = spec.grains.as_ref().and_then(|g| g.state_gas) == Some(true);
-        eprintln!(
-            "grainflow: the scene differs from the checkpoint's in {}: a new run from t = 0 starting from the \
+        // once, not once per process under mpirun
+        if ranks::speaks_for_the_run() {
+            eprintln!(
+                "grainflow: the scene differs from the checkpoint's in {}: a new run from t = 0 starting from the \
              grains{} of {} (t = {})",
-            changed.join(", "),
-            if gas { " and the pressure" } else { "" },
-            loaded.path.display(),
-            loaded.header.time
-        );
+                changed.join(", "),
+                if gas { " and the pressure" } else { "" },
+                loaded.path.display(),
+                loaded.header.time
+            );
+        }
         return match launch {
             ranks::Launch::OneProcess => run(spec, base, opts, checkpoint_every),
             launch => ranks::run(spec, base, opts, checkpoint_every, launch),

@@ -435,3 +435,38 @@ fn a_checkpoint_of_three_ranks_resumes_under_mpirun_with_the_files_of_the_uninte
         assert!(std::fs::read(one.join(&f)).unwrap() == std::fs::read(split.join(&f)).unwrap(), "{f:?} differs");
     }
 }
+
+/// `mpirun -n 2 grainflow run --from` a one-process run with a changed key: a new run from its
+/// grains with the files of `--ranks 1 --from`, and the line that says so printed once, not
+/// once per process.
+#[test]
+fn a_new_run_from_a_checkpoint_under_mpirun_has_the_files_of_one_rank_and_says_so_once() {
+    if std::env::var_os(CHILD).is_some() {
+        return;
+    }
+    let dir = common::tempdir("mpi_rank_from");
+    let scene = dir.join("pour.toml");
+    std::fs::write(&scene, common::dem_ranks::pour_2d("linear")).unwrap();
+    let s = |p: &std::path::Path| p.to_str().unwrap().to_owned();
+    let (first, one, two) = (dir.join("first"), dir.join("one"), dir.join("two"));
+    let (code, _, err) =
+        common::grainflow(&["run", &s(&scene), "--out", &s(&first), "--quiet", "--checkpoint-every", "1.0"]);
+    assert_eq!(code, 0, "{err}");
+    let from = ["--from", &s(&first), "--set", "collisions.restitution=0.5", "--quiet"];
+    let (code, _, err) =
+        common::grainflow(&[&["run", &s(&scene), "--out", &s(&one), "--ranks", "1"][..], &from].concat());
+    assert_eq!(code, 0, "{err}");
+    let said = "differs from the checkpoint's";
+    assert_eq!(err.matches(said).count(), 1, "{err}");
+    let launcher = std::env::var("GRAINFLOW_MPIRUN").unwrap_or_else(|_| "mpirun".into());
+    let out = std::process::Command::new(&launcher)
+        .args(["--allow-run-as-root", "--oversubscribe", "-n", "2", env!("CARGO_BIN_EXE_grainflow"), "run"])
+        .args([s(&scene), "--out".into(), s(&two)])
+        .args(from)
+        .output()
+        .expect("mpirun starts");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert_eq!(err.matches(said).count(), 1, "printed once under mpirun -n 2:\n{err}");
+    assert!(std::fs::read(one.join("series.csv")).unwrap() == std::fs::read(two.join("series.csv")).unwrap());
+}

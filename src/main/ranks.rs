@@ -37,6 +37,15 @@ fn mpi_world() -> Option<usize> {
     ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"].iter().find_map(|k| std::env::var(k).ok()?.parse().ok())
 }
 
+/// Whether this process speaks for the run before the ranks are set up: outside `mpirun`, or
+/// its first process (Open MPI's `OMPI_COMM_WORLD_RANK`, or a PMI launcher's `PMI_RANK`).
+pub(crate) fn speaks_for_the_run() -> bool {
+    ["OMPI_COMM_WORLD_RANK", "PMI_RANK"]
+        .iter()
+        .find_map(|k| std::env::var(k).ok()?.parse::<usize>().ok())
+        .is_none_or(|r| r == 0)
+}
+
 /// The launch `--ranks` and the environment ask for.
 pub fn launch(ranks: Option<usize>) -> Result<Launch, Failure> {
     if ranks == Some(0) {
