@@ -8,7 +8,7 @@ use std::ops::Range;
 
 use super::{Comm, CommError, get_f64s, put_f64s};
 use crate::decomp::exec::{self, Split};
-use crate::decomp::team::{Team, fold, owned_leaves};
+use crate::decomp::team::Team;
 
 /// Rank `r` owns blocks `first[r]..first[r + 1]`, `first[r] = ⌊r B / K⌋` for `B` blocks
 /// and `K` ranks.
@@ -275,19 +275,6 @@ impl<C: Comm> Team for RankTeam<'_, C> {
         let mut leaves = self.leaves.borrow_mut();
         leaves.resize((start.len() - 1) * N, 0.0);
         self.sums_and_leaves(start, data, f, &mut leaves)
-    }
-
-    fn sums_and_leaves<S: Split, const N: usize>(
-        &self,
-        start: &[usize],
-        data: S,
-        f: &(impl Fn(usize, S) -> [f64; N] + Sync),
-        leaves: &mut [f64],
-    ) -> [f64; N] {
-        debug_assert_eq!(leaves.len(), N * (start.len() - 1), "N leaves per block");
-        owned_leaves(start, self.owned(), data, leaves, f);
-        self.share(leaves, N);
-        fold(start.len() - 1, &|b| std::array::from_fn(|i| leaves[N * b + i]))
     }
 
     fn for_each<S: Split>(&self, start: &[usize], data: S, f: &(impl Fn(usize, S) + Sync)) {

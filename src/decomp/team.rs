@@ -41,7 +41,13 @@ pub trait Team {
         data: S,
         f: &(impl Fn(usize, S) -> [f64; N] + Sync),
         leaves: &mut [f64],
-    ) -> [f64; N];
+    ) -> [f64; N] {
+        let blocks = start.len() - 1;
+        debug_assert_eq!(leaves.len(), N * blocks, "N leaves per block");
+        owned_leaves(start, self.owned_blocks(blocks), data, leaves, f);
+        self.share(leaves, N);
+        fold(blocks, &|b| std::array::from_fn(|i| leaves[N * b + i]))
+    }
 
     /// [`Self::sums`] of one number per block.
     fn sum<S: Split>(&self, start: &[usize], data: S, f: &(impl Fn(usize, S) -> f64 + Sync)) -> f64 {
@@ -95,18 +101,6 @@ impl Team for Threads {
         f: &(impl Fn(usize, S) -> [f64; N] + Sync),
     ) -> [f64; N] {
         exec::sums(start, data, f)
-    }
-    fn sums_and_leaves<S: Split, const N: usize>(
-        &self,
-        start: &[usize],
-        data: S,
-        f: &(impl Fn(usize, S) -> [f64; N] + Sync),
-        leaves: &mut [f64],
-    ) -> [f64; N] {
-        let blocks = start.len() - 1;
-        debug_assert_eq!(leaves.len(), N * blocks, "N leaves per block");
-        owned_leaves(start, 0..blocks, data, leaves, f);
-        fold(blocks, &|b| std::array::from_fn(|i| leaves[N * b + i]))
     }
     #[inline]
     fn sum<S: Split>(&self, start: &[usize], data: S, f: &(impl Fn(usize, S) -> f64 + Sync)) -> f64 {
