@@ -126,8 +126,6 @@ pub struct RankToc<const D: usize> {
     /// next step): the flight moves the ghosts too, and a step with neither a build nor a
     /// migration refreshes none.
     ghosts_fly: bool,
-    /// The Verlet skin.
-    skin: f64,
     /// This rank's number.
     rank: usize,
     /// No grain has moved since the last vote found every owned key in this rank's slab: the
@@ -202,7 +200,6 @@ impl<const D: usize> RankToc<D> {
             cap_per_contact: crate::collide::time_of_contact::collision_cap_per_contact(all, domain),
             built: false,
             ghosts_fly: false,
-            skin: cfg.skin,
             rank,
             keys_in_slab: false,
         })
@@ -326,7 +323,7 @@ impl<const D: usize> RankToc<D> {
     /// map's stretch, eq. 13, far below 4) before the next build; a cell reaches one node
     /// layer past its lower one. (A ghost beyond them costs its rank's step a refresh.)
     pub fn drag_layers(&self, cell: f64) -> usize {
-        ((self.range + 2.0 * self.skin) / cell).floor() as usize + 2
+        ((self.range + 2.0 * self.sweeps.skin()) / cell).floor() as usize + 2
     }
 
     /// Before a gas step's deposit: every grain owned by the rank whose slab holds its key (a

@@ -351,6 +351,11 @@ impl<const D: usize> RankSweeps<D> {
         }
     }
 
+    /// The Verlet skin.
+    pub fn skin(&self) -> f64 {
+        self.verlet.skin
+    }
+
     /// Some owned grain moved more than half the skin since the last [`Self::build`] (or was
     /// not here then).
     pub fn moved_far(&self, grains: &Grains<D>, owned: usize, domain: &Domain<D>) -> bool {
