@@ -11,8 +11,9 @@
 //! The contacts are those of `examples/dem_settle.rs` (stiffness 2·10⁴, r = 0.8, one sub-step
 //! of dt = 2.5·10⁻⁴ per step).
 //!
-//! `cargo run --release --example rank_dem -- [dim=2] [grains=100000] [steps=2000] [ranks=1]`
-//! runs the ranks as threads of one process (`LocalComm`); with `--features mpi`, started by
+//! `cargo run --release --example rank_dem -- [dim=2] [grains=100000] [steps=2000] [ranks=1] [grid]`
+//! runs the ranks as threads of one process (`LocalComm`), on slabs or on the boxes of `grid`
+//! (`AxB` or `AxBxC`, `comm::RankGrid`: the ranks along each axis); with `--features mpi`, started by
 //! `mpirun -n K`, each rank is a process (the `ranks` argument is then ignored). `ranks = 0`
 //! runs the one-process backend (`SoftSphere`, the half list) on the same grains instead: the
 //! reference a rank run is measured against.
@@ -20,7 +21,7 @@
 use grainflow::collide::SoftSphereConfig;
 use grainflow::comm::dem::RankDem;
 use grainflow::comm::local::LocalComm;
-use grainflow::comm::{Comm, RankSlabs};
+use grainflow::comm::{Comm, RankGrid, RankSlabs};
 use grainflow::domain::Domain;
 use grainflow::rng::Rng;
 use grainflow::scene::init::{diameters, lattice};
@@ -45,6 +46,13 @@ fn main() {
         eprintln!("rank_dem: dim = {dim} must be 2 or 3 and grains = {grains} ≥ 1");
         std::process::exit(2);
     }
+    let grid = args.get(5).map(|text| {
+        grainflow::comm::grid::parse_dims(text).filter(|d| d.len() == dim as usize).unwrap_or_else(|| {
+            eprintln!("rank_dem: grid = {text:?} must be the ranks along each of the {dim} axes, AxB or AxBxC");
+            std::process::exit(2)
+        })
+    });
+    let grid = grid.as_deref();
     if ranks == 0 {
         match dim {
             2 => shared::<2>(grains, steps),
@@ -57,14 +65,14 @@ fn main() {
         let universe = mpi::initialize().expect("MPI initialises");
         let comm = grainflow::comm::mpi::MpiComm::new(&universe);
         match dim {
-            2 => run::<2>(&comm, grains, steps),
-            _ => run::<3>(&comm, grains, steps),
+            2 => run::<2>(&comm, grains, steps, grid),
+            _ => run::<3>(&comm, grains, steps, grid),
         }
         return;
     }
     LocalComm::run(ranks, |comm| match dim {
-        2 => run::<2>(&comm, grains, steps),
-        _ => run::<3>(&comm, grains, steps),
+        2 => run::<2>(&comm, grains, steps, grid),
+        _ => run::<3>(&comm, grains, steps, grid),
     });
 }
 
@@ -106,13 +114,25 @@ fn shared<const D: usize>(count: usize, steps: u64) {
     );
 }
 
-fn run<const D: usize>(comm: &impl Comm, count: usize, steps: u64) {
+fn run<const D: usize>(comm: &impl Comm, count: usize, steps: u64, grid: Option<&[usize]>) {
     let (domain, all, cfg) = setup::<D>(count);
     let size = domain.size;
-    let counts = RankSlabs::layer_counts(all.pos.iter().map(|x| x[D - 1]), size[D - 1], 1.0);
-    let slabs = RankSlabs::try_balanced(&counts, 1.0, comm.size()).expect("the box splits");
+    let grid = match grid {
+        Some(dims) => {
+            let dims: [usize; D] = dims.try_into().expect("one number per axis");
+            if dims.iter().product::<usize>() != comm.size() {
+                eprintln!("rank_dem: grid {dims:?} is not {} ranks", comm.size());
+                std::process::exit(2);
+            }
+            RankGrid::try_balanced(&all.pos, &size, 1.0, dims).expect("the box splits")
+        }
+        None => {
+            let counts = RankSlabs::layer_counts(all.pos.iter().map(|x| x[D - 1]), size[D - 1], 1.0);
+            RankGrid::from(RankSlabs::try_balanced(&counts, 1.0, comm.size()).expect("the box splits"))
+        }
+    };
     let built = Instant::now();
-    let mut dem = RankDem::try_new(comm, &all, slabs, cfg, &domain).expect("a rank's share");
+    let mut dem = RankDem::try_new(comm, &all, grid, cfg, &domain).expect("a rank's share");
     drop(all);
     let dt = 2.5e-4;
     let (mut contacts, mut max_ov) = (0, 0.0f64);

@@ -34,7 +34,7 @@ fn study<const D: usize>(mut built: scene::Built<D>, ranks: usize, steps: usize,
     let gas = built.sim.gas.as_ref().expect("a scene with gas (the ranks follow its blocks)");
     let (cell, blocks, layer) = (gas.grid().lattice(), gas.slabs(), gas.slabs().layer());
     let locator = Locator::new(gas.grid(), gas.config().wall_deposit);
-    let key = |g: &Grains<D>, i: usize| locator.halo_point(&g.pos[i], g.radius[i])[D - 1];
+    let key = |g: &Grains<D>, i: usize| locator.halo_point(&g.pos[i], g.radius[i]);
     println!(
         "{} grains, {} lattice blocks of {} nodes per layer, {ranks} ranks, {} exchanges",
         states[0].len(),
@@ -50,12 +50,13 @@ fn study<const D: usize>(mut built: scene::Built<D>, ranks: usize, steps: usize,
         // the blocks' runs balanced by their grains (a count per block, the same on every rank)
         let mut weights = vec![0u64; blocks.len()];
         for i in 0..states[0].len() {
-            let j = ((key(&states[0], i) / cell).max(0.0) as usize).min(gas.grid().cells()[D - 1] - 1);
+            let j = ((key(&states[0], i)[D - 1] / cell).max(0.0) as usize).min(gas.grid().cells()[D - 1] - 1);
             weights[blocks.block_of_layer(j)] += 1;
         }
         let team = RankTeam::try_balanced(&comm, &weights).expect("a block per rank");
         let slabs = team.slabs(blocks, cell, height);
         let rank = comm.rank();
+        let slabs = grainflow::comm::RankGrid::from(slabs);
         let mut local = Local::scatter(&states[0], &slabs, rank, &key);
         let mut x = Exchange::default();
         let (mut owned, mut ghosts, mut migrated, mut bytes) = (0usize, 0usize, 0usize, 0usize);
@@ -65,7 +66,7 @@ fn study<const D: usize>(mut built: scene::Built<D>, ranks: usize, steps: usize,
                 let k = g.id[i] as usize;
                 (g.pos[i], g.vel[i], g.accel[i]) = (state.pos[k], state.vel[k], state.accel[k]);
             }
-            let m = exchange::migrate(&comm, &slabs, &mut local, &key, &mut x).expect("migration");
+            let m = exchange::migrate(&comm, &slabs, &mut local, &key, &mut x, |_, _, _| {}).expect("migration");
             let gh = exchange::ghosts(&comm, &slabs, &mut local, reach.max(cell), &key, &mut x).expect("ghosts");
             owned += local.owned;
             ghosts += local.grains.len() - local.owned;

@@ -62,6 +62,11 @@ enum Command {
         /// `mpi` feature), the run is split over the MPI processes instead.
         #[arg(long, value_name = "K")]
         ranks: Option<usize>,
+        /// With --ranks or under mpirun: the ranks along each axis, AxB (2D) or AxBxC (3D),
+        /// their product the ranks, each axis cut at equal grain counts (the dry soft-sphere
+        /// step; the same files as slabs). Default: slabs, 1x…x1xK.
+        #[arg(long, value_name = "AxB[xC]")]
+        rank_grid: Option<String>,
     },
     /// Continue an interrupted or killed run from DIR/checkpoint.bin, to the end of the scene
     /// in DIR/scene.toml (which may differ from the checkpoint's only in run.duration).
@@ -134,20 +139,28 @@ fn main() -> ExitCode {
             let opts = RunOptions { out, force: false, progress: Some(std::io::stderr().is_terminal()) };
             run(spec, Path::new("."), opts, None)
         }
-        Some(Command::Run { scene: path, out, set, force, quiet, checkpoint_every, from, ranks }) => load(&path, &set)
-            .and_then(|spec| {
+        Some(Command::Run { scene: path, out, set, force, quiet, checkpoint_every, from, ranks, rank_grid }) => {
+            load(&path, &set).and_then(|spec| {
                 positive_time(checkpoint_every)?;
+                let grid = rank_grid.as_deref().map(ranks::rank_grid).transpose()?;
                 output::interrupt::install();
                 let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
                 let out = out.unwrap_or_else(|| PathBuf::from("out").join(&spec.name));
                 let opts = RunOptions { out, force, progress };
                 let launch = ranks::launch(ranks)?;
+                if let (Some(text), true) = (&rank_grid, from.is_some() || launch == ranks::Launch::OneProcess) {
+                    return Err(Failure::Input(format!(
+                        "--rank-grid = {text}: a grid of ranks is for a new run across ranks (give --ranks K, or run \
+                         under mpirun, and no --from)"
+                    )));
+                }
                 match (from, launch) {
                     (Some(dir), launch) => start_from(spec, base_dir(&path), opts, checkpoint_every, &dir, launch),
                     (None, ranks::Launch::OneProcess) => run(spec, base_dir(&path), opts, checkpoint_every),
-                    (None, launch) => ranks::run(spec, base_dir(&path), opts, checkpoint_every, launch),
+                    (None, launch) => ranks::run(spec, base_dir(&path), opts, (checkpoint_every, grid), launch),
                 }
-            }),
+            })
+        }
         Some(Command::Scenes { write, force }) => scenes(write.as_deref(), force),
         Some(Command::Resume { dir, quiet, checkpoint_every, ranks }) => {
             positive_time(checkpoint_every).and_then(|()| {
@@ -397,7 +410,7 @@ fn start_from(
         }
         return match launch {
             ranks::Launch::OneProcess => run(spec, base, opts, checkpoint_every),
-            launch => ranks::run(spec, base, opts, checkpoint_every, launch),
+            launch => ranks::run(spec, base, opts, (checkpoint_every, None), launch),
         };
     }
     if launch != ranks::Launch::OneProcess {
@@ -425,7 +438,7 @@ fn start_dim<const D: usize>(
 ) -> Result<(), Failure> {
     let mut built = scene::build::<D>(&spec, base).map_err(input)?;
     warn(&built.derived.warnings);
-    let ctl = output::RunControl { checkpoint_every, base_dir: base.to_path_buf() };
+    let ctl = output::RunControl { checkpoint_every, base_dir: base.to_path_buf(), rank_grid: None };
     let o = RunOptions { force: true, ..opts.clone() };
     let outcome = output::start::from_checkpoint(&mut built, loaded, &o, &ctl).map_err(|e| match e {
         output::resume::ResumeError::Run(e) => run_failure(e),
@@ -457,7 +470,7 @@ fn run_dim<const D: usize>(
     }
     let mut built = scene::build::<D>(&spec, base).map_err(input)?;
     warn(&built.derived.warnings);
-    let ctl = output::RunControl { checkpoint_every, base_dir: base.to_path_buf() };
+    let ctl = output::RunControl { checkpoint_every, base_dir: base.to_path_buf(), rank_grid: None };
     let outcome =
         output::run_controlled(&mut built, &RunOptions { force: true, ..opts.clone() }, &ctl).map_err(run_failure)?;
     report(&opts, &built.sim, &outcome)

@@ -94,7 +94,7 @@ fn checkpoint_of<const D: usize>(tag: &str, text: &str) -> (Vec<u8>, scene::Scen
     let spec = scene::parse(text, &[]).unwrap();
     let mut built = scene::build::<D>(&spec, &dir).unwrap();
     let opts = RunOptions { out: dir.join("run"), force: false, progress: None };
-    let ctl = RunControl { checkpoint_every: Some(0.02), base_dir: dir.clone() };
+    let ctl = RunControl { checkpoint_every: Some(0.02), base_dir: dir.clone(), rank_grid: None };
     let o = output::run_controlled(&mut built, &opts, &ctl).unwrap();
     assert_eq!(o.status, grainflow::output::RunStatus::Completed);
     let bytes = std::fs::read(dir.join("run").join(checkpoint::FILE)).unwrap();

@@ -79,7 +79,7 @@ fn pour_on_mpi_ranks() {
     let comm = MpiComm::new(&universe);
     // every rank computes the one-process reference itself (the same bits on each)
     let (states, height, range) = trajectory::<2>(POUR_2D, 0.01, 1.5);
-    let slabs = slabs(&states, height, comm.size());
+    let slabs = grainflow::comm::RankGrid::from(slabs(&states, height, comm.size()));
     let (migrated, ghost_bytes) = check_exchanges_on(&comm, &states, &slabs, range);
     println!("rank {} of {}: migrated {migrated:?}, ghost bytes {ghost_bytes}", comm.rank(), comm.size());
     assert!(ghost_bytes > 0, "every rank of a split pour has ghosts to send");
@@ -219,6 +219,47 @@ fn soft_sphere_on_2_ranks() {
 fn soft_sphere_on_3_ranks() {
     if !launched("soft_sphere_on_3_ranks", 3) {
         dem_on_mpi_ranks();
+    }
+}
+
+/// The soft-sphere step on a grid of MPI ranks (`dims2` for the pour, `dims3` for the bed;
+/// their products the processes): each against one rank, bit for bit.
+fn dem_on_mpi_grid(dims2: [usize; 2], dims3: [usize; 3]) {
+    use common::dem_ranks::{bed_3d, dem_case, dem_grid, dem_on_grid, dem_on_rank, pour_2d, state_bits};
+    use grainflow::comm::local::LocalComm;
+    let universe = mpi::initialize().expect("MPI initialises once");
+    let comm = MpiComm::new(&universe);
+    let case = dem_case::<2>(&pour_2d("hertz"));
+    let steps = (0.5 / case.dt).ceil() as u64;
+    let run = dem_on_grid(&comm, &case, steps, dem_grid(&case, dims2)).expect("the MPI ranks step");
+    let bed = dem_case::<3>(&bed_3d("linear"));
+    let bed_run = dem_on_grid(&comm, &bed, 60, dem_grid(&bed, dims3)).expect("the MPI ranks step the bed");
+    if comm.rank() == 0 {
+        let one = LocalComm::run(1, |c| dem_on_rank(&c, &case, steps).unwrap()).remove(0).unwrap();
+        let p = run.expect("rank 0 gathers the pour");
+        assert_eq!(p.stats, one.stats, "the pour's statistics, every step");
+        assert!(state_bits(&p.last) == state_bits(&one.last), "the pour's final state");
+        let one = LocalComm::run(1, |c| dem_on_rank(&c, &bed, 60).unwrap()).remove(0).unwrap();
+        let b = bed_run.expect("rank 0 gathers the bed");
+        assert_eq!(b.stats, one.stats, "the bed's statistics, every step");
+        assert!(state_bits(&b.last) == state_bits(&one.last), "the bed's final state");
+        println!("rank 0 of {}: the pour on {dims2:?} and the bed on {dims3:?} as on one rank", comm.size());
+    } else {
+        assert!(run.is_none() && bed_run.is_none());
+    }
+}
+
+#[test]
+fn soft_sphere_on_a_2_by_1_grid() {
+    if !launched("soft_sphere_on_a_2_by_1_grid", 2) {
+        dem_on_mpi_grid([2, 1], [1, 2, 1]);
+    }
+}
+
+#[test]
+fn soft_sphere_on_a_2_by_2_grid() {
+    if !launched("soft_sphere_on_a_2_by_2_grid", 4) {
+        dem_on_mpi_grid([2, 2], [2, 1, 2]);
     }
 }
 

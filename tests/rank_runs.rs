@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::{grainflow, tempdir};
+use common::{files, grainflow, summary, tempdir};
 
 /// The collision backends a rank run steps (`contact_dynamics`: the time of contact with
 /// resting contacts by contact dynamics; `sleeping`: and sleeping grains, as the shipped dense
@@ -42,32 +42,6 @@ fn pour() -> String {
 fn toc_with(line: &str) -> String {
     let b = "backend = \"time_of_contact\"";
     pour_with("time_of_contact").replace(b, &format!("{b}\n{line}"))
-}
-
-fn files(dir: &std::path::Path) -> Vec<(String, Vec<u8>)> {
-    let mut out = Vec::new();
-    for sub in ["", "vtk", "frames"] {
-        let d = dir.join(sub);
-        let mut names: Vec<_> =
-            std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().path()).filter(|p| p.is_file()).collect();
-        names.sort();
-        for p in names {
-            let name = p.strip_prefix(dir).unwrap().display().to_string();
-            if name != "summary.json" {
-                out.push((name, std::fs::read(&p).unwrap()));
-            }
-        }
-    }
-    out
-}
-
-fn summary(dir: &std::path::Path) -> serde_json::Value {
-    let mut v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    for volatile in ["wall_seconds", "ns_per_grain_step", "threads", "ranks", "rank_timing"] {
-        v[volatile] = serde_json::Value::Null;
-    }
-    v
 }
 
 #[test]

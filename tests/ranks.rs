@@ -10,9 +10,9 @@
 mod common;
 
 use common::ranks::{POUR_2D, check_exchanges_on, slabs, trajectory};
-use grainflow::comm::exchange::{self, Exchange, Local, centre_height};
+use grainflow::comm::exchange::{self, Exchange, Local, centre};
 use grainflow::comm::local::LocalComm;
-use grainflow::comm::{Comm, CommError, RankSlabs};
+use grainflow::comm::{Comm, CommError, RankGrid, RankSlabs};
 
 /// The exchanges along `states` on `ranks` ranks run as threads: each rank's traffic.
 fn check_exchanges<const D: usize>(
@@ -21,7 +21,7 @@ fn check_exchanges<const D: usize>(
     range: f64,
     ranks: usize,
 ) -> Vec<([usize; 2], usize)> {
-    let slabs = slabs(states, height, ranks);
+    let slabs = RankGrid::from(slabs(states, height, ranks));
     LocalComm::run(ranks, |comm| check_exchanges_on(&comm, states, &slabs, range))
 }
 
@@ -78,14 +78,15 @@ fn a_grain_that_jumps_a_slab_is_refused_on_every_rank() {
     let (states, height, range) = trajectory::<2>(POUR_2D, 0.01, 0.0);
     let slabs = RankSlabs::try_new(height, 1.0, 4).unwrap();
     assert_eq!(slabs.bounds(3), (12.0, 16.0));
+    let slabs = RankGrid::<2>::from(slabs);
     let errors = LocalComm::run(4, |comm| {
-        let mut local = Local::scatter(&states[0], &slabs, comm.rank(), &centre_height);
+        let mut local = Local::scatter(&states[0], &slabs, comm.rank(), &centre);
         let mut x = Exchange::default();
-        exchange::ghosts(&comm, &slabs, &mut local, range, &centre_height, &mut x).unwrap();
+        exchange::ghosts(&comm, &slabs, &mut local, range, &centre, &mut x).unwrap();
         if comm.rank() == 3 && local.owned > 0 {
             local.grains.pos[0][1] = 0.5; // from the top slab to the bottom one
         }
-        exchange::migrate(&comm, &slabs, &mut local, &centre_height, &mut x).unwrap_err()
+        exchange::migrate(&comm, &slabs, &mut local, &centre, &mut x, |_, _, _| {}).unwrap_err()
     });
     let texts: Vec<String> = errors.iter().map(ToString::to_string).collect();
     assert!(matches!(errors[3], CommError::TooFar { from: 3, to: 0, .. }), "{}", texts[3]);
@@ -95,10 +96,8 @@ fn a_grain_that_jumps_a_slab_is_refused_on_every_rank() {
     }
     // a range wider than a slab is refused by all, before any message
     let thin = LocalComm::run(4, |comm| {
-        let mut local = Local::scatter(&states[0], &slabs, comm.rank(), &centre_height);
-        exchange::ghosts(&comm, &slabs, &mut local, 5.0, &centre_height, &mut Exchange::default())
-            .unwrap_err()
-            .to_string()
+        let mut local = Local::scatter(&states[0], &slabs, comm.rank(), &centre);
+        exchange::ghosts(&comm, &slabs, &mut local, 5.0, &centre, &mut Exchange::default()).unwrap_err().to_string()
     });
     assert!(thin.iter().all(|t| t.contains("less than the interaction range 5")), "{thin:?}");
 }

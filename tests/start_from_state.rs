@@ -147,7 +147,7 @@ fn starting_from_a_checkpoint_is_resuming_it() {
         ["collisions.restitution", "gas.injection.0.rate"]
     );
     let mut started = grainflow::scene::build::<2>(&spec, Path::new(".")).unwrap();
-    let ctl = RunControl { checkpoint_every: None, base_dir: ".".into() };
+    let ctl = RunControl { checkpoint_every: None, base_dir: ".".into(), rank_grid: None };
     let o = start::from_checkpoint(&mut started, &checkpoint::read(&a).unwrap(), &into(&f), &ctl).unwrap();
     assert_eq!(o.status, RunStatus::Completed);
     let (rs, fs) = (&resumed.sim, &started.sim);

@@ -1,4 +1,4 @@
-//! A rank's grains, whichever collision backend steps them: where the slabs look for a grain
+//! A rank's grains, whichever collision backend steps them: where the boxes look for a grain
 //! ([`RankKey`]), the weights the lattice blocks are shared by, and what a grain step across
 //! ranks reports (its errors, its traffic, its times).
 
@@ -65,7 +65,7 @@ pub struct DemTimes {
     pub compute: f64,
 }
 
-/// Where the slabs look for a grain (`comm::exchange::Key`).
+/// Where the boxes look for a grain (`comm::exchange::Key`).
 #[derive(Clone, Copy, Debug)]
 pub enum RankKey<const D: usize> {
     /// Its centre's height: a dry run.
@@ -76,12 +76,19 @@ pub enum RankKey<const D: usize> {
 }
 
 impl<const D: usize> RankKey<D> {
-    /// The key height of grain slot `i`.
-    pub fn height(&self, g: &Grains<D>, i: usize) -> f64 {
+    /// The key point of grain slot `i` (`comm::exchange::Key`).
+    #[inline]
+    pub fn point(&self, g: &Grains<D>, i: usize) -> crate::space::Vector<D> {
         match self {
-            RankKey::Centre => g.pos[i][D - 1],
-            RankKey::Halo(l) => l.halo_point(&g.pos[i], g.radius[i])[D - 1],
+            RankKey::Centre => g.pos[i],
+            RankKey::Halo(l) => l.halo_point(&g.pos[i], g.radius[i]),
         }
+    }
+
+    /// The key height of grain slot `i`: its key point's vertical coordinate.
+    #[inline]
+    pub fn height(&self, g: &Grains<D>, i: usize) -> f64 {
+        self.point(g, i)[D - 1]
     }
 }
 

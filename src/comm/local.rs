@@ -5,7 +5,7 @@
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::sync::{Arc, Barrier, Mutex};
 
-use super::{Comm, CommError};
+use super::{Comm, CommError, Line};
 
 /// The slots the collectives meet in.
 struct Meeting {
@@ -38,10 +38,10 @@ fn link() -> (Out, In) {
 pub struct LocalComm {
     rank: usize,
     size: usize,
-    to_below: Option<Out>,
-    to_above: Option<Out>,
-    from_below: Option<In>,
-    from_above: Option<In>,
+    /// The link to each other rank (`None` for this one), for the shifts along any line.
+    to: Vec<Option<Out>>,
+    /// The link from each other rank.
+    from: Vec<Option<In>>,
     meeting: Arc<Meeting>,
 }
 
@@ -54,21 +54,22 @@ impl LocalComm {
             values: Mutex::new(vec![0.0; ranks]),
             parts: Mutex::new(vec![Vec::new(); ranks]),
         });
-        // face r sits between ranks r and r + 1: one channel each way
-        let (mut up_tx, mut up_rx): (Vec<_>, Vec<_>) =
-            (0..ranks - 1).map(|_| link()).map(|(t, r)| (Some(t), Some(r))).unzip();
-        let (mut down_tx, mut down_rx): (Vec<_>, Vec<_>) =
-            (0..ranks - 1).map(|_| link()).map(|(t, r)| (Some(t), Some(r))).unzip();
-        let comms: Vec<LocalComm> = (0..ranks)
-            .map(|r| LocalComm {
-                rank: r,
-                size: ranks,
-                to_above: (r + 1 < ranks).then(|| up_tx[r].take()).flatten(),
-                from_below: (r > 0).then(|| up_rx[r - 1].take()).flatten(),
-                to_below: (r > 0).then(|| down_tx[r - 1].take()).flatten(),
-                from_above: (r + 1 < ranks).then(|| down_rx[r].take()).flatten(),
-                meeting: Arc::clone(&meeting),
-            })
+        // one channel from every rank to every other (a shift along a line of a rank grid
+        // talks to the ranks a stride away)
+        let mut to: Vec<Vec<Option<Out>>> = (0..ranks).map(|_| (0..ranks).map(|_| None).collect()).collect();
+        let mut from: Vec<Vec<Option<In>>> = (0..ranks).map(|_| (0..ranks).map(|_| None).collect()).collect();
+        for a in 0..ranks {
+            for b in (0..ranks).filter(|&b| b != a) {
+                let (out, inp) = link();
+                to[a][b] = Some(out);
+                from[b][a] = Some(inp);
+            }
+        }
+        let comms: Vec<LocalComm> = to
+            .into_iter()
+            .zip(from)
+            .enumerate()
+            .map(|(r, (to, from))| LocalComm { rank: r, size: ranks, to, from, meeting: Arc::clone(&meeting) })
             .collect();
         std::thread::scope(|s| {
             let handles: Vec<_> = comms.into_iter().map(|c| s.spawn(|| f(c))).collect();
@@ -77,7 +78,7 @@ impl LocalComm {
     }
 }
 
-fn send(to: &Option<Out>, bytes: &[u8], peer: usize) -> Result<(), CommError> {
+fn send(to: Option<&Out>, bytes: &[u8], peer: usize) -> Result<(), CommError> {
     if let Some(out) = to {
         let mut v = out.spare.try_recv().unwrap_or_default();
         v.clear();
@@ -87,7 +88,7 @@ fn send(to: &Option<Out>, bytes: &[u8], peer: usize) -> Result<(), CommError> {
     Ok(())
 }
 
-fn recv(from: &Option<In>, into: &mut Vec<u8>, peer: usize) -> Result<(), CommError> {
+fn recv(from: Option<&In>, into: &mut Vec<u8>, peer: usize) -> Result<(), CommError> {
     into.clear();
     if let Some(inp) = from {
         let mut v = inp.data.recv().map_err(|_| CommError::Disconnected { peer })?;
@@ -105,17 +106,21 @@ impl Comm for LocalComm {
     fn size(&self) -> usize {
         self.size
     }
-    fn shift(
+    fn shift_along(
         &self,
+        line: Line,
         down: &[u8],
         up: &[u8],
         from_below: &mut Vec<u8>,
         from_above: &mut Vec<u8>,
     ) -> Result<(), CommError> {
-        send(&self.to_below, down, self.rank.wrapping_sub(1))?;
-        send(&self.to_above, up, self.rank + 1)?;
-        recv(&self.from_below, from_below, self.rank.wrapping_sub(1))?;
-        recv(&self.from_above, from_above, self.rank + 1)
+        let (below, above) = line.neighbours(self.rank);
+        let to = |p: Option<usize>| p.and_then(|p| self.to[p].as_ref());
+        let from = |p: Option<usize>| p.and_then(|p| self.from[p].as_ref());
+        send(to(below), down, below.unwrap_or(usize::MAX))?;
+        send(to(above), up, above.unwrap_or(usize::MAX))?;
+        recv(from(below), from_below, below.unwrap_or(usize::MAX))?;
+        recv(from(above), from_above, above.unwrap_or(usize::MAX))
     }
     fn max(&self, x: f64) -> Result<f64, CommError> {
         let m = &self.meeting;

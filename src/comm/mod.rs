@@ -22,8 +22,10 @@
 pub mod collider;
 #[cfg(feature = "soft-sphere")]
 pub mod dem;
+pub mod exact;
 pub mod exchange;
 pub mod grains;
+pub mod grid;
 pub mod local;
 #[cfg(feature = "mpi")]
 pub mod mpi;
@@ -33,6 +35,7 @@ pub mod team;
 #[cfg(feature = "time-of-contact")]
 pub mod toc;
 
+pub use grid::RankGrid;
 pub use slabs::RankSlabs;
 pub use team::RankTeam;
 
@@ -71,14 +74,16 @@ pub enum CommError {
         /// The rank whose slab holds it.
         to: usize,
     },
-    /// A slab is thinner than the interaction range: its ghosts would come from beyond the
-    /// face neighbours.
+    /// A slab (a box, along one axis) is thinner than the interaction range: its ghosts would
+    /// come from beyond the face neighbours.
     #[error(
-        "ranks: the slab of rank {rank} is {thickness} thick, less than the interaction range {range} (fewer ranks)"
+        "ranks: the slab of rank {rank} along axis {axis} is {thickness} thick, less than the interaction range {range} (fewer ranks)"
     )]
     SlabTooThin {
-        /// The rank of the thinnest slab.
+        /// The place of the thinnest slab on its axis (its rank, on slabs).
         rank: usize,
+        /// The axis (the vertical, `D − 1`, on slabs).
+        axis: usize,
         /// Its thickness.
         thickness: f64,
         /// The interaction range.
@@ -116,9 +121,24 @@ pub trait Comm {
     fn size(&self) -> usize;
     /// Send `down` to rank − 1 and `up` to rank + 1 (nothing where there is no neighbour);
     /// receive into `from_below` what rank − 1 sent up and into `from_above` what rank + 1 sent
-    /// down (cleared first; left empty where there is no neighbour).
+    /// down (cleared first; left empty where there is no neighbour): [`Self::shift_along`]
+    /// the line of all ranks.
     fn shift(
         &self,
+        down: &[u8],
+        up: &[u8],
+        from_below: &mut Vec<u8>,
+        from_above: &mut Vec<u8>,
+    ) -> Result<(), CommError> {
+        self.shift_along(Line::all(self.rank(), self.size()), down, up, from_below, from_above)
+    }
+    /// [`Self::shift`] along one line of ranks (an axis of a rank grid, [`grid::RankGrid::line`]):
+    /// `down` to the neighbour `line.stride` ranks below, if `line.coord > 0`, `up` to the one
+    /// `line.stride` above, if `line.coord + 1 < line.len`. Every rank of the run shifts along
+    /// the same axis at once.
+    fn shift_along(
+        &self,
+        line: Line,
         down: &[u8],
         up: &[u8],
         from_below: &mut Vec<u8>,
@@ -162,6 +182,30 @@ pub trait Comm {
         let (mut out, mut ends) = (Vec::new(), Vec::new());
         self.all_gather_into(bytes, &mut out, &mut ends)?;
         Ok(parts(&out, &ends).map(<[u8]>::to_vec).collect())
+    }
+}
+
+/// A rank's place on one line of ranks: the ranks `rank − coord·stride, …, rank + (len − 1 −
+/// coord)·stride` along one axis of a rank grid, this one the `coord`-th.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Line {
+    /// Ranks between two neighbours on the line.
+    pub stride: usize,
+    /// This rank's place on it, `0..len`.
+    pub coord: usize,
+    /// Ranks on it.
+    pub len: usize,
+}
+
+impl Line {
+    /// All `size` ranks in rank order, `rank` the `rank`-th.
+    pub fn all(rank: usize, size: usize) -> Self {
+        Self { stride: 1, coord: rank, len: size }
+    }
+
+    /// The neighbours below and above (`None` at the ends), given this rank.
+    pub fn neighbours(&self, rank: usize) -> (Option<usize>, Option<usize>) {
+        ((self.coord > 0).then(|| rank - self.stride), (self.coord + 1 < self.len).then(|| rank + self.stride))
     }
 }
 
@@ -216,7 +260,14 @@ impl Comm for Single {
     fn size(&self) -> usize {
         1
     }
-    fn shift(&self, _: &[u8], _: &[u8], from_below: &mut Vec<u8>, from_above: &mut Vec<u8>) -> Result<(), CommError> {
+    fn shift_along(
+        &self,
+        _: Line,
+        _: &[u8],
+        _: &[u8],
+        from_below: &mut Vec<u8>,
+        from_above: &mut Vec<u8>,
+    ) -> Result<(), CommError> {
         from_below.clear();
         from_above.clear();
         Ok(())

@@ -1,13 +1,13 @@
 //! One rank per MPI process (`mpirun -n K`), on rsmpi (feature `mpi`).
 //!
-//! The neighbour shift pairs the ranks across each face in two rounds (faces `2k | 2k+1`, then
-//! `2k+1 | 2k+2`); in each pair the lower rank sends first and the upper receives first, so that
+//! The neighbour shift along a line of ranks pairs the ranks across each face in two rounds
+//! (faces `2k | 2k+1`, then `2k+1 | 2k+2` of the line); in each pair the lower rank sends first and the upper receives first, so that
 //! blocking sends of any size cannot deadlock.
 
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 
-use super::{Comm, CommError};
+use super::{Comm, CommError, Line};
 
 /// The world communicator of an initialised MPI [`mpi::environment::Universe`].
 pub struct MpiComm {
@@ -52,22 +52,23 @@ impl Comm for MpiComm {
     fn size(&self) -> usize {
         self.world.size() as usize
     }
-    fn shift(
+    fn shift_along(
         &self,
+        line: Line,
         down: &[u8],
         up: &[u8],
         from_below: &mut Vec<u8>,
         from_above: &mut Vec<u8>,
     ) -> Result<(), CommError> {
-        let (r, k) = (self.rank(), self.size());
+        let (r, c) = (self.rank(), line.coord);
         from_below.clear();
         from_above.clear();
         for round in 0..2 {
-            // this round's face above r (if r is the lower rank of a pair) or below (upper rank)
-            if r % 2 == round && r + 1 < k {
-                self.pair(r + 1, up, from_above, true);
-            } else if r % 2 != round && r > 0 {
-                self.pair(r - 1, down, from_below, false);
+            // this round's face above c (if c is the lower rank of a pair) or below (upper rank)
+            if c % 2 == round && c + 1 < line.len {
+                self.pair(r + line.stride, up, from_above, true);
+            } else if c % 2 != round && c > 0 {
+                self.pair(r - line.stride, down, from_below, false);
             }
         }
         Ok(())

@@ -1,4 +1,5 @@
-//! The rank slabs: the vertical axis cut at lattice cell faces, one slab per rank.
+//! The rank slabs: the vertical axis cut at lattice cell faces, one slab per rank (and any
+//! axis of a [`super::RankGrid`], cut the same way).
 
 use super::CommError;
 
@@ -40,6 +41,11 @@ impl RankSlabs {
     pub fn from_planes(planes: Vec<f64>) -> Self {
         debug_assert!(planes.len() >= 2 && planes.windows(2).all(|w| w[0] < w[1]));
         Self { planes }
+    }
+
+    /// One piece holding every height: an axis the ranks do not cut ([`super::RankGrid`]).
+    pub fn whole() -> Self {
+        Self { planes: vec![f64::NEG_INFINITY, f64::INFINITY] }
     }
 
     /// Grains per cell layer of spacing `cell` in a box of height `height`, from heights `z`.

@@ -18,7 +18,7 @@
 
 use super::exchange::{self, Exchange, Local};
 use super::grains::{DemTimes, DemTraffic, RankError, RankKey};
-use super::{Comm, CommError, RankSlabs, agree, get_f64s, put_f64s};
+use super::{Comm, CommError, RankGrid, RankSlabs, agree, get_f64s, put_f64s};
 use crate::collide::time_of_contact::ranked::{ContactRecordError, Faces, KEYED_LEN, RankSweeps, SLEEP_LEN};
 use crate::collide::time_of_contact::{flight, fly_first};
 use crate::collide::{CollisionError, RestingConfig, SleepConfig, StepStats};
@@ -106,7 +106,8 @@ fn ghost_reach<const D: usize>(key: &RankKey<D>, d: f64, r_max: f64, height: f64
 #[derive(Clone, Debug)]
 pub struct RankToc<const D: usize> {
     local: Local<D>,
-    slabs: RankSlabs,
+    /// The ranks' slabs, as the grid the exchanges take (the sweeps run on slabs only).
+    grid: RankGrid<D>,
     sweeps: RankSweeps<D>,
     x: Exchange<D>,
     /// Message buffers: down, up, from below, from above.
@@ -184,10 +185,11 @@ impl<const D: usize> RankToc<D> {
         let end = if rank + 1 == comm.size() { planes.len() as u32 + 1 } else { slab_of(hi) };
         let sweeps = RankSweeps::new(cfg.restitution, cfg.skin, planes, first..end, cfg.resting, cfg.sleep);
         let range = ghost_reach(&key, touch.max(2.0 * r_max + cfg.skin), r_max, height).max(min_range);
-        let local = Local::scatter(all, &slabs, rank, &|g: &Grains<D>, i: usize| key.height(g, i));
+        let grid = RankGrid::from(slabs);
+        let local = Local::scatter(all, &grid, rank, &|g: &Grains<D>, i: usize| key.point(g, i));
         Ok(Self {
             local,
-            slabs,
+            grid,
             sweeps,
             x: Exchange::default(),
             bufs: Default::default(),
@@ -311,7 +313,7 @@ impl<const D: usize> RankToc<D> {
         // [lo − layers cell, hi + (layers − 1) cell)
         let cell = gas.grid().lattice();
         let reach = self.drag_layers(cell) as f64 * cell;
-        let (lo, hi) = self.slabs.bounds(self.rank);
+        let (lo, hi) = self.grid.vertical().bounds(self.rank);
         let (from, to) = (lo - reach, hi + reach - cell);
         let g = &self.local.grains;
         self.ghosts_fly = (self.local.owned..g.len()).all(|i| (from..to).contains(&self.key.height(g, i)));
@@ -345,7 +347,7 @@ impl<const D: usize> RankToc<D> {
     /// Some owned grain's key is outside this rank's slab.
     fn left_slab(&self, rank: usize) -> bool {
         let g = &self.local.grains;
-        (0..self.local.owned).any(|i| self.slabs.owner(self.key.height(g, i)) != rank)
+        (0..self.local.owned).any(|i| self.grid.vertical().owner(self.key.height(g, i)) != rank)
     }
 
     /// One step `dt` (step number `step`): the flight, the vote and a build or a refresh, the
@@ -527,9 +529,9 @@ impl<const D: usize> RankToc<D> {
     fn exchange(&mut self, comm: &impl Comm, build: Option<&Domain<D>>) -> Result<(), RankError> {
         self.sweeps.carry_state(&self.local.grains);
         let key = self.key;
-        let key = |g: &Grains<D>, i: usize| key.height(g, i);
-        let moved = exchange::migrate(comm, &self.slabs, &mut self.local, &key, &mut self.x)?;
-        let ghosts = exchange::ghosts(comm, &self.slabs, &mut self.local, self.range, &key, &mut self.x)?;
+        let key = |g: &Grains<D>, i: usize| key.point(g, i);
+        let moved = exchange::migrate(comm, &self.grid, &mut self.local, &key, &mut self.x, |_, _, _| {})?;
+        let ghosts = exchange::ghosts(comm, &self.grid, &mut self.local, self.range, &key, &mut self.x)?;
         let t = Instant::now();
         let owned = self.local.owned;
         let [below, above] = self.x.ghost_counts();

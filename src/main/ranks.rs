@@ -67,18 +67,29 @@ pub fn launch(ranks: Option<usize>) -> Result<Launch, Failure> {
     }
 }
 
+/// The ranks along each axis of a `--rank-grid` text (`AxB` or `AxBxC`), or the message naming
+/// the value and what is allowed.
+pub fn rank_grid(text: &str) -> Result<Vec<usize>, Failure> {
+    grainflow::comm::grid::parse_dims(text).ok_or_else(|| {
+        Failure::Input(format!(
+            "--rank-grid = {text}: give the ranks along each axis as AxB (2D) or AxBxC (3D), each a whole number of \
+             at least 1"
+        ))
+    })
+}
+
 /// Run `spec` across the ranks of `launch` (checkpoints every `checkpoint_every`, or at the
 /// scene's cadence).
 pub fn run(
     spec: SceneSpec,
     base: &Path,
     opts: RunOptions,
-    checkpoint_every: Option<f64>,
+    (checkpoint_every, rank_grid): (Option<f64>, Option<Vec<usize>>),
     launch: Launch,
 ) -> Result<(), Failure> {
     scene::validate(&spec).map_err(input)?;
     output::state::precheck(&spec, base).map_err(input)?;
-    let ctl = RunControl { checkpoint_every, base_dir: base.to_path_buf() };
+    let ctl = RunControl { checkpoint_every, base_dir: base.to_path_buf(), rank_grid };
     match spec.dim {
         2 => run_dim::<2>(spec, opts, ctl, launch),
         _ => run_dim::<3>(spec, opts, ctl, launch),

@@ -33,7 +33,7 @@ use crate::comm::dem::RankDem;
 use crate::comm::grains::{RankError, RankKey, block_weights};
 #[cfg(feature = "time-of-contact")]
 use crate::comm::toc::{RankToc, TocRankConfig, unit_planes};
-use crate::comm::{Comm, CommError, RankSlabs, RankTeam, agree};
+use crate::comm::{Comm, CommError, RankGrid, RankSlabs, RankTeam, agree};
 use crate::domain::Domain;
 use crate::gas::halo::Locator;
 use crate::gas::{Gas, GasConfig, SolverConfig};
@@ -210,17 +210,56 @@ fn stopped(e: RankError) -> Result<String, RunError> {
     }
 }
 
+/// The ranks along each axis of `grid` (`--rank-grid`), or why it is not a grid of `ranks`
+/// ranks in `D` dimensions.
+fn grid_dims<const D: usize>(grid: &[usize], ranks: usize) -> Result<[usize; D], RunError> {
+    let text = grid.iter().map(ToString::to_string).collect::<Vec<_>>().join("x");
+    let dims: [usize; D] = grid.try_into().map_err(|_| {
+        RunError::NotAcrossRanks(format!(
+            "--rank-grid = {text}: a {D}D scene takes {D} numbers, the ranks along each axis"
+        ))
+    })?;
+    if dims.iter().product::<usize>() != ranks {
+        return Err(RunError::NotAcrossRanks(format!(
+            "--rank-grid = {text}: its product must be the number of ranks, {ranks}"
+        )));
+    }
+    Ok(dims)
+}
+
 /// This rank's share of the grains and, with the gas, of the lattice: dry, slabs of equal
 /// grain counts; with the gas, the lattice's blocks shared by their grains and the grains
 /// owned by the rank whose blocks hold their halo cell (eq. 13), the ghosts reaching a lattice
 /// cell and a skin beyond the faces. The time of contact sweeps over slabs that are the units
 /// the ranks own runs of: the blocks with the gas, dry layers of whole lengths at least a
 /// contact's reach thick.
+///
+/// With `grid` (`--rank-grid`, the ranks along each axis), a dry soft-sphere run's boxes are
+/// cut along every axis ([`RankGrid::try_balanced`]); the gas and the time-of-contact sweeps
+/// take slabs only (a grid cut along the vertical alone).
 fn decompose<'c, C: Comm, const D: usize>(
     comm: &'c C,
     sim: &crate::sim::Simulation<D>,
     backend: RankBackend,
+    grid: Option<&[usize]>,
 ) -> Result<(RankCollider<D>, Option<RankTeams<'c, C>>), RunError> {
+    let dims = match grid {
+        None => None,
+        Some(g) => Some(grid_dims::<D>(g, comm.size())?),
+    };
+    let across = dims.is_some_and(|d: [usize; D]| d[..D - 1].iter().any(|&n| n > 1));
+    #[cfg(feature = "soft-sphere")]
+    let soft = matches!(backend, RankBackend::SoftSphere(_));
+    #[cfg(not(feature = "soft-sphere"))]
+    let soft = false;
+    if across && (sim.gas.is_some() || !soft) {
+        let text = grid.map(|g| g.iter().map(ToString::to_string).collect::<Vec<_>>().join("x")).unwrap_or_default();
+        return Err(RunError::NotAcrossRanks(format!(
+            "--rank-grid = {text}: boxes cut across the horizontal run the dry soft-sphere step only (the gas and the \
+             time-of-contact sweeps run on slabs: cut the vertical alone, 1x…x{k}, or leave --rank-grid out)",
+            k = comm.size()
+        )));
+    }
     #[cfg(feature = "soft-sphere")]
     let not_across = |e: RankError| match e {
         RankError::Comm(e) => RunError::Comm(e),
@@ -238,16 +277,27 @@ fn decompose<'c, C: Comm, const D: usize>(
                 (2.0 * sim.grains.max_radius() * margin * (1.0 + 1e-9)).ceil().max(1.0)
             }
         };
-        let counts = RankSlabs::layer_counts(sim.grains.pos.iter().map(|x| x[D - 1]), height, unit);
-        let slabs = RankSlabs::try_balanced(&counts, unit, comm.size())?;
+        let grid = match dims {
+            Some(d) => RankGrid::try_balanced(&sim.grains.pos, &sim.domain.size, unit, d),
+            None => {
+                let counts = RankSlabs::layer_counts(sim.grains.pos.iter().map(|x| x[D - 1]), height, unit);
+                RankSlabs::try_balanced(&counts, unit, comm.size()).map(RankGrid::from)
+            }
+        };
+        // too many ranks for the box is bad input, named by the option that asked for them
+        let grid = grid.map_err(|e| match e {
+            CommError::TooManyRanks { .. } => RunError::NotAcrossRanks(format!("--ranks = {}: {e}", comm.size())),
+            e => e.into(),
+        })?;
         return Ok((
             match backend {
                 #[cfg(feature = "soft-sphere")]
                 RankBackend::SoftSphere(cfg) => RankCollider::SoftSphere(Box::new(
-                    RankDem::try_new(comm, &sim.grains, slabs, cfg, &sim.domain).map_err(not_across)?,
+                    RankDem::try_new(comm, &sim.grains, grid, cfg, &sim.domain).map_err(not_across)?,
                 )),
                 #[cfg(feature = "time-of-contact")]
                 RankBackend::TimeOfContact(cfg) => {
+                    let slabs = grid.vertical().clone();
                     let planes = unit_planes(height, unit);
                     let mut toc =
                         RankToc::try_new(comm, &sim.grains, slabs, &planes, cfg, &sim.domain, RankKey::Centre, 0.0)
@@ -329,7 +379,7 @@ pub fn run_ranked<const D: usize>(
 ) -> Result<RunOutcome, RunError> {
     let cfg = rank_contacts(built)?;
     let rank = comm.rank();
-    let (dem, team) = decompose(comm, &built.sim, cfg)?;
+    let (dem, team) = decompose(comm, &built.sim, cfg, ctl.rank_grid.as_deref())?;
     // rank 0 claims the directory and writes the headers; every rank learns whether it could
     let opened = (rank == 0).then(|| open_outputs(built, opts, ctl));
     if agree(comm, matches!(opened, Some(Err(_))))? {

@@ -158,7 +158,7 @@ pub fn resume<const D: usize>(
         Reopened::Ready(files) => *files,
         Reopened::AlreadyComplete { t_end, steps } => return Ok((built, Resumed::AlreadyComplete { t_end, steps })),
     };
-    let ctl = RunControl { checkpoint_every: None, base_dir: base };
+    let ctl = RunControl { checkpoint_every: None, base_dir: base, rank_grid: None };
     let outcome = crate::decomp::exec::install(|| drive(&mut built, opts, &ctl, w, book))?;
     Ok((built, Resumed::Ran(outcome)))
 }

@@ -4,7 +4,7 @@
 
 use grainflow::collide::{Collider, SoftSphereConfig};
 use grainflow::comm::dem::{DemTraffic, RankDem, RankDemError};
-use grainflow::comm::{Comm, RankSlabs};
+use grainflow::comm::{Comm, RankGrid, RankSlabs};
 use grainflow::domain::Domain;
 use grainflow::grains::Grains;
 
@@ -50,8 +50,23 @@ pub fn dem_on_rank<const D: usize>(
     case: &DemCase<D>,
     steps: u64,
 ) -> Result<Option<DemRun<D>>, RankDemError> {
-    let slabs = dem_slabs(case, comm.size());
-    let mut dem = RankDem::try_new(comm, &case.all, slabs, case.cfg, &case.domain)?;
+    dem_on_grid(comm, case, steps, RankGrid::from(dem_slabs(case, comm.size())))
+}
+
+/// The rank grid of `dims[a]` ranks along each axis `a` over `case`, each axis cut at about
+/// equal grain counts on cells of 1 l.
+pub fn dem_grid<const D: usize>(case: &DemCase<D>, dims: [usize; D]) -> RankGrid<D> {
+    RankGrid::try_balanced(&case.all.pos, &case.domain.size, 1.0, dims).expect("the box splits")
+}
+
+/// [`dem_on_rank`] on the boxes of `grid`.
+pub fn dem_on_grid<const D: usize>(
+    comm: &impl Comm,
+    case: &DemCase<D>,
+    steps: u64,
+    grid: RankGrid<D>,
+) -> Result<Option<DemRun<D>>, RankDemError> {
+    let mut dem = RankDem::try_new(comm, &case.all, grid, case.cfg, &case.domain)?;
     let mut stats = Vec::new();
     for step in 0..steps {
         let s = dem.step(comm, &case.domain, case.gravity, case.dt, step)?;

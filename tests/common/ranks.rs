@@ -2,8 +2,8 @@
 //! `tests/mpi_ranks.rs` (ranks as MPI processes).
 #![allow(dead_code)]
 
-use grainflow::comm::exchange::{self, Exchange, Local, centre_height};
-use grainflow::comm::{Comm, RankSlabs};
+use grainflow::comm::exchange::{self, Exchange, Local, centre};
+use grainflow::comm::{Comm, RankGrid, RankSlabs};
 use grainflow::grains::{Grains, PermuteWork};
 
 /// The states of a run every `every` τ for `duration` τ, each sorted by id.
@@ -41,18 +41,26 @@ pub fn slabs<const D: usize>(states: &[Grains<D>], height: f64, ranks: usize) ->
     RankSlabs::try_balanced(&counts, 1.0, ranks).expect("the box splits")
 }
 
-/// Run the exchanges along `states` as rank `comm.rank()` and check every invariant; returns
-/// the grains this rank sent by migration (down, up) and the bytes of its ghosts, all steps.
+/// The rank grid of `states[0]`: `dims[a]` ranks along each axis `a` of a box of `size`, each
+/// axis cut at about equal grain counts on cells of 1 l.
+pub fn grid<const D: usize>(states: &[Grains<D>], size: &grainflow::space::Vector<D>, dims: [usize; D]) -> RankGrid<D> {
+    RankGrid::try_balanced(&states[0].pos, size, 1.0, dims).expect("the box splits")
+}
+
+/// Run the exchanges along `states` as rank `comm.rank()` of the boxes of `grid` (slabs, or a
+/// grid cut along several axes) and check every invariant; returns the grains this rank sent
+/// by migration (down, up) and the bytes of its ghosts, all steps.
 pub fn check_exchanges_on<const D: usize>(
     comm: &impl Comm,
     states: &[Grains<D>],
-    slabs: &RankSlabs,
+    grid: &RankGrid<D>,
     range: f64,
 ) -> ([usize; 2], usize) {
     {
         let (ranks, rank) = (comm.size(), comm.rank());
-        let (lo, hi) = slabs.bounds(rank);
-        let mut local = Local::scatter(&states[0], slabs, rank, &centre_height);
+        let bounds: Vec<(f64, f64)> = (0..D).map(|a| grid.bounds(rank, a)).collect();
+        let (lo, hi) = bounds[D - 1];
+        let mut local = Local::scatter(&states[0], grid, rank, &centre);
         let mut x = Exchange::default();
         let (mut migrated, mut ghost_bytes) = ([0, 0], 0);
         for (step, state) in states.iter().enumerate() {
@@ -64,16 +72,17 @@ pub fn check_exchanges_on<const D: usize>(
                     (g.pos[i], g.vel[i], g.accel[i]) = (state.pos[k], state.vel[k], state.accel[k]);
                     g.collisions[i] = state.collisions[k];
                 }
-                let t = exchange::migrate(comm, slabs, &mut local, &centre_height, &mut x).expect("migration");
+                let t = exchange::migrate(comm, grid, &mut local, &centre, &mut x, |_, _, _| {}).expect("migration");
                 migrated[0] += t.grains[0];
                 migrated[1] += t.grains[1];
             }
-            let t = exchange::ghosts(comm, slabs, &mut local, range, &centre_height, &mut x).expect("ghosts");
+            let t = exchange::ghosts(comm, grid, &mut local, range, &centre, &mut x).expect("ghosts");
             ghost_bytes += t.bytes[0] + t.bytes[1];
             let g = &local.grains;
             let z = |k: usize| state.pos[k][D - 1];
-            // owned: exactly the slab's grains, ascending id, the run's bits
-            let mine: Vec<u32> = (0..state.len()).filter(|&k| slabs.owner(z(k)) == rank).map(|k| k as u32).collect();
+            let owner = |k: usize| grid.owner(&state.pos[k]);
+            // owned: exactly the box's grains, ascending id, the run's bits
+            let mine: Vec<u32> = (0..state.len()).filter(|&k| owner(k) == rank).map(|k| k as u32).collect();
             assert_eq!(&g.id[..local.owned], &mine[..], "rank {rank} of {ranks}, step {step}: owned set");
             for i in 0..local.owned {
                 assert_eq!(
@@ -83,17 +92,32 @@ pub fn check_exchanges_on<const D: usize>(
                     g.id[i]
                 );
             }
-            // ghosts: exactly the others' grains within range of the slab, below then above
-            let below: Vec<u32> = (0..state.len())
-                .filter(|&k| slabs.owner(z(k)) + 1 == rank && z(k) >= lo - range)
-                .map(|k| k as u32)
-                .collect();
-            let above: Vec<u32> = (0..state.len())
-                .filter(|&k| slabs.owner(z(k)) == rank + 1 && z(k) < hi + range)
-                .map(|k| k as u32)
-                .collect();
-            let ghosts: Vec<u32> = below.iter().chain(&above).copied().collect();
-            assert_eq!(&g.id[local.owned..], &ghosts[..], "rank {rank} of {ranks}, step {step}: ghosts");
+            // ghosts: exactly the others' grains within range of the box along each cut axis
+            // (the corners' too); on slabs those below, then those above, each ascending in id
+            let near = |k: usize| {
+                (0..D).all(|a| {
+                    grid.dims()[a] == 1
+                        || (state.pos[k][a] >= bounds[a].0 - range && state.pos[k][a] < bounds[a].1 + range)
+                })
+            };
+            if grid.is_slabs() {
+                let below: Vec<u32> = (0..state.len())
+                    .filter(|&k| owner(k) + 1 == rank && z(k) >= lo - range)
+                    .map(|k| k as u32)
+                    .collect();
+                let above: Vec<u32> =
+                    (0..state.len()).filter(|&k| owner(k) == rank + 1 && z(k) < hi + range).map(|k| k as u32).collect();
+                let ghosts: Vec<u32> = below.iter().chain(&above).copied().collect();
+                assert_eq!(&g.id[local.owned..], &ghosts[..], "rank {rank} of {ranks}, step {step}: ghosts");
+            }
+            let ghosts: Vec<u32> =
+                (0..state.len()).filter(|&k| owner(k) != rank && near(k)).map(|k| k as u32).collect();
+            let mut held = g.id[local.owned..].to_vec();
+            held.sort_unstable();
+            assert_eq!(
+                held, ghosts,
+                "rank {rank} of {ranks}, step {step}: the ghosts are the box's neighbours, once each"
+            );
             for i in local.owned..g.len() {
                 assert_eq!(
                     bits(g, i),
@@ -275,10 +299,10 @@ fn gas_ranks<'c, const D: usize, C: Comm>(
     let cell = gas.grid().lattice();
     let slabs = team.slabs(gas.slabs(), cell, height);
     let locator = grainflow::gas::halo::Locator::new(gas.grid(), gas.config().wall_deposit);
-    let halo_height = |g: &Grains<D>, i: usize| locator.halo_point(&g.pos[i], g.radius[i])[D - 1];
-    let mut local = Local::scatter(&built.sim.grains, &slabs, comm.rank(), &halo_height);
-    exchange::ghosts(comm, &slabs, &mut local, reach.max(cell), &halo_height, &mut Exchange::default())
-        .expect("ghosts");
+    let halo = |g: &Grains<D>, i: usize| locator.halo_point(&g.pos[i], g.radius[i]);
+    let slabs = RankGrid::from(slabs);
+    let mut local = Local::scatter(&built.sim.grains, &slabs, comm.rank(), &halo);
+    exchange::ghosts(comm, &slabs, &mut local, reach.max(cell), &halo, &mut Exchange::default()).expect("ghosts");
     (team, local)
 }
 

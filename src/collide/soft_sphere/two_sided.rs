@@ -27,6 +27,7 @@
 use super::law::{Hertz, Linear};
 use super::{ContactLaw, SoftSphere, SoftSphereConfig, SoftSphereConfigError, damping_of, substeps_of};
 use crate::collide::CollisionError;
+use crate::comm::exact::ExactSum;
 use crate::domain::Domain;
 use crate::grains::Grains;
 use crate::neighbors::CellList;
@@ -101,6 +102,9 @@ pub struct TwoSided<const D: usize> {
     /// The sub-step the dashpot prefactors are for (NaN: none yet).
     h: f64,
     built: bool,
+    /// The floor's impulse on the owned grains, `−F_z h` of each floor contact of each pass,
+    /// summed exactly (the grains' split among the ranks must not show in its bits).
+    floor: ExactSum,
     /// Rows of the owned grains (slot order, which is ascending id), each ascending in id.
     start: Vec<u32>,
     nbr: Vec<u32>,
@@ -161,6 +165,7 @@ impl<const D: usize> TwoSided<D> {
             max_radius,
             h: f64::NAN,
             built: false,
+            floor: ExactSum::new(),
             start: vec![0],
             nbr: Vec::new(),
             touch: Vec::new(),
@@ -191,6 +196,12 @@ impl<const D: usize> TwoSided<D> {
     /// The reach of a row: `2 r_max + skin`, the range the ghosts must cover.
     pub fn range(&self) -> f64 {
         2.0 * self.max_radius + self.base.cfg.skin
+    }
+
+    /// The floor's impulse on the owned grains over the passes since it was last cleared: each
+    /// floor contact's `−F_z h`, summed exactly (`docs/model.md` §16, "Boxes").
+    pub fn floor_impulse(&mut self) -> &mut ExactSum {
+        &mut self.floor
     }
 
     /// Whether the rows have been built (the first step builds them).

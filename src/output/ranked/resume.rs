@@ -42,7 +42,7 @@ pub fn resume_ranked<const D: usize>(
     let (mut built, mut restored, base) = rebuilt?;
     let records = restored.records.take().unwrap_or_default();
     let cfg = rank_contacts(&built)?;
-    let (mut dem, team) = decompose(comm, &built.sim, cfg)?;
+    let (mut dem, team) = decompose(comm, &built.sim, cfg, None)?;
     let grains = built.sim.grains.len();
     dem.resume_from(records, grains).map_err(|e| match e {
         #[cfg(feature = "time-of-contact")]
@@ -74,7 +74,7 @@ pub fn resume_ranked<const D: usize>(
         Some(Ok(Reopened::Ready(files))) => Some(*files),
         _ => None,
     };
-    let ctl = RunControl { checkpoint_every: None, base_dir: base };
+    let ctl = RunControl { checkpoint_every: None, base_dir: base, rank_grid: None };
     let outcome = drive_ranked(comm, &mut built, opts, &ctl, (dem, team), files, every)?;
     Ok((built, Resumed::Ran(outcome)))
 }
