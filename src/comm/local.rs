@@ -1,17 +1,59 @@
 //! Ranks as threads of one process: the [`Comm`] of tests and studies that need no MPI
 //! library. Each rank runs the same closure on its own thread; neighbours talk through
-//! channels, collectives meet at a barrier.
+//! channels, collectives meet at a barrier. A rank that stops (returns, fails or panics) leaves
+//! the barrier: the others' next collective fails with [`CommError::Disconnected`] instead of
+//! waiting for it forever.
 
 use std::sync::mpsc::{Receiver, Sender, channel};
-use std::sync::{Arc, Barrier, Mutex};
+use std::sync::{Arc, Condvar, Mutex, PoisonError};
 
 use super::{Comm, CommError, Line};
 
 /// The slots the collectives meet in.
 struct Meeting {
-    barrier: Barrier,
+    gate: Mutex<Gate>,
+    turn: Condvar,
     values: Mutex<Vec<f64>>,
     parts: Mutex<Vec<Vec<u8>>>,
+}
+
+/// The barrier's state: ranks arrived at this round, the round, the first rank that left.
+struct Gate {
+    arrived: usize,
+    round: u64,
+    gone: Option<usize>,
+}
+
+impl Meeting {
+    /// Wait until all `ranks` ranks have arrived; `Err` if one has left the run before.
+    fn wait(&self, ranks: usize) -> Result<(), CommError> {
+        let mut g = self.gate.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(peer) = g.gone {
+            return Err(CommError::Disconnected { peer });
+        }
+        let round = g.round;
+        g.arrived += 1;
+        if g.arrived == ranks {
+            g.arrived = 0;
+            g.round += 1;
+            self.turn.notify_all();
+            return Ok(());
+        }
+        while g.round == round && g.gone.is_none() {
+            g = self.turn.wait(g).unwrap_or_else(PoisonError::into_inner);
+        }
+        match g.gone {
+            Some(peer) if g.round == round => Err(CommError::Disconnected { peer }),
+            _ => Ok(()),
+        }
+    }
+
+    /// Rank `rank` stops taking part: the ranks waiting now, and any that wait later, fail.
+    fn leave(&self, rank: usize) {
+        let mut g = self.gate.lock().unwrap_or_else(PoisonError::into_inner);
+        g.gone.get_or_insert(rank);
+        self.turn.notify_all();
+    }
 }
 
 /// The sending end of a link to a neighbour: messages go out in buffers the neighbour sent back.
@@ -50,7 +92,8 @@ impl LocalComm {
     pub fn run<R: Send>(ranks: usize, f: impl Fn(LocalComm) -> R + Sync) -> Vec<R> {
         let ranks = ranks.max(1);
         let meeting = Arc::new(Meeting {
-            barrier: Barrier::new(ranks),
+            gate: Mutex::new(Gate { arrived: 0, round: 0, gone: None }),
+            turn: Condvar::new(),
             values: Mutex::new(vec![0.0; ranks]),
             parts: Mutex::new(vec![Vec::new(); ranks]),
         });
@@ -75,6 +118,13 @@ impl LocalComm {
             let handles: Vec<_> = comms.into_iter().map(|c| s.spawn(|| f(c))).collect();
             handles.into_iter().map(|h| h.join().expect("a rank thread panicked")).collect()
         })
+    }
+}
+
+impl Drop for LocalComm {
+    /// A rank that is done (or failed, or panicked) leaves the collectives.
+    fn drop(&mut self) {
+        self.meeting.leave(self.rank);
     }
 }
 
@@ -125,7 +175,7 @@ impl Comm for LocalComm {
     fn max(&self, x: f64) -> Result<f64, CommError> {
         let m = &self.meeting;
         m.values.lock().expect("no rank panics holding the slots")[self.rank] = x;
-        m.barrier.wait();
+        m.wait(self.size)?;
         let out = m
             .values
             .lock()
@@ -133,19 +183,19 @@ impl Comm for LocalComm {
             .iter()
             .copied()
             .fold(f64::NEG_INFINITY, f64::max);
-        m.barrier.wait();
+        m.wait(self.size)?;
         Ok(out)
     }
     fn gather(&self, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>>>, CommError> {
         let m = &self.meeting;
         m.parts.lock().expect("no rank panics holding the slots")[self.rank] = bytes.to_vec();
-        m.barrier.wait();
+        m.wait(self.size)?;
         let out =
             (self.rank == 0).then(|| std::mem::take(&mut *m.parts.lock().expect("no rank panics holding the slots")));
         if self.rank == 0 {
             m.parts.lock().expect("no rank panics holding the slots").resize(self.size, Vec::new());
         }
-        m.barrier.wait();
+        m.wait(self.size)?;
         Ok(out)
     }
     fn all_gather_into(&self, bytes: &[u8], out: &mut Vec<u8>, ends: &mut Vec<usize>) -> Result<(), CommError> {
@@ -156,14 +206,14 @@ impl Comm for LocalComm {
             parts[self.rank].clear();
             parts[self.rank].extend_from_slice(bytes);
         }
-        m.barrier.wait();
+        m.wait(self.size)?;
         out.clear();
         ends.clear();
         for p in m.parts.lock().expect("no rank panics holding the slots").iter() {
             out.extend_from_slice(p);
             ends.push(out.len());
         }
-        m.barrier.wait();
+        m.wait(self.size)?;
         Ok(())
     }
 }
@@ -172,6 +222,22 @@ impl Comm for LocalComm {
 mod tests {
     use super::LocalComm;
     use crate::comm::{Comm, CommError, parts};
+
+    /// A rank that stops before a collective (here it returns; a failure or a panic drops its
+    /// comm the same way) makes the others' collective fail, naming it, instead of hanging.
+    #[test]
+    fn a_rank_that_stops_fails_the_others_collective_instead_of_hanging() {
+        let out = LocalComm::run(3, |c| {
+            let first = c.max(c.rank() as f64).unwrap();
+            (c.rank() != 1).then(|| (first, c.max(0.0).err()))
+        });
+        assert!(out[1].is_none());
+        for o in [&out[0], &out[2]] {
+            let (first, second) = o.as_ref().unwrap();
+            assert_eq!(*first, 2.0, "the collective before it completes");
+            assert!(matches!(second, Some(CommError::Disconnected { peer: 1 })), "{second:?}");
+        }
+    }
 
     /// The gathers of known lengths return every rank's part in rank order, and refuse a part
     /// of another length, naming its rank, on every rank.
