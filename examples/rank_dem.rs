@@ -47,7 +47,11 @@ fn main() {
         std::process::exit(2);
     }
     let grid = args.get(5).map(|text| {
-        grainflow::comm::grid::parse_dims(text).filter(|d| d.len() == dim as usize).unwrap_or_else(|| {
+        let dims = match grainflow::comm::grid::GridSpec::parse(text) {
+            Some(grainflow::comm::grid::GridSpec::Dims(d)) => Some(d),
+            _ => None,
+        };
+        dims.filter(|d| d.len() == dim as usize).unwrap_or_else(|| {
             eprintln!("rank_dem: grid = {text:?} must be the ranks along each of the {dim} axes, AxB or AxBxC");
             std::process::exit(2)
         })

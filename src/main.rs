@@ -64,7 +64,8 @@ enum Command {
         ranks: Option<usize>,
         /// With --ranks or under mpirun: the ranks along each axis, AxB (2D) or AxBxC (3D),
         /// their product the ranks, each axis cut at equal grain counts (the dry soft-sphere
-        /// step; the same files as slabs). Default: slabs, 1x…x1xK.
+        /// step; the same files as slabs), or auto: the grid whose boxes have the least face
+        /// area around the grains. Default: slabs, 1x…x1xK.
         #[arg(long, value_name = "AxB[xC]")]
         rank_grid: Option<String>,
     },

@@ -174,14 +174,32 @@ fn grainflow_run_on_a_rank_grid_leaves_the_files_of_one_rank() {
         out
     };
     let one = run("k1", &["--ranks", "1"]);
-    let grid = run("g2x2", &["--ranks", "4", "--rank-grid", "2x2"]);
-    let (a, b) = (common::files(&one), common::files(&grid));
-    assert_eq!(a.iter().map(|f| &f.0).collect::<Vec<_>>(), b.iter().map(|f| &f.0).collect::<Vec<_>>());
-    assert!(a.iter().any(|f| f.0.starts_with("vtk/")), "VTK files");
-    for ((name, x), (_, y)) in a.iter().zip(&b) {
-        assert!(x == y, "{name} differs between 1 rank and the 2 × 2 grid");
+    // the pour fills its 12 × 16 box: `auto` picks 2 × 2 for 4 ranks, 1 × 3 for 3 (the grid
+    // and each rank's place on it are in summary.json's rank_timing)
+    for (name, args, dims) in [
+        ("g2x2", ["--ranks", "4", "--rank-grid", "2x2"], [2, 2]),
+        ("auto4", ["--ranks", "4", "--rank-grid", "auto"], [2, 2]),
+        ("auto3", ["--ranks", "3", "--rank-grid", "auto"], [1, 3]),
+    ] {
+        let grid = run(name, &args);
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(grid.join("summary.json")).unwrap()).unwrap();
+        let timing = s["rank_timing"].as_array().expect("rank_timing");
+        assert!(timing.iter().all(|r| r["grid"] == serde_json::json!(dims)), "{args:?}: {timing:?}");
+        // rank 1 is the second along the vertical, the fastest axis, on both grids
+        assert_eq!(timing[1]["coords"], serde_json::json!([0, 1]));
+        let (a, b) = (common::files(&one), common::files(&grid));
+        assert_eq!(a.iter().map(|f| &f.0).collect::<Vec<_>>(), b.iter().map(|f| &f.0).collect::<Vec<_>>());
+        assert!(a.iter().any(|f| f.0.starts_with("vtk/")), "VTK files");
+        for ((file, x), (_, y)) in a.iter().zip(&b) {
+            assert!(x == y, "{file} differs between 1 rank and {args:?}");
+        }
+        assert_eq!(
+            common::summary(&one),
+            common::summary(&grid),
+            "{args:?}: summary.json but for wall times and ranks"
+        );
     }
-    assert_eq!(common::summary(&one), common::summary(&grid), "summary.json but for wall times and ranks");
 }
 
 #[test]
@@ -190,11 +208,12 @@ fn a_rank_grid_that_does_not_fit_is_refused_before_anything_is_written() {
     let pour = pour_scene();
     let gas = common::dem_ranks::dem_gas_bed();
     let toc = common::ranks::POUR_2D.replace("soft_sphere", "time_of_contact");
-    let cases: [(&str, &[&str], &str); 8] = [
+    let cases: [(&str, &[&str], &str); 9] = [
         (&pour, &["--ranks", "30"], "--ranks = 30: ranks: 30 ranks cannot split 16 lattice cell layers"),
         (&pour, &["--ranks", "4", "--rank-grid", "2x3"], "its product must be the number of ranks, 4"),
         (&pour, &["--ranks", "4", "--rank-grid", "2x2x1"], "a 2D scene takes 2 numbers"),
         (&pour, &["--ranks", "4", "--rank-grid", "2xa"], "--rank-grid = 2xa: give the ranks along each axis"),
+        (&pour, &["--ranks", "4", "--rank-grid", "2xa"], "or auto"),
         (&pour, &["--rank-grid", "2x2"], "--rank-grid = 2x2: a grid of ranks is for a new run across ranks"),
         (&pour, &["--ranks", "30", "--rank-grid", "15x2"], "15 ranks cannot split 12 lattice cell layers"),
         (&gas, &["--ranks", "2", "--rank-grid", "2x1"], "--rank-grid = 2x1: boxes cut across the horizontal"),

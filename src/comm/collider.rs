@@ -115,6 +115,11 @@ impl<const D: usize> RankCollider<D> {
         each!(self, c => c.traffic())
     }
 
+    /// The ranks' boxes.
+    pub fn grid(&self) -> &super::RankGrid<D> {
+        each!(self, c => c.grid())
+    }
+
     /// Where the time of the steps so far went.
     pub fn times(&self) -> DemTimes {
         each!(self, c => c.times())

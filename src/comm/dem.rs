@@ -171,6 +171,11 @@ impl<const D: usize> RankDem<D> {
         Ok(())
     }
 
+    /// The ranks' boxes (slabs, or a grid cut along several axes).
+    pub fn grid(&self) -> &RankGrid<D> {
+        &self.grid
+    }
+
     /// This rank's grains: the owned ones first (ascending id), then the ghosts.
     pub fn local(&self) -> &Local<D> {
         &self.local

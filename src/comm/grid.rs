@@ -110,14 +110,79 @@ impl<const D: usize> RankGrid<D> {
     }
 }
 
-/// The ranks along each axis from a `--rank-grid` text, `A×B` (2D) or `A×B×C` (3D) with `x`
-/// or `×` between the numbers, each at least one; `None` if it is not one.
-pub fn parse_dims(text: &str) -> Option<Vec<usize>> {
-    let parts: Vec<usize> = text
-        .split(['x', 'X', '×'])
-        .map(|p| p.trim().parse::<usize>().ok().filter(|&n| n >= 1))
-        .collect::<Option<_>>()?;
-    (2..=3).contains(&parts.len()).then_some(parts)
+/// What `--rank-grid` asks for.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum GridSpec {
+    /// The ranks along each axis.
+    Dims(Vec<usize>),
+    /// The grid whose boxes have the least face area around the grains ([`least_surface`]).
+    Auto,
+}
+
+impl GridSpec {
+    /// `auto`, or `A×B` (2D) / `A×B×C` (3D) with `x` or `×` between the numbers, each at least
+    /// one; `None` if it is neither.
+    pub fn parse(text: &str) -> Option<Self> {
+        if text.trim() == "auto" {
+            return Some(Self::Auto);
+        }
+        let parts: Vec<usize> = text
+            .split(['x', 'X', '×'])
+            .map(|p| p.trim().parse::<usize>().ok().filter(|&n| n >= 1))
+            .collect::<Option<_>>()?;
+        (2..=3).contains(&parts.len()).then_some(Self::Dims(parts))
+    }
+}
+
+/// The grid of `ranks` ranks whose boxes have the least face area, for grains spanning
+/// `extent` (the lengths they occupy along each axis): among the ways to write `ranks` as
+/// `n_0 ⋯ n_{D−1}` with each `n_a` at most `most[a]` (the axis's cell layers; 1 on an axis that
+/// may not be cut) and each `extent_a / n_a` at least `thinnest`, the one that minimises the
+/// faces a box has on average,
+///
+/// ```text
+///     Σ_a  2 (n_a − 1)/n_a · Π_{b ≠ a} extent_b / n_b ,
+/// ```
+///
+/// which the ghosts per rank follow. A tie keeps the grid found first, slabs before any other;
+/// `None` if no grid fits. Every rank computes it from the same numbers: the same grid.
+pub fn least_surface<const D: usize>(
+    ranks: usize,
+    extent: &Vector<D>,
+    most: [usize; D],
+    thinnest: f64,
+) -> Option<[usize; D]> {
+    fn each<const D: usize>(a: usize, left: usize, n: &mut [usize; D], f: &mut impl FnMut(&[usize; D])) {
+        if a == 0 {
+            n[0] = left;
+            f(n);
+            return;
+        }
+        for k in (1..=left).rev().filter(|&k| left.is_multiple_of(k)) {
+            n[a] = k;
+            each(a - 1, left / k, n, f);
+        }
+    }
+    let cost = |n: &[usize; D]| -> f64 {
+        (0..D)
+            .map(|a| {
+                let face: f64 = (0..D).filter(|&b| b != a).map(|b| extent[b] / n[b] as f64).product();
+                2.0 * (n[a] - 1) as f64 / n[a] as f64 * face
+            })
+            .sum()
+    };
+    let fits = |n: &[usize; D]| (0..D).all(|a| n[a] <= most[a] && (n[a] == 1 || extent[a] / n[a] as f64 >= thinnest));
+    // the factorisations, the vertical's count first from the largest (slabs first)
+    let mut best: Option<([usize; D], f64)> = None;
+    each(D - 1, ranks, &mut [1usize; D], &mut |n| {
+        if fits(n) {
+            let c = cost(n);
+            if best.is_none_or(|(_, b)| c < b * (1.0 - 1e-12)) {
+                best = Some((*n, c));
+            }
+        }
+    });
+    best.map(|(n, _)| n)
 }
 
 #[cfg(test)]
@@ -144,11 +209,30 @@ mod tests {
         let s = RankGrid::<2>::from(RankSlabs::from_planes(vec![0.0, 2.0, 5.0]));
         assert_eq!((s.dims(), s.is_slabs(), s.owner(&Vector::<2>::new(100.0, 3.0))), ([1, 2], true, 1));
         assert_eq!(s.line(1, 1), Line::all(1, 2));
-        assert_eq!(parse_dims("2x1×3"), Some(vec![2, 1, 3]));
-        assert_eq!(
-            (parse_dims("2x0"), parse_dims("2x2x2x2"), parse_dims("4"), parse_dims("a")),
-            (None, None, None, None)
-        );
+        assert_eq!(GridSpec::parse("2x1×3"), Some(GridSpec::Dims(vec![2, 1, 3])));
+        assert_eq!(GridSpec::parse("auto"), Some(GridSpec::Auto));
+        for bad in ["2x0", "2x2x2x2", "4", "a", ""] {
+            assert_eq!(GridSpec::parse(bad), None, "{bad}");
+        }
+    }
+
+    /// The least face area: a flat bed is cut through its sides, a tall column across, slabs
+    /// where they are as good; the axes' limits are kept.
+    #[test]
+    fn the_grid_of_least_surface_follows_the_grains_shape() {
+        let flat = Vector::<3>::new(50.0, 50.0, 10.0);
+        let all = [50, 50, 20];
+        assert_eq!(least_surface(2, &flat, all, 1.0), Some([1, 2, 1]), "a tie to the first found");
+        assert_eq!(least_surface(4, &flat, all, 1.0), Some([2, 2, 1]));
+        assert_eq!(least_surface(4, &flat, [1, 1, 20], 1.0), Some([1, 1, 4]), "slabs only");
+        assert_eq!(least_surface(3, &Vector::<3>::new(10.0, 10.0, 80.0), all, 1.0), Some([1, 1, 3]));
+        // a square: slabs and a vertical cut tie, and the slabs come first
+        assert_eq!(least_surface(2, &Vector::<2>::new(20.0, 20.0), [20, 20], 1.0), Some([1, 2]));
+        assert_eq!(least_surface(2, &Vector::<2>::new(150.0, 167.0), [150, 334], 1.0), Some([1, 2]));
+        // too thin boxes are not taken; none fits: None
+        assert_eq!(least_surface(4, &flat, all, 20.0), Some([2, 2, 1]));
+        assert_eq!(least_surface(4, &flat, all, 30.0), None);
+        assert_eq!(least_surface(7, &flat, [5, 5, 5], 1.0), None);
     }
 
     /// Balanced cuts on each axis by its own cell layers' counts.

@@ -67,13 +67,13 @@ pub fn launch(ranks: Option<usize>) -> Result<Launch, Failure> {
     }
 }
 
-/// The ranks along each axis of a `--rank-grid` text (`AxB` or `AxBxC`), or the message naming
-/// the value and what is allowed.
-pub fn rank_grid(text: &str) -> Result<Vec<usize>, Failure> {
-    grainflow::comm::grid::parse_dims(text).ok_or_else(|| {
+/// What a `--rank-grid` text asks for (`AxB`, `AxBxC` or `auto`), or the message naming the
+/// value and what is allowed.
+pub fn rank_grid(text: &str) -> Result<grainflow::comm::grid::GridSpec, Failure> {
+    grainflow::comm::grid::GridSpec::parse(text).ok_or_else(|| {
         Failure::Input(format!(
             "--rank-grid = {text}: give the ranks along each axis as AxB (2D) or AxBxC (3D), each a whole number of \
-             at least 1"
+             at least 1, or auto"
         ))
     })
 }
@@ -84,7 +84,7 @@ pub fn run(
     spec: SceneSpec,
     base: &Path,
     opts: RunOptions,
-    (checkpoint_every, rank_grid): (Option<f64>, Option<Vec<usize>>),
+    (checkpoint_every, rank_grid): (Option<f64>, Option<grainflow::comm::grid::GridSpec>),
     launch: Launch,
 ) -> Result<(), Failure> {
     scene::validate(&spec).map_err(input)?;

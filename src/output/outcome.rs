@@ -109,7 +109,7 @@ pub struct RunControl {
     pub checkpoint_every: Option<f64>,
     /// Directory the scene's relative paths resolve against (kept in checkpoints).
     pub base_dir: PathBuf,
-    /// A run across ranks: the ranks along each axis (`--rank-grid`; `None`: slabs, the
-    /// vertical axis cut only).
-    pub rank_grid: Option<Vec<usize>>,
+    /// A run across ranks: the ranks along each axis, or the grid of least face area
+    /// (`--rank-grid`; `None`: slabs, the vertical axis cut only).
+    pub rank_grid: Option<crate::comm::grid::GridSpec>,
 }

@@ -31,6 +31,7 @@ use crate::comm::collider::RankCollider;
 #[cfg(feature = "soft-sphere")]
 use crate::comm::dem::RankDem;
 use crate::comm::grains::{RankError, RankKey, block_weights};
+use crate::comm::grid::GridSpec;
 #[cfg(feature = "time-of-contact")]
 use crate::comm::toc::{RankToc, TocRankConfig, unit_planes};
 use crate::comm::{Comm, CommError, RankGrid, RankSlabs, RankTeam, agree};
@@ -210,6 +211,21 @@ fn stopped(e: RankError) -> Result<String, RunError> {
     }
 }
 
+/// `--rank-grid auto` for a dry soft-sphere run: the grid of least face area around the grains
+/// ([`crate::comm::grid::least_surface`]: their extent along each axis, at most one rank per
+/// cell layer of 1 l, boxes at least a row's reach thick), or `None` (slabs) if none fits.
+fn least_surface_for<const D: usize>(sim: &crate::sim::Simulation<D>, ranks: usize) -> Option<[usize; D]> {
+    let g = &sim.grains;
+    let size = sim.domain.size;
+    let extent = crate::space::Vector::<D>::from_fn(|a, _| {
+        let lo = (0..g.len()).map(|i| g.pos[i][a] - g.radius[i]).fold(f64::INFINITY, f64::min).max(0.0);
+        let hi = (0..g.len()).map(|i| g.pos[i][a] + g.radius[i]).fold(f64::NEG_INFINITY, f64::max).min(size[a]);
+        (hi - lo).max(0.0)
+    });
+    let most = std::array::from_fn(|a| if sim.domain.periodic[a] { 1 } else { (size[a].round() as usize).max(1) });
+    crate::comm::grid::least_surface(ranks, &extent, most, 4.0 * g.max_radius())
+}
+
 /// The ranks along each axis of `grid` (`--rank-grid`), or why it is not a grid of `ranks`
 /// ranks in `D` dimensions.
 fn grid_dims<const D: usize>(grid: &[usize], ranks: usize) -> Result<[usize; D], RunError> {
@@ -241,19 +257,26 @@ fn decompose<'c, C: Comm, const D: usize>(
     comm: &'c C,
     sim: &crate::sim::Simulation<D>,
     backend: RankBackend,
-    grid: Option<&[usize]>,
+    grid: Option<&GridSpec>,
 ) -> Result<(RankCollider<D>, Option<RankTeams<'c, C>>), RunError> {
-    let dims = match grid {
-        None => None,
-        Some(g) => Some(grid_dims::<D>(g, comm.size())?),
-    };
-    let across = dims.is_some_and(|d: [usize; D]| d[..D - 1].iter().any(|&n| n > 1));
     #[cfg(feature = "soft-sphere")]
     let soft = matches!(backend, RankBackend::SoftSphere(_));
     #[cfg(not(feature = "soft-sphere"))]
     let soft = false;
-    if across && (sim.gas.is_some() || !soft) {
-        let text = grid.map(|g| g.iter().map(ToString::to_string).collect::<Vec<_>>().join("x")).unwrap_or_default();
+    let boxes = soft && sim.gas.is_none();
+    let dims = match grid {
+        None => None,
+        Some(GridSpec::Dims(g)) => Some(grid_dims::<D>(g, comm.size())?),
+        // the least face area where boxes run; slabs (the default) elsewhere
+        Some(GridSpec::Auto) if boxes => least_surface_for(sim, comm.size()),
+        Some(GridSpec::Auto) => None,
+    };
+    let across = dims.is_some_and(|d: [usize; D]| d[..D - 1].iter().any(|&n| n > 1));
+    if across && !boxes {
+        let text = match grid {
+            Some(GridSpec::Dims(g)) => g.iter().map(ToString::to_string).collect::<Vec<_>>().join("x"),
+            _ => "auto".into(),
+        };
         return Err(RunError::NotAcrossRanks(format!(
             "--rank-grid = {text}: boxes cut across the horizontal run the dry soft-sphere step only (the gas and the \
              time-of-contact sweeps run on slabs: cut the vertical alone, 1x…x{k}, or leave --rank-grid out)",
@@ -379,7 +402,7 @@ pub fn run_ranked<const D: usize>(
 ) -> Result<RunOutcome, RunError> {
     let cfg = rank_contacts(built)?;
     let rank = comm.rank();
-    let (dem, team) = decompose(comm, &built.sim, cfg, ctl.rank_grid.as_deref())?;
+    let (dem, team) = decompose(comm, &built.sim, cfg, ctl.rank_grid.as_ref())?;
     // rank 0 claims the directory and writes the headers; every rank learns whether it could
     let opened = (rank == 0).then(|| open_outputs(built, opts, ctl));
     if agree(comm, matches!(opened, Some(Err(_))))? {
@@ -549,7 +572,8 @@ fn checkpoint<C: Comm, const D: usize>(
 }
 
 /// Every rank's times and traffic in the grain steps so far, gathered at rank 0 as the
-/// summary's `"rank_timing"` (`None` elsewhere): per rank the grains it owns now, the seconds
+/// summary's `"rank_timing"` (`None` elsewhere): per rank the grid and its place on it, the
+/// grains it owns now, the seconds
 /// in the steps and the computing in them (the rest is exchanges and waits), the builds,
 /// migrants, and the bytes of the builds, ghost refreshes and sweep phases; with the gas the
 /// seconds of its stage's parts (`gas`: the exchange before the deposit, the deposit, the
@@ -581,6 +605,7 @@ fn rank_timing<const D: usize>(
     let mut bytes = Vec::new();
     crate::comm::put_f64s(&mine, &mut bytes);
     let Some(parts) = comm.gather(&bytes)? else { return Ok(None) };
+    let grid = dem.grid().dims().to_vec();
     let mut ranks = Vec::new();
     for (from, p) in parts.iter().enumerate() {
         let mut v = [0.0; 14];
@@ -592,7 +617,7 @@ fn rank_timing<const D: usize>(
             "builds": v[3], "migrants": v[4], "build_bytes": v[5], "refresh_bytes": v[6],
             "phases": v[7], "phase_bytes": v[8], "relinks": v[9],
             "gas_exchange_seconds": v[10], "deposit_seconds": v[11], "pressure_seconds": v[12],
-            "output_seconds": v[13],
+            "output_seconds": v[13], "grid": grid, "coords": dem.grid().coords(from).to_vec(),
         }));
     }
     Ok(Some(serde_json::Value::Array(ranks)))
