@@ -83,6 +83,12 @@ impl<const D: usize> RankDem<D> {
         if (0..D).any(|a| domain.periodic[a] && grid.dims()[a] > 1) {
             return Err(SoftSphereConfigError::NotAcrossRanks { what: "a periodic axis cut by the rank grid" }.into());
         }
+        if matches!(key, RankKey::Halo(_)) && !grid.is_slabs() {
+            // the gas's blocks and exchanges are runs of node layers along the vertical
+            return Err(
+                SoftSphereConfigError::NotAcrossRanks { what: "the gas on boxes cut across the horizontal" }.into()
+            );
+        }
         let min_mass = all.mass.iter().copied().fold(f64::INFINITY, f64::min);
         let r_max = all.max_radius();
         let contacts = TwoSided::try_new(cfg, min_mass, r_max)?;

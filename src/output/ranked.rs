@@ -15,6 +15,7 @@
 //! verdict (an unusable output directory, an interrupt, an unstable step) before acting on it,
 //! so no rank is left waiting for the others.
 
+mod grid;
 mod resume;
 pub use resume::{resume_on_threads, resume_ranked};
 
@@ -211,38 +212,6 @@ fn stopped(e: RankError) -> Result<String, RunError> {
     }
 }
 
-/// `--rank-grid auto` for a dry soft-sphere run: the grid of least face area around the grains
-/// ([`crate::comm::grid::least_surface`]: their extent along each axis, at most one rank per
-/// cell layer of 1 l, boxes at least a row's reach thick), or `None` (slabs) if none fits.
-fn least_surface_for<const D: usize>(sim: &crate::sim::Simulation<D>, ranks: usize) -> Option<[usize; D]> {
-    let g = &sim.grains;
-    let size = sim.domain.size;
-    let extent = crate::space::Vector::<D>::from_fn(|a, _| {
-        let lo = (0..g.len()).map(|i| g.pos[i][a] - g.radius[i]).fold(f64::INFINITY, f64::min).max(0.0);
-        let hi = (0..g.len()).map(|i| g.pos[i][a] + g.radius[i]).fold(f64::NEG_INFINITY, f64::max).min(size[a]);
-        (hi - lo).max(0.0)
-    });
-    let most = std::array::from_fn(|a| if sim.domain.periodic[a] { 1 } else { (size[a].round() as usize).max(1) });
-    crate::comm::grid::least_surface(ranks, &extent, most, 4.0 * g.max_radius())
-}
-
-/// The ranks along each axis of `grid` (`--rank-grid`), or why it is not a grid of `ranks`
-/// ranks in `D` dimensions.
-fn grid_dims<const D: usize>(grid: &[usize], ranks: usize) -> Result<[usize; D], RunError> {
-    let text = grid.iter().map(ToString::to_string).collect::<Vec<_>>().join("x");
-    let dims: [usize; D] = grid.try_into().map_err(|_| {
-        RunError::NotAcrossRanks(format!(
-            "--rank-grid = {text}: a {D}D scene takes {D} numbers, the ranks along each axis"
-        ))
-    })?;
-    if dims.iter().product::<usize>() != ranks {
-        return Err(RunError::NotAcrossRanks(format!(
-            "--rank-grid = {text}: its product must be the number of ranks, {ranks}"
-        )));
-    }
-    Ok(dims)
-}
-
 /// This rank's share of the grains and, with the gas, of the lattice: dry, slabs of equal
 /// grain counts; with the gas, the lattice's blocks shared by their grains and the grains
 /// owned by the rank whose blocks hold their halo cell (eq. 13), the ghosts reaching a lattice
@@ -266,9 +235,9 @@ fn decompose<'c, C: Comm, const D: usize>(
     let boxes = soft && sim.gas.is_none();
     let dims = match grid {
         None => None,
-        Some(GridSpec::Dims(g)) => Some(grid_dims::<D>(g, comm.size())?),
+        Some(GridSpec::Dims(g)) => Some(grid::dims::<D>(g, comm.size())?),
         // the least face area where boxes run; slabs (the default) elsewhere
-        Some(GridSpec::Auto) if boxes => least_surface_for(sim, comm.size()),
+        Some(GridSpec::Auto) if boxes => grid::least_surface_for(sim, comm.size()),
         Some(GridSpec::Auto) => None,
     };
     let across = dims.is_some_and(|d: [usize; D]| d[..D - 1].iter().any(|&n| n > 1));
