@@ -1,7 +1,7 @@
 //! The rank exchanges across MPI processes (feature `mpi`): run by `cargo test --features mpi`,
 //! each test starts itself again under `mpirun -n 2` (and 3, and 4 for a 2 × 2 grid) and
-//! checks, on every rank, what `tests/ranks.rs` checks with ranks as threads — the owned sets, the ghosts and the gathered
-//! state against the one-process run, bit for bit. `GRAINFLOW_MPIRUN` overrides the launcher
+//! checks, on every rank, what `tests/ranks.rs` checks with ranks as threads — the owned sets,
+//! the ghosts and the gathered state against the one-process run, bit for bit. `GRAINFLOW_MPIRUN` overrides the launcher
 //! (default `mpirun`, with `--allow-run-as-root --oversubscribe`).
 #![cfg(feature = "mpi")]
 
