@@ -11,7 +11,7 @@
 
 mod common;
 
-use common::dem_ranks::{DemCase, bed_3d, dem_case, dem_grid, dem_on_grid, dem_on_rank, pour_2d, state_bits};
+use common::dem_ranks::{DemCase, assert_same_run, bed_3d, dem_case, dem_grid, dem_on_grid, dem_on_rank, pour_2d};
 use common::ranks::{POUR_2D, check_exchanges_on, grid, trajectory};
 use grainflow::comm::exchange::{self, Exchange, Local, centre};
 use grainflow::comm::local::LocalComm;
@@ -95,13 +95,7 @@ fn dem_same_on_grids<const D: usize>(case: &DemCase<D>, steps: u64, grids: &[[us
         let g = dem_grid(case, *dims);
         let mut out = LocalComm::run(g.ranks(), |c| dem_on_grid(&c, case, steps, g.clone()).expect("the ranks step"));
         let k = out.remove(0).unwrap();
-        for (s, (a, b)) in one.stats.iter().zip(&k.stats).enumerate() {
-            assert_eq!(a, b, "{dims:?}, step {s}: (contacts, overlap, floor impulse, sub-steps) as bits");
-        }
-        assert_eq!(k.last.len(), case.all.len(), "{dims:?}: every grain gathered");
-        let (a, b) = (state_bits(&one.last), state_bits(&k.last));
-        let first = a.iter().zip(&b).position(|(x, y)| x != y);
-        assert!(first.is_none(), "{dims:?}: the final state differs from one rank's at word {first:?}");
+        assert_same_run(&one, &k, case.all.len(), &format!("{dims:?}"));
         assert!(k.traffic.ghosts_sent.iter().sum::<usize>() > 0, "{dims:?}: {:?}", k.traffic);
     }
     one.stats.iter().map(|s| f64::from_bits(s[2])).sum()
@@ -220,14 +214,6 @@ fn a_rank_grid_that_does_not_fit_is_refused_before_anything_is_written() {
         (&toc, &["--ranks", "2", "--rank-grid", "2x1"], "the dry soft-sphere step only"),
     ];
     for (k, (text, args, key)) in cases.iter().enumerate() {
-        let scene = dir.join(format!("s{k}.toml"));
-        std::fs::write(&scene, text).unwrap();
-        let out = dir.join(format!("out{k}"));
-        let mut all = vec!["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
-        all.extend(args.iter().copied());
-        let (code, _, err) = common::grainflow(&all);
-        assert_eq!(code, 2, "{args:?}: {err}");
-        assert!(err.contains(key) && !err.contains("panicked"), "{args:?}: {err}");
-        assert!(!out.join("series.csv").exists(), "{args:?}: nothing written");
+        common::assert_refused(&dir, k, text, args, key);
     }
 }

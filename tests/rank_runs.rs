@@ -93,15 +93,7 @@ fn what_a_rank_run_cannot_do_is_refused_before_anything_is_written() {
         (pour.clone(), vec!["--ranks", "2", "--from", "elsewhere"], "--from elsewhere"),
     ];
     for (k, (text, args, key)) in cases.iter().enumerate() {
-        let scene = dir.join(format!("s{k}.toml"));
-        std::fs::write(&scene, text).unwrap();
-        let out = dir.join(format!("out{k}"));
-        let mut all = vec!["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
-        all.extend(args.iter().copied());
-        let (code, _, err) = grainflow(&all);
-        assert_eq!(code, 2, "{args:?}: {err}");
-        assert!(err.contains(key) && !err.contains("panicked"), "{args:?}: {err}");
-        assert!(!out.join("series.csv").exists(), "{args:?}: nothing written");
+        common::assert_refused(&dir, k, text, args, key);
     }
 }
 

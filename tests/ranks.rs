@@ -234,13 +234,7 @@ fn dem_same_on_any_ranks<const D: usize>(case: &DemCase<D>, steps: u64, max_rank
         let mut out = LocalComm::run(ranks, |c| dem_on_rank(&c, case, steps).expect("the ranks step"));
         assert!(out[1..].iter().all(Option::is_none), "only rank 0 gathers");
         let k = out.remove(0).unwrap();
-        for (s, (a, b)) in one.stats.iter().zip(&k.stats).enumerate() {
-            assert_eq!(a, b, "{ranks} ranks, step {s}: (contacts, overlap, floor impulse, sub-steps) as bits");
-        }
-        assert_eq!(k.last.len(), case.all.len(), "{ranks} ranks: every grain gathered");
-        let (a, b) = (state_bits(&one.last), state_bits(&k.last));
-        let first = a.iter().zip(&b).position(|(x, y)| x != y);
-        assert!(first.is_none(), "{ranks} ranks: the final state differs from one rank's at word {first:?}");
+        common::dem_ranks::assert_same_run(&one, &k, case.all.len(), &format!("{ranks} ranks"));
         assert!(k.traffic.ghosts_sent[1] > 0 && (k.traffic.builds > 1 || !rebuilds), "{ranks} ranks: {:?}", k.traffic);
     }
     one.stats.iter().map(|s| s[0]).sum()

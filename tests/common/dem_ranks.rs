@@ -76,6 +76,19 @@ pub fn dem_on_grid<const D: usize>(
     Ok(dem.gather(comm)?.map(|last| DemRun { stats, last, traffic }))
 }
 
+/// `k` (a run across ranks, named `what`) against `one` (the same on one rank): every step's
+/// statistics (contacts, largest overlap, floor impulse, sub-steps) and the final state, bit for
+/// bit, every grain of `count` gathered.
+pub fn assert_same_run<const D: usize>(one: &DemRun<D>, k: &DemRun<D>, count: usize, what: &str) {
+    for (s, (a, b)) in one.stats.iter().zip(&k.stats).enumerate() {
+        assert_eq!(a, b, "{what}, step {s}: (contacts, overlap, floor impulse, sub-steps) as bits");
+    }
+    assert_eq!(k.last.len(), count, "{what}: every grain gathered");
+    let (a, b) = (state_bits(&one.last), state_bits(&k.last));
+    let first = a.iter().zip(&b).position(|(x, y)| x != y);
+    assert!(first.is_none(), "{what}: the final state differs from one rank's at word {first:?}");
+}
+
 /// The bits of every grain's position and velocity, in id order.
 pub fn state_bits<const D: usize>(g: &Grains<D>) -> Vec<u64> {
     let mut b = Vec::with_capacity(g.len() * 2 * D + g.len());

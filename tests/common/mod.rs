@@ -99,3 +99,17 @@ pub fn summary(dir: &std::path::Path) -> serde_json::Value {
     }
     v
 }
+
+/// `grainflow run` of scene `text` (written as `dir/s{k}.toml`) with `args`, into `dir/out{k}`:
+/// refused with exit status 2, a message holding `key` and no panic, nothing written.
+pub fn assert_refused(dir: &std::path::Path, k: usize, text: &str, args: &[&str], key: &str) {
+    let scene = dir.join(format!("s{k}.toml"));
+    std::fs::write(&scene, text).unwrap();
+    let out = dir.join(format!("out{k}"));
+    let mut all = vec!["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+    all.extend_from_slice(args);
+    let (code, _, err) = grainflow(&all);
+    assert_eq!(code, 2, "{args:?}: {err}");
+    assert!(err.contains(key) && !err.contains("panicked"), "{args:?}: {err}");
+    assert!(!out.join("series.csv").exists(), "{args:?}: nothing written");
+}
