@@ -41,8 +41,6 @@ pub struct PassOut {
     pub contacts: u64,
     /// Largest overlap over the owned grains' contacts, as a fraction of the smaller diameter.
     pub max_overlap: f64,
-    /// Vertical force of the floor's contacts on the grains (summed in ascending id).
-    pub floor_force: f64,
 }
 
 /// What a motion pass found.

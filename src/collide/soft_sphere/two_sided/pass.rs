@@ -165,7 +165,6 @@ impl<const D: usize> TwoSided<D> {
                     // f is the force on the wall
                     f_i -= f;
                     if ax == D - 1 && side == 0 {
-                        out.floor_force += f[D - 1];
                         self.floor.add(-(f[D - 1] * h));
                     }
                 }
