@@ -99,24 +99,8 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
                 .map_err(|_| err(ln + 1, format!("column `tag` = `{}` must be a non-negative integer", f[c])))?,
             None => 0,
         };
-        // a run's own state may press a grain into a wall by as much as into a neighbour
-        let slack = CSV_OVERLAP * 2.0 * r;
-        let inside = (0..D).all(|k| {
-            if domain.periodic[k] {
-                x[k] >= 0.0 && x[k] < domain.size[k]
-            } else {
-                x[k] - r >= -slack && x[k] + r <= domain.size[k] + slack
-            }
-        });
-        if !inside {
-            return Err(err(
-                ln + 1,
-                format!(
-                    "grain at {} with radius {r} is outside the box {}",
-                    show(x.as_slice()),
-                    show(domain.size.as_slice())
-                ),
-            ));
+        if let Some(why) = outside(&x, r, domain) {
+            return Err(err(ln + 1, why));
         }
         grains.push(x, v, r, tag);
         line_of.push(ln + 1);
@@ -124,7 +108,38 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
     if grains.is_empty() {
         return Err(err(hl + 1, "no grains after the header".into()));
     }
-    // overlap check with a cell list
+    if let Some((i, j, ov)) = worst_overlap(&grains, domain) {
+        return Err(err(
+            line_of[j],
+            format!(
+                "grain overlaps the grain on line {} by {ov:.3e} of the smaller diameter (allowed ≤ {CSV_OVERLAP:e})",
+                line_of[i]
+            ),
+        ));
+    }
+    Ok((grains, line_of))
+}
+
+/// Why a grain at `x` of radius `r` is no grain of the box, if it is not: its centre outside
+/// a periodic axis, or its edge beyond a wall by more than [`CSV_OVERLAP`] of its diameter (a
+/// run's own state may press a grain into a wall by as much as into a neighbour).
+pub(crate) fn outside<const D: usize>(x: &Vector<D>, r: f64, domain: &Domain<D>) -> Option<String> {
+    let slack = CSV_OVERLAP * 2.0 * r;
+    let inside = (0..D).all(|k| {
+        if domain.periodic[k] {
+            x[k] >= 0.0 && x[k] < domain.size[k]
+        } else {
+            x[k] - r >= -slack && x[k] + r <= domain.size[k] + slack
+        }
+    });
+    (!inside).then(|| {
+        format!("grain at {} with radius {r} is outside the box {}", show(x.as_slice()), show(domain.size.as_slice()))
+    })
+}
+
+/// The pair `(i, j)`, `i < j`, that overlaps most, by more than [`CSV_OVERLAP`] of the smaller
+/// diameter, and that overlap (`None`: no pair overlaps so much), found with a cell list.
+pub(crate) fn worst_overlap<const D: usize>(grains: &Grains<D>, domain: &Domain<D>) -> Option<(usize, usize, f64)> {
     let mut cells = CellList::<D>::new();
     cells.build(domain, &grains.pos, 2.0 * grains.max_radius());
     let mut bad: Option<(usize, usize, f64)> = None;
@@ -137,16 +152,7 @@ pub fn read<const D: usize>(path: &str, text: &str, domain: &Domain<D>) -> Resul
             bad = Some((i.min(j), i.max(j), ov));
         }
     });
-    if let Some((i, j, ov)) = bad {
-        return Err(err(
-            line_of[j],
-            format!(
-                "grain overlaps the grain on line {} by {ov:.3e} of the smaller diameter (allowed ≤ {CSV_OVERLAP:e})",
-                line_of[i]
-            ),
-        ));
-    }
-    Ok((grains, line_of))
+    bad
 }
 
 fn show(v: &[f64]) -> String {

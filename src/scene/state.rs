@@ -130,21 +130,14 @@ pub(crate) fn grains_from_state<const D: usize>(
             ),
         ));
     }
-    // the checks a grains CSV passes, on the saved grains written as one (a round trip that
-    // keeps every bit: shortest round-trip numbers, id order, ids 0..n)
-    let text = crate::scene::csv::write(&saved.grains);
-    let what = format!("{} (t = {})", saved.path.display(), saved.time);
-    let grains = match crate::scene::csv::read::<D>(&what, &text, domain) {
-        Ok((grains, _)) => grains,
-        Err(SceneError::Csv { line, reason, .. }) => {
-            return Err(SceneError::invalid(
-                "grains.state",
-                format!("\"{rel}\""),
-                format!("grain id {} of the state at t = {}: {reason}", line.saturating_sub(2), saved.time),
-            ));
-        }
-        Err(e) => return Err(e),
+    let what = |k: usize, why: String| {
+        SceneError::invalid(
+            "grains.state",
+            format!("\"{rel}\""),
+            format!("grain id {k} of the state at t = {}: {why}", saved.time),
+        )
     };
+    let grains = state_grains(&saved.grains, domain).map_err(|(k, why)| what(k, why))?;
     let pressure = match (saved.pressure, &saved.scene.gas) {
         (Some(p), Some(gs)) => {
             let size = (0..D)
@@ -159,6 +152,48 @@ pub(crate) fn grains_from_state<const D: usize>(
     };
     let abs = std::fs::canonicalize(&saved.path).unwrap_or(saved.path);
     Ok((grains, pressure, abs.display().to_string()))
+}
+
+/// The saved grains as a run starts from them, checked as a grains CSV is
+/// ([`crate::scene::csv`]): renumbered `0..n` in the order of their ids, each with its position,
+/// velocity, radius and tag and nothing else of its past (as [`Grains::push`] makes a grain),
+/// every number finite, every radius positive, every grain inside the box and none overlapping
+/// another by more than [`crate::scene::csv::CSV_OVERLAP`] of the smaller diameter. The same
+/// grains, bit for bit, as the state written as a grains CSV and read back (the CSV keeps every
+/// bit), without the text. `Err((id, why))` for the first grain found wanting.
+fn state_grains<const D: usize>(
+    saved: &Grains<D>,
+    domain: &crate::domain::Domain<D>,
+) -> Result<Grains<D>, (usize, String)> {
+    use crate::scene::csv::{CSV_OVERLAP, outside, worst_overlap};
+    if saved.is_empty() {
+        return Err((0, "the state holds no grains".into()));
+    }
+    let mut order: Vec<usize> = (0..saved.len()).collect();
+    order.sort_by_key(|&i| saved.id[i]);
+    let mut grains = Grains::with_capacity(saved.len());
+    for (k, &i) in order.iter().enumerate() {
+        let (x, v, r) = (saved.pos[i], saved.vel[i], saved.radius[i]);
+        for (name, value) in [("position", x.as_slice()), ("velocity", v.as_slice()), ("radius", &[r][..])] {
+            if let Some(bad) = value.iter().find(|c| !c.is_finite()) {
+                return Err((k, format!("its {name} has {bad}, not a finite number")));
+            }
+        }
+        if r <= 0.0 {
+            return Err((k, format!("radius r = {r}; must be > 0")));
+        }
+        if let Some(why) = outside(&x, r, domain) {
+            return Err((k, why));
+        }
+        grains.push(x, v, r, saved.tag[i]);
+    }
+    if let Some((i, j, ov)) = worst_overlap(&grains, domain) {
+        return Err((
+            j,
+            format!("it overlaps grain id {i} by {ov:.3e} of the smaller diameter (allowed ≤ {CSV_OVERLAP:e})"),
+        ));
+    }
+    Ok(grains)
 }
 
 /// Before the output directory is claimed: with `init = "state"`, the checkpoint exists, is
@@ -203,4 +238,104 @@ pub(crate) fn old_domain<const D: usize>(scene: &SceneSpec) -> Result<crate::dom
     }
     let periodic: [bool; D] = std::array::from_fn(|k| scene.domain.periodic.get(k).copied().unwrap_or(false));
     Ok(crate::domain::Domain::new(size, periodic))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::Domain;
+    use crate::space::Vector;
+
+    /// A settled-looking state: grains on a jittered lattice, stored out of id order, with a
+    /// past (accelerations, collision counts) a new run must not inherit.
+    fn state() -> (Grains<2>, Domain<2>) {
+        let domain = Domain::new(Vector::<2>::new(6.0, 4.0), [true, false]);
+        let mut g = Grains::<2>::default();
+        for k in 0..40u32 {
+            let (i, j) = (f64::from(k % 10), f64::from(k / 10));
+            let x = Vector::<2>::new(0.3 + 0.6 * i + 1e-3 * j.sin(), 0.3 + 0.6 * j + 1e-3 * i.cos());
+            g.push(x, Vector::<2>::new(0.1 * i - 0.45, -0.05 * j), 0.25 + 0.01 * f64::from(k % 3), k % 4);
+        }
+        for i in 0..g.len() {
+            g.accel[i] = Vector::<2>::new(1.0, -2.0);
+            g.collisions[i] = 7;
+        }
+        // storage order is not id order (the cell sort's)
+        let n = g.len() as u32;
+        for (i, id) in g.id.iter_mut().enumerate() {
+            *id = (i as u32 * 7 + 3) % n;
+        }
+        (g, domain)
+    }
+
+    /// The checked state is the state written as a grains CSV and read back, bit for bit and
+    /// field for field — the round trip it replaces.
+    #[test]
+    fn the_state_is_its_csv_round_trip() {
+        let (saved, domain) = state();
+        let direct = state_grains(&saved, &domain).unwrap();
+        let (via, _) = crate::scene::csv::read::<2>("state", &crate::scene::csv::write(&saved), &domain).unwrap();
+        assert_eq!(direct.len(), saved.len());
+        let bits = |v: &[Vector<2>]| v.iter().flat_map(|x| x.iter().map(|c| c.to_bits())).collect::<Vec<_>>();
+        assert_eq!(bits(&direct.pos), bits(&via.pos));
+        assert_eq!(bits(&direct.vel), bits(&via.vel));
+        assert_eq!(bits(&direct.accel), bits(&via.accel));
+        assert_eq!(direct.radius, via.radius);
+        assert_eq!(direct.mass, via.mass);
+        assert_eq!((&direct.tag, &direct.id), (&via.tag, &via.id));
+        assert_eq!((&direct.last_collision, &direct.collisions), (&via.last_collision, &via.collisions));
+        // grain k is the saved grain of id k
+        let k = saved.id.iter().position(|&id| id == 5).unwrap();
+        assert_eq!(direct.pos[5], saved.pos[k]);
+    }
+
+    /// A state that is no start is refused naming the grain: one pressed onto another, one
+    /// outside the box, a NaN, a radius ≤ 0.
+    #[test]
+    fn a_bad_state_names_its_grain() {
+        let (good, domain) = state();
+        let slot = |g: &Grains<2>, id: u32| g.id.iter().position(|&i| i == id).unwrap();
+        let cases: [(&dyn Fn(&mut Grains<2>), usize, &str); 4] = [
+            (
+                &|g| {
+                    let (i, j) = (slot(g, 9), slot(g, 8));
+                    g.pos[i] = g.pos[j];
+                },
+                9,
+                "overlaps grain id 8",
+            ),
+            (
+                &|g| {
+                    let i = slot(g, 12);
+                    g.pos[i][1] = 3.9;
+                },
+                12,
+                "outside the box",
+            ),
+            (
+                &|g| {
+                    let i = slot(g, 3);
+                    g.vel[i][0] = f64::NAN;
+                },
+                3,
+                "velocity has NaN",
+            ),
+            (
+                &|g| {
+                    let i = slot(g, 30);
+                    g.radius[i] = 0.0;
+                },
+                30,
+                "must be > 0",
+            ),
+        ];
+        for (spoil, id, needle) in cases {
+            let mut g = good.clone();
+            spoil(&mut g);
+            let (k, why) = state_grains(&g, &domain).unwrap_err();
+            assert_eq!(k, id, "{why}");
+            assert!(why.contains(needle), "{why}");
+        }
+        assert!(state_grains(&Grains::<2>::default(), &domain).is_err());
+    }
 }
