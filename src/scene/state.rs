@@ -295,7 +295,8 @@ mod tests {
     fn a_bad_state_names_its_grain() {
         let (good, domain) = state();
         let slot = |g: &Grains<2>, id: u32| g.id.iter().position(|&i| i == id).unwrap();
-        let cases: [(&dyn Fn(&mut Grains<2>), usize, &str); 4] = [
+        type Spoil<'a> = &'a dyn Fn(&mut Grains<2>);
+        let cases: [(Spoil, usize, &str); 4] = [
             (
                 &|g| {
                     let (i, j) = (slot(g, 9), slot(g, 8));
