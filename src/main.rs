@@ -82,6 +82,10 @@ enum Command {
         /// checkpoint is of the whole state); under mpirun the ranks are its processes.
         #[arg(long, value_name = "K")]
         ranks: Option<usize>,
+        /// With --ranks or under mpirun: the grid of ranks to continue on (as for `run`; any
+        /// grid, whatever the run was cut into). Default: slabs.
+        #[arg(long, value_name = "AxB[xC]")]
+        rank_grid: Option<String>,
     },
     /// Print what a run directory holds: scene, progress, status, checkpoint, outputs.
     Info { dir: PathBuf },
@@ -149,27 +153,26 @@ fn main() -> ExitCode {
                 let out = out.unwrap_or_else(|| PathBuf::from("out").join(&spec.name));
                 let opts = RunOptions { out, force, progress };
                 let launch = ranks::launch(ranks)?;
-                if let (Some(text), true) = (&rank_grid, from.is_some() || launch == ranks::Launch::OneProcess) {
-                    return Err(Failure::Input(format!(
-                        "--rank-grid = {text}: a grid of ranks is for a new run across ranks (give --ranks K, or run \
-                         under mpirun, and no --from)"
-                    )));
-                }
+                one_process_grid(rank_grid.as_deref(), launch)?;
                 match (from, launch) {
-                    (Some(dir), launch) => start_from(spec, base_dir(&path), opts, checkpoint_every, &dir, launch),
+                    (Some(dir), launch) => {
+                        start_from(spec, base_dir(&path), opts, (checkpoint_every, grid), &dir, launch)
+                    }
                     (None, ranks::Launch::OneProcess) => run(spec, base_dir(&path), opts, checkpoint_every),
                     (None, launch) => ranks::run(spec, base_dir(&path), opts, (checkpoint_every, grid), launch),
                 }
             })
         }
         Some(Command::Scenes { write, force }) => scenes(write.as_deref(), force),
-        Some(Command::Resume { dir, quiet, checkpoint_every, ranks }) => {
-            positive_time(checkpoint_every).and_then(|()| {
+        Some(Command::Resume { dir, quiet, checkpoint_every, ranks, rank_grid }) => positive_time(checkpoint_every)
+            .and_then(|()| {
+                let grid = rank_grid.as_deref().map(ranks::rank_grid).transpose()?;
+                let launch = ranks::launch(ranks)?;
+                one_process_grid(rank_grid.as_deref(), launch)?;
                 output::interrupt::install();
                 let progress = if quiet { None } else { Some(std::io::stderr().is_terminal()) };
-                resume(RunOptions { out: dir, force: true, progress }, checkpoint_every, ranks::launch(ranks)?)
-            })
-        }
+                resume(RunOptions { out: dir, force: true, progress }, (checkpoint_every, grid), launch)
+            }),
         Some(Command::Info { dir }) => match output::info::describe(&dir) {
             Ok(text) => stdout(&text),
             Err(e) => Err(Failure::Input(e.to_string())),
@@ -296,10 +299,24 @@ fn positive_time(t: Option<f64>) -> Result<(), Failure> {
     }
 }
 
-fn resume(opts: RunOptions, checkpoint_every: Option<f64>, launch: ranks::Launch) -> Result<(), Failure> {
+/// `--rank-grid` is refused for a run in one process: it cuts the ranks of a run across them.
+fn one_process_grid(rank_grid: Option<&str>, launch: ranks::Launch) -> Result<(), Failure> {
+    match rank_grid {
+        Some(text) if launch == ranks::Launch::OneProcess => Err(Failure::Input(format!(
+            "--rank-grid = {text}: a grid of ranks is for a run across ranks (give --ranks K, or run under mpirun)"
+        ))),
+        _ => Ok(()),
+    }
+}
+
+fn resume(
+    opts: RunOptions,
+    (checkpoint_every, grid): (Option<f64>, Option<grainflow::comm::grid::GridSpec>),
+    launch: ranks::Launch,
+) -> Result<(), Failure> {
     let loaded = output::checkpoint::read(&opts.out).map_err(|e| Failure::Input(e.to_string()))?;
     if launch != ranks::Launch::OneProcess {
-        return ranks::resume(opts, &loaded, checkpoint_every, launch);
+        return ranks::resume(opts, &loaded, (checkpoint_every, grid), launch);
     }
     match loaded.header.dim {
         2 => resumed::<2>(&opts, output::resume::resume::<2>(&opts, &loaded, checkpoint_every)),
@@ -361,7 +378,7 @@ fn start_from(
     spec: SceneSpec,
     base: &Path,
     opts: RunOptions,
-    checkpoint_every: Option<f64>,
+    (checkpoint_every, grid): (Option<f64>, Option<grainflow::comm::grid::GridSpec>),
     from: &Path,
     launch: ranks::Launch,
 ) -> Result<(), Failure> {
@@ -411,7 +428,7 @@ fn start_from(
         }
         return match launch {
             ranks::Launch::OneProcess => run(spec, base, opts, checkpoint_every),
-            launch => ranks::run(spec, base, opts, (checkpoint_every, None), launch),
+            launch => ranks::run(spec, base, opts, (checkpoint_every, grid), launch),
         };
     }
     if launch != ranks::Launch::OneProcess {

@@ -196,6 +196,71 @@ fn grainflow_run_on_a_rank_grid_leaves_the_files_of_one_rank() {
     }
 }
 
+/// A run checkpointed on a 2 × 2 grid continues on other grids, `grainflow resume --ranks K
+/// --rank-grid G`, and a new run starts from its state on a grid, `run --from`: each leaves the
+/// files of the same run on one rank.
+#[test]
+fn a_run_on_boxes_resumes_and_starts_again_on_other_grids() {
+    let dir = common::tempdir("rank_boxes_resume");
+    let (whole, half) = (dir.join("pour.toml"), dir.join("half.toml"));
+    std::fs::write(&whole, pour_scene()).unwrap();
+    std::fs::write(&half, pour_scene().replace("duration = 1.0", "duration = 0.5")).unwrap();
+    let grainflow = |args: &[&str]| {
+        let (code, _, err) = common::grainflow(args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+    };
+    let path = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let run = |scene: &std::path::Path, name: &str, args: &[&str]| {
+        let out = dir.join(name);
+        let mut all = vec!["run".to_string(), path(scene), "--out".into(), path(&out), "--quiet".into()];
+        all.extend(args.iter().map(|a| a.to_string()));
+        grainflow(&all.iter().map(String::as_str).collect::<Vec<_>>());
+        out
+    };
+    // (a checkpoint's header names the ranks that wrote it)
+    let files =
+        |d: &std::path::Path| common::files(d).into_iter().filter(|f| f.0 != "checkpoint.bin").collect::<Vec<_>>();
+    let same = |a: &std::path::Path, b: &std::path::Path, what: &str| {
+        let (x, y) = (files(a), files(b));
+        assert_eq!(x.iter().map(|f| &f.0).collect::<Vec<_>>(), y.iter().map(|f| &f.0).collect::<Vec<_>>(), "{what}");
+        for ((file, u), (_, v)) in x.iter().zip(&y) {
+            assert!(u == v, "{what}: {file} differs from one rank's");
+        }
+        assert_eq!(common::summary(a), common::summary(b), "{what}: summary.json");
+    };
+    let one = run(&whole, "one", &["--ranks", "1", "--checkpoint-every", "0.25"]);
+    let first = run(&half, "first", &["--ranks", "4", "--rank-grid", "2x2", "--checkpoint-every", "0.25"]);
+    // the first half, extended to the whole run and continued on 2 × 1 and on auto's 1 × 3
+    for (name, ranks, grid, dims) in [("on2x1", "2", "2x1", [2, 1]), ("auto3", "3", "auto", [1, 3])] {
+        let to = dir.join(name);
+        std::fs::create_dir_all(&to).unwrap();
+        for f in common::files(&first).iter().map(|f| f.0.clone()).chain(["summary.json".into()]) {
+            std::fs::create_dir_all(to.join(&f).parent().unwrap()).unwrap();
+            std::fs::copy(first.join(&f), to.join(&f)).unwrap();
+        }
+        let scene = std::fs::read_to_string(to.join("scene.toml")).unwrap();
+        std::fs::write(to.join("scene.toml"), scene.replace("duration = 0.5", "duration = 1.0")).unwrap();
+        grainflow(&["resume", &path(&to), "--ranks", ranks, "--rank-grid", grid, "--quiet"]);
+        same(&one, &to, &format!("resumed on {grid}"));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(to.join("summary.json")).unwrap()).unwrap();
+        let timing = s["rank_timing"].as_array().expect("rank_timing");
+        assert!(timing.iter().all(|r| r["grid"] == serde_json::json!(dims)), "{grid}: {timing:?}");
+    }
+    // a new run (another restitution) from the first half's state, on one rank and on 2 × 2
+    let from = ["--from", &path(&first), "--set", "collisions.restitution=0.6"];
+    let a = run(&whole, "from1", &[&from[..], &["--ranks", "1"]].concat());
+    let b = run(&whole, "from2x2", &[&from[..], &["--ranks", "4", "--rank-grid", "2x2"]].concat());
+    same(&a, &b, "--from on 2 × 2");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(b.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["rank_timing"][3]["grid"], serde_json::json!([2, 2]), "{s}");
+    // in one process a grid is refused, and the run left as it was
+    let before = common::files(&first);
+    let (code, _, err) = common::grainflow(&["resume", &path(&first), "--rank-grid", "2x2", "--quiet"]);
+    assert!(code == 2 && err.contains("--rank-grid = 2x2") && !err.contains("panicked"), "{code}: {err}");
+    assert!(before == common::files(&first), "a refused resume changed the run");
+}
+
 #[test]
 fn a_rank_grid_that_does_not_fit_is_refused_before_anything_is_written() {
     let dir = common::tempdir("rank_boxes_refused");
@@ -208,7 +273,7 @@ fn a_rank_grid_that_does_not_fit_is_refused_before_anything_is_written() {
         (&pour, &["--ranks", "4", "--rank-grid", "2x2x1"], "a 2D scene takes 2 numbers"),
         (&pour, &["--ranks", "4", "--rank-grid", "2xa"], "--rank-grid = 2xa: give the ranks along each axis"),
         (&pour, &["--ranks", "4", "--rank-grid", "2xa"], "or auto"),
-        (&pour, &["--rank-grid", "2x2"], "--rank-grid = 2x2: a grid of ranks is for a new run across ranks"),
+        (&pour, &["--rank-grid", "2x2"], "--rank-grid = 2x2: a grid of ranks is for a run across ranks"),
         (&pour, &["--ranks", "30", "--rank-grid", "15x2"], "15 ranks cannot split 12 lattice cell layers"),
         (&gas, &["--ranks", "2", "--rank-grid", "2x1"], "--rank-grid = 2x1: boxes cut across the horizontal"),
         (&toc, &["--ranks", "2", "--rank-grid", "2x1"], "the dry soft-sphere step only"),

@@ -96,11 +96,15 @@ pub fn run(
     }
 }
 
+/// How a resume continues: the checkpoint cadence (`None`: the run's) and the grid of ranks
+/// (`None`: slabs).
+type Again = (Option<f64>, Option<grainflow::comm::grid::GridSpec>);
+
 /// Continue the run across ranks of the checkpoint `loaded` across the ranks of `launch`.
-pub fn resume(opts: RunOptions, loaded: &Loaded, checkpoint_every: Option<f64>, launch: Launch) -> Result<(), Failure> {
+pub fn resume(opts: RunOptions, loaded: &Loaded, again: Again, launch: Launch) -> Result<(), Failure> {
     match loaded.header.dim {
-        2 => resume_dim::<2>(opts, loaded, checkpoint_every, launch),
-        3 => resume_dim::<3>(opts, loaded, checkpoint_every, launch),
+        2 => resume_dim::<2>(opts, loaded, again, launch),
+        3 => resume_dim::<3>(opts, loaded, again, launch),
         d => Err(Failure::Input(format!("the checkpoint has dimension {d}"))),
     }
 }
@@ -113,7 +117,7 @@ fn run_dim<const D: usize>(_: SceneSpec, _: RunOptions, _: RunControl, _: Launch
 }
 
 #[cfg(not(any(feature = "soft-sphere", feature = "time-of-contact")))]
-fn resume_dim<const D: usize>(_: RunOptions, _: &Loaded, _: Option<f64>, _: Launch) -> Result<(), Failure> {
+fn resume_dim<const D: usize>(_: RunOptions, _: &Loaded, _: Again, _: Launch) -> Result<(), Failure> {
     Err(Failure::Input(
         "--ranks: a run across ranks needs the soft-sphere backend, not compiled into this grainflow".into(),
     ))
@@ -137,17 +141,13 @@ fn run_dim<const D: usize>(spec: SceneSpec, opts: RunOptions, ctl: RunControl, l
 }
 
 #[cfg(any(feature = "soft-sphere", feature = "time-of-contact"))]
-fn resume_dim<const D: usize>(
-    opts: RunOptions,
-    loaded: &Loaded,
-    checkpoint_every: Option<f64>,
-    launch: Launch,
-) -> Result<(), Failure> {
+fn resume_dim<const D: usize>(opts: RunOptions, loaded: &Loaded, again: Again, launch: Launch) -> Result<(), Failure> {
+    let (every, grid) = (again.0, again.1.as_ref());
     match launch {
         Launch::Threads(k) => {
-            resumed::<D>(&opts, output::ranked::resume_on_threads::<D>(&opts, loaded, checkpoint_every, k))
+            resumed::<D>(&opts, output::ranked::resume_on_threads::<D>(&opts, loaded, every, grid, k))
         }
-        Launch::Mpi => resume_mpi::<D>(opts, loaded, checkpoint_every),
+        Launch::Mpi => resume_mpi::<D>(opts, loaded, every, grid),
         Launch::OneProcess => unreachable!("a one-process resume does not come here"),
     }
 }
@@ -169,13 +169,18 @@ fn run_mpi<const D: usize>(spec: SceneSpec, opts: RunOptions, ctl: RunControl) -
 }
 
 #[cfg(all(feature = "mpi", any(feature = "soft-sphere", feature = "time-of-contact")))]
-fn resume_mpi<const D: usize>(opts: RunOptions, loaded: &Loaded, checkpoint_every: Option<f64>) -> Result<(), Failure> {
+fn resume_mpi<const D: usize>(
+    opts: RunOptions,
+    loaded: &Loaded,
+    checkpoint_every: Option<f64>,
+    grid: Option<&grainflow::comm::grid::GridSpec>,
+) -> Result<(), Failure> {
     use grainflow::comm::Comm;
     let universe = mpi::initialize().ok_or_else(|| Failure::Io("MPI could not be initialised".into()))?;
     let comm = grainflow::comm::mpi::MpiComm::new(&universe);
     let rank = comm.rank();
     let o = if rank == 0 { opts.clone() } else { RunOptions { progress: None, ..opts.clone() } };
-    let result = output::ranked::resume_ranked::<D>(&comm, &o, loaded, checkpoint_every);
+    let result = output::ranked::resume_ranked::<D>(&comm, &o, loaded, checkpoint_every, grid);
     // rank 0 speaks for the run
     match (rank, result) {
         (0, result) => resumed::<D>(&opts, result),
@@ -191,6 +196,11 @@ fn run_mpi<const D: usize>(_: SceneSpec, _: RunOptions, _: RunControl) -> Result
 }
 
 #[cfg(all(not(feature = "mpi"), any(feature = "soft-sphere", feature = "time-of-contact")))]
-fn resume_mpi<const D: usize>(_: RunOptions, _: &Loaded, _: Option<f64>) -> Result<(), Failure> {
+fn resume_mpi<const D: usize>(
+    _: RunOptions,
+    _: &Loaded,
+    _: Option<f64>,
+    _: Option<&grainflow::comm::grid::GridSpec>,
+) -> Result<(), Failure> {
     unreachable!("launch() asks for MPI only in a build with the mpi feature")
 }

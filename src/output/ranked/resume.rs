@@ -8,6 +8,7 @@
 
 use super::{agree, decompose, drive_ranked, rank_contacts};
 use crate::checkpoint::{CheckpointError, Loaded};
+use crate::comm::grid::GridSpec;
 use crate::comm::{Comm, CommError};
 use crate::output::resume::{Reopened, ResumeError, Resumed, rebuild, reopen};
 use crate::output::run::checkpoint_cadence;
@@ -15,13 +16,15 @@ use crate::output::{RunControl, RunOptions};
 use crate::scene::Built;
 
 /// Continue the run of `loaded` (a checkpoint of a run across ranks, read by every rank) in
-/// `opts.out` across the ranks of `comm`; `checkpoint_every` changes the cadence. Every rank
-/// returns the outcome; rank 0's scene holds the final state.
+/// `opts.out` across the ranks of `comm`, cut by `grid` as a new run would be (`None`: slabs;
+/// any grid, whatever the checkpointed run was cut into); `checkpoint_every` changes the
+/// cadence. Every rank returns the outcome; rank 0's scene holds the final state.
 pub fn resume_ranked<const D: usize>(
     comm: &impl Comm,
     opts: &RunOptions,
     loaded: &Loaded,
     checkpoint_every: Option<f64>,
+    grid: Option<&GridSpec>,
 ) -> Result<(Built<D>, Resumed), ResumeError> {
     let rank = comm.rank();
     let elsewhere = || ResumeError::Run(CommError::Elsewhere { rank }.into());
@@ -42,7 +45,7 @@ pub fn resume_ranked<const D: usize>(
     let (mut built, mut restored, base) = rebuilt?;
     let records = restored.records.take().unwrap_or_default();
     let cfg = rank_contacts(&built)?;
-    let (mut dem, team) = decompose(comm, &built.sim, cfg, None)?;
+    let (mut dem, team) = decompose(comm, &built.sim, cfg, grid)?;
     let grains = built.sim.grains.len();
     dem.resume_from(records, grains).map_err(|e| match e {
         #[cfg(feature = "time-of-contact")]
@@ -74,23 +77,24 @@ pub fn resume_ranked<const D: usize>(
         Some(Ok(Reopened::Ready(files))) => Some(*files),
         _ => None,
     };
-    let ctl = RunControl { checkpoint_every: None, base_dir: base, rank_grid: None };
+    let ctl = RunControl { checkpoint_every: None, base_dir: base, rank_grid: grid.cloned() };
     let outcome = drive_ranked(comm, &mut built, opts, &ctl, (dem, team), files, every)?;
     Ok((built, Resumed::Ran(outcome)))
 }
 
-/// `grainflow resume DIR --ranks K`: [`resume_ranked`] on `ranks` ranks run as threads of this
-/// process. Returns rank 0's scene and how the resume ended.
+/// `grainflow resume DIR --ranks K [--rank-grid G]`: [`resume_ranked`] on `ranks` ranks run as
+/// threads of this process. Returns rank 0's scene and how the resume ended.
 pub fn resume_on_threads<const D: usize>(
     opts: &RunOptions,
     loaded: &Loaded,
     checkpoint_every: Option<f64>,
+    grid: Option<&GridSpec>,
     ranks: usize,
 ) -> Result<(Built<D>, Resumed), ResumeError> {
     let mut results = crate::comm::local::LocalComm::run(ranks, |comm| {
         let rank = comm.rank();
         let o = if rank == 0 { opts.clone() } else { RunOptions { progress: None, ..opts.clone() } };
-        let r = resume_ranked::<D>(&comm, &o, loaded, checkpoint_every)?;
+        let r = resume_ranked::<D>(&comm, &o, loaded, checkpoint_every, grid)?;
         Ok::<_, ResumeError>((rank == 0).then_some(r))
     });
     match results.remove(0)? {
