@@ -495,3 +495,48 @@ fn a_pour_with_sleeping_is_the_same_on_any_number_of_ranks_2d() {
     eprintln!("the pour onto sleepers: {t:?}");
     assert!(t.migrants > 10 && t.handed > 100, "{t:?}");
 }
+
+/// The soft spheres' cuts weigh each grain's work (`comm::grains::soft_sphere_work`, what
+/// `grainflow run` cuts by), on the settler's beds, dry (600 spheres) and under gas (discs): a
+/// grain is 5, each grain it touches 6 more (the touching pairs counted here pair by pair); the
+/// bed's lowest quarter weighs more per grain than its highest; and cut in two by that work,
+/// the lower slab holds no more grains than cut by grain counts.
+#[test]
+fn the_soft_sphere_cut_weighs_a_settled_beds_contacts() {
+    use grainflow::comm::grains::{SOFT_CONTACT_WORK, SOFT_GRAIN_WORK, soft_sphere_work};
+    use grainflow::comm::slabs::balanced_cuts;
+    fn check<const D: usize>(text: &str) {
+        let sim = common::build::<D>(text).sim;
+        let (g, domain) = (&sim.grains, &sim.domain);
+        let work = soft_sphere_work(g, domain);
+        let mut touching = vec![0u64; g.len()];
+        for i in 0..g.len() {
+            for j in i + 1..g.len() {
+                if domain.delta(&g.pos[i], &g.pos[j]).norm() < g.radius[i] + g.radius[j] {
+                    touching[i] += 1;
+                    touching[j] += 1;
+                }
+            }
+        }
+        assert!(touching.iter().sum::<u64>() > g.len() as u64, "{D}D: a bed whose grains touch");
+        for i in 0..g.len() {
+            assert_eq!(work[i], SOFT_GRAIN_WORK + SOFT_CONTACT_WORK * touching[i], "{D}D: grain slot {i}");
+        }
+        // by height: the lowest quarter of the grains against the highest
+        let mut by_z: Vec<usize> = (0..g.len()).collect();
+        by_z.sort_by(|&a, &b| g.pos[a][D - 1].total_cmp(&g.pos[b][D - 1]));
+        let q = g.len() / 4;
+        let mean = |s: &[usize]| s.iter().map(|&i| work[i] as f64).sum::<f64>() / s.len() as f64;
+        let (low, high) = (mean(&by_z[..q]), mean(&by_z[g.len() - q..]));
+        assert!(low > high, "{D}D: the bottom's work per grain {low} against the top's {high}");
+        let z = |w: &dyn Fn(usize) -> u64| {
+            RankSlabs::layer_work((0..g.len()).map(|i| (g.pos[i][D - 1], w(i))), domain.size[D - 1], 1.0)
+        };
+        let (counts, weights) = (z(&|_| 1), z(&|i| work[i]));
+        let below = |cut: usize| counts[..cut].iter().sum::<u64>();
+        let (by_count, by_work) = (balanced_cuts(&counts, 2)[1], balanced_cuts(&weights, 2)[1]);
+        assert!(below(by_work) <= below(by_count), "{D}D: cut at layer {by_work} by work, {by_count} by count");
+    }
+    check::<3>(&bed_3d("linear"));
+    check::<2>(&common::dem_ranks::dem_gas_bed());
+}
