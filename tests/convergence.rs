@@ -76,7 +76,7 @@ fn frozen_grains_lattice_second_order_3d() {
 /// perturbations grow), against a reference of the same collision backend (direct pressure,
 /// dt = 2.5e-4): the error falls by ≥ 3× from dt = 4e-3 to 1e-3 (first order: ≈ 5×, the
 /// reference's own error included). This is the deterministic part of
-/// `examples/time_vs_error.rs`.
+/// `examples/time_vs_error/main.rs`.
 #[test]
 fn every_backend_pair_converges_in_dt() {
     let t_end = 0.2;
