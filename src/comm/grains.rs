@@ -1,5 +1,5 @@
 //! A rank's grains, whichever collision backend steps them: where the boxes look for a grain
-//! ([`RankKey`]), the weights the lattice blocks are shared by (grains, or their work), and what a grain step across
+//! ([`RankKey`]), the weights the lattice blocks are shared by, and what a grain step across
 //! ranks reports (its errors, its traffic, its times).
 
 use super::CommError;
@@ -96,53 +96,12 @@ impl<const D: usize> RankKey<D> {
 /// owns the lattice cell of its `key` height: the weights [`super::RankTeam::try_balanced`]
 /// shares the blocks by (the same on every rank for the same state).
 pub fn block_weights<const D: usize>(gas: &crate::gas::Gas<D>, grains: &Grains<D>, key: &RankKey<D>) -> Vec<u64> {
-    block_work(gas, grains, key, None)
-}
-
-/// The work of each block of `gas`'s lattice decomposition: the sum of `work[i]` (1 when
-/// `None`) over the grains whose `key` height lies in a lattice cell the block owns.
-pub fn block_work<const D: usize>(
-    gas: &crate::gas::Gas<D>,
-    grains: &Grains<D>,
-    key: &RankKey<D>,
-    work: Option<&[u64]>,
-) -> Vec<u64> {
     let (blocks, cell) = (gas.slabs(), gas.grid().lattice());
     let top = gas.grid().cells()[D - 1] - 1;
     let mut weights = vec![0u64; blocks.len()];
     for i in 0..grains.len() {
         let j = ((key.height(grains, i) / cell).max(0.0) as usize).min(top);
-        weights[blocks.block_of_layer(j)] += work.map_or(1, |w| w[i]);
+        weights[blocks.block_of_layer(j)] += 1;
     }
     weights
-}
-
-/// A soft-sphere grain's work in a force pass, in fifths of a lone grain's: its motion and its
-/// row's candidate tests, [`SOFT_GRAIN_WORK`]; each grain it touches (the contact law),
-/// [`SOFT_CONTACT_WORK`] more.
-pub const SOFT_GRAIN_WORK: u64 = 5;
-/// See [`SOFT_GRAIN_WORK`]: a touching contact costs 1.2 times a lone grain, fitted to the two
-/// ranks' computing times on the 3D fluidized bed of `paper/ranks.md` (session 17).
-pub const SOFT_CONTACT_WORK: u64 = 6;
-
-/// Each grain's soft-sphere work in `domain` (`docs/model.md` §16, "The cut weighs the
-/// contacts"): [`SOFT_GRAIN_WORK`] plus [`SOFT_CONTACT_WORK`] per grain it touches (centres
-/// closer than the sum of the radii), from the state alone — so every rank holding the same
-/// state cuts the same blocks. The force pass of a bed's dense bottom costs more per grain than
-/// its freeboard's at equal candidates: its grains touch.
-pub fn soft_sphere_work<const D: usize>(grains: &Grains<D>, domain: &crate::domain::Domain<D>) -> Vec<u64> {
-    let mut work = vec![SOFT_GRAIN_WORK; grains.len()];
-    if grains.is_empty() {
-        return work;
-    }
-    let mut cells = crate::neighbors::CellList::<D>::new();
-    cells.build(domain, &grains.pos, 2.0 * grains.max_radius());
-    cells.for_each_candidate(domain, |i, j| {
-        let (i, j) = (i as usize, j as usize);
-        if domain.delta(&grains.pos[i], &grains.pos[j]).norm() < grains.radius[i] + grains.radius[j] {
-            work[i] += SOFT_CONTACT_WORK;
-            work[j] += SOFT_CONTACT_WORK;
-        }
-    });
-    work
 }

@@ -47,25 +47,12 @@ impl<const D: usize> RankGrid<D> {
         cell: f64,
         dims: [usize; D],
     ) -> Result<Self, CommError> {
-        Self::try_balanced_by(points, None, size, cell, dims)
-    }
-
-    /// [`Self::try_balanced`] at equal work of each axis's cell layers, point `i` weighing
-    /// `work[i]` (1 when `None`).
-    pub fn try_balanced_by(
-        points: &[Vector<D>],
-        work: Option<&[u64]>,
-        size: &Vector<D>,
-        cell: f64,
-        dims: [usize; D],
-    ) -> Result<Self, CommError> {
         let mut axes = Vec::with_capacity(D);
         for a in 0..D {
             axes.push(if dims[a] == 1 {
                 RankSlabs::whole()
             } else {
-                let z_work = points.iter().enumerate().map(|(i, p)| (p[a], work.map_or(1, |w| w[i])));
-                let counts = RankSlabs::layer_work(z_work, size[a], cell);
+                let counts = RankSlabs::layer_counts(points.iter().map(|p| p[a]), size[a], cell);
                 RankSlabs::try_balanced(&counts, cell, dims[a])?
             });
         }

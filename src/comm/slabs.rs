@@ -50,16 +50,10 @@ impl RankSlabs {
 
     /// Grains per cell layer of spacing `cell` in a box of height `height`, from heights `z`.
     pub fn layer_counts(z: impl Iterator<Item = f64>, height: f64, cell: f64) -> Vec<u64> {
-        Self::layer_work(z.map(|z| (z, 1)), height, cell)
-    }
-
-    /// The work per cell layer of spacing `cell` in a box of height `height`, from each
-    /// grain's height and work.
-    pub fn layer_work(z_work: impl Iterator<Item = (f64, u64)>, height: f64, cell: f64) -> Vec<u64> {
         let layers = (height / cell).round().max(1.0) as usize;
         let mut counts = vec![0u64; layers];
-        for (z, w) in z_work {
-            counts[((z / cell).max(0.0) as usize).min(layers - 1)] += w;
+        for z in z {
+            counts[((z / cell).max(0.0) as usize).min(layers - 1)] += 1;
         }
         counts
     }

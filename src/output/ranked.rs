@@ -32,7 +32,7 @@ use crate::collide::SoftSphereConfig;
 use crate::comm::collider::RankCollider;
 #[cfg(feature = "soft-sphere")]
 use crate::comm::dem::RankDem;
-use crate::comm::grains::{RankError, RankKey, block_work};
+use crate::comm::grains::{RankError, RankKey, block_weights};
 use crate::comm::grid::GridSpec;
 #[cfg(feature = "time-of-contact")]
 use crate::comm::toc::{RankToc, TocRankConfig, unit_planes};
@@ -214,15 +214,14 @@ fn stopped(e: RankError) -> Result<String, RunError> {
 }
 
 /// This rank's share of the grains and, with the gas, of the lattice: dry, slabs of equal
-/// grain counts (soft spheres: of equal work, [`crate::comm::grains::soft_sphere_work`]); with
-/// the gas, the lattice's blocks shared by their grains (or that work) and the grains
+/// grain counts; with the gas, the lattice's blocks shared by their grains and the grains
 /// owned by the rank whose blocks hold their halo cell (eq. 13), the ghosts reaching a lattice
 /// cell and a skin beyond the faces. The time of contact sweeps over slabs that are the units
 /// the ranks own runs of: the blocks with the gas, dry layers of whole lengths at least a
 /// contact's reach thick.
 ///
 /// With `grid` (`--rank-grid`, the ranks along each axis), a dry soft-sphere run's boxes are
-/// cut along every axis ([`RankGrid::try_balanced_by`]); the gas and the time-of-contact sweeps
+/// cut along every axis ([`RankGrid::try_balanced`]); the gas and the time-of-contact sweeps
 /// take slabs only (a grid cut along the vertical alone).
 fn decompose<'c, C: Comm, const D: usize>(
     comm: &'c C,
@@ -260,10 +259,6 @@ fn decompose<'c, C: Comm, const D: usize>(
         e => RunError::NotAcrossRanks(e.to_string()),
     };
     let height = sim.domain.size[D - 1];
-    // the soft spheres' cuts weigh each grain's work, its contacts counted (the same cuts on
-    // every rank: the state is); the time of contact's count the grains
-    let work = soft.then(|| crate::comm::grains::soft_sphere_work(&sim.grains, &sim.domain));
-    let work = work.as_deref();
     let Some(gas) = &sim.gas else {
         let unit = match backend {
             #[cfg(feature = "soft-sphere")]
@@ -276,10 +271,9 @@ fn decompose<'c, C: Comm, const D: usize>(
             }
         };
         let grid = match dims {
-            Some(d) => RankGrid::try_balanced_by(&sim.grains.pos, work, &sim.domain.size, unit, d),
+            Some(d) => RankGrid::try_balanced(&sim.grains.pos, &sim.domain.size, unit, d),
             None => {
-                let z = sim.grains.pos.iter().enumerate().map(|(i, x)| (x[D - 1], work.map_or(1, |w| w[i])));
-                let counts = RankSlabs::layer_work(z, height, unit);
+                let counts = RankSlabs::layer_counts(sim.grains.pos.iter().map(|x| x[D - 1]), height, unit);
                 RankSlabs::try_balanced(&counts, unit, comm.size()).map(RankGrid::from)
             }
         };
@@ -321,7 +315,7 @@ fn decompose<'c, C: Comm, const D: usize>(
         })
     };
     // the grains' blocks shared by their grains, the gas's by their nodes
-    let team = balanced(&block_work(gas, &sim.grains, &key, work))?;
+    let team = balanced(&block_weights(gas, &sim.grains, &key))?;
     let blocks = gas.slabs();
     let nodes: Vec<u64> = (0..blocks.len()).map(|b| blocks.nodes(b).len() as u64).collect();
     let teams = RankTeams { gas: balanced(&nodes)?, grains: team };

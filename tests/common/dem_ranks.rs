@@ -164,10 +164,8 @@ pub fn dem_gas_on_rank<const D: usize>(comm: &impl Comm, text: &str, steps: u64)
     let mut gas = sim.gas.take().expect("a scene with gas");
     let (cell, height, dt) = (gas.grid().lattice(), sim.domain.size[D - 1], sim.dt);
     let key = RankKey::Halo(grainflow::gas::halo::Locator::new(gas.grid(), gas.config().wall_deposit));
-    // the blocks' runs balanced by their grains' work (as `grainflow run` cuts them: the same
-    // on every rank)
-    let work = grainflow::comm::grains::soft_sphere_work(&sim.grains, &sim.domain);
-    let weights = grainflow::comm::grains::block_work(&gas, &sim.grains, &key, Some(&work));
+    // the blocks' runs balanced by their grains (a count per block, the same on every rank)
+    let weights = grainflow::comm::dem::block_weights(&gas, &sim.grains, &key);
     let team = RankTeam::try_balanced(comm, &weights).expect("a block per rank");
     let slabs = team.slabs(gas.slabs(), cell, height);
     let mut dem = RankDem::try_new_keyed(comm, &sim.grains, slabs, cfg, &sim.domain, key, cell + cfg.skin)
