@@ -311,7 +311,7 @@ fn one_process_grid(rank_grid: Option<&str>, launch: ranks::Launch) -> Result<()
 
 fn resume(
     opts: RunOptions,
-    (checkpoint_every, grid): (Option<f64>, Option<grainflow::comm::grid::GridSpec>),
+    (checkpoint_every, grid): ranks::CadenceAndGrid,
     launch: ranks::Launch,
 ) -> Result<(), Failure> {
     let loaded = output::checkpoint::read(&opts.out).map_err(|e| Failure::Input(e.to_string()))?;
@@ -378,7 +378,7 @@ fn start_from(
     spec: SceneSpec,
     base: &Path,
     opts: RunOptions,
-    (checkpoint_every, grid): (Option<f64>, Option<grainflow::comm::grid::GridSpec>),
+    (checkpoint_every, grid): ranks::CadenceAndGrid,
     from: &Path,
     launch: ranks::Launch,
 ) -> Result<(), Failure> {

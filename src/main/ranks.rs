@@ -67,6 +67,10 @@ pub fn launch(ranks: Option<usize>) -> Result<Launch, Failure> {
     }
 }
 
+/// A run's checkpoint cadence (`None`: the scene's, or on a resume the run's) and its grid of
+/// ranks (`None`: slabs).
+pub type CadenceAndGrid = (Option<f64>, Option<grainflow::comm::grid::GridSpec>);
+
 /// What a `--rank-grid` text asks for (`AxB`, `AxBxC` or `auto`), or the message naming the
 /// value and what is allowed.
 pub fn rank_grid(text: &str) -> Result<grainflow::comm::grid::GridSpec, Failure> {
@@ -84,7 +88,7 @@ pub fn run(
     spec: SceneSpec,
     base: &Path,
     opts: RunOptions,
-    (checkpoint_every, rank_grid): (Option<f64>, Option<grainflow::comm::grid::GridSpec>),
+    (checkpoint_every, rank_grid): CadenceAndGrid,
     launch: Launch,
 ) -> Result<(), Failure> {
     scene::validate(&spec).map_err(input)?;
@@ -96,15 +100,11 @@ pub fn run(
     }
 }
 
-/// How a resume continues: the checkpoint cadence (`None`: the run's) and the grid of ranks
-/// (`None`: slabs).
-type Again = (Option<f64>, Option<grainflow::comm::grid::GridSpec>);
-
 /// Continue the run across ranks of the checkpoint `loaded` across the ranks of `launch`.
-pub fn resume(opts: RunOptions, loaded: &Loaded, again: Again, launch: Launch) -> Result<(), Failure> {
+pub fn resume(opts: RunOptions, loaded: &Loaded, how: CadenceAndGrid, launch: Launch) -> Result<(), Failure> {
     match loaded.header.dim {
-        2 => resume_dim::<2>(opts, loaded, again, launch),
-        3 => resume_dim::<3>(opts, loaded, again, launch),
+        2 => resume_dim::<2>(opts, loaded, how, launch),
+        3 => resume_dim::<3>(opts, loaded, how, launch),
         d => Err(Failure::Input(format!("the checkpoint has dimension {d}"))),
     }
 }
@@ -117,7 +117,7 @@ fn run_dim<const D: usize>(_: SceneSpec, _: RunOptions, _: RunControl, _: Launch
 }
 
 #[cfg(not(any(feature = "soft-sphere", feature = "time-of-contact")))]
-fn resume_dim<const D: usize>(_: RunOptions, _: &Loaded, _: Again, _: Launch) -> Result<(), Failure> {
+fn resume_dim<const D: usize>(_: RunOptions, _: &Loaded, _: CadenceAndGrid, _: Launch) -> Result<(), Failure> {
     Err(Failure::Input(
         "--ranks: a run across ranks needs the soft-sphere backend, not compiled into this grainflow".into(),
     ))
@@ -141,8 +141,13 @@ fn run_dim<const D: usize>(spec: SceneSpec, opts: RunOptions, ctl: RunControl, l
 }
 
 #[cfg(any(feature = "soft-sphere", feature = "time-of-contact"))]
-fn resume_dim<const D: usize>(opts: RunOptions, loaded: &Loaded, again: Again, launch: Launch) -> Result<(), Failure> {
-    let (every, grid) = (again.0, again.1.as_ref());
+fn resume_dim<const D: usize>(
+    opts: RunOptions,
+    loaded: &Loaded,
+    (every, grid): CadenceAndGrid,
+    launch: Launch,
+) -> Result<(), Failure> {
+    let grid = grid.as_ref();
     match launch {
         Launch::Threads(k) => {
             resumed::<D>(&opts, output::ranked::resume_on_threads::<D>(&opts, loaded, every, grid, k))
