@@ -167,7 +167,7 @@ fn run_mpi<const D: usize>(spec: SceneSpec, opts: RunOptions, ctl: RunControl) -
     if rank == 0 {
         warn(&built.derived.warnings);
     }
-    let o = if rank == 0 { opts.clone() } else { RunOptions { progress: None, ..opts.clone() } };
+    let o = opts.for_rank(rank);
     let outcome = output::ranked::run_ranked(&comm, &mut built, &o, &ctl).map_err(run_failure)?;
     // rank 0 speaks for the run (mpirun's exit status is the worst of the ranks')
     if rank == 0 { report(&opts, &built.sim, &outcome) } else { Ok(()) }
@@ -184,7 +184,7 @@ fn resume_mpi<const D: usize>(
     let universe = mpi::initialize().ok_or_else(|| Failure::Io("MPI could not be initialised".into()))?;
     let comm = grainflow::comm::mpi::MpiComm::new(&universe);
     let rank = comm.rank();
-    let o = if rank == 0 { opts.clone() } else { RunOptions { progress: None, ..opts.clone() } };
+    let o = opts.for_rank(rank);
     let result = output::ranked::resume_ranked::<D>(&comm, &o, loaded, checkpoint_every, grid);
     // rank 0 speaks for the run
     match (rank, result) {

@@ -17,6 +17,14 @@ pub struct RunOptions {
     pub progress: Option<bool>,
 }
 
+impl RunOptions {
+    /// These options as rank `rank` of a run across ranks takes them: rank 0 reports the
+    /// run's progress, the others are silent.
+    pub fn for_rank(&self, rank: usize) -> Self {
+        Self { progress: if rank == 0 { self.progress } else { None }, ..self.clone() }
+    }
+}
+
 /// A run that cannot write its outputs.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {

@@ -563,7 +563,7 @@ pub fn run_on_threads<const D: usize>(
             // the resolved scene of rank 0, which built: the same state on every rank
             None => crate::scene::build::<D>(&spec, base).map_err(|e| RunError::NotAcrossRanks(e.to_string()))?,
         };
-        let o = if rank == 0 { opts.clone() } else { RunOptions { progress: None, ..opts.clone() } };
+        let o = opts.for_rank(rank);
         let outcome = run_ranked(&comm, &mut b, &o, ctl)?;
         Ok::<_, RunError>((rank == 0).then_some((b, outcome)))
     });

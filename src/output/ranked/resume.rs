@@ -93,7 +93,7 @@ pub fn resume_on_threads<const D: usize>(
 ) -> Result<(Built<D>, Resumed), ResumeError> {
     let mut results = crate::comm::local::LocalComm::run(ranks, |comm| {
         let rank = comm.rank();
-        let o = if rank == 0 { opts.clone() } else { RunOptions { progress: None, ..opts.clone() } };
+        let o = opts.for_rank(rank);
         let r = resume_ranked::<D>(&comm, &o, loaded, checkpoint_every, grid)?;
         Ok::<_, ResumeError>((rank == 0).then_some(r))
     });
