@@ -4,7 +4,7 @@ use super::*;
 
 /// `paper/time_vs_error.csv`: every run, the references and floors, the dry bed's runs
 /// (`grains`: the bed's grain count).
-pub(crate) fn table(rows: &[Row], refs: &[Reference], bed_ref: &BedRun, bed_rows: &[BedRow], grains: usize) -> String {
+pub(super) fn table(rows: &[Row], refs: &[Reference], bed_ref: &BedRun, bed_rows: &[BedRow], grains: usize) -> String {
     let mut csv = String::from(
         "scene,collision,pressure,ladder,dt,tolerance,status,cpu_seconds,steps,ns_per_grain_step,rel_error_pressure_early,rel_error_pressure,rel_error_observable,observable,observable_reference,bubbles_mean,pcg_iterations_or_explicit_substeps\n",
     );
@@ -88,7 +88,7 @@ pub(crate) fn table(rows: &[Row], refs: &[Reference], bed_ref: &BedRun, bed_rows
 
 /// The summary's title, how it was generated (`wall` seconds, the load averages at start and
 /// end) and the scenes.
-pub(crate) fn markdown_head(md: &mut String, wall: f64, load0: &str, load1: &str) {
+pub(super) fn markdown_head(md: &mut String, wall: f64, load0: &str, load1: &str) {
     let _ = writeln!(md, "# Run time against error, whole coupled model\n");
     let _ = writeln!(
         md,
@@ -105,7 +105,7 @@ pub(crate) fn markdown_head(md: &mut String, wall: f64, load0: &str, load1: &str
 }
 
 /// The references, their floors and differences, and the table of every run.
-pub(crate) fn markdown_runs(md: &mut String, rows: &[Row], refs: &[Reference]) {
+pub(super) fn markdown_runs(md: &mut String, rows: &[Row], refs: &[Reference]) {
     let _ = writeln!(
         md,
         "| scene | collision | reference CPU s | reference observable | floor e_P(0.2, 0.4 τ) | floor e_P(1, 2, … τ) | floor e_obs |"
@@ -176,7 +176,7 @@ pub(crate) fn markdown_runs(md: &mut String, rows: &[Row], refs: &[Reference]) {
 }
 
 /// The front: the cheapest run reaching each early-pressure error threshold.
-pub(crate) fn markdown_front(md: &mut String, rows: &[Row]) {
+pub(super) fn markdown_front(md: &mut String, rows: &[Row]) {
     let _ = writeln!(md, "\n## The front\n");
     let _ = writeln!(
         md,
@@ -224,7 +224,7 @@ pub(crate) fn markdown_front(md: &mut String, rows: &[Row]) {
 }
 
 /// The reading of the sweep, with the ratios it quotes computed from the rows.
-pub(crate) fn markdown_reading(md: &mut String, rows: &[Row]) {
+pub(super) fn markdown_reading(md: &mut String, rows: &[Row]) {
     let find = |scene: Scene, collision: &str, pressure: &str, dt: f64, tol: f64| {
         rows.iter()
             .find(|r| {
@@ -282,7 +282,7 @@ pub(crate) fn markdown_reading(md: &mut String, rows: &[Row]) {
 }
 
 /// Sleeping: the dry settled bed's table and its comparisons (`grains`: the bed's grain count).
-pub(crate) fn markdown_sleep(md: &mut String, bed_ref: &BedRun, bed_rows: &[BedRow], grains: usize) {
+pub(super) fn markdown_sleep(md: &mut String, bed_ref: &BedRun, bed_rows: &[BedRow], grains: usize) {
     let bed_err = |r: &BedRun| ((r.observable - bed_ref.observable) / bed_ref.observable).abs();
     let _ = writeln!(
         md,
@@ -363,7 +363,7 @@ Awake runs take a dt ladder down to the dry scene's recommended dt (2.3e-4); sle
 
 /// `paper/time_vs_error.png` from the table `paper/time_vs_error.csv` holds: 3 × 3 panels,
 /// CPU time against error, log-log.
-pub(crate) fn figure(t: &Table) {
+pub(super) fn figure(t: &Table) {
     let col = |name: &str| t.column(name).unwrap();
     let txt = |name: &str| t.text(name).unwrap();
     let (scene, collision, pressure, ladder, status) =
