@@ -268,13 +268,31 @@ mod tests {
         (g, domain)
     }
 
+    /// The bed the packer and the settler leave (stored in the cell sort's order), as a state
+    /// saves it.
+    fn settled_bed() -> (Grains<2>, Domain<2>) {
+        let text = "name = \"bed\"\ndim = 2\nseed = 5\n[domain]\nsize = [8.0, 10.0]\n[grains]\n\
+                    init = \"settled\"\ncount = 200\ndiameter = [0.35, 0.5]\n[collisions]\nrestitution = 0.5\n\
+                    [run]\nduration = 0.1\noutput_every = 0.1\n";
+        let spec = crate::scene::parse(text, &[]).unwrap();
+        let sim = crate::scene::build::<2>(&spec, std::path::Path::new(".")).unwrap().sim;
+        assert!(!sim.grains.id.windows(2).all(|w| w[0] < w[1]), "the settler's cell sort leaves no id order");
+        (sim.grains, sim.domain)
+    }
+
     /// The checked state is the state written as a grains CSV and read back, bit for bit and
-    /// field for field — the round trip it replaces.
+    /// field for field — the round trip it replaces — on a jittered lattice stored out of id
+    /// order and on the settler's bed.
     #[test]
     fn the_state_is_its_csv_round_trip() {
-        let (saved, domain) = state();
-        let direct = state_grains(&saved, &domain).unwrap();
-        let (via, _) = crate::scene::csv::read::<2>("state", &crate::scene::csv::write(&saved), &domain).unwrap();
+        for (saved, domain) in [state(), settled_bed()] {
+            same_as_round_trip(&saved, &domain);
+        }
+    }
+
+    fn same_as_round_trip(saved: &Grains<2>, domain: &Domain<2>) {
+        let direct = state_grains(saved, domain).unwrap();
+        let (via, _) = crate::scene::csv::read::<2>("state", &crate::scene::csv::write(saved), domain).unwrap();
         assert_eq!(direct.len(), saved.len());
         let bits = |v: &[Vector<2>]| v.iter().flat_map(|x| x.iter().map(|c| c.to_bits())).collect::<Vec<_>>();
         assert_eq!(bits(&direct.pos), bits(&via.pos));
