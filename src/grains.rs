@@ -152,6 +152,13 @@ impl<const D: usize> Grains<D> {
         permute_into(&mut self.collisions, perm, &mut work.counts);
     }
 
+    /// The slots in ascending id (ids are unique: one order).
+    pub fn id_order(&self) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..self.len()).collect();
+        order.sort_unstable_by_key(|&i| self.id[i]);
+        order
+    }
+
     /// Put the slots in ascending id (`perm`, `work`: the caller's scratch).
     pub fn sort_by_id(&mut self, perm: &mut Vec<u32>, work: &mut PermuteWork<D>) {
         perm.clear();

@@ -170,8 +170,7 @@ pub fn write<const D: usize>(grains: &Grains<D>) -> String {
     s.extend(&VAXES[..D]);
     s.extend(["tag", "id"]);
     let mut out = s.join(",") + "\n";
-    let mut order: Vec<usize> = (0..grains.len()).collect();
-    order.sort_by_key(|&i| grains.id[i]);
+    let order = grains.id_order();
     for i in order {
         for k in 0..D {
             let _ = write!(out, "{:?},", grains.pos[i][k]);

@@ -169,8 +169,7 @@ fn state_grains<const D: usize>(
     if saved.is_empty() {
         return Err((0, "the state holds no grains".into()));
     }
-    let mut order: Vec<usize> = (0..saved.len()).collect();
-    order.sort_by_key(|&i| saved.id[i]);
+    let order = saved.id_order();
     let mut grains = Grains::with_capacity(saved.len());
     for (k, &i) in order.iter().enumerate() {
         let (x, v, r) = (saved.pos[i], saved.vel[i], saved.radius[i]);
